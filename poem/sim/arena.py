@@ -1,0 +1,229 @@
+"""The RoboSumo-like arena: a raised platform, two bodies, and the configs of the game.
+
+One match model holds a floor, a raised platform (square by default, optionally a circular
+ring) and two bodies added with the prefixes ``a/`` and ``b/``. The two bodies never collide with
+themselves, always with the world and with each other (contype/conaffinity bits 1 = world,
+2 = body a, 4 = body b).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from poem.genotype import Genotype, ant_genotype, body_id
+from poem.sim.body import BodyLayout, PhysicsConfig, add_body, new_spec, standing_height
+
+PREFIXES = ("a/", "b/")
+_CONTYPE = (2, 4)
+_CONAFFINITY = (1 | 4, 1 | 2)
+_COLOURS = ((0.85, 0.35, 0.25, 1.0), (0.25, 0.45, 0.85, 1.0))
+
+
+@dataclass(frozen=True)
+class ArenaConfig:
+    """Geometry of the platform and of the start poses (RoboSumo's defaults)."""
+
+    shape: str = "square"
+    """"square" (RoboSumo's default) or "circle" (a ring of radius ``half_size``)."""
+    half_size: float = 2.3
+    """Half the side of the square platform, or the ring's radius, metres."""
+    height: float = 0.5
+    """Height of the platform's top surface above the floor, metres."""
+    out_margin: float = 0.2
+    """A torso is off the platform when its centre is farther than half_size − out_margin from
+    the centre (Chebyshev distance for the square, Euclidean for the ring) — RoboSumo's 2.1 for
+    2.3 — or below the platform's top surface."""
+    start_distance: float = 2.0
+    """Distance between the two torsos at the start, metres."""
+    start_position_noise: float = 0.05
+    """Std of the Gaussian noise on each torso's start x and y, metres."""
+    start_yaw_noise: float = 0.1
+    """Std of the Gaussian noise on each body's heading (which starts facing the opponent), rad."""
+    start_joint_noise: float = 0.02
+    """Half-width of the uniform noise on the hinge angles at the start, rad."""
+
+    def __post_init__(self) -> None:
+        if self.shape not in ("square", "circle"):
+            raise ValueError(f"ArenaConfig.shape must be 'square' or 'circle', got {self.shape!r}")
+        if not (self.half_size > 0 and math.isfinite(self.half_size)):
+            raise ValueError(f"ArenaConfig.half_size must be > 0, got {self.half_size!r}")
+        if not 0 < self.start_distance < 2 * (self.half_size - self.out_margin):
+            raise ValueError(
+                f"ArenaConfig.start_distance {self.start_distance!r} must be in "
+                f"(0, {2 * (self.half_size - self.out_margin)}) to start both bodies in bounds"
+            )
+
+    @property
+    def limit(self) -> float:
+        return self.half_size - self.out_margin
+
+    def corners(self) -> np.ndarray:
+        """(4, 3) the platform's corners on its top surface (for a ring: its diagonal points)."""
+        h = self.half_size if self.shape == "square" else self.half_size / math.sqrt(2)
+        return np.array([[h, h, self.height], [-h, h, self.height], [-h, -h, self.height],
+                         [h, -h, self.height]])
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Rewards (paper Appendix 6): ±100 for the game, plus shaping terms (each logged apart).
+
+    Every shaping term is per control step and for the agent receiving it; weights are the
+    config's, schedules (annealing) multiply them from outside.
+    """
+
+    win: float = 100.0
+    """Reward to the winner at the final step (the loser gets −win; a draw 0)."""
+    approach: float = 1.0
+    """Weight of the decrease of the horizontal torso–torso distance (per metre closed)."""
+    velocity_toward: float = 0.0
+    """Weight of max(0, own horizontal torso velocity · unit direction to the opponent) · dt,
+    RoboSumo's 0.1·max(0, v·direction) reward (m per step)."""
+    push_out: float = 0.0
+    """Weight of the increase of the opponent's distance from the platform centre (per metre)."""
+    control_cost: float = 0.0
+    """Weight of the penalty −mean(action²) per step."""
+
+
+SHAPING_TERMS = ("approach", "velocity_toward", "push_out", "control_cost")
+
+
+@dataclass(frozen=True)
+class SumoConfig:
+    """Everything that defines one sumo game: physics, arena, rules and rewards."""
+
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    arena: ArenaConfig = field(default_factory=ArenaConfig)
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    max_steps: int = 500
+    """Time limit in control steps; reaching it is a draw (truncation)."""
+    tip_cos: float = 0.0
+    """A body is tipped over when its torso's up axis has a world-z component below this
+    (0.0: tilted more than 90°)."""
+    velocity_limit: float = 200.0
+    """Any |qvel| above this (m/s or rad/s) is treated as a physics blow-up (unstable draw)."""
+
+    def __post_init__(self) -> None:
+        if self.max_steps < 1:
+            raise ValueError(f"SumoConfig.max_steps must be >= 1, got {self.max_steps!r}")
+        if not -1.0 <= self.tip_cos < 1.0:
+            raise ValueError(f"SumoConfig.tip_cos must be in [-1, 1), got {self.tip_cos!r}")
+
+
+@dataclass(frozen=True)
+class MatchLayout:
+    """Addresses in a match model, identical for every model compiled from one topology."""
+
+    torso: tuple[int, int]  # body ids
+    free_qpos: tuple[int, int]  # qpos address of each free joint (7 values)
+    free_qvel: tuple[int, int]  # dof address of each free joint (6 values)
+    hinge_qpos: np.ndarray  # (2, J)
+    hinge_qvel: np.ndarray  # (2, J)
+    hinge_ids: np.ndarray  # (2, J) joint ids (for xanchor)
+    tips: np.ndarray  # (2, E) site ids
+    actuators: np.ndarray  # (2, J) actuator ids, in the order of the action vector
+    bodies: tuple[BodyLayout, BodyLayout]
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.hinge_qpos.shape[1])
+
+    @property
+    def n_tips(self) -> int:
+        return int(self.tips.shape[1])
+
+
+def build_match_spec(
+    genotype_a: Genotype, genotype_b: Genotype, config: SumoConfig = SumoConfig()
+) -> tuple[mujoco.MjSpec, tuple[BodyLayout, BodyLayout]]:
+    spec = new_spec(config.physics)
+    ar = config.arena
+    phys = config.physics
+    fr = [phys.friction, 0.005, 0.0001]
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[8, 8, 0.1],
+                            friction=fr, contype=1, conaffinity=6, rgba=[0.3, 0.3, 0.3, 1])
+    if ar.shape == "square":
+        spec.worldbody.add_geom(name="platform", type=mujoco.mjtGeom.mjGEOM_BOX,
+                                size=[ar.half_size, ar.half_size, ar.height / 2],
+                                pos=[0, 0, ar.height / 2], friction=fr, contype=1,
+                                conaffinity=6, rgba=[0.75, 0.7, 0.6, 1])
+    else:
+        spec.worldbody.add_geom(name="platform", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                size=[ar.half_size, ar.height / 2, 0],
+                                pos=[0, 0, ar.height / 2], friction=fr, contype=1,
+                                conaffinity=6, rgba=[0.75, 0.7, 0.6, 1])
+    spec.worldbody.add_light(pos=[0, 0, 6], dir=[0, 0, -1])
+    spec.worldbody.add_camera(name="overview", pos=[0, -6.5, 5.0], xyaxes=[1, 0, 0, 0, 0.6, 0.8])
+    layouts = []
+    for i, g in enumerate((genotype_a, genotype_b)):
+        layouts.append(
+            add_body(spec, g, prefix=PREFIXES[i], physics=phys,
+                     pos=(0.0, 0.0, ar.height + standing_height(g)),
+                     contype=_CONTYPE[i], conaffinity=_CONAFFINITY[i], rgba=_COLOURS[i])
+        )
+    return spec, (layouts[0], layouts[1])
+
+
+def match_layout(model: mujoco.MjModel, bodies: tuple[BodyLayout, BodyLayout]) -> MatchLayout:
+    torso, fq, fv, hq, hv, hid, tips, acts = [], [], [], [], [], [], [], []
+    for i, b in enumerate(bodies):
+        p = PREFIXES[i]
+        torso.append(model.body(p + b.root).id)
+        fj = model.joint(p + b.root)
+        fq.append(int(model.jnt_qposadr[fj.id]))
+        fv.append(int(model.jnt_dofadr[fj.id]))
+        jids = [model.joint(p + j).id for j in b.joints]
+        hid.append(jids)
+        hq.append([int(model.jnt_qposadr[j]) for j in jids])
+        hv.append([int(model.jnt_dofadr[j]) for j in jids])
+        tips.append([model.site(p + s).id for s in b.end_effectors])
+        acts.append([model.actuator(p + j).id for j in b.joints])
+    if len(hq[0]) != len(hq[1]) or len(tips[0]) != len(tips[1]):
+        raise ValueError(
+            "the two bodies of a match must have the same number of joints and end effectors "
+            f"(got {len(hq[0])}/{len(hq[1])} joints, {len(tips[0])}/{len(tips[1])} tips)"
+        )
+    return MatchLayout((torso[0], torso[1]), (fq[0], fq[1]), (fv[0], fv[1]), np.array(hq),
+                       np.array(hv), np.array(hid), np.array(tips), np.array(acts), bodies)
+
+
+def build_match(
+    genotype_a: Genotype, genotype_b: Genotype, config: SumoConfig = SumoConfig()
+) -> tuple[mujoco.MjModel, MatchLayout]:
+    """Compile the match model of two bodies on the platform."""
+    spec, bodies = build_match_spec(genotype_a, genotype_b, config)
+    model = spec.compile()
+    return model, match_layout(model, bodies)
+
+
+class ModelCache:
+    """Compiled match models keyed by the two body ids (LRU; compiling costs milliseconds)."""
+
+    def __init__(self, config: SumoConfig, maxsize: int = 256):
+        self.config = config
+        self.maxsize = maxsize
+        self._cache: OrderedDict[tuple[str, str], tuple[mujoco.MjModel, MatchLayout]] = (
+            OrderedDict()
+        )
+
+    def get(self, a: Genotype, b: Genotype) -> tuple[mujoco.MjModel, MatchLayout]:
+        key = (body_id(a), body_id(b))
+        hit = self._cache.get(key)
+        if hit is not None:
+            self._cache.move_to_end(key)
+            return hit
+        built = build_match(a, b, self.config)
+        self._cache[key] = built
+        if len(self._cache) > self.maxsize:
+            self._cache.popitem(last=False)
+        return built
+
+
+def default_match(config: SumoConfig = SumoConfig()) -> tuple[mujoco.MjModel, MatchLayout]:
+    g = ant_genotype()
+    return build_match(g, g, config)

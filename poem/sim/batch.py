@@ -1,0 +1,181 @@
+"""N concurrent sumo matches, a different pair of bodies each, stepped in C by ``mujoco.batch``.
+
+``MatchBatch`` runs every match on its own compiled model (``Batch.set_models``; models of one
+topology share MjData's layout), steps all running matches in one GIL-free, multi-threaded call
+per control step and computes observations, outcomes and rewards with numpy over the match axis
+(:mod:`poem.sim.rules`, shared with :class:`poem.sim.env.SumoEnv`). Finished matches stay
+finished (they are not stepped) until the caller resets their slots with new bodies; the others
+are untouched.
+
+    mb = MatchBatch(64, SumoConfig())
+    obs = mb.reset(np.arange(64), bodies_a, bodies_b, seeds)      # (64, 2, D)
+    res = mb.step(actions)                                         # actions (64, 2, 8) in [-1, 1]
+    done = res.terminated | res.truncated                          # reset those slots next
+
+A physics blow-up (an error MuJoCo raises, a non-finite or exploding state, or MuJoCo's own
+automatic reset after a bad acceleration) ends that match as a draw with reason UNSTABLE and is
+counted in ``n_unstable``; it never raises.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from poem.genotype import Genotype
+from poem.sim import rules
+from poem.sim.arena import SHAPING_TERMS, MatchLayout, ModelCache, SumoConfig, default_match
+
+
+def _same_layout(a: MatchLayout, b: MatchLayout) -> bool:
+    return (a.torso == b.torso and a.free_qpos == b.free_qpos and a.free_qvel == b.free_qvel
+            and np.array_equal(a.hinge_qpos, b.hinge_qpos) and np.array_equal(a.tips, b.tips)
+            and np.array_equal(a.actuators, b.actuators))
+
+
+class MatchBatch:
+    """N concurrent matches; see the module docstring."""
+
+    def __init__(self, n: int, config: SumoConfig = SumoConfig(), nthread: int = 0,
+                 cache: ModelCache | None = None):
+        if n < 1:
+            raise ValueError(f"MatchBatch needs n >= 1 matches, got {n!r}")
+        self.n = n
+        self.config = config
+        self.cache = cache or ModelCache(config)
+        template, self.layout = default_match(config)
+        self._template = template
+        self.batch = mujoco.batch.Batch(template, nsim=n, nthread=nthread)
+        self.models: list[mujoco.MjModel] = [template] * n
+        self.batch.set_models(self.models)
+        b = self.batch
+        self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+        self._time = b.bind("time")
+        self._derived = {k: b.bind(k) for k in ("qacc", "xpos", "xmat", "xanchor", "site_xpos")}
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.active = np.zeros(n, dtype=bool)
+        self.n_unstable = 0
+        self.weights: np.ndarray | None = None
+        """Optional (N, 2, T) shaping weights overriding the config's (annealing schedules)."""
+        self._status: rules.Status | None = None
+        self.n_joints = self.layout.n_joints
+        self.obs_size = rules.observation_size(self.layout.n_joints, self.layout.n_tips)
+
+    # ------------------------------------------------------------------ state
+    def frame(self) -> rules.Frame:
+        d = self._derived
+        return rules.Frame(self._qpos.copy(), self._qvel.copy(), d["qacc"].copy(),
+                           d["xpos"].reshape(self.n, -1, 3), d["xmat"].reshape(self.n, -1, 9),
+                           d["xanchor"].reshape(self.n, -1, 3),
+                           d["site_xpos"].reshape(self.n, -1, 3))
+
+    def observe(self) -> np.ndarray:
+        return rules.observe(self.frame(), self.layout, self.config.arena, self.steps,
+                             self.config.max_steps)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, slots: Sequence[int] | np.ndarray, genotypes_a: Sequence[Genotype],
+              genotypes_b: Sequence[Genotype], seeds: Sequence[int] | np.ndarray) -> np.ndarray:
+        """Start new matches in ``slots`` with the given bodies and episode seeds.
+
+        Returns the first observations of those slots, (len(slots), 2, D).
+        """
+        slots = np.asarray(slots, dtype=np.int64)
+        if not (len(slots) == len(genotypes_a) == len(genotypes_b) == len(seeds)):
+            raise ValueError("reset: slots, genotypes_a, genotypes_b and seeds must have one "
+                             f"entry each per slot (got {len(slots)}, {len(genotypes_a)}, "
+                             f"{len(genotypes_b)}, {len(seeds)})")
+        if len(slots) == 0:
+            return np.zeros((0, 2, self.obs_size), np.float32)
+        if slots.min() < 0 or slots.max() >= self.n or len(set(slots.tolist())) != len(slots):
+            raise ValueError(f"reset: slots must be distinct and in [0, {self.n}), got {slots}")
+        starts = []
+        for slot, ga, gb, seed in zip(slots, genotypes_a, genotypes_b, seeds, strict=True):
+            model, layout = self.cache.get(ga, gb)
+            if not _same_layout(layout, self.layout):
+                raise ValueError("reset: every body of a MatchBatch must have the ant topology "
+                                 "(same joints and end effectors)")
+            self.models[slot] = model
+            starts.append(rules.sample_start(np.random.default_rng(int(seed)),
+                                             self.config.arena, self.n_joints))
+        self.batch.set_models(self.models)
+        ids = slots.astype(np.int32)
+        self.batch.reset(ids=ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        for slot, start in zip(slots, starts, strict=True):
+            self._qpos[slot] = rules.start_qpos(self.models[slot].qpos0, self.layout, start)
+            self._qvel[slot] = 0.0
+        self.batch.forward(ids=ids)
+        self.steps[slots] = 0
+        self.active[slots] = True
+        st = rules.status(self.frame(), self.layout, self.config)
+        if self._status is None:
+            self._status = st
+        else:
+            self._status = rules.Status(*(np.where(self._mask(slots, x), y, x)
+                                          for x, y in zip(self._status, st, strict=True)))
+        return self.observe()[slots]
+
+    def _mask(self, slots: np.ndarray, like: np.ndarray) -> np.ndarray:
+        m = np.zeros(self.n, dtype=bool)
+        m[slots] = True
+        return m.reshape((self.n,) + (1,) * (like.ndim - 1))
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray) -> rules.StepResult:
+        """One control step of every running match; ``actions`` (N, 2, A), clipped to [−1, 1].
+
+        Rows of slots that are not running are zeros/False (outcome ONGOING).
+        """
+        actions = np.asarray(actions, dtype=np.float64)
+        if actions.shape != (self.n, 2, self.n_joints):
+            raise ValueError(f"step: actions have shape {actions.shape}, expected "
+                             f"({self.n}, 2, {self.n_joints})")
+        if self._status is None:
+            raise RuntimeError("step: call reset() before step()")
+        actions = np.clip(np.nan_to_num(actions), -1.0, 1.0)
+        ids = np.flatnonzero(self.active).astype(np.int32)
+        for s in range(2):
+            self._ctrl[:, self.layout.actuators[s]] = actions[:, s]
+        fs = self.config.physics.frame_skip
+        failed = np.zeros(self.n, dtype=bool)
+        if len(ids):
+            try:
+                self.batch.step(ids=ids, nstep=fs, stage=mujoco.mjtStage.mjSTAGE_VEL)
+            except mujoco.batch.SimulationError as exc:
+                failed[np.asarray(exc.ids, dtype=np.int64)] = True
+        self.steps[ids] += 1
+        frame = self.frame()
+        expected_time = self.steps * self.config.physics.control_dt
+        reset_by_mujoco = np.abs(self._time - expected_time) > 0.5 * self.config.physics.timestep
+        unstable = self.active & (failed | reset_by_mujoco
+                                  | rules.frame_unstable(frame, self.config.velocity_limit))
+        frame = _sanitize(frame, unstable)
+        st, res = rules.judge(self._status, frame, self.layout, self.config, self.steps, actions,
+                              unstable, self.weights)
+        self._status = st
+        inactive = ~self.active
+        if inactive.any():
+            res.reward[inactive] = 0.0
+            res.terminated[inactive] = False
+            res.truncated[inactive] = False
+            res.outcome[inactive] = rules.ONGOING
+            res.reason[inactive] = rules.NONE
+            for t in res.terms.values():
+                t[inactive] = 0.0
+        done = res.terminated | res.truncated
+        self.active &= ~done
+        self.n_unstable += int(unstable.sum())
+        return res
+
+    def shaping_terms(self) -> tuple[str, ...]:
+        return SHAPING_TERMS
+
+
+def _sanitize(frame: rules.Frame, unstable: np.ndarray) -> rules.Frame:
+    if not unstable.any():
+        return frame
+    return rules.Frame(*(np.where(unstable.reshape((-1,) + (1,) * (x.ndim - 1)),
+                                  0.0, np.nan_to_num(x)) for x in frame))

@@ -1,0 +1,158 @@
+"""``SumoEnv``: one sumo match as a PettingZoo ``ParallelEnv`` (gymnasium spaces).
+
+Same rules, observations and rewards as :class:`poem.sim.batch.MatchBatch` (both call
+:mod:`poem.sim.rules`), on one ``MjData`` stepped with ``mj_step``: for the same bodies, episode
+seed and actions the two give the same trajectories (tested).
+
+    env = SumoEnv(genotypes=(ant_genotype(), ant_genotype()))
+    obs, infos = env.reset(seed=0)
+    obs, rewards, terminations, truncations, infos = env.step(
+        {a: env.action_space(a).sample() for a in env.agents})
+
+``infos[agent]`` holds ``outcome``/``reason`` names, ``unstable`` and every reward term.
+Bodies can be changed per episode with ``reset(options={"genotypes": (g_a, g_b)})``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from poem.genotype import Genotype, ant_genotype
+from poem.sim import rules
+from poem.sim.arena import ModelCache, SumoConfig
+
+AGENTS = ("player_0", "player_1")
+
+
+class SumoEnv(ParallelEnv):
+    metadata = {"name": "poem_sumo_v0", "render_modes": ["rgb_array"], "render_fps": 40,
+                "is_parallelizable": True}
+
+    def __init__(self, genotypes: tuple[Genotype, Genotype] | None = None,
+                 config: SumoConfig = SumoConfig(), render_mode: str | None = None,
+                 width: int = 480, height: int = 360):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.config = config
+        self.render_mode = render_mode
+        self._size = (width, height)
+        self._cache = ModelCache(config, maxsize=16)
+        self.possible_agents = list(AGENTS)
+        self.agents: list[str] = []
+        self._genotypes = genotypes or (ant_genotype(), ant_genotype())
+        self._load(self._genotypes)
+        self._seed_rng = np.random.default_rng()
+        self._renderer: Any = None
+        self._steps = 0
+        self._status: rules.Status | None = None
+
+    def _load(self, genotypes: tuple[Genotype, Genotype]) -> None:
+        self.model, self.layout = self._cache.get(*genotypes)
+        self.data = mujoco.MjData(self.model)
+        d = rules.observation_size(self.layout.n_joints, self.layout.n_tips)
+        self._obs_space = spaces.Box(-np.inf, np.inf, shape=(d,), dtype=np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, shape=(self.layout.n_joints,), dtype=np.float32)
+        self._renderer = None
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._obs_space
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._act_space
+
+    @property
+    def observation_layout(self) -> list[tuple[str, slice]]:
+        return rules.observation_layout(self.layout.n_joints, self.layout.n_tips)
+
+    def _frame(self) -> rules.Frame:
+        d = self.data
+        return rules.Frame(d.qpos[None].copy(), d.qvel[None].copy(), d.qacc[None].copy(),
+                           d.xpos[None].copy(), d.xmat[None].copy(), d.xanchor[None].copy(),
+                           d.site_xpos[None].copy())
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if options and "genotypes" in options:
+            self._genotypes = tuple(options["genotypes"])  # type: ignore[assignment]
+            self._load(self._genotypes)
+        if seed is None:
+            seed = int(self._seed_rng.integers(2**31))
+        else:
+            self._seed_rng = np.random.default_rng(seed)
+            for i, agent in enumerate(self.possible_agents):
+                self._act_space.seed(seed + i) if agent else None
+        start = rules.sample_start(np.random.default_rng(seed), self.config.arena,
+                                   self.layout.n_joints)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = rules.start_qpos(self.model.qpos0, self.layout, start)
+        mujoco.mj_forward(self.model, self.data)
+        self._steps = 0
+        self.agents = list(self.possible_agents)
+        frame = self._frame()
+        self._status = rules.status(frame, self.layout, self.config)
+        obs = rules.observe(frame, self.layout, self.config.arena, np.zeros(1), self.config.max_steps)
+        return ({a: obs[0, i] for i, a in enumerate(self.possible_agents)},
+                {a: {} for a in self.possible_agents})
+
+    def step(self, actions: dict[str, np.ndarray]):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        act = np.zeros((1, 2, self.layout.n_joints))
+        for i, a in enumerate(self.possible_agents):
+            if a in actions and actions[a] is not None:
+                act[0, i] = np.asarray(actions[a], dtype=np.float64).reshape(-1)
+        act = np.clip(np.nan_to_num(act), -1.0, 1.0)
+        for s in range(2):
+            self.data.ctrl[self.layout.actuators[s]] = act[0, s]
+        bad_before = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        failed = False
+        try:
+            for _ in range(self.config.physics.frame_skip):
+                mujoco.mj_step(self.model, self.data)
+            mujoco.mj_fwdPosition(self.model, self.data)
+            mujoco.mj_fwdVelocity(self.model, self.data)
+        except mujoco.FatalError:
+            failed = True
+        self._steps += 1
+        frame = self._frame()
+        reset = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > bad_before
+        unstable = np.array([failed or reset]) | rules.frame_unstable(frame,
+                                                                     self.config.velocity_limit)
+        if unstable[0]:
+            frame = rules.Frame(*(np.zeros_like(np.nan_to_num(x)) for x in frame))
+        assert self._status is not None
+        self._status, res = rules.judge(self._status, frame, self.layout, self.config,
+                                        np.array([self._steps]), act, unstable)
+        obs = {a: res.obs[0, i] for i, a in enumerate(self.possible_agents)}
+        rew = {a: float(res.reward[0, i]) for i, a in enumerate(self.possible_agents)}
+        term = {a: bool(res.terminated[0]) for a in self.possible_agents}
+        trunc = {a: bool(res.truncated[0]) for a in self.possible_agents}
+        infos = {
+            a: {"outcome": rules.OUTCOME_NAMES[int(res.outcome[0])],
+                "reason": rules.REASON_NAMES[int(res.reason[0])],
+                "unstable": bool(res.unstable[0]),
+                "reward_terms": {k: float(v[0, i]) for k, v in res.terms.items()}}
+            for i, a in enumerate(self.possible_agents)
+        }
+        if res.terminated[0] or res.truncated[0]:
+            self.agents = []
+        return obs, rew, term, trunc, infos
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from poem.viz.gl import make_renderer
+
+        if self._renderer is None:
+            self._renderer = make_renderer(self.model, *self._size)
+        self._renderer.update_scene(self.data, camera="overview")
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
