@@ -176,12 +176,13 @@ class Genotype:
         # A relative tolerance absorbs float round-off of values written to and read from JSON.
         tol = 1e-9 * np.maximum(1.0, np.abs(self.reference))
         for i, name in enumerate(names):
-            v = values[i]
+            v = float(values[i])
             if not np.isfinite(v):
                 raise ValueError(f"parameter {name!r} is {v!r}; expected a finite number")
             if v < lo[i] - tol[i] or v > hi[i] + tol[i]:
                 raise ValueError(
-                    f"parameter {name!r} = {v!r} is outside its bounds [{lo[i]!r}, {hi[i]!r}]"
+                    f"parameter {name!r} = {v!r} is outside its bounds "
+                    f"[{float(lo[i])!r}, {float(hi[i])!r}]"
                 )
 
     def from_vector(self, values: np.ndarray | list[float], *, clip: bool = False) -> Genotype:
@@ -289,15 +290,16 @@ def _validate_graph(nodes: tuple[Node, ...], edges: tuple[Edge, ...]) -> None:
             raise ValueError(f"node {n.name!r}: a capsule needs length > 0, got {n.length!r}")
         if n.shape == "sphere" and n.length is not None:
             raise ValueError(f"node {n.name!r}: a sphere has no length, got {n.length!r}")
+    for e in edges:
+        for end in (e.parent, e.child):
+            if end not in names:
+                raise ValueError(f"edge {e.name!r} refers to unknown node {end!r}")
     children = [e.child for e in edges]
     roots = [n for n in names if n not in children]
     if len(roots) != 1:
         raise ValueError(f"the graph must have exactly one root node, found {roots}")
     byname = {n.name: n for n in nodes}
     for e in edges:
-        for end in (e.parent, e.child):
-            if end not in byname:
-                raise ValueError(f"edge {e.name!r} refers to unknown node {end!r}")
         if byname[e.child].joint_limit is None or not byname[e.child].joint_limit > 0:  # type: ignore[operator]
             raise ValueError(f"node {e.child!r} has a parent, so it needs joint_limit > 0")
         for f in EDGE_FIELDS:

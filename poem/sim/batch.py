@@ -12,8 +12,8 @@ are untouched.
     res = mb.step(actions)                                         # actions (64, 2, 8) in [-1, 1]
     done = res.terminated | res.truncated                          # reset those slots next
 
-A physics blow-up (an error MuJoCo raises, a non-finite or exploding state, or MuJoCo's own
-automatic reset after a bad acceleration) ends that match as a draw with reason UNSTABLE and is
+A physics blow-up (an error MuJoCo raises, a non-finite or exploding state; MuJoCo's automatic
+reset is disabled in every model so that a blow-up cannot hide) ends that match as a draw with reason UNSTABLE and is
 counted in ``n_unstable``; it never raises.
 """
 
@@ -53,7 +53,6 @@ class MatchBatch:
         self.batch.set_models(self.models)
         b = self.batch
         self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-        self._time = b.bind("time")
         self._derived = {k: b.bind(k) for k in ("qacc", "xpos", "xmat", "xanchor", "site_xpos")}
         self.steps = np.zeros(n, dtype=np.int64)
         self.active = np.zeros(n, dtype=bool)
@@ -148,10 +147,7 @@ class MatchBatch:
                 failed[np.asarray(exc.ids, dtype=np.int64)] = True
         self.steps[ids] += 1
         frame = self.frame()
-        expected_time = self.steps * self.config.physics.control_dt
-        reset_by_mujoco = np.abs(self._time - expected_time) > 0.5 * self.config.physics.timestep
-        unstable = self.active & (failed | reset_by_mujoco
-                                  | rules.frame_unstable(frame, self.config.velocity_limit))
+        unstable = self.active & (failed | rules.frame_unstable(frame, self.config.velocity_limit))
         frame = _sanitize(frame, unstable)
         st, res = rules.judge(self._status, frame, self.layout, self.config, self.steps, actions,
                               unstable, self.weights)

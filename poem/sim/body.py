@@ -299,6 +299,9 @@ def new_spec(physics: PhysicsConfig) -> mujoco.MjSpec:
     spec.option.integrator = INTEGRATORS[physics.integrator]
     spec.compiler.autolimits = True
     spec.compiler.degree = False  # all genotype angles are radians
+    # No silent reset to qpos0 on a bad acceleration: a blow-up must surface as a non-finite
+    # state, which the match rules turn into an UNSTABLE draw (poem.sim.rules.frame_unstable).
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
     return spec
 
 
