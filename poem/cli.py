@@ -1,0 +1,117 @@
+"""``poem``: thin command-line front end (train, evaluate, shapley, study, report, render, watch).
+
+Every command validates its input before any work starts and names what is wrong.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def _train(args: argparse.Namespace) -> int:
+    from poem import experiment
+    from poem.pbt.loop import Trainer
+
+    if args.resume:
+        if args.config or args.set or args.preset:
+            print("poem train: --resume takes the run's own config.yaml; do not combine it with "
+                  "--preset/--config/--set", file=sys.stderr)
+            return 2
+        trainer = Trainer.resume(args.resume, quiet=args.quiet)
+    else:
+        cfg = experiment.resolve(args.preset or "laptop", args.config, args.set or [], args.seed)
+        out = Path(args.out) if args.out else _default_out(args.preset or "laptop", cfg.run.seed)
+        runs = max(1, args.runs)
+        if runs > 1:
+            return _train_many(cfg, out, runs, args.quiet)
+        trainer = Trainer.create(cfg, out, quiet=args.quiet)
+        print(f"poem train: preset {args.preset or 'laptop'}, run directory {out}",
+              file=sys.stderr)
+    summary = trainer.run()
+    _print_summary(summary)
+    return 0
+
+
+def _train_many(cfg, out: Path, runs: int, quiet: bool) -> int:
+    import dataclasses
+
+    from poem.pbt.loop import Trainer
+
+    for k in range(runs):
+        run_cfg = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=cfg.run.seed + k))
+        path = out / f"run-{k:03d}"
+        print(f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}) → {path}",
+              file=sys.stderr)
+        _print_summary(Trainer.create(run_cfg, path, quiet=quiet).run())
+    return 0
+
+
+def _default_out(preset: str, seed: int) -> Path:
+    import time
+
+    return Path("runs") / f"{preset}-seed{seed}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def _print_summary(s) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from poem.pbt.population import SubPopulation
+
+    t = Table(title=f"poem run {s.run_dir}")
+    t.add_column("agent", justify="right")
+    t.add_column("sub-population")
+    t.add_column("Elo", justify="right")
+    t.add_column("generation", justify="right")
+    t.add_column("frames", justify="right")
+    for a in sorted(s.population, key=lambda a: -a.rating):
+        t.add_row(str(a.id), str(a.subpop), f"{a.rating:.0f}", str(a.generation), f"{a.frames:,}")
+    c = Console(stderr=False)
+    c.print(t)
+    gap = ""
+    if s.best_improving is not None and s.best_fixed[0] >= 0:
+        gap = f", Elo gap best improving − best fixed = {s.best_improving[1] - s.best_fixed[1]:+.0f}"
+    c.print(f"{s.total_frames:,} frames in {s.wall_time:.0f} s ({s.frames_per_second:,.0f} "
+            f"frames/s), {s.matches:,} matches, {s.evolution_events} evolution events "
+            f"({s.inherited} inherited){gap}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from poem.experiment import PRESETS
+
+    p = argparse.ArgumentParser(prog="poem", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train a POEM population (default preset: laptop)")
+    t.add_argument("--preset", choices=PRESETS, default=None,
+                   help="scale preset (default laptop)")
+    t.add_argument("--config", help="YAML file merged over the preset")
+    t.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override one config value, e.g. --set league.n_matches=32")
+    t.add_argument("--out", help="run directory (default runs/<preset>-seed<N>-<time>)")
+    t.add_argument("--seed", type=int, help="root seed (run.seed)")
+    t.add_argument("--runs", type=int, default=1, help="train k seeded runs (seed, seed+1, …)")
+    t.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    t.add_argument("--quiet", action="store_true", help="no progress lines")
+    t.set_defaults(func=_train)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from poem.configtools import ConfigError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
+        print(f"poem {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"poem {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,233 @@
+"""The experiment config: one frozen dataclass composed of every part's config, plus presets.
+
+``poem train --preset laptop --set league.n_matches=32 --set sumo.max_steps=400`` resolves
+preset → ``--config FILE`` → ``--set`` overrides into one :class:`ExperimentConfig`, validated
+before any work starts, and saved resolved as ``config.yaml`` in the run directory.
+
+Presets (DESIGN.md "Scale presets"; scaled presets keep the paper's ratios: eligibility ≈ 5% of
+an agent's frame budget, recipient cooldown ≈ 0.2%):
+
+======== ============== ========================================================================
+preset   population     purpose
+======== ============== ========================================================================
+smoke    2 + 2          tests and CI, well under a minute
+laptop   8 + 8          the default of ``poem train``: the main job on a 2-core machine (≈1 h)
+paper    64 + 64        the paper's frame counts (eligibility 1e8, cooldown 4e6): clusters/GPUs
+======== ============== ========================================================================
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+from poem import configtools
+from poem.learner.config import LearnerConfig
+from poem.pbt.evolution import EvolutionConfig
+from poem.sim.arena import ArenaConfig, RewardConfig, SumoConfig
+from poem.sim.body import PhysicsConfig
+from poem.sim.rules import observation_size
+
+
+@dataclass(frozen=True)
+class HParamsConfig:
+    """Initial learner hyperparameters, the same for every agent (paper §3); PBT evolves them."""
+
+    actor_lr: float = 3e-4
+    """Adam learning rate of the policy."""
+    critic_lr: float = 3e-4
+    """Adam learning rate of the critic."""
+    entropy_cost: float = 1e-2
+    """Weight α of the entropy bonus of the SVG(0) actor loss."""
+    discount: float = 0.99
+    """Discount γ per control step."""
+    retrace_lambda: float = 0.95
+    """Retrace λ."""
+    target_update_period: float = 100
+    """Updates between copies of the online networks into the target networks."""
+
+
+@dataclass(frozen=True)
+class LeagueConfig:
+    """The population and its games (paper §2.1.2, Appendix 7)."""
+
+    n_body_fixed: int = 8
+    """Agents of the body-fixed sub-population (paper: 64)."""
+    n_body_improving: int = 8
+    """Agents of the body-improving sub-population (paper: 64)."""
+    n_matches: int = 16
+    """Matches played concurrently (one MatchBatch); each finished one is replaced at once."""
+    total_frames: int = 8_000_000
+    """Training budget: environment steps of all agents together (both sides of every match
+    count, so one control step of one match is 2 frames)."""
+    elo_k: float = 16.0
+    """Elo step size K (Algorithm 3)."""
+    initial_rating: float = 1000.0
+    """Elo rating every agent starts with."""
+    evolution_interval_frames: int = 50_000
+    """An evolution event (Algorithm 1) is run every time this many total frames have passed;
+    eligibility (``evolution``) decides who takes part."""
+    evolution: EvolutionConfig = field(default_factory=EvolutionConfig)
+    """Warm-up, eligibility, selection threshold, mutation (Appendix 7)."""
+
+    def __post_init__(self) -> None:
+        if self.n_body_fixed < 0 or self.n_body_improving < 0:
+            raise ValueError("league.n_body_fixed and league.n_body_improving must be >= 0")
+        if self.n_body_fixed + self.n_body_improving < 2:
+            raise ValueError(
+                "league: the population needs at least 2 agents "
+                f"(n_body_fixed={self.n_body_fixed}, n_body_improving={self.n_body_improving})"
+            )
+        if self.n_matches < 1:
+            raise ValueError(f"league.n_matches must be >= 1, got {self.n_matches}")
+        if self.total_frames < 1:
+            raise ValueError(f"league.total_frames must be >= 1, got {self.total_frames}")
+        if self.evolution_interval_frames < 1:
+            raise ValueError("league.evolution_interval_frames must be >= 1")
+        if not self.elo_k > 0:
+            raise ValueError(f"league.elo_k must be > 0, got {self.elo_k}")
+
+    @property
+    def n_agents(self) -> int:
+        return self.n_body_fixed + self.n_body_improving
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Bookkeeping of a run: seed, threads, checkpoints, logging."""
+
+    seed: int = 0
+    """Root seed; every random stream (bodies, match-making, episodes, replay, evolution,
+    network initialisation, acting) is split from it explicitly."""
+    physics_threads: int = 0
+    """Threads of the MatchBatch (0: all CPUs)."""
+    checkpoint_every_frames: int = 500_000
+    """Write an atomic checkpoint every this many total frames (and at the end)."""
+    keep_checkpoints: int = 3
+    """How many complete checkpoints to keep."""
+    save_replay: bool = False
+    """Include the replay buffers in checkpoints (large; without them a resumed run refills its
+    buffers from fresh experience)."""
+    log_every_frames: int = 20_000
+    """Log ratings, metrics and a population snapshot every this many total frames."""
+    progress_seconds: float = 10.0
+    """Seconds between progress lines on the terminal."""
+    backend: str = "serial"
+    """Executor: "serial" (in-process, deterministic; the default) or "ray" (optional extra)."""
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("serial", "ray"):
+            raise ValueError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
+        for name in ("checkpoint_every_frames", "log_every_frames", "keep_checkpoints"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"run.{name} must be >= 1, got {getattr(self, name)}")
+
+
+def _default_learner() -> LearnerConfig:
+    return LearnerConfig(obs_dim=observation_size(8, 4), act_dim=8, reward_scale=0.01)
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One POEM experiment: the game, the learner, the league and the run."""
+
+    sumo: SumoConfig = field(default_factory=SumoConfig)
+    learner: LearnerConfig = field(default_factory=_default_learner)
+    hparams: HParamsConfig = field(default_factory=HParamsConfig)
+    league: LeagueConfig = field(default_factory=LeagueConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+    def __post_init__(self) -> None:
+        expected = observation_size(8, 4)
+        if self.learner.obs_dim != expected or self.learner.act_dim != 8:
+            raise ValueError(
+                f"learner.obs_dim/act_dim must match the ant's observation and action sizes "
+                f"({expected}, 8), got ({self.learner.obs_dim}, {self.learner.act_dim})"
+            )
+
+
+def _paper_ratio_evolution(frames_per_agent: float, **kw: Any) -> EvolutionConfig:
+    """Eligibility ≈ 5% and recipient cooldown ≈ 0.2% of an agent's frame budget (paper)."""
+    return EvolutionConfig(
+        warmup_frames=kw.pop("warmup_frames", 0),
+        eligibility_frames=int(0.05 * frames_per_agent),
+        recipient_cooldown_frames=int(0.002 * frames_per_agent),
+        **kw,
+    )
+
+
+def preset(name: str) -> ExperimentConfig:
+    """The named preset (``smoke``, ``laptop``, ``paper``)."""
+    if name == "smoke":
+        return ExperimentConfig(
+            sumo=SumoConfig(max_steps=100),
+            learner=dataclasses.replace(
+                _default_learner(), actor_hidden=(32, 32), critic_hidden=(32, 32),
+                batch_size=16, replay_capacity=500, min_replay_size=8, samples_per_insert=4.0,
+            ),
+            league=LeagueConfig(
+                n_body_fixed=2, n_body_improving=2, n_matches=4, total_frames=6_000,
+                evolution_interval_frames=1_000,
+                evolution=EvolutionConfig(warmup_frames=1_000, eligibility_frames=600,
+                                          recipient_cooldown_frames=200),
+            ),
+            run=RunConfig(checkpoint_every_frames=2_000, log_every_frames=1_000,
+                          progress_seconds=5.0),
+        )
+    if name == "laptop":
+        total = 8_000_000
+        return ExperimentConfig(
+            league=LeagueConfig(
+                n_body_fixed=8, n_body_improving=8, n_matches=16, total_frames=total,
+                evolution_interval_frames=40_000,
+                evolution=_paper_ratio_evolution(total / 16, warmup_frames=total // 20),
+            ),
+        )
+    if name == "paper":
+        per_agent = 2e9
+        return ExperimentConfig(
+            league=LeagueConfig(
+                n_body_fixed=64, n_body_improving=64, n_matches=256,
+                total_frames=int(per_agent * 128), evolution_interval_frames=1_000_000,
+                evolution=EvolutionConfig(eligibility_frames=100_000_000,
+                                          recipient_cooldown_frames=4_000_000),
+            ),
+            run=RunConfig(checkpoint_every_frames=50_000_000, log_every_frames=5_000_000),
+        )
+    raise configtools.ConfigError(f"unknown preset {name!r}; presets: smoke, laptop, paper")
+
+
+PRESETS = ("smoke", "laptop", "paper")
+
+
+def resolve(preset_name: str = "laptop", config_file: str | None = None,
+            overrides: tuple[str, ...] | list[str] = (), seed: int | None = None
+            ) -> ExperimentConfig:
+    """preset → YAML file → ``key=value`` overrides → validated config."""
+    data = configtools.to_dict(preset(preset_name))
+    if config_file is not None:
+        data = configtools.merge(data, configtools.load_yaml(config_file))
+    data = configtools.apply_overrides(data, list(overrides))
+    if seed is not None:
+        data["run"]["seed"] = int(seed)
+    return from_dict(data)
+
+
+def from_dict(data: dict) -> ExperimentConfig:
+    return configtools.from_dict(ExperimentConfig, data)
+
+
+__all__ = [
+    "ArenaConfig",
+    "ExperimentConfig",
+    "HParamsConfig",
+    "LeagueConfig",
+    "PhysicsConfig",
+    "PRESETS",
+    "RewardConfig",
+    "RunConfig",
+    "from_dict",
+    "preset",
+    "resolve",
+]

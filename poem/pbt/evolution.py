@@ -1,0 +1,446 @@
+"""POEM's evolution step (paper §2.1.2, Algorithms 1, 2 and 4, Appendix 7). Pure: explicit rng.
+
+One *evolution event* (:func:`evolve`) does, for each sub-population separately:
+
+1. **Eligibility** (Appendix 7). Nothing is eligible while ``total_frames < warmup_frames``.
+   Afterwards an agent is an eligible *donor* when ``frames_since_inherit ≥ eligibility_frames``
+   (frames since the start of training or since it last received parameters, whichever is more
+   recent), and an eligible *recipient* when in addition ``frames_since_evolution ≥
+   recipient_cooldown_frames`` (frames since it was last examined as a recipient).
+2. **Pairing**. Every eligible recipient, in id order, is paired with a donor drawn uniformly
+   from the eligible donors of its own sub-population other than itself (none: not examined).
+3. **Selection**. With Elo win probability ``p = 1/(1+10^((r_j−r_i)/400))`` of recipient i
+   against donor j, i inherits iff ``p ≤ threshold`` (paper: 0.45, "45% or less").
+4. **Inheritance** (Algorithm 2). i takes j's network (the event says ``copy_network_from=j``;
+   the caller copies learner state), each hyperparameter from i or j by a coin flip
+   (``coin_bias`` = probability of keeping i's own value, the Bernoulli ``m`` of Algorithm 2),
+   and — in the body-improving sub-population only — j's body. Body-fixed agents never change
+   body.
+5. **Mutation**. Hyperparameters are multiplied by ``U(1−f, 1+f)`` (``f`` per name), rounded
+   for integer ones and clipped to optional bounds; the inherited body is mutated by
+   Algorithm 4 (:func:`poem.genotype.mutate`, ``U(1−m, 1+m)``, clipped to the ±10% caps).
+
+Documented readings where the paper is silent:
+
+* **Snapshot semantics.** All pairs are drawn, and every selection and inheritance reads, the
+  population as it was when the event began. An agent may be a recipient and, in the same
+  event, another recipient's donor: that recipient receives the donor's *pre-event* network,
+  body, hyperparameters and rating. The caller must therefore copy learner state
+  simultaneously (gather from the pre-event states, then scatter), e.g. with
+  ``recipients, donors = network_copies(events); params[recipients] = params[donors]``.
+* **Counters.** A recipient that inherits gets ``frames_since_inherit = 0`` and
+  ``frames_since_evolution = 0``; a recipient that was examined but not selected gets only
+  ``frames_since_evolution = 0`` — the paper's "involved in an evolutionary event" is read as
+  "examined as a recipient", so the cool-down paces how often an agent is *examined* and a
+  strong agent is not re-examined at every event. Being a donor resets nothing (it received
+  nothing). ``frames`` is never reset.
+* **Rating after inheritance** (``rating_on_inherit``). Default ``"donor"``: the recipient takes
+  the donor's rating. After the copy it plays with the donor's network and (up to a 1%
+  mutation) body, so the donor's rating is the best available estimate of its strength;
+  keeping its own low rating would make every opponent it now beats gain too little and lose
+  too much until the ratings catch up, and would make it look weak to selection. The cost is
+  that the sum of ratings is no longer conserved across events (Elo is relative, so only
+  differences matter). ``"keep"`` keeps the recipient's own rating (the rating system stays
+  zero-sum; its rating converges through play).
+* **Lineage.** The new version's ``generation = max(recipient's, donor's) + 1`` and
+  ``parents = (recipient id, donor id)``; each :class:`EvolutionEvent` records both
+  generations, so the genealogy over versions ``(id, generation)`` is the event log.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal, NamedTuple
+
+import numpy as np
+
+from poem.genotype import body_id, inherit, mutate
+from poem.pbt.elo import expected_score
+from poem.pbt.population import SUBPOPULATIONS, Agent, FrozenMap, Population, SubPopulation
+
+RatingOnInherit = Literal["donor", "keep"]
+RATING_ON_INHERIT: tuple[str, ...] = ("donor", "keep")
+
+DEFAULT_HPARAM_LOWER: Mapping[str, float] = FrozenMap(
+    {"discount": 0.0, "retrace_lambda": 0.0, "target_update_period": 1.0}
+)
+DEFAULT_HPARAM_UPPER: Mapping[str, float] = FrozenMap({"discount": 1.0, "retrace_lambda": 1.0})
+DEFAULT_INTEGER_HPARAMS: tuple[str, ...] = ("target_update_period",)
+
+
+def _frames(name: str, value: object) -> int:
+    """A non-negative whole number of frames; accepts ``1e8`` written as a float (YAML)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a whole number of frames >= 0, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0 and v == int(v)):
+        raise ValueError(f"{name} must be a whole number of frames >= 0, got {value!r}")
+    return int(v)
+
+
+@dataclass(frozen=True)
+class EvolutionConfig:
+    """Parameters of the evolution step (paper Appendix 7; defaults are the paper's values).
+
+    Frame counts are "frames processed for learning" as defined by the loop (see the learner
+    config); scaled presets keep the paper's ratios.
+    """
+
+    warmup_frames: int = 0
+    """No evolution while the run's ``total_frames`` is below this (paper: a warm-up period of
+    unspecified length; the eligibility rule below already delays the first event)."""
+    eligibility_frames: int = 100_000_000
+    """Frames an agent must have processed since the start or since it last received
+    parameters before it can be a donor or a recipient (paper: 1e8)."""
+    recipient_cooldown_frames: int = 4_000_000
+    """Frames a recipient must also have processed since it was last examined as a recipient
+    (paper: 4e6)."""
+    threshold: float = 0.45
+    """A recipient inherits iff its Elo win probability against the donor is ``≤ threshold``;
+    in (0, 1) (paper: 0.45)."""
+    body_mutation: float = 0.01
+    """Body mutation level m of Algorithm 4 (paper: 0.01), in [0, 1)."""
+    hparam_perturb: Mapping[str, float] = field(default_factory=FrozenMap)
+    """Per-hyperparameter perturbation factor f: the value is multiplied by ``U(1−f, 1+f)``;
+    in [0, 1). Names not listed use ``default_hparam_perturb``; 0 disables a name."""
+    default_hparam_perturb: float = 0.2
+    """Factor for hyperparameters not named in ``hparam_perturb`` (PBT's customary ±20%; the
+    paper does not give one)."""
+    hparam_lower: Mapping[str, float] = DEFAULT_HPARAM_LOWER
+    """Lower bounds (inclusive) applied after mutation, per name; unnamed: unbounded."""
+    hparam_upper: Mapping[str, float] = DEFAULT_HPARAM_UPPER
+    """Upper bounds (inclusive) applied after mutation, per name; unnamed: unbounded."""
+    integer_hparams: tuple[str, ...] = DEFAULT_INTEGER_HPARAMS
+    """Names rounded to the nearest whole number after perturbation (before clipping). A small
+    integer may then move by more than its factor, or not at all (1 × U(0.8, 1.2) stays 1)."""
+    coin_bias: float = 0.5
+    """Probability that a hyperparameter keeps the recipient's own value rather than the donor's
+    (Algorithm 2's ``m ~ B(p)``, the "possibly biased" coin), in [0, 1]."""
+    rating_on_inherit: RatingOnInherit = "donor"
+    """``"donor"``: an inheriting recipient takes the donor's rating; ``"keep"``: it keeps its
+    own. See the module docstring for the reasoning behind the default."""
+
+    def __post_init__(self) -> None:
+        for name in ("warmup_frames", "eligibility_frames", "recipient_cooldown_frames"):
+            object.__setattr__(self, name, _frames(name, getattr(self, name)))
+        if not (isinstance(self.threshold, (int, float)) and 0.0 < self.threshold < 1.0):
+            raise ValueError(f"threshold must be a probability in (0, 1), got {self.threshold!r}")
+        if not (isinstance(self.body_mutation, (int, float)) and 0.0 <= self.body_mutation < 1.0):
+            raise ValueError(f"body_mutation must be in [0, 1), got {self.body_mutation!r}")
+        if not (isinstance(self.coin_bias, (int, float)) and 0.0 <= self.coin_bias <= 1.0):
+            raise ValueError(f"coin_bias must be a probability in [0, 1], got {self.coin_bias!r}")
+        if not (
+            isinstance(self.default_hparam_perturb, (int, float))
+            and 0.0 <= self.default_hparam_perturb < 1.0
+        ):
+            raise ValueError(
+                f"default_hparam_perturb must be in [0, 1), got {self.default_hparam_perturb!r}"
+            )
+        for name in ("hparam_perturb", "hparam_lower", "hparam_upper"):
+            value = getattr(self, name)
+            if not isinstance(value, Mapping):
+                raise ValueError(f"{name} must be a mapping name -> number, got {value!r}")
+            try:
+                frozen = FrozenMap(value)
+            except ValueError as exc:
+                raise ValueError(f"{name}: {exc}") from None
+            object.__setattr__(self, name, frozen)
+        for key, f in self.hparam_perturb.items():
+            if not (math.isfinite(f) and 0.0 <= f < 1.0):
+                raise ValueError(f"hparam_perturb[{key!r}] must be in [0, 1), got {f!r}")
+        for key in set(self.hparam_lower) & set(self.hparam_upper):
+            if not self.hparam_lower[key] <= self.hparam_upper[key]:
+                raise ValueError(
+                    f"hparam bounds of {key!r}: lower {self.hparam_lower[key]!r} > "
+                    f"upper {self.hparam_upper[key]!r}"
+                )
+        if isinstance(self.integer_hparams, str) or not all(
+            isinstance(n, str) for n in self.integer_hparams
+        ):
+            raise ValueError(
+                f"integer_hparams must be a sequence of names, got {self.integer_hparams!r}"
+            )
+        object.__setattr__(self, "integer_hparams", tuple(self.integer_hparams))
+        if self.rating_on_inherit not in RATING_ON_INHERIT:
+            raise ValueError(
+                f"rating_on_inherit must be one of {RATING_ON_INHERIT}, "
+                f"got {self.rating_on_inherit!r}"
+            )
+        object.__setattr__(self, "threshold", float(self.threshold))
+        object.__setattr__(self, "body_mutation", float(self.body_mutation))
+        object.__setattr__(self, "coin_bias", float(self.coin_bias))
+        object.__setattr__(self, "default_hparam_perturb", float(self.default_hparam_perturb))
+
+    def perturb_factor(self, name: str) -> float:
+        return self.hparam_perturb.get(name, self.default_hparam_perturb)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain YAML/JSON-able values (mappings as dicts, tuples as lists)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, Mapping):
+                v = dict(v)
+            elif isinstance(v, tuple):
+                v = list(v)
+            out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> EvolutionConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError`` naming them."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"EvolutionConfig: unknown keys {unknown}; known: {sorted(known)}")
+        kwargs = dict(d)
+        if "integer_hparams" in kwargs:
+            kwargs["integer_hparams"] = tuple(kwargs["integer_hparams"])
+        return cls(**kwargs)
+
+
+# ---------------------------------------------------------------------- eligibility
+def in_warmup(cfg: EvolutionConfig, total_frames: int) -> bool:
+    """True while no evolution may happen (``total_frames < warmup_frames``)."""
+    return _frames("total_frames", total_frames) < cfg.warmup_frames
+
+
+def _is_donor(a: Agent, cfg: EvolutionConfig) -> bool:
+    return a.frames_since_inherit >= cfg.eligibility_frames
+
+
+def _is_recipient(a: Agent, cfg: EvolutionConfig) -> bool:
+    return _is_donor(a, cfg) and a.frames_since_evolution >= cfg.recipient_cooldown_frames
+
+
+def eligible_donors(
+    pop: Population,
+    cfg: EvolutionConfig,
+    total_frames: int,
+    subpop: SubPopulation | str | None = None,
+) -> np.ndarray:
+    """(n,) int64 ids of eligible donors (``frames_since_inherit ≥ eligibility_frames``), in id
+    order, optionally of one sub-population; empty during warm-up."""
+    if in_warmup(cfg, total_frames):
+        return np.zeros(0, dtype=np.int64)
+    agents = pop.agents if subpop is None else pop.by_subpop(subpop)
+    return np.asarray([a.id for a in agents if _is_donor(a, cfg)], dtype=np.int64)
+
+
+def eligible_recipients(
+    pop: Population,
+    cfg: EvolutionConfig,
+    total_frames: int,
+    subpop: SubPopulation | str | None = None,
+) -> np.ndarray:
+    """(n,) int64 ids of eligible recipients (donor rule and ``frames_since_evolution ≥
+    recipient_cooldown_frames``), in id order; empty during warm-up."""
+    if in_warmup(cfg, total_frames):
+        return np.zeros(0, dtype=np.int64)
+    agents = pop.agents if subpop is None else pop.by_subpop(subpop)
+    return np.asarray([a.id for a in agents if _is_recipient(a, cfg)], dtype=np.int64)
+
+
+class Pair(NamedTuple):
+    """A recipient and the donor it is compared with, from the same sub-population."""
+
+    recipient: int
+    donor: int
+    subpop: SubPopulation
+
+
+def pair_recipients_donors(
+    pop: Population, cfg: EvolutionConfig, rng: np.random.Generator, total_frames: int
+) -> list[Pair]:
+    """Pair every eligible recipient with a donor uniform over the eligible donors of its
+    sub-population other than itself (Appendix 7). Sub-populations in :data:`SUBPOPULATIONS`
+    order, recipients in id order, one ``rng.integers`` draw per pair; a recipient with no
+    possible donor is left out (not examined)."""
+    pairs: list[Pair] = []
+    for sp in SUBPOPULATIONS:
+        recipients = eligible_recipients(pop, cfg, total_frames, sp)
+        donors = eligible_donors(pop, cfg, total_frames, sp)
+        for r in recipients:
+            candidates = donors[donors != r]
+            if candidates.size == 0:
+                continue
+            d = candidates[int(rng.integers(candidates.size))]
+            pairs.append(Pair(int(r), int(d), sp))
+    return pairs
+
+
+# ---------------------------------------------------------------------- selection, inheritance
+def select(r_i: float, r_j: float, threshold: float) -> tuple[bool, float]:
+    """``(inherits, p)``: ``p`` is i's Elo win probability against j; inherits iff
+    ``p ≤ threshold`` (Appendix 7: "45% or less")."""
+    if not (0.0 < threshold < 1.0):
+        raise ValueError(f"threshold must be a probability in (0, 1), got {threshold!r}")
+    p = float(expected_score(r_i, r_j))
+    return p <= threshold, p
+
+
+def _coin(
+    h_i: Mapping[str, float], h_j: Mapping[str, float], rng: np.random.Generator, bias: float
+) -> tuple[FrozenMap, tuple[str, ...]]:
+    if set(h_i) != set(h_j):
+        raise ValueError(
+            f"recipient and donor hyperparameters differ in names: {sorted(set(h_i) ^ set(h_j))}"
+        )
+    if not (0.0 <= bias <= 1.0):
+        raise ValueError(f"coin bias must be a probability in [0, 1], got {bias!r}")
+    names = list(h_i)
+    keep = rng.random(len(names)) < bias
+    out = {n: (h_i[n] if k else h_j[n]) for n, k in zip(names, keep, strict=True)}
+    taken = tuple(n for n, k in zip(names, keep, strict=True) if not k)
+    return FrozenMap(out), taken
+
+
+def inherit_hparams(
+    h_i: Mapping[str, float], h_j: Mapping[str, float], rng: np.random.Generator, bias: float = 0.5
+) -> FrozenMap:
+    """Algorithm 2's hyperparameter cross-over: each name keeps the recipient's value ``h_i``
+    with probability ``bias`` and takes the donor's ``h_j`` otherwise (one ``rng.random`` draw
+    per name, in ``h_i``'s order). Both must have the same names."""
+    return _coin(h_i, h_j, rng, bias)[0]
+
+
+def mutate_hparams(
+    h: Mapping[str, float], cfg: EvolutionConfig, rng: np.random.Generator
+) -> FrozenMap:
+    """Multiply each hyperparameter by ``U(1−f, 1+f)``, ``f = cfg.perturb_factor(name)`` (one
+    draw per name, in ``h``'s order), round the integer ones, then clip to the bounds."""
+    names = list(h)
+    f = np.asarray([cfg.perturb_factor(n) for n in names], dtype=np.float64)
+    factors = rng.uniform(1.0 - f, 1.0 + f)
+    out: dict[str, float] = {}
+    for n, factor in zip(names, factors, strict=True):
+        v = h[n] * float(factor)
+        if n in cfg.integer_hparams:
+            v = float(math.floor(v + 0.5))
+        if n in cfg.hparam_lower:
+            v = max(v, cfg.hparam_lower[n])
+        if n in cfg.hparam_upper:
+            v = min(v, cfg.hparam_upper[n])
+        out[n] = v
+    return FrozenMap(out)
+
+
+# ---------------------------------------------------------------------- the event
+@dataclass(frozen=True)
+class EvolutionEvent:
+    """One recipient examined in an evolution event (selected or not).
+
+    Attributes:
+      total_frames: the run's frame clock when the event happened.
+      recipient, donor: agent ids; ``subpop`` their (common) sub-population.
+      win_prob: Elo win probability of the recipient against the donor (pre-event ratings).
+      selected: whether the recipient inherited (``win_prob ≤ threshold``).
+      recipient_rating, donor_rating: pre-event ratings; ``rating_after``: recipient's after.
+      recipient_generation, donor_generation: pre-event generations; ``generation_after``: the
+        recipient's after (unchanged when not selected).
+      hparams_before, hparams_after: the recipient's hyperparameters.
+      hparams_from_donor: names whose value the coin took from the donor (before mutation).
+      genotype_before, genotype_after: the recipient's mutable body parameters (vector order of
+        :class:`poem.genotype.Genotype`); ``body_before``/``body_after`` their body ids.
+    """
+
+    total_frames: int
+    recipient: int
+    donor: int
+    subpop: SubPopulation
+    win_prob: float
+    selected: bool
+    recipient_rating: float
+    donor_rating: float
+    rating_after: float
+    recipient_generation: int
+    donor_generation: int
+    generation_after: int
+    hparams_before: Mapping[str, float]
+    hparams_after: Mapping[str, float]
+    hparams_from_donor: tuple[str, ...]
+    genotype_before: tuple[float, ...]
+    genotype_after: tuple[float, ...]
+    body_before: str
+    body_after: str
+
+    @property
+    def copy_network_from(self) -> int | None:
+        """The agent whose (pre-event) learner state the recipient must copy, or None."""
+        return self.donor if self.selected else None
+
+
+def network_copies(events: Sequence[EvolutionEvent]) -> tuple[np.ndarray, np.ndarray]:
+    """``(recipients, donors)``, (n,) int64 each, of the selected events: apply as one
+    simultaneous gather/scatter of learner state, ``state[recipients] = state[donors]``."""
+    sel = [e for e in events if e.selected]
+    return (
+        np.asarray([e.recipient for e in sel], dtype=np.int64),
+        np.asarray([e.donor for e in sel], dtype=np.int64),
+    )
+
+
+def evolve(
+    pop: Population, cfg: EvolutionConfig, rng: np.random.Generator, total_frames: int
+) -> tuple[Population, list[EvolutionEvent]]:
+    """One evolution event (Algorithm 1 with Appendix 7; see the module docstring).
+
+    Returns the new population and one :class:`EvolutionEvent` per examined recipient, in the
+    order examined. Deterministic given ``rng``'s state: pairs are drawn first (in
+    :func:`pair_recipients_donors` order), then, per selected pair, the hyperparameter coins,
+    the hyperparameter factors and (body-improving only) the body factors.
+    """
+    total_frames = _frames("total_frames", total_frames)
+    pairs = pair_recipients_donors(pop, cfg, rng, total_frames)
+    agents = list(pop.agents)
+    events: list[EvolutionEvent] = []
+    for pair in pairs:
+        rec, don = pop[pair.recipient], pop[pair.donor]  # snapshot: pre-event state
+        selected, p = select(rec.rating, don.rating, cfg.threshold)
+        if selected:
+            hp_mixed, from_donor = _coin(rec.hparams, don.hparams, rng, cfg.coin_bias)
+            hp = mutate_hparams(hp_mixed, cfg, rng)
+            if pair.subpop == SubPopulation.BODY_IMPROVING:
+                genotype = mutate(inherit(rec.genotype, don.genotype), rng, cfg.body_mutation)
+            else:
+                genotype = rec.genotype
+            new = rec.replace(
+                genotype=genotype,
+                hparams=hp,
+                rating=don.rating if cfg.rating_on_inherit == "donor" else rec.rating,
+                frames_since_inherit=0,
+                frames_since_evolution=0,
+                generation=max(rec.generation, don.generation) + 1,
+                parents=(rec.id, don.id),
+            )
+        else:
+            from_donor = ()
+            new = rec.replace(frames_since_evolution=0)
+        agents[new.id] = new
+        events.append(
+            EvolutionEvent(
+                total_frames=total_frames,
+                recipient=rec.id,
+                donor=don.id,
+                subpop=pair.subpop,
+                win_prob=p,
+                selected=selected,
+                recipient_rating=rec.rating,
+                donor_rating=don.rating,
+                rating_after=new.rating,
+                recipient_generation=rec.generation,
+                donor_generation=don.generation,
+                generation_after=new.generation,
+                hparams_before=rec.hparams,
+                hparams_after=new.hparams,
+                hparams_from_donor=from_donor,
+                genotype_before=tuple(rec.genotype.to_vector().tolist()),
+                genotype_after=tuple(new.genotype.to_vector().tolist()),
+                body_before=body_id(rec.genotype),
+                body_after=body_id(new.genotype),
+            )
+        )
+    return (Population(tuple(agents)) if events else pop), events

@@ -1,0 +1,432 @@
+"""The POEM training loop (paper §2, Algorithms 1–4, Appendix 7).
+
+One iteration of :meth:`Trainer.run`:
+
+1. the executor acts with the current policy snapshot in every running match and advances one
+   control step (both sides' experience: 2 frames per match);
+2. each side's transition goes to its own agent's replay (decentralised learning) and its
+   observation to the agent's normaliser statistics; frame counters advance;
+3. finished matches update Elo (Algorithm 3; a physics blow-up is logged and not rated), are
+   logged, and their slots are refilled by random match-making (§2.1.2);
+4. the population learner runs every update the replay ratio (``learner.samples_per_insert``)
+   owes, as one vmapped call per round, and publishes a new policy snapshot;
+5. every ``league.evolution_interval_frames`` an evolution event (Algorithm 1) runs: eligible
+   recipient–donor pairs within each sub-population, selection at the Elo threshold, inheritance
+   of network (+ optimiser and normaliser) state, hyperparameters by coin, body parameters in
+   the body-improving sub-population only, then mutation;
+6. periodically ratings, metrics and population snapshots are logged, and checkpoints written.
+
+Determinism: one root seed (``run.seed``) is split by ``numpy.random.SeedSequence`` into the
+streams for bodies, match-making, episode seeds, replay sampling and evolution, and into the JAX
+key of network initialisation and acting. With the serial executor two runs of the same config
+and seed are identical.
+
+Resume: a checkpoint holds the learner state (optimiser state and normalisers included), the
+population, the ratings, every RNG state and counter, and (optionally) the replay. Matches that
+were running when it was written were never recorded; on resume they are abandoned, rows logged
+after the checkpoint are dropped, and fresh matches start — no match row is duplicated or lost.
+
+Inheritance keeps the recipient's replay buffer (the paper does not say; copying the donor's
+experience would cost memory bandwidth for little gain — off-policy Retrace corrects for the
+policy change, and bodies differ by at most a few percent after inheritance).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from poem import configtools
+from poem.experiment import ExperimentConfig
+from poem.genotype import body_id
+from poem.learner import checkpoint as learner_ckpt
+from poem.learner import svg0
+from poem.learner.config import HParams
+from poem.learner.replay import PopulationReplay
+from poem.pbt import elo
+from poem.pbt.evolution import evolve, network_copies
+from poem.pbt.matchmaking import sample_matches
+from poem.pbt.population import (
+    Population,
+    SubPopulation,
+    init_population,
+    population_from_dict,
+    population_to_dict,
+)
+from poem.runtime.executor import Executor, Experience, SerialExecutor
+from poem.sim import rules
+from poem.store.checkpoint import (
+    keep_last,
+    latest_checkpoint,
+    load_checkpoint,
+    rng_from_state,
+    save_checkpoint,
+)
+from poem.store.league import LeagueLog, MatchRow
+from poem.store.rundir import RunDir
+
+HPARAM_NAMES = HParams._fields
+STREAMS = ("bodies", "matchmaking", "episodes", "replay", "evolution")
+
+
+def hparams_arrays(pop: Population) -> HParams:
+    """The learner's per-agent hyperparameter arrays from the population's mappings."""
+    import jax.numpy as jnp
+
+    cols = {n: [a.hparams[n] for a in pop] for n in HPARAM_NAMES}
+    return HParams(
+        **{n: jnp.asarray(v, jnp.int32 if n == "target_update_period" else jnp.float32)
+           for n, v in cols.items()}
+    )
+
+
+@dataclass
+class Counters:
+    step: int = 0
+    total_frames: int = 0
+    next_match_id: int = 0
+    updates: int = 0
+    n_unstable: int = 0
+    n_events: int = 0
+    n_inherited: int = 0
+    next_evolution_at: int = 0
+    next_log_at: int = 0
+    next_checkpoint_at: int = 0
+
+
+@dataclass(frozen=True)
+class Summary:
+    """The outcome of a training run."""
+
+    run_dir: Path
+    total_frames: int
+    wall_time: float
+    frames_per_second: float
+    matches: int
+    evolution_events: int
+    inherited: int
+    best_fixed: tuple[int, float]
+    best_improving: tuple[int, float] | None
+    population: Population
+
+
+class Trainer:
+    """Runs (or resumes) one POEM experiment in a run directory; see the module docstring."""
+
+    def __init__(self, config: ExperimentConfig, run_dir: RunDir, *,
+                 executor: Executor | None = None, quiet: bool = False,
+                 max_frames: int | None = None):
+        self.config = config
+        self.run_dir = run_dir
+        self.quiet = quiet
+        self.max_frames = max_frames
+        lc = config.league
+        self.executor = executor or SerialExecutor(lc.n_matches, config.sumo,
+                                                   nthread=config.run.physics_threads)
+        seeds = np.random.SeedSequence(config.run.seed).spawn(len(STREAMS) + 1)
+        self.rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, seeds,
+                                                                        strict=False)}
+        jax_seed = int(seeds[-1].generate_state(1)[0])
+        key_init, self.key_act = jax.random.split(jax.random.key(jax_seed))
+        hp = {n: float(getattr(config.hparams, n)) for n in HPARAM_NAMES}
+        self.population = init_population(lc.n_body_fixed, lc.n_body_improving, hp,
+                                          self.rngs["bodies"], initial_rating=lc.initial_rating)
+        self.learner = svg0.init(key_init, config.learner, lc.n_agents,
+                                 hparams_arrays(self.population))
+        self.replay = PopulationReplay(lc.n_agents, config.learner)
+        self.counters = Counters(next_evolution_at=lc.evolution_interval_frames,
+                                 next_log_at=0,
+                                 next_checkpoint_at=config.run.checkpoint_every_frames)
+        self.league = LeagueLog(run_dir.league_path)
+        self.timings = {"physics": 0.0, "acting": 0.0, "replay": 0.0, "learning": 0.0,
+                        "league": 0.0, "checkpoint": 0.0}
+        self._metrics_acc: dict[str, list[float]] = {}
+        self._wall_offset = 0.0
+        self._hparams = hparams_arrays(self.population)
+        self._slot_agents = np.full((self.executor.n_matches, 2), -1, dtype=np.int64)
+        self._slot_bodies: list[tuple[str, str]] = [("", "")] * self.executor.n_matches
+
+    # ------------------------------------------------------------------ setup / resume
+    @classmethod
+    def create(cls, config: ExperimentConfig, out: str | os.PathLike, **kw: Any) -> Trainer:
+        run_dir = RunDir.create(out, configtools.to_dict(config))
+        return cls(config, run_dir, **kw)
+
+    @classmethod
+    def resume(cls, path: str | os.PathLike, **kw: Any) -> Trainer:
+        """Continue a run from its last complete checkpoint (or from the start if it has none)."""
+        run_dir = RunDir.open(path)
+        data = configtools.load_yaml(run_dir.config_path)
+        config = configtools.from_dict(ExperimentConfig, data)
+        trainer = cls(config, run_dir, **kw)
+        ckpt = latest_checkpoint(run_dir.checkpoints_dir)
+        if ckpt is None:
+            trainer.league.truncate_after(None, 0)
+            trainer._say(f"resume: no complete checkpoint in {run_dir.checkpoints_dir}; "
+                         "starting from the beginning")
+        else:
+            trainer._restore(ckpt)
+        return trainer
+
+    def _restore(self, path: Path) -> None:
+        ck = load_checkpoint(path)
+        p = ck.payload
+        with tempfile.TemporaryDirectory() as tmp:
+            f = Path(tmp) / "learner.npz"
+            f.write_bytes(p["learner"])
+            self.learner = learner_ckpt.load(f, self.config.learner)
+        self.population = population_from_dict(p["population"])
+        for name in STREAMS:
+            saved = p[f"rng_{name}"]
+            self.rngs[name] = saved if isinstance(saved, np.random.Generator) else (
+                rng_from_state(saved))
+        self.key_act = jax.random.wrap_key_data(np.asarray(p["key_act"], dtype=np.uint32))
+        c = p["counters"]
+        self.counters = Counters(**c)
+        if "replay" in p:
+            self.replay.load_state_dict(p["replay"])
+        self._wall_offset = float(ck.meta.get("wall_time", 0.0))
+        self._hparams = hparams_arrays(self.population)
+        last = self.counters.next_match_id - 1
+        dropped = self.league.truncate_after(last if last >= 0 else None,
+                                             self.counters.total_frames)
+        self._say(f"resume: from {path.name} at {self.counters.total_frames:,} frames "
+                  f"(match {last}); dropped rows written after it: {dropped}")
+
+    def _checkpoint(self) -> Path:
+        t0 = time.perf_counter()
+        c = self.counters
+        with tempfile.TemporaryDirectory() as tmp:
+            f = Path(tmp) / "learner.npz"
+            learner_ckpt.save(self.learner, f)
+            learner_bytes = f.read_bytes()
+        payload: dict[str, Any] = {
+            "learner": learner_bytes,
+            "population": population_to_dict(self.population),
+            "counters": dict(vars(c)),
+            "key_act": np.asarray(jax.random.key_data(self.key_act)),
+        }
+        for name in STREAMS:
+            payload[f"rng_{name}"] = self.rngs[name]
+        if self.config.run.save_replay:
+            payload["replay"] = self.replay.state_dict()
+        path = save_checkpoint(self.run_dir.checkpoints_dir, c.total_frames, payload,
+                               meta={"total_frames": c.total_frames,
+                                     "last_match_id": c.next_match_id - 1,
+                                     "wall_time": self._wall()},
+                               overwrite=True)
+        keep_last(self.run_dir.checkpoints_dir, self.config.run.keep_checkpoints)
+        self.timings["checkpoint"] += time.perf_counter() - t0
+        return path
+
+    # ------------------------------------------------------------------ the loop
+    def _wall(self) -> float:
+        return self._wall_offset + (time.time() - self._t_start)
+
+    def _say(self, msg: str) -> None:
+        if not self.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    def _fill(self, slots: np.ndarray) -> None:
+        """Random match-making (paper §2.1.2) for the free ``slots``."""
+        if len(slots) == 0:
+            return
+        pairs = sample_matches(len(self.population), len(slots), self.rngs["matchmaking"])
+        seeds = self.rngs["episodes"].integers(0, 2**31 - 1, size=len(slots))
+        genos = [(self.population[int(a)].genotype, self.population[int(b)].genotype)
+                 for a, b in pairs]
+        self.executor.start(slots, pairs, genos, seeds)
+        self._slot_agents[slots] = pairs
+        for s, (ga, gb) in zip(slots, genos, strict=True):
+            self._slot_bodies[int(s)] = (body_id(ga), body_id(gb))
+
+    def run(self) -> Summary:
+        cfg = self.config
+        c = self.counters
+        budget = cfg.league.total_frames if self.max_frames is None else min(
+            cfg.league.total_frames, self.max_frames)
+        self._t_start = time.time()
+        t_last_progress = time.perf_counter()
+        frames_at_start = c.total_frames
+        if c.total_frames == 0:
+            self.league.log_agents(self.population, 0)
+            self.league.log_ratings(0, self.population.ids(), self.population.ratings())
+        self._fill(np.arange(self.executor.n_matches))
+        policy = svg0.policy_params(self.learner)
+        try:
+            while c.total_frames < budget:
+                key = jax.random.fold_in(self.key_act, c.step)
+                t0 = time.perf_counter()
+                exp = self.executor.step(policy, key)
+                t1 = time.perf_counter()
+                self._learn_from(exp)
+                t2 = time.perf_counter()
+                self._finish_matches(exp)
+                t3 = time.perf_counter()
+                policy = self._train() or policy
+                t4 = time.perf_counter()
+                self.timings["replay"] += t2 - t1
+                self.timings["league"] += t3 - t2
+                self.timings["learning"] += t4 - t3
+                self.timings["physics"] = getattr(self.executor, "timings", {}).get(
+                    "physics", t1 - t0)
+                self.timings["acting"] = getattr(self.executor, "timings", {}).get("acting", 0.0)
+                c.step += 1
+                if c.total_frames >= c.next_evolution_at:
+                    self._evolve()
+                    c.next_evolution_at += cfg.league.evolution_interval_frames
+                if c.total_frames >= c.next_log_at:
+                    self._log(frames_at_start)
+                    c.next_log_at += cfg.run.log_every_frames
+                if c.total_frames >= c.next_checkpoint_at:
+                    self._checkpoint()
+                    c.next_checkpoint_at += cfg.run.checkpoint_every_frames
+                now = time.perf_counter()
+                if now - t_last_progress >= cfg.run.progress_seconds:
+                    t_last_progress = now
+                    self._progress(frames_at_start, budget)
+        finally:
+            self._log(frames_at_start)
+            self._checkpoint()
+        wall = time.time() - self._t_start
+        summary = self._summary(wall, frames_at_start)
+        self.league.close()
+        return summary
+
+    # ------------------------------------------------------------------ pieces
+    def _learn_from(self, exp: Experience) -> None:
+        self.replay.add(exp.stream_ids, exp.agent_ids, exp.obs, exp.action, exp.log_prob,
+                        exp.reward, exp.discount, exp.next_obs, exp.last)
+        self.learner = svg0.update_normalizer(self.learner, exp.agent_ids, exp.obs)
+        ids, counts = np.unique(exp.agent_ids, return_counts=True)
+        self.population = self.population.add_frames(ids, counts)
+        self.counters.total_frames += int(len(exp.agent_ids))
+        for name, v in exp.terms.items():
+            self._metrics_acc.setdefault(f"reward/{name}", []).append(float(np.mean(v)))
+
+    def _finish_matches(self, exp: Experience) -> None:
+        if len(exp.finished_slots) == 0:
+            return
+        c = self.counters
+        rows = []
+        ratings = self.population.ratings().copy()
+        for slot, res, why, length, ret in zip(exp.finished_slots, exp.outcome, exp.reason,
+                                               exp.length, exp.returns, strict=True):
+            a, b = (int(x) for x in self._slot_agents[slot])
+            ra, rb = ratings[a], ratings[b]
+            code = {rules.A_WINS: 1, rules.B_WINS: -1}.get(int(res), 0)
+            if why == rules.UNSTABLE:
+                c.n_unstable += 1
+                na, nb = ra, rb  # a physics fault says nothing about skill
+            else:
+                na, nb = elo.update_ratings(ra, rb, float(code > 0), float(code < 0),
+                                            self.config.league.elo_k)
+            ratings[a], ratings[b] = na, nb
+            body_a, body_b = self._slot_bodies[int(slot)]
+            rows.append(MatchRow(
+                id=c.next_match_id, step=c.step, total_frames=c.total_frames,
+                wall_time=time.time(), agent_a=a, agent_b=b, body_a=body_a, body_b=body_b,
+                outcome=code, reason=rules.REASON_NAMES[int(why)], length=int(length),
+                return_a=float(ret[0]), return_b=float(ret[1]), rating_a_before=float(ra),
+                rating_a_after=float(na), rating_b_before=float(rb), rating_b_after=float(nb)))
+            c.next_match_id += 1
+        self.population = self.population.with_ratings(ratings)
+        self.league.log_matches(rows)
+        self._fill(exp.finished_slots)
+
+    def _train(self) -> svg0.PolicyParams | None:
+        due = self.replay.updates_due()
+        if not due.any():
+            return None
+        while due.any():
+            batch = self.replay.sample(self.rngs["replay"], agents=due > 0)
+            self.learner, metrics = svg0.update(self.learner, batch, self._hparams)
+            self.counters.updates += int(np.sum(due > 0))
+            due = self.replay.updates_due()
+        m = jax.device_get(metrics)
+        ready = np.asarray(batch.ready)
+        for name in ("critic_loss", "actor_loss", "entropy", "q_mean"):
+            if hasattr(m, name):
+                vals = np.asarray(getattr(m, name))[ready]
+                if vals.size:
+                    self._metrics_acc.setdefault(f"learner/{name}", []).append(float(vals.mean()))
+        return svg0.policy_params(self.learner)
+
+    def _evolve(self) -> None:
+        c = self.counters
+        new_pop, events = evolve(self.population, self.config.league.evolution,
+                                 self.rngs["evolution"], c.total_frames)
+        if not events:
+            return
+        recipients, donors = network_copies(events)
+        if len(recipients):
+            self.learner = svg0.copy_agent(self.learner, donors, recipients)
+        self.population = new_pop
+        self._hparams = hparams_arrays(self.population)
+        self.league.log_events(events)
+        c.n_events += len(events)
+        c.n_inherited += len(recipients)
+
+    def _log(self, frames_at_start: int) -> None:
+        c = self.counters
+        pop = self.population
+        self.league.log_ratings(c.total_frames, pop.ids(), pop.ratings())
+        self.league.log_agents(pop, c.total_frames)
+        elapsed = max(self._wall() - self._wall_offset, 1e-9)
+        metrics = {k: float(np.mean(v)) for k, v in self._metrics_acc.items() if v}
+        metrics["throughput/frames_per_second"] = (c.total_frames - frames_at_start) / elapsed
+        metrics["throughput/updates"] = float(c.updates)
+        metrics["physics/unstable_matches"] = float(c.n_unstable)
+        for k, v in self.timings.items():
+            metrics[f"time/{k}"] = float(v)
+        self.league.log_metrics(c.total_frames, metrics, wall_time=self._wall())
+        self._metrics_acc = {}
+
+    def _best(self, subpop: SubPopulation) -> tuple[int, float] | None:
+        agents = self.population.by_subpop(subpop)
+        if not agents:
+            return None
+        best = max(agents, key=lambda a: a.rating)
+        return best.id, best.rating
+
+    def _progress(self, frames_at_start: int, budget: int) -> None:
+        c = self.counters
+        elapsed = max(time.time() - self._t_start, 1e-9)
+        fps = (c.total_frames - frames_at_start) / elapsed
+        eta = (budget - c.total_frames) / fps if fps > 0 else math.inf
+        bf = self._best(SubPopulation.BODY_FIXED)
+        bi = self._best(SubPopulation.BODY_IMPROVING)
+        fixed = f"fixed {bf[1]:.0f}" if bf else ""
+        improving = f" improving {bi[1]:.0f}" if bi else ""
+        self._say(
+            f"[poem] frames {c.total_frames:,}/{budget:,} ({100 * c.total_frames / budget:.1f}%)"
+            f" | {fps:,.0f} frames/s | ETA {_hms(eta)} | matches {c.next_match_id:,}"
+            f" | updates {c.updates:,} | best Elo {fixed}{improving}"
+            f" | evolution events {c.n_events} (inherited {c.n_inherited})"
+        )
+
+    def _summary(self, wall: float, frames_at_start: int) -> Summary:
+        c = self.counters
+        bf = self._best(SubPopulation.BODY_FIXED)
+        return Summary(
+            run_dir=self.run_dir.path, total_frames=c.total_frames, wall_time=wall,
+            frames_per_second=(c.total_frames - frames_at_start) / max(wall, 1e-9),
+            matches=c.next_match_id, evolution_events=c.n_events, inherited=c.n_inherited,
+            best_fixed=bf if bf else (-1, float("nan")),
+            best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population)
+
+
+def _hms(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "--:--:--"
+    s = int(seconds)
+    return f"{s // 3600:d}:{s % 3600 // 60:02d}:{s % 60:02d}"

@@ -1,0 +1,157 @@
+"""The run directory: one folder holds everything a run produced.
+
+Layout::
+
+    <run>/
+      config.yaml       the resolved experiment config (written once, at creation)
+      league.sqlite     the league log (:class:`poem.store.league.LeagueLog`), WAL mode
+      checkpoints/      atomic checkpoints (:mod:`poem.store.checkpoint`)
+      report/           plots, videos, the HTML report
+
+``RunDir.create`` refuses to reuse a non-empty directory (a run is never silently overwritten);
+``RunDir.open`` re-opens an existing run (for resume, evaluation, reports).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+CONFIG_NAME = "config.yaml"
+LEAGUE_NAME = "league.sqlite"
+CHECKPOINTS_NAME = "checkpoints"
+REPORT_NAME = "report"
+
+
+def plain(obj: Any, *, where: str = "config") -> Any:
+    """``obj`` as plain YAML/JSON data: mappings → dicts (string keys), tuples/lists → lists,
+    numpy scalars/arrays → Python numbers/lists, enums → values, paths → strings, dataclasses →
+    dicts of their fields. Anything else raises ``ValueError`` naming where it was found."""
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    if isinstance(obj, enum.Enum):
+        return plain(obj.value, where=where)
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, os.PathLike):
+        return os.fspath(obj)
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {
+            f.name: plain(getattr(obj, f.name), where=f"{where}.{f.name}")
+            for f in dataclasses.fields(obj)
+        }
+    if isinstance(obj, Mapping):
+        out: dict[str, Any] = {}
+        for k, v in obj.items():
+            if not isinstance(k, str):
+                raise ValueError(f"{where}: keys must be strings, got {k!r}")
+            out[k] = plain(v, where=f"{where}.{k}")
+        return out
+    if isinstance(obj, (list, tuple)):
+        return [plain(v, where=f"{where}[{i}]") for i, v in enumerate(obj)]
+    raise ValueError(
+        f"{where}: cannot store a {type(obj).__name__} in a config; expected numbers, strings, "
+        f"booleans, None, lists or mappings"
+    )
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file, fsync and rename (never half-written)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+@dataclass(frozen=True)
+class RunDir:
+    """An existing run directory and its resolved config (a plain dict, as in ``config.yaml``)."""
+
+    path: Path
+    config: Mapping[str, Any]
+
+    @classmethod
+    def create(cls, path: str | os.PathLike[str], config: Mapping[str, Any] | Any) -> RunDir:
+        """Create a new run at ``path`` and write ``config`` (a mapping or a dataclass) as YAML.
+
+        ``path`` may exist only as an empty directory; a non-empty one raises ``ValueError``
+        (use :meth:`open` to resume it, or choose another path).
+        """
+        p = Path(path)
+        if p.exists() and not p.is_dir():
+            raise ValueError(f"run directory {str(p)!r} exists and is not a directory")
+        if p.is_dir() and any(p.iterdir()):
+            raise ValueError(
+                f"run directory {str(p)!r} already exists and is not empty; refusing to overwrite "
+                f"a run (open it to resume, or choose a new path)"
+            )
+        data = plain(config)
+        if not isinstance(data, dict):
+            raise ValueError(
+                f"config must be a mapping or a dataclass, got {type(config).__name__}"
+            )
+        text = yaml.safe_dump(data, sort_keys=False, default_flow_style=False)
+        p.mkdir(parents=True, exist_ok=True)
+        (p / CHECKPOINTS_NAME).mkdir()
+        (p / REPORT_NAME).mkdir()
+        write_text_atomic(p / CONFIG_NAME, text)
+        return cls(p, data)
+
+    @classmethod
+    def open(cls, path: str | os.PathLike[str]) -> RunDir:
+        """Open an existing run; a missing directory or a missing/corrupt ``config.yaml`` raises
+        ``ValueError`` naming the path. Missing ``checkpoints/`` or ``report/`` are recreated."""
+        p = Path(path)
+        if not p.is_dir():
+            raise ValueError(f"run directory {str(p)!r} does not exist")
+        cfg_path = p / CONFIG_NAME
+        if not cfg_path.is_file():
+            raise ValueError(
+                f"{str(cfg_path)!r} is missing: {str(p)!r} is not a poem run directory"
+            )
+        try:
+            data = yaml.safe_load(cfg_path.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{str(cfg_path)!r} is not valid YAML ({exc})") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"{str(cfg_path)!r} must hold a mapping, got {type(data).__name__}")
+        (p / CHECKPOINTS_NAME).mkdir(exist_ok=True)
+        (p / REPORT_NAME).mkdir(exist_ok=True)
+        return cls(p, data)
+
+    @property
+    def config_path(self) -> Path:
+        return self.path / CONFIG_NAME
+
+    @property
+    def league_path(self) -> Path:
+        return self.path / LEAGUE_NAME
+
+    @property
+    def checkpoints_dir(self) -> Path:
+        return self.path / CHECKPOINTS_NAME
+
+    @property
+    def report_dir(self) -> Path:
+        return self.path / REPORT_NAME

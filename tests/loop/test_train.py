@@ -1,0 +1,149 @@
+"""End-to-end tests of `poem train` on the smoke preset (tiny budgets)."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from poem import experiment
+from poem.cli import main
+from poem.genotype import ant_genotype
+from poem.pbt.loop import Trainer
+from poem.pbt.population import SubPopulation
+from poem.store.checkpoint import latest_checkpoint
+
+
+def _smoke(**over):
+    sets = [f"{k}={v}" for k, v in over.items()]
+    return experiment.resolve("smoke", None, sets)
+
+
+def _matches(run):
+    con = sqlite3.connect(run / "league.sqlite")
+    rows = con.execute("select id, agent_a, agent_b, outcome, reason, length, "
+                       "rating_a_after, rating_b_after from matches order by id").fetchall()
+    con.close()
+    return rows
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "smoke"
+    trainer = Trainer.create(_smoke(), out, quiet=True)
+    summary = trainer.run()
+    return out, summary
+
+
+def test_smoke_run_database_and_checkpoint_are_consistent(smoke_run):
+    out, s = smoke_run
+    assert s.total_frames >= 6000 and s.matches > 0
+    rows = _matches(out)
+    assert [r[0] for r in rows] == list(range(s.matches))  # contiguous, no duplicates
+    assert all(r[1] != r[2] for r in rows)
+    # final ratings equal the last rating each agent got in the match log
+    last = {}
+    for r in rows:
+        last[r[1]], last[r[2]] = r[6], r[7]
+    for a in s.population:
+        if a.id in last and a.generation == 0:
+            assert a.rating == pytest.approx(last[a.id])
+    # zero-sum Elo over the log (unrated unstable matches change nothing)
+    assert sum(a.rating for a in s.population) == pytest.approx(1000.0 * len(s.population)) or \
+        s.inherited > 0
+    con = sqlite3.connect(out / "league.sqlite")
+    assert con.execute("pragma journal_mode").fetchone()[0] == "wal"
+    n_events = con.execute("select count(*) from evolution_events").fetchone()[0]
+    assert n_events == s.evolution_events > 0
+    con.close()
+    ck = latest_checkpoint(out / "checkpoints")
+    assert ck is not None and int(ck.name.split("-")[1]) == s.total_frames
+    # body-fixed agents never change body
+    for a in s.population.by_subpop(SubPopulation.BODY_FIXED):
+        assert a.genotype == ant_genotype()
+    # the resolved config is saved and loads back to the same config
+    from poem import configtools
+
+    cfg = configtools.from_dict(experiment.ExperimentConfig,
+                                configtools.load_yaml(out / "config.yaml"))
+    assert cfg == _smoke()
+
+
+def test_two_seeded_runs_are_identical(tmp_path):
+    cfg = _smoke(**{"league.total_frames": 2500})
+    s1 = Trainer.create(cfg, tmp_path / "a", quiet=True).run()
+    s2 = Trainer.create(cfg, tmp_path / "b", quiet=True).run()
+    assert _matches(tmp_path / "a") == _matches(tmp_path / "b")
+    assert np.array_equal(s1.population.ratings(), s2.population.ratings())
+    assert [a.genotype for a in s1.population] == [a.genotype for a in s2.population]
+    cfg3 = _smoke(**{"league.total_frames": 2500, "run.seed": 1})
+    Trainer.create(cfg3, tmp_path / "c", quiet=True).run()
+    assert _matches(tmp_path / "c") != _matches(tmp_path / "a")
+
+
+def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "poem.cli", "train", "--preset", "smoke", "--out", str(out),
+           "--quiet", "--set", "league.total_frames=40000", "--set",
+           "run.checkpoint_every_frames=1500"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        ck = latest_checkpoint(out / "checkpoints") if (out / "checkpoints").exists() else None
+        if ck is not None and int(ck.name.split("-")[1]) >= 3000:
+            break
+        time.sleep(0.2)
+    time.sleep(0.5)  # let it write matches past the checkpoint
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    before = _matches(out)
+    assert len(before) > 0
+    trainer = Trainer.resume(out, quiet=True, max_frames=trainer_budget(out))
+    resumed_from = trainer.counters.total_frames
+    resumed_matches = trainer.counters.next_match_id
+    agents_before = {a.id for a in trainer.population}
+    s = trainer.run()
+    rows = _matches(out)
+    ids = [r[0] for r in rows]
+    assert ids == list(range(len(ids)))  # no duplicate, no gap
+    assert s.total_frames > resumed_from
+    assert {a.id for a in s.population} == agents_before
+    # every match recorded before the checkpoint is still there, unchanged
+    kept = [r for r in before if r[0] < resumed_matches]
+    assert len(kept) == resumed_matches > 0
+    assert rows[: len(kept)] == kept
+
+
+def trainer_budget(out):
+    ck = latest_checkpoint(out / "checkpoints")
+    return int(ck.name.split("-")[1]) + 1500
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "league.bogus=1"], "league.bogus"),
+    (["--set", "league.n_matches=abc"], "league.n_matches"),
+    (["--set", "league.n_body_fixed=1", "--set", "league.n_body_improving=0"], "at least 2"),
+    (["--set", "league.evolution.threshold=1.5"], "threshold"),
+    (["--set", "nonsense"], "key.path=value"),
+])
+def test_bad_config_fails_before_any_work(tmp_path, capsys, args, message):
+    out = tmp_path / "never"
+    code = main(["train", "--preset", "smoke", "--out", str(out), *args])
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_missing_run_dir_for_resume(tmp_path, capsys):
+    assert main(["train", "--resume", str(tmp_path / "nope")]) == 2
+    assert "nope" in capsys.readouterr().err
+
+
+def test_refuses_to_overwrite_an_existing_run(smoke_run, capsys):
+    out, _ = smoke_run
+    assert main(["train", "--preset", "smoke", "--out", str(out)]) == 2

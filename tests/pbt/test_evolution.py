@@ -1,0 +1,320 @@
+"""Evolution (Algorithm 1, 2, 4; Appendix 7) on hand-made populations."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from poem.genotype import ant_genotype, mutate, sample_uniform
+from poem.pbt.evolution import (
+    EvolutionConfig,
+    eligible_donors,
+    eligible_recipients,
+    evolve,
+    in_warmup,
+    inherit_hparams,
+    mutate_hparams,
+    network_copies,
+    pair_recipients_donors,
+    select,
+)
+from poem.pbt.population import Agent, FrozenMap, Population, SubPopulation, init_population
+
+HP = {
+    "actor_lr": 3e-4,
+    "critic_lr": 1e-3,
+    "entropy_cost": 0.01,
+    "discount": 0.99,
+    "retrace_lambda": 0.95,
+    "target_update_period": 100.0,
+}
+CFG = EvolutionConfig(warmup_frames=1000, eligibility_frames=100, recipient_cooldown_frames=10)
+FIXED, IMPROVING = SubPopulation.BODY_FIXED, SubPopulation.BODY_IMPROVING
+
+
+def agent(k, subpop, rating=1000.0, since_inherit=1000, since_evolution=1000, seed=None, hp=HP):
+    ref = ant_genotype()
+    g = (
+        ref
+        if subpop == FIXED
+        else sample_uniform(ref, np.random.default_rng(k if seed is None else seed))
+    )
+    return Agent(
+        k,
+        subpop,
+        g,
+        hp,
+        rating,
+        frames=max(since_inherit, since_evolution),
+        frames_since_inherit=since_inherit,
+        frames_since_evolution=since_evolution,
+    )
+
+
+def four_by_four(ratings=(900, 1000, 1100, 1200, 900, 1000, 1100, 1200)):
+    return Population(
+        tuple(
+            agent(k, FIXED if k < 4 else IMPROVING, rating=float(r)) for k, r in enumerate(ratings)
+        )
+    )
+
+
+# ---------------------------------------------------------------------- eligibility
+def test_warmup_blocks_evolution():
+    pop = four_by_four()
+    assert in_warmup(CFG, 999) and not in_warmup(CFG, 1000)
+    assert eligible_donors(pop, CFG, 999).size == 0
+    assert eligible_recipients(pop, CFG, 999).size == 0
+    new, events = evolve(pop, CFG, np.random.default_rng(0), 999)
+    assert new == pop and events == []
+    assert len(evolve(pop, CFG, np.random.default_rng(0), 1000)[1]) == 8
+
+
+def test_eligibility_rules_and_cooldown():
+    pop = Population(
+        (
+            agent(0, FIXED, since_inherit=100, since_evolution=10),  # both
+            agent(1, FIXED, since_inherit=99, since_evolution=500),  # neither: too few frames
+            agent(2, FIXED, since_inherit=500, since_evolution=9),  # donor only: cooling down
+            agent(3, IMPROVING, since_inherit=100, since_evolution=100),
+        )
+    )
+    np.testing.assert_array_equal(eligible_donors(pop, CFG, 2000), [0, 2, 3])
+    np.testing.assert_array_equal(eligible_recipients(pop, CFG, 2000), [0, 3])
+    np.testing.assert_array_equal(eligible_donors(pop, CFG, 2000, FIXED), [0, 2])
+    np.testing.assert_array_equal(eligible_recipients(pop, CFG, 2000, IMPROVING), [3])
+    pairs = pair_recipients_donors(pop, CFG, np.random.default_rng(0), 2000)
+    # agent 0's only possible donor is 2; agent 3 has no other donor in its sub-population
+    assert [(p.recipient, p.donor, p.subpop) for p in pairs] == [(0, 2, FIXED)]
+
+
+def test_cooldown_prevents_reexamination():
+    pop = four_by_four()
+    pop, events = evolve(pop, CFG, np.random.default_rng(0), 2000)
+    assert len(events) == 8 and all(a.frames_since_evolution == 0 for a in pop)
+    _, events = evolve(pop, CFG, np.random.default_rng(1), 2000)
+    assert events == []  # everyone is cooling down (and the inheritors are not eligible donors)
+    pop = pop.add_frames(np.arange(8), 10)
+    _, events = evolve(pop, CFG, np.random.default_rng(1), 2000)
+    unselected = {a.id for a in pop if a.frames_since_inherit >= 100}
+    assert {e.recipient for e in events} == unselected
+
+
+def test_pairing_uniform_within_subpop_never_self():
+    pop = four_by_four()
+    counts = np.zeros((8, 8), dtype=np.int64)
+    rng = np.random.default_rng(0)
+    for _ in range(3000):
+        for p in pair_recipients_donors(pop, CFG, rng, 2000):
+            assert p.recipient != p.donor
+            assert pop[p.recipient].subpop == pop[p.donor].subpop == p.subpop
+            counts[p.recipient, p.donor] += 1
+    for r in range(8):
+        block = range(0, 4) if r < 4 else range(4, 8)
+        observed = [counts[r, d] for d in block if d != r]
+        assert sum(observed) == 3000
+        assert stats.chisquare(observed).pvalue > 1e-3
+
+
+# ---------------------------------------------------------------------- selection
+def rating_gap(p):
+    """r_j − r_i that gives i a win probability p."""
+    return 400.0 * math.log10(1.0 / p - 1.0)
+
+
+def test_select_threshold_boundary():
+    inherits, p = select(1000.0, 1000.0 + rating_gap(0.45), 0.45)
+    assert p == pytest.approx(0.45, abs=1e-12)
+    assert select(1000.0, 1000.0 + rating_gap(0.45), p)[0]  # p ≤ threshold inherits
+    inherits, p = select(1000.0, 1000.0 + rating_gap(0.4501), 0.45)
+    assert p == pytest.approx(0.4501, abs=1e-12) and not inherits
+    inherits, p = select(1000.0, 1000.0 + rating_gap(0.4499), 0.45)
+    assert inherits
+    assert select(1000.0, 1000.0, 0.45) == (False, 0.5)
+    with pytest.raises(ValueError, match="threshold"):
+        select(1000.0, 1000.0, 1.0)
+
+
+def test_selection_in_evolve_follows_win_probability():
+    pop = four_by_four()
+    _, events = evolve(pop, CFG, np.random.default_rng(3), 2000)
+    for e in events:
+        assert e.win_prob == pytest.approx(
+            1 / (1 + 10 ** ((pop[e.donor].rating - pop[e.recipient].rating) / 400))
+        )
+        assert e.selected == (e.win_prob <= 0.45)
+        assert e.copy_network_from == (e.donor if e.selected else None)
+
+
+# ---------------------------------------------------------------------- inheritance, mutation
+def test_hparam_coin_is_fair_binomial():
+    h_i = {f"h{k}": 1.0 for k in range(20)}
+    h_j = {f"h{k}": 2.0 for k in range(20)}
+    rng = np.random.default_rng(0)
+    kept = sum(
+        sum(v == 1.0 for v in inherit_hparams(h_i, h_j, rng, 0.5).values()) for _ in range(1000)
+    )
+    assert stats.binomtest(kept, 20_000, 0.5).pvalue > 1e-3
+    kept = sum(
+        sum(v == 1.0 for v in inherit_hparams(h_i, h_j, rng, 0.8).values()) for _ in range(500)
+    )
+    assert stats.binomtest(kept, 10_000, 0.8).pvalue > 1e-3
+    assert inherit_hparams(h_i, h_j, rng, 1.0) == h_i
+    assert inherit_hparams(h_i, h_j, rng, 0.0) == h_j
+    with pytest.raises(ValueError, match="differ in names"):
+        inherit_hparams({"a": 1.0}, {"b": 1.0}, rng)
+
+
+def test_hparams_move_by_at_most_their_factor_and_respect_bounds():
+    cfg = EvolutionConfig(hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0})
+    rng = np.random.default_rng(0)
+    hp = FrozenMap({**HP, "discount": 0.999, "target_update_period": 1.0})
+    ratios = {k: [] for k in hp}
+    for _ in range(2000):
+        out = mutate_hparams(hp, cfg, rng)
+        assert out["discount"] <= 1.0
+        assert out["retrace_lambda"] <= 1.0
+        assert out["target_update_period"] >= 1.0
+        assert float(out["target_update_period"]).is_integer()
+        for k in hp:
+            ratios[k].append(out[k] / hp[k])
+    assert min(ratios["actor_lr"]) >= 0.9 and max(ratios["actor_lr"]) <= 1.1
+    assert max(ratios["actor_lr"]) > 1.09 and min(ratios["actor_lr"]) < 0.91
+    assert set(ratios["entropy_cost"]) == {1.0}
+    assert min(ratios["critic_lr"]) >= 0.8 and max(ratios["critic_lr"]) <= 1.2
+    assert max(ratios["discount"]) == pytest.approx(1.0 / 0.999)  # clipped at 1
+    tup = mutate_hparams({"target_update_period": 100.0}, cfg, rng)["target_update_period"]
+    assert 80.0 <= tup <= 120.0 and tup.is_integer()
+
+
+def test_inherit_copies_donor_body_then_mutates_improving_only():
+    pop = four_by_four()
+    cfg = EvolutionConfig(eligibility_frames=100, recipient_cooldown_frames=10, body_mutation=0.01)
+    new, events = evolve(pop, cfg, np.random.default_rng(11), 2000)
+    ref = ant_genotype()
+    assert any(e.selected and e.subpop == FIXED for e in events)
+    assert any(e.selected and e.subpop == IMPROVING for e in events)
+    selected = {e.recipient for e in events if e.selected}
+    # a chain j -> i while j itself inherits: i must still get j's pre-event state
+    assert any(e.selected and e.donor in selected for e in events)
+    for e in events:
+        before = pop[e.recipient]
+        after = new[e.recipient]
+        donor_v = pop[e.donor].genotype.to_vector()  # pre-event donor (snapshot semantics)
+        assert np.array_equal(after.genotype.to_vector(), np.array(e.genotype_after))
+        if e.subpop == FIXED or not e.selected:
+            assert after.genotype == before.genotype
+            if e.subpop == FIXED:
+                assert after.genotype == ref
+        else:
+            v = after.genotype.to_vector()
+            assert np.all(np.abs(v - donor_v) <= 0.01 * np.abs(donor_v) + 1e-12)
+            assert not np.array_equal(v, donor_v)  # mutated
+        if e.selected:
+            for k, val in after.hparams.items():
+                source = pop[e.donor] if k in e.hparams_from_donor else before
+                # integer hparams may move by a rounding half-step more than the factor
+                tol = 0.5 / source.hparams[k] if k == "target_update_period" else 1e-12
+                assert abs(val / source.hparams[k] - 1) <= 0.2 + tol
+
+
+def test_counters_rating_and_lineage_after_event():
+    pop = Population(
+        (
+            agent(0, IMPROVING, rating=900.0),
+            agent(1, IMPROVING, rating=1200.0),
+        )
+    )
+    pop = pop.replace_agent(pop[1].replace(generation=3))
+    for mode, expected_rating in (("donor", 1200.0), ("keep", 900.0)):
+        cfg = EvolutionConfig(
+            eligibility_frames=100, recipient_cooldown_frames=10, rating_on_inherit=mode
+        )
+        new, events = evolve(pop, cfg, np.random.default_rng(0), 5000)
+        by_r = {e.recipient: e for e in events}
+        assert by_r[0].selected and not by_r[1].selected
+        a0, a1 = new[0], new[1]
+        assert a0.frames_since_inherit == 0 and a0.frames_since_evolution == 0
+        assert a0.frames == pop[0].frames  # never reset
+        assert a0.rating == expected_rating == by_r[0].rating_after
+        assert a0.generation == 4 == by_r[0].generation_after and a0.parents == (0, 1)
+        assert by_r[0].recipient_generation == 0 and by_r[0].donor_generation == 3
+        # examined but not selected: only the cool-down counter restarts
+        assert a1.frames_since_evolution == 0
+        assert a1.frames_since_inherit == pop[1].frames_since_inherit
+        assert a1.rating == 1200.0 and a1.generation == 3 and a1.parents == ()
+        assert by_r[0].hparams_before == pop[0].hparams and by_r[0].hparams_after == a0.hparams
+        assert by_r[0].body_before == pop[0].body_id and by_r[0].body_after == a0.body_id
+        recipients, donors = network_copies(events)
+        np.testing.assert_array_equal(recipients, [0])
+        np.testing.assert_array_equal(donors, [1])
+
+
+def test_body_fixed_never_changes_and_caps_hold_over_many_events():
+    rng = np.random.default_rng(0)
+    pop = init_population(4, 4, HP, rng)
+    cfg = EvolutionConfig(eligibility_frames=10, recipient_cooldown_frames=5, body_mutation=0.05)
+    ref = ant_genotype()
+    lo, hi = ref.bounds
+    n_selected = 0
+    for step in range(150):
+        pop = pop.add_frames(np.arange(8), 10)
+        # random game results so that ratings move around
+        r = pop.ratings() + rng.normal(0, 40, 8)
+        pop = pop.with_ratings(r)
+        pop, events = evolve(pop, cfg, rng, 10 * (step + 1))
+        n_selected += sum(e.selected for e in events)
+    assert n_selected > 100
+    for a in pop.by_subpop(FIXED):
+        assert a.genotype == ref
+    for a in pop.by_subpop(IMPROVING):
+        v = a.genotype.to_vector()
+        assert np.all(v >= lo - 1e-12) and np.all(v <= hi + 1e-12)
+    # many mutations pile up at the caps rather than crossing them
+    g = ref
+    for _ in range(2000):
+        g = mutate(g, rng, 0.05)
+    v = g.to_vector()
+    assert np.all(v >= lo) and np.all(v <= hi)
+
+
+def test_evolve_is_deterministic():
+    pop = four_by_four()
+    a = evolve(pop, CFG, np.random.default_rng(42), 2000)
+    b = evolve(pop, CFG, np.random.default_rng(42), 2000)
+    assert a == b
+    c = evolve(pop, CFG, np.random.default_rng(43), 2000)
+    assert c != a
+
+
+# ---------------------------------------------------------------------- config
+@pytest.mark.parametrize(
+    ("kwargs", "msg"),
+    [
+        ({"threshold": 0.0}, "threshold"),
+        ({"threshold": 1.0}, "threshold"),
+        ({"threshold": 1.5}, "threshold"),
+        ({"coin_bias": -0.1}, "coin_bias"),
+        ({"body_mutation": 1.0}, "body_mutation"),
+        ({"hparam_perturb": {"actor_lr": 1.0}}, "actor_lr"),
+        ({"hparam_lower": {"x": 2.0}, "hparam_upper": {"x": 1.0}}, "'x'"),
+        ({"rating_on_inherit": "reset"}, "rating_on_inherit"),
+        ({"eligibility_frames": -1}, "eligibility_frames"),
+        ({"warmup_frames": 1.5}, "warmup_frames"),
+    ],
+)
+def test_config_validation(kwargs, msg):
+    with pytest.raises(ValueError, match=msg):
+        EvolutionConfig(**kwargs)
+
+
+def test_config_defaults_are_the_papers_and_round_trip():
+    cfg = EvolutionConfig(eligibility_frames=1e8, hparam_perturb={"discount": 0.01})
+    assert cfg.eligibility_frames == 100_000_000 and isinstance(cfg.eligibility_frames, int)
+    assert cfg.recipient_cooldown_frames == 4_000_000
+    assert cfg.threshold == 0.45 and cfg.body_mutation == 0.01 and cfg.coin_bias == 0.5
+    assert EvolutionConfig.from_dict(cfg.to_dict()) == cfg
+    assert hash(cfg) == hash(EvolutionConfig.from_dict(cfg.to_dict()))
+    with pytest.raises(ValueError, match="unknown keys"):
+        EvolutionConfig.from_dict({"treshold": 0.4})
