@@ -1,0 +1,53 @@
+"""Figures, body pictures and match videos of POEM runs (paper Figs. 2, 4, 5, 6, 7).
+
+* :mod:`poem.viz.plots`  — matplotlib figures from plain arrays (Elo, body parameters, Shapley,
+  ablation curves, win rates); no run-directory I/O.
+* :mod:`poem.viz.bodies` — still pictures of genotypes from one fixed camera (sizes compare).
+* :mod:`poem.viz.video`  — record a match to MP4/GIF with a tracking camera; interactive viewer.
+* :mod:`poem.viz.gl`     — headless OpenGL (EGL) for MuJoCo's offscreen renderer.
+
+Names are imported lazily, so ``import poem.viz.gl`` (used by ``SumoEnv.render``) does not pull
+in matplotlib or the video writer.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "RenderingUnavailable": "gl",
+    "DisplayUnavailable": "gl",
+    "make_renderer": "gl",
+    "plot_elo": "plots",
+    "plot_elo_histogram": "plots",
+    "plot_body_parameters": "plots",
+    "plot_body_change": "plots",
+    "plot_shapley": "plots",
+    "plot_ablation": "plots",
+    "plot_win_rates": "plots",
+    "save_figure": "plots",
+    "render_body": "bodies",
+    "body_grid": "bodies",
+    "compare_bodies": "bodies",
+    "save_body_png": "bodies",
+    "save_png": "bodies",
+    "BodyCamera": "bodies",
+    "record_match": "video",
+    "watch_match": "video",
+    "MatchRecording": "video",
+    "TrackingCamera": "video",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'poem.viz' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"poem.viz.{module}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
