@@ -18,6 +18,7 @@ import numpy as np
 
 from poem.genotype import Genotype
 from poem.learner import svg0
+from poem.runtime.acting import act_grouped
 from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
 
@@ -95,9 +96,7 @@ class SerialExecutor:
         slots = np.flatnonzero(self.batch.active)
         rows_obs = self.obs[slots].reshape(-1, self.obs.shape[-1])
         rows_agents = self.agents[slots].reshape(-1)
-        action, log_prob = svg0.act(policy, rows_agents, rows_obs, key)
-        action = np.asarray(action)
-        log_prob = np.asarray(log_prob)
+        action, log_prob = act_grouped(policy, rows_agents, rows_obs, key)
         full = np.zeros((self.n_matches, 2, action.shape[-1]))
         full[slots] = action.reshape(len(slots), 2, -1)
         t1 = time.perf_counter()
