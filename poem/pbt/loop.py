@@ -158,6 +158,8 @@ class Trainer:
         self._metrics_acc: dict[str, list[float]] = {}
         self._wall_offset = 0.0
         self._hparams = hparams_arrays(self.population)
+        self._pending_policy: svg0.PolicyParams | None = None
+        self._learner_metrics: list[tuple[Any, Any]] = []
         self._slot_agents = np.full((self.executor.n_matches, 2), -1, dtype=np.int64)
         self._slot_bodies: list[tuple[str, str]] = [("", "")] * self.executor.n_matches
 
@@ -352,22 +354,39 @@ class Trainer:
         self._fill(exp.finished_slots)
 
     def _train(self) -> svg0.PolicyParams | None:
+        """Dispatch every update the replay ratio owes; return the policy to act with next.
+
+        JAX dispatches asynchronously, so the updates run on XLA's threads while the executor
+        keeps stepping physics (C threads, GIL released): learning and physics overlap. To
+        keep that overlap *and* determinism, acting uses the snapshot of the previous update
+        round (staleness of exactly one round, fixed by the step count, never by timing); the
+        snapshot of this round is promoted when the next round starts. Metrics stay on the
+        device until the next log.
+        """
         due = self.replay.updates_due()
         if not due.any():
             return None
+        promoted = self._pending_policy
         while due.any():
             batch = self.replay.sample(self.rngs["replay"], agents=due > 0)
             self.learner, metrics = svg0.update(self.learner, batch, self._hparams)
+            self._learner_metrics.append((metrics, batch.ready))
             self.counters.updates += int(np.sum(due > 0))
             due = self.replay.updates_due()
-        m = jax.device_get(metrics)
-        ready = np.asarray(batch.ready)
-        for name in ("critic_loss", "actor_loss", "entropy", "q_mean"):
-            if hasattr(m, name):
-                vals = np.asarray(getattr(m, name))[ready]
-                if vals.size:
-                    self._metrics_acc.setdefault(f"learner/{name}", []).append(float(vals.mean()))
-        return svg0.policy_params(self.learner)
+        self._pending_policy = svg0.policy_params(self.learner)
+        return promoted if promoted is not None else None
+
+    def _collect_learner_metrics(self) -> None:
+        for metrics, ready in self._learner_metrics:
+            m = jax.device_get(metrics)
+            ready = np.asarray(ready)
+            for name in ("critic_loss", "actor_loss", "entropy", "q_mean", "policy_scale"):
+                if hasattr(m, name):
+                    vals = np.asarray(getattr(m, name))[ready]
+                    if vals.size:
+                        self._metrics_acc.setdefault(f"learner/{name}", []).append(
+                            float(np.mean(vals)))
+        self._learner_metrics = []
 
     def _evolve(self) -> None:
         c = self.counters
@@ -385,6 +404,7 @@ class Trainer:
         c.n_inherited += len(recipients)
 
     def _log(self, frames_at_start: int) -> None:
+        self._collect_learner_metrics()
         c = self.counters
         pop = self.population
         self.league.log_ratings(c.total_frames, pop.ids(), pop.ratings())
