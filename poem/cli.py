@@ -80,6 +80,7 @@ def _print_summary(s) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from poem import cli_analysis
     from poem.experiment import PRESETS
 
     p = argparse.ArgumentParser(prog="poem", description=__doc__)
@@ -96,6 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
     t.add_argument("--quiet", action="store_true", help="no progress lines")
     t.set_defaults(func=_train)
+    cli_analysis.add_subcommands(sub)
     return p
 
 

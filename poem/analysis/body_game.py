@@ -1,0 +1,412 @@
+"""The body-change game of paper §3.2 and Appendix 8, played with real physics, and its Shapley
+analysis (``poem shapley``).
+
+Players are the mutable body parameters (25 for the ant). For a coalition S, the hybrid body
+b(S) takes the parameters in S from the evolved body b′ and the others from the original
+(body-fixed) ant b (:func:`poem.genotype.hybrid`). The value
+
+    v(S) = P(the evolved agent's controller in body b(S) beats the baseline agent)
+
+is estimated from m matches against a fixed baseline agent d — a fixed body and a fixed policy;
+by default the top-Elo body-fixed agent in the original body — with draws counted as ½
+(:data:`poem.analysis.evaluate.DRAW_VALUE`).
+
+Estimation choices (each documented where it is made):
+
+* **Common random numbers.** Every coalition is played on the SAME episode seeds (start poses;
+  with sampled actions also the same policy noise), with the same side alternation, so the
+  difference v(S ∪ {i}) − v(S) is not swamped by start-pose noise.
+* **Endpoints.** v(∅) and v(N) enter every Shapley estimate (and their noise is shared by all
+  samples); they get ``endpoint_episodes`` (default 4m) matches instead of m.
+* **Zero-contribution players.** A parameter whose evolved value equals its original value
+  (e.g. the ant's y-rotations, which are 0 and stay 0 under multiplicative mutation) is a null
+  player: b(S) does not depend on it, so φ_i = 0 exactly. The game is reduced to the changed
+  players, estimated there, and mapped back with φ_i = 0, stderr 0 for the others.
+* **Batching.** All matches of all coalitions of one call of the value function are played in
+  one refilling MatchBatch (chunks of ``batch_size`` concurrent matches).
+* **Caching and resume.** Each coalition's result is written to the run's SQLite ``coalitions``
+  table as soon as its m matches are done, under a key made of the coalition bits, the agent
+  and baseline ids, the checkpoint, the number of episodes, the seed and the action mode. An
+  interrupted ``poem shapley`` run again with the same arguments draws the same permutations
+  and simulates only the coalitions that were not finished.
+* **Honest error bars.** ``noise_std`` of :func:`poem.analysis.shapley.estimate_shapley` is the
+  binomial standard deviation of the endpoint estimates, √(p̃(1 − p̃)/m_e) with the Laplace
+  estimate p̃ = (m_e·v + 1)/(m_e + 2) (never 0, even when every endpoint match was won), the
+  larger of v(∅)'s and v(N)'s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from poem.analysis.evaluate import (
+    DEFAULT_BATCH,
+    DRAW_VALUE,
+    MatchSpec,
+    episode_seeds,
+    play_matches,
+    progress_bar,
+)
+from poem.analysis.runs import RunAgents
+from poem.analysis.shapley import METHODS, ShapleyResult, estimate_shapley
+from poem.genotype import Genotype, hybrid, relative_change
+from poem.pbt.population import SubPopulation
+from poem.sim import rules
+from poem.store.league import LeagueLog
+
+SHAPLEY_NAME = "shapley.json"
+KEY_VERSION = "bodygame-v1"
+
+SHAPLEY_KEYS: tuple[str, ...] = (
+    "values", "stderr", "ci_low", "ci_high", "names", "players", "ranking", "evaluations",
+    "n_samples", "episodes", "endpoint_episodes", "settings", "v_empty", "v_full", "noise_std",
+    "matches_simulated", "matches_cached", "relative_change", "run", "checkpoint",
+)
+"""The top-level keys of ``shapley.json``."""
+
+
+@dataclass(frozen=True)
+class CoalitionResult:
+    """The matches of one coalition's hybrid body against the baseline, from its side."""
+
+    wins: int
+    draws: int
+    losses: int
+    reasons: dict[str, int]
+
+    @property
+    def n(self) -> int:
+        return self.wins + self.draws + self.losses
+
+    @property
+    def value(self) -> float:
+        """The win-rate estimate of v(S) (draws ½)."""
+        return (self.wins + DRAW_VALUE * self.draws) / self.n
+
+
+class BodyGame:
+    """The body-change game of one run: see the module docstring.
+
+    Args:
+      run: the run's agents.
+      agent_id: the evolved agent (controller and evolved body); default the top-Elo
+        body-improving agent.
+      baseline_id: the baseline agent, playing in its own body; default the top-Elo body-fixed
+        agent.
+      episodes: m, matches per coalition.
+      endpoint_episodes: matches for v(∅) and v(N) (default 4m; at least m).
+      seed: root of the episode seeds (the same for every coalition).
+      deterministic: mean actions (default) or sampled actions.
+      batch_size: concurrent matches per MatchBatch.
+      cache: the run's league log for the ``coalitions`` cache (default: open the run's
+        ``league.sqlite``); ``False`` for no cache.
+      quiet: no progress bar.
+
+    Counters (for tests and reports): ``matches_simulated``, ``coalitions_simulated``,
+    ``coalitions_cached`` (answered from the cache) over the game's lifetime.
+    """
+
+    def __init__(
+        self,
+        run: RunAgents,
+        agent_id: int | None = None,
+        baseline_id: int | None = None,
+        *,
+        episodes: int = 64,
+        endpoint_episodes: int | None = None,
+        seed: int = 0,
+        deterministic: bool = True,
+        batch_size: int = DEFAULT_BATCH,
+        cache: LeagueLog | bool = True,
+        quiet: bool = True,
+        description: str = "coalitions",
+    ) -> None:
+        if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or (
+            episodes < 1
+        ):
+            raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+        if endpoint_episodes is None:
+            endpoint_episodes = 4 * int(episodes)
+        if endpoint_episodes < episodes:
+            raise ValueError(
+                f"endpoint_episodes ({endpoint_episodes}) must be >= episodes ({episodes})"
+            )
+        self.run = run
+        agent = (run.top(SubPopulation.BODY_IMPROVING) if agent_id is None
+                 else run.agent(agent_id))
+        baseline = (run.top(SubPopulation.BODY_FIXED) if baseline_id is None
+                    else run.agent(baseline_id))
+        self.agent, self.baseline = agent, baseline
+        self.original: Genotype = run.original_body()
+        self.evolved: Genotype = agent.genotype
+        if not self.original.same_graph(self.evolved):
+            raise ValueError(f"agent {agent.id}'s body does not have the original body's graph")
+        self.names: tuple[str, ...] = self.evolved.parameter_names
+        self.changed = self.evolved.to_vector() != self.original.to_vector()  # bool[n]
+        self.players = np.flatnonzero(self.changed)
+        self.episodes = int(episodes)
+        self.endpoint_episodes = int(endpoint_episodes)
+        self.seed = int(seed)
+        self.deterministic = bool(deterministic)
+        self.batch_size = int(batch_size)
+        self.seeds = episode_seeds(self.seed, self.endpoint_episodes, stream=1)
+        self.quiet = quiet
+        self.description = description
+        self._own_cache = False
+        if cache is True:
+            self.cache: LeagueLog | None = LeagueLog(run.run_dir.league_path)
+            self._own_cache = True
+        elif cache is False:
+            self.cache = None
+        else:
+            self.cache = cache
+        self._memory: dict[str, CoalitionResult] = {}
+        self.matches_simulated = 0
+        self.coalitions_simulated = 0
+        self.coalitions_cached = 0
+
+    def close(self) -> None:
+        if self._own_cache and self.cache is not None:
+            self.cache.close()
+            self.cache = None
+
+    def __enter__(self) -> BodyGame:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ the game
+    @property
+    def n_players(self) -> int:
+        """All mutable parameters (25 for the ant)."""
+        return len(self.names)
+
+    @property
+    def n_changed(self) -> int:
+        """Players whose evolved value differs from the original one."""
+        return int(self.players.size)
+
+    def body(self, coalition: np.ndarray) -> Genotype:
+        """The hybrid body b(S) of a coalition bool[n_players]."""
+        return hybrid(self.original, self.evolved, np.asarray(coalition, bool) & self.changed)
+
+    def expand(self, reduced: np.ndarray) -> np.ndarray:
+        """Coalitions of the reduced game, bool[k, n_changed], as bool[k, n_players]."""
+        reduced = np.asarray(reduced, bool)
+        if reduced.ndim != 2 or reduced.shape[1] != self.n_changed:
+            raise ValueError(
+                f"reduced coalitions must have shape (k, {self.n_changed}), got {reduced.shape}"
+            )
+        full = np.zeros((reduced.shape[0], self.n_players), bool)
+        full[:, self.players] = reduced
+        return full
+
+    def episodes_of(self, coalition: np.ndarray) -> int:
+        """m, or ``endpoint_episodes`` for ∅ and N (of the changed players)."""
+        c = np.asarray(coalition, bool) & self.changed
+        return self.endpoint_episodes if (not c.any() or c.sum() == self.n_changed) else (
+            self.episodes)
+
+    def key(self, coalition: np.ndarray) -> str:
+        """The cache key of a coalition (bits of the changed players it holds, 1 per player)."""
+        c = np.asarray(coalition, bool) & self.changed
+        bits = "".join("1" if b else "0" for b in c)
+        return (f"{KEY_VERSION}|ckpt={self.run.checkpoint.name}|agent={self.agent.id}"
+                f"|baseline={self.baseline.id}|episodes={self.episodes_of(c)}|seed={self.seed}"
+                f"|deterministic={int(self.deterministic)}|bits={bits}")
+
+    def results(self, coalitions: np.ndarray) -> list[CoalitionResult]:
+        """The match results of coalitions bool[k, n_players], simulating only those that are
+        in neither the cache nor this game's memory (each distinct hybrid body once)."""
+        rows = np.asarray(coalitions)
+        if rows.ndim != 2 or rows.shape[1] != self.n_players:
+            raise ValueError(
+                f"coalitions must have shape (k, {self.n_players}), got {rows.shape}"
+            )
+        rows = rows.astype(bool)
+        keys = [self.key(r) for r in rows]
+        missing: dict[str, np.ndarray] = {}
+        for k, r in zip(keys, rows, strict=True):
+            if k in self._memory or k in missing:
+                continue
+            hit = self.cache.get_coalition(k) if self.cache is not None else None
+            if hit is not None and "wins" in hit.meta:
+                m = hit.meta
+                self._memory[k] = CoalitionResult(int(m["wins"]), int(m["draws"]),
+                                                  int(m["losses"]), dict(m.get("reasons", {})))
+                self.coalitions_cached += 1
+            else:
+                missing[k] = r
+        if missing:
+            self._simulate(missing)
+        return [self._memory[k] for k in keys]
+
+    def _simulate(self, missing: dict[str, np.ndarray]) -> None:
+        specs: list[MatchSpec] = []
+        owner: list[tuple[str, bool]] = []  # (key, hybrid on side a)
+        for k, r in missing.items():
+            body = self.body(r)
+            for j in range(self.episodes_of(r)):
+                s = int(self.seeds[j])
+                if j % 2 == 0:
+                    specs.append(MatchSpec(self.agent.id, self.baseline.id, body,
+                                           self.baseline.genotype, s))
+                else:
+                    specs.append(MatchSpec(self.baseline.id, self.agent.id,
+                                           self.baseline.genotype, body, s))
+                owner.append((k, j % 2 == 0))
+        todo = {k: self.episodes_of(r) for k, r in missing.items()}
+        acc: dict[str, list[Any]] = {k: [0, 0, 0, {}] for k in missing}
+
+        def on_result(i: int, outcome: int, reason: int, length: int) -> None:
+            k, side_a = owner[i]
+            a = acc[k]
+            won = outcome == (rules.A_WINS if side_a else rules.B_WINS)
+            lost = outcome == (rules.B_WINS if side_a else rules.A_WINS)
+            a[0 if won else 2 if lost else 1] += 1
+            name = rules.REASON_NAMES[reason]
+            a[3][name] = a[3].get(name, 0) + 1
+            self.matches_simulated += 1
+            todo[k] -= 1
+            if todo[k] == 0:
+                res = CoalitionResult(a[0], a[1], a[2], dict(sorted(a[3].items())))
+                self._memory[k] = res
+                self.coalitions_simulated += 1
+                if self.cache is not None:
+                    self.cache.put_coalition(k, res.value, res.n, {
+                        "wins": res.wins, "draws": res.draws, "losses": res.losses,
+                        "reasons": res.reasons, "agent": self.agent.id,
+                        "baseline": self.baseline.id,
+                        "coalition": [self.names[i] for i in np.flatnonzero(missing[k])
+                                      if self.changed[i]],
+                    })
+
+        with progress_bar(len(specs), f"{self.description} ({len(missing)})",
+                          self.quiet) as advance:
+            play_matches(self.run, specs, deterministic=self.deterministic,
+                         batch_size=self.batch_size, on_result=on_result, progress=advance)
+
+    def value_fn(self, coalitions: np.ndarray) -> np.ndarray:
+        """v(S) for coalitions bool[k, n_players] → float[k] (win rates, draws ½)."""
+        return np.array([r.value for r in self.results(coalitions)], dtype=np.float64)
+
+    def reduced_value_fn(self, coalitions: np.ndarray) -> np.ndarray:
+        """v for coalitions of the reduced game bool[k, n_changed] → float[k]."""
+        return self.value_fn(self.expand(coalitions))
+
+
+# --------------------------------------------------------------------------------------------
+# the Shapley analysis
+
+
+def binomial_std(value: float, n: int) -> float:
+    """√(p̃(1 − p̃)/n) with the Laplace estimate p̃ = (n·value + 1)/(n + 2) (> 0 always)."""
+    p = (n * value + 1.0) / (n + 2.0)
+    return math.sqrt(p * (1.0 - p) / n)
+
+
+@dataclass(frozen=True)
+class ShapleyAnalysis:
+    """Shapley values of all ``n_players`` parameters (0 for unchanged ones) of one game."""
+
+    result: ShapleyResult  # of the reduced game (changed players)
+    values: np.ndarray  # (n_players,)
+    stderr: np.ndarray  # (n_players,)
+    ci_low: np.ndarray  # (n_players,) 95%
+    ci_high: np.ndarray
+    names: tuple[str, ...]
+    players: tuple[str, ...]  # the changed parameters
+    noise_std: float
+    settings: dict[str, Any]
+    matches_simulated: int  # by this analysis
+    matches_cached: int  # matches of coalition rows answered without simulating (cache/repeat)
+    relative_change: np.ndarray
+
+    def ranking(self) -> list[str]:
+        """Parameter names by descending Shapley value (stable)."""
+        return [self.names[i] for i in np.argsort(-self.values, kind="stable")]
+
+    def to_dict(self, run: RunAgents) -> dict[str, Any]:
+        r = self.result
+        return {
+            "values": _floats(self.values),
+            "stderr": _floats(self.stderr),
+            "ci_low": _floats(self.ci_low),
+            "ci_high": _floats(self.ci_high),
+            "names": list(self.names),
+            "players": list(self.players),
+            "ranking": self.ranking(),
+            "evaluations": r.n_evaluations,
+            "n_samples": r.n_samples,
+            "episodes": self.settings["episodes"],
+            "endpoint_episodes": self.settings["endpoint_episodes"],
+            "settings": self.settings,
+            "v_empty": r.value_empty,
+            "v_full": r.value_full,
+            "noise_std": self.noise_std,
+            "matches_simulated": self.matches_simulated,
+            "matches_cached": self.matches_cached,
+            "relative_change": self.relative_change.tolist(),
+            "run": str(run.path),
+            "checkpoint": run.checkpoint.name,
+        }
+
+
+def _floats(x: np.ndarray) -> list[float | None]:
+    """A JSON-safe list: non-finite entries (an infinite stderr of a single sample) → None."""
+    return [float(v) if math.isfinite(v) else None for v in np.asarray(x, np.float64)]
+
+
+def shapley_analysis(game: BodyGame, *, budget: int = 1000, method: str = "antithetic",
+                     seed: int = 0) -> ShapleyAnalysis:
+    """Estimate the Shapley values of ``game`` with at most ``budget`` coalition evaluations.
+
+    v(∅) and v(N) are evaluated first (their binomial noise gives ``noise_std``); then
+    :func:`poem.analysis.shapley.estimate_shapley` runs on the reduced game (changed players
+    only), its first rows being answered from the game's memory.
+
+    Raises ``ValueError`` when no parameter changed (nothing to attribute) or for a bad
+    method/budget (named).
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    n = game.n_changed
+    if n == 0:
+        raise ValueError(
+            f"agent {game.agent.id} has the original body (no parameter changed): there are no "
+            f"body changes to attribute; pick a body-improving agent with --agent"
+        )
+    before_sim = game.matches_simulated
+    ends = np.zeros((2, n), bool)
+    ends[1] = True
+    v_ends = game.reduced_value_fn(ends)
+    noise = max(binomial_std(float(v), game.endpoint_episodes) for v in v_ends)
+    res = estimate_shapley(game.reduced_value_fn, n, budget=int(budget), method=method,
+                           seed=int(seed), noise_std=noise)
+    values = np.zeros(game.n_players)
+    stderr = np.zeros(game.n_players)
+    values[game.players] = res.values
+    stderr[game.players] = res.stderr
+    lo_r, hi_r = res.interval(0.95)
+    lo, hi = values.copy(), values.copy()
+    lo[game.players], hi[game.players] = lo_r, hi_r
+    settings = {
+        "agent": game.agent.id, "baseline": game.baseline.id, "method": method,
+        "budget": int(budget), "seed": int(seed), "episode_seed": game.seed,
+        "episodes": game.episodes, "endpoint_episodes": game.endpoint_episodes,
+        "deterministic": game.deterministic, "draw_value": DRAW_VALUE,
+    }
+    # every coalition row the estimator used, with its number of matches
+    rows_matches = 2 * game.endpoint_episodes + (res.n_evaluations - 2) * game.episodes
+    simulated = game.matches_simulated - before_sim
+    return ShapleyAnalysis(
+        result=res, values=values, stderr=stderr, ci_low=lo, ci_high=hi, names=game.names,
+        players=tuple(game.names[i] for i in game.players), noise_std=noise, settings=settings,
+        matches_simulated=simulated, matches_cached=max(rows_matches - simulated, 0),
+        relative_change=relative_change(game.evolved, game.original),
+    )

@@ -1,0 +1,484 @@
+"""Head-to-head evaluation of a run's agents (paper §3.1) and the batched match engine.
+
+The engine, :func:`play_matches`, plays a list of :class:`MatchSpec` (two controllers, two
+bodies, one episode seed each) in one refilling :class:`poem.sim.batch.MatchBatch`: every
+control step acts for all slots in one jitted call and steps all running matches in one C call;
+a finished slot takes the next match at once. The outcome of a match depends only on its spec
+(bodies, controllers, seed) — not on which matches share the batch — so results are
+reproducible and common random numbers hold across match-ups that share seeds.
+
+Protocol of a head-to-head (:func:`head_to_head`, :func:`head_to_heads`) between X and Y:
+
+* M matches with fixed episode seeds (:func:`episode_seeds`; the same M seeds for every
+  match-up of one evaluation, so match-ups are compared on the same start poses);
+* sides alternate: X plays side a in matches 0, 2, 4, … and side b in the others, which
+  removes any side bias (⌈M/2⌉ matches on side a);
+* deterministic mean actions by default; ``deterministic=False`` samples from the Gaussian
+  policies with per-match noise (:meth:`poem.analysis.runs.RunAgents.act`);
+* X's win rate counts draws (time limit, double loss, physics blow-up) as ½, with a 95%
+  Wilson interval (:func:`poem.analysis.stats.win_rate_summary`), plus the count of every
+  reason a match ended, overall and by X's result.
+
+Evaluation of a run (:func:`evaluate_run`, ``poem evaluate``; §3.1):
+
+(a) the top-Elo body-improving agent vs the top-Elo body-fixed agent, each in its own body;
+(b) the transplant test: the top body-improving controller placed in the unevolved
+    (body-fixed) body vs the top body-fixed agent, and optionally vs every body-fixed agent;
+(c) the final Elo rating of every agent (from the checkpoint evaluated);
+plus the change of the evolved body (width, height, mass; per-parameter relative change).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from poem.analysis.runs import RunAgents
+from poem.analysis.stats import win_rate_summary
+from poem.genotype import Genotype, body_id, relative_change
+from poem.pbt.population import Agent, SubPopulation
+from poem.sim import rules
+from poem.sim.batch import MatchBatch
+from poem.sim.body import PhysicsConfig, body_summary
+from poem.store.rundir import write_text_atomic
+
+DRAW_VALUE = 0.5
+"""Credit of a draw in every win rate of the analysis (half a win)."""
+
+DEFAULT_BATCH = 64
+"""Concurrent matches of one evaluation MatchBatch."""
+
+EVALUATION_NAME = "evaluation.json"
+
+ResultFn = Callable[[int, int, int, int], None]
+"""``on_result(spec_index, outcome, reason, length)``, called as each match finishes."""
+
+ProgressFn = Callable[[int], None]
+"""``advance(k)``: k more matches finished."""
+
+
+# --------------------------------------------------------------------------------------------
+# the engine
+
+
+class MatchSpec(NamedTuple):
+    """One match to play: the controller (agent id) and body of each side, and its seed."""
+
+    agent_a: int
+    agent_b: int
+    body_a: Genotype
+    body_b: Genotype
+    seed: int
+
+
+class MatchOutcomes(NamedTuple):
+    """Results of M played matches, in spec order (rules codes of :mod:`poem.sim.rules`)."""
+
+    outcome: np.ndarray  # int8[M]: A_WINS, B_WINS or DRAW
+    reason: np.ndarray  # int8[M]: PUSHED_OFF, TIPPED_OVER, TIMEOUT, DOUBLE, UNSTABLE
+    length: np.ndarray  # int64[M]: control steps played
+
+
+def episode_seeds(seed: int, n: int, stream: int = 0) -> np.ndarray:
+    """n episode seeds (int64 in [0, 2³¹−1)) of root ``seed``; ``stream`` separates uses.
+
+    A shorter draw is a prefix of a longer one (``episode_seeds(s, n) ==
+    episode_seeds(s, N)[:n]``), so "the first n episodes of seed s" names the same matches
+    whatever else is drawn — which the coalition cache keys rely on.
+    """
+    if n < 0:
+        raise ValueError(f"number of episode seeds must be >= 0, got {n}")
+    ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5E7A, int(stream)])
+    return np.random.default_rng(ss).integers(0, 2**31 - 1, size=n, dtype=np.int64)
+
+
+def play_matches(
+    run: RunAgents,
+    specs: Sequence[MatchSpec],
+    *,
+    deterministic: bool = True,
+    batch_size: int = DEFAULT_BATCH,
+    on_result: ResultFn | None = None,
+    progress: ProgressFn | None = None,
+) -> MatchOutcomes:
+    """Play every match of ``specs`` with the run's controllers; returns their outcomes.
+
+    Args:
+      run: the agents (controllers) and the game config (``run.config.sumo``).
+      specs: the matches; agent ids must be in the run, bodies of the ant topology.
+      deterministic: act with the policy means (default) or sample (per-match noise).
+      batch_size: the most concurrent matches (slots of the MatchBatch).
+      on_result: called once per match as it finishes (for incremental caching).
+      progress: called with the number of matches that finished at each control step.
+    """
+    n = len(specs)
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    for s in specs:
+        run.agent(s.agent_a)
+        run.agent(s.agent_b)
+    outcome = np.zeros(n, np.int8)
+    reason = np.zeros(n, np.int8)
+    length = np.zeros(n, np.int64)
+    if n == 0:
+        return MatchOutcomes(outcome, reason, length)
+    slots_n = min(batch_size, n)
+    mb = MatchBatch(slots_n, run.config.sumo, nthread=run.config.run.physics_threads)
+    slot_spec = np.full(slots_n, -1, np.int64)
+    agents = np.zeros((slots_n, 2), np.int64)
+    seeds = np.zeros(slots_n, np.int64)
+    obs = np.zeros((slots_n, 2, mb.obs_size), np.float32)
+    next_spec = 0
+
+    def fill(slots: np.ndarray) -> None:
+        nonlocal next_spec
+        take = min(len(slots), n - next_spec)
+        if take <= 0:
+            return
+        slots = slots[:take]
+        batch = specs[next_spec : next_spec + take]
+        obs[slots] = mb.reset(slots, [s.body_a for s in batch], [s.body_b for s in batch],
+                              [int(s.seed) for s in batch])
+        slot_spec[slots] = np.arange(next_spec, next_spec + take)
+        agents[slots] = [(s.agent_a, s.agent_b) for s in batch]
+        seeds[slots] = [int(s.seed) for s in batch]
+        next_spec += take
+
+    fill(np.arange(slots_n))
+    # All slots act (idle ones on stale observations), padded to 2·batch_size rows: one fixed
+    # shape, so the policy is compiled once per batch size, not once per number of matches.
+    rows = 2 * max(batch_size, slots_n)
+    pad = rows - 2 * slots_n
+    side = np.tile(np.arange(2), slots_n)
+    row_agents = np.zeros(rows, np.int64)
+    row_obs = np.zeros((rows, mb.obs_size), np.float32)
+    row_seeds = np.zeros(rows, np.int64)
+    row_steps = np.zeros(rows, np.int64)
+    while mb.active.any():
+        row_agents[: rows - pad] = agents.reshape(-1)
+        row_obs[: rows - pad] = obs.reshape(-1, mb.obs_size)
+        row_seeds[: rows - pad] = np.repeat(seeds, 2)
+        row_steps[: rows - pad] = np.repeat(mb.steps, 2) * 2 + side
+        actions = run.act(row_agents, row_obs, deterministic=deterministic,
+                          episode_seeds=row_seeds, steps=row_steps)[: rows - pad]
+        was_active = mb.active.copy()
+        res = mb.step(actions.reshape(slots_n, 2, -1))
+        obs[:] = res.obs
+        done = np.flatnonzero(was_active & (res.terminated | res.truncated))
+        if len(done) == 0:
+            continue
+        for slot in done:
+            i = int(slot_spec[slot])
+            outcome[i], reason[i], length[i] = res.outcome[slot], res.reason[slot], mb.steps[slot]
+            if on_result is not None:
+                on_result(i, int(res.outcome[slot]), int(res.reason[slot]), int(mb.steps[slot]))
+            slot_spec[slot] = -1
+        if progress is not None:
+            progress(len(done))
+        fill(done)
+    return MatchOutcomes(outcome, reason, length)
+
+
+@contextlib.contextmanager
+def progress_bar(total: int, description: str, quiet: bool = False) -> Iterator[ProgressFn]:
+    """A rich progress bar on stderr counting ``total`` matches; silent when ``quiet`` or when
+    stderr is not a terminal. Yields ``advance(k)``."""
+    if quiet or total <= 0 or not sys.stderr.isatty():
+        yield lambda k: None
+        return
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("matches"), TimeElapsedColumn(), TimeRemainingColumn(),
+                  console=Console(stderr=True)) as bar:
+        task = bar.add_task(description, total=total)
+        yield lambda k: bar.advance(task, k)
+
+
+# --------------------------------------------------------------------------------------------
+# head-to-head
+
+
+@dataclass(frozen=True)
+class Contestant:
+    """A controller (the policy of agent ``agent_id``) placed in ``body``."""
+
+    agent_id: int
+    body: Genotype
+    label: str
+
+    @property
+    def body_id(self) -> str:
+        return body_id(self.body)
+
+
+def contestant(run: RunAgents, agent_id: int, body: Genotype | None = None,
+               label: str | None = None) -> Contestant:
+    """Agent ``agent_id``'s controller in ``body`` (default: its own body)."""
+    a = run.agent(agent_id)
+    g = a.genotype if body is None else body
+    if label is None:
+        label = f"{a.subpop.value} #{a.id}" + ("" if body is None else " (other body)")
+    return Contestant(a.id, g, label)
+
+
+@dataclass(frozen=True)
+class HeadToHead:
+    """X against Y over ``n_matches`` matches; counts and rates from X's point of view.
+
+    ``win_rate`` counts draws as ½; [``ci_low``, ``ci_high``] is its 95% Wilson interval.
+    ``reasons`` counts why each match ended; ``reasons_by_result`` splits them by X's result
+    ("win", "draw", "loss"). ``x_side_a`` (bool[M]) and ``score`` (f64[M], 1/½/0 for X) are
+    per match, in seed order.
+    """
+
+    x: Contestant
+    y: Contestant
+    wins: int
+    draws: int
+    losses: int
+    n_matches: int
+    win_rate: float
+    ci_low: float
+    ci_high: float
+    reasons: dict[str, int]
+    reasons_by_result: dict[str, dict[str, int]]
+    mean_length: float
+    deterministic: bool
+    x_side_a: np.ndarray = field(repr=False)
+    score: np.ndarray = field(repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "x": {"label": self.x.label, "agent": self.x.agent_id, "body": self.x.body_id},
+            "y": {"label": self.y.label, "agent": self.y.agent_id, "body": self.y.body_id},
+            "n_matches": self.n_matches, "wins": self.wins, "draws": self.draws,
+            "losses": self.losses, "win_rate": self.win_rate, "ci_low": self.ci_low,
+            "ci_high": self.ci_high, "reasons": self.reasons,
+            "reasons_by_result": self.reasons_by_result, "mean_length": self.mean_length,
+            "x_side_a_matches": int(self.x_side_a.sum()), "deterministic": self.deterministic,
+        }
+
+
+def head_to_head_specs(x: Contestant, y: Contestant, seeds: np.ndarray) -> list[MatchSpec]:
+    """The M matches of X vs Y: X on side a in even matches, on side b in odd ones."""
+    out = []
+    for j, s in enumerate(np.asarray(seeds).tolist()):
+        if j % 2 == 0:
+            out.append(MatchSpec(x.agent_id, y.agent_id, x.body, y.body, int(s)))
+        else:
+            out.append(MatchSpec(y.agent_id, x.agent_id, y.body, x.body, int(s)))
+    return out
+
+
+def x_scores(outcome: np.ndarray, x_side_a: np.ndarray,
+             draw_value: float = DRAW_VALUE) -> np.ndarray:
+    """X's score per match (1 win, ``draw_value`` draw, 0 loss) from rules outcome codes."""
+    outcome = np.asarray(outcome)
+    x_won = np.where(x_side_a, outcome == rules.A_WINS, outcome == rules.B_WINS)
+    x_lost = np.where(x_side_a, outcome == rules.B_WINS, outcome == rules.A_WINS)
+    return np.where(x_won, 1.0, np.where(x_lost, 0.0, draw_value))
+
+
+def summarize(x: Contestant, y: Contestant, outcomes: MatchOutcomes, x_side_a: np.ndarray,
+              deterministic: bool) -> HeadToHead:
+    """A :class:`HeadToHead` from the outcomes of the matches of :func:`head_to_head_specs`."""
+    score = x_scores(outcomes.outcome, x_side_a, draw_value=0.5)
+    result = np.where(score == 1.0, "win", np.where(score == 0.0, "loss", "draw"))
+    wins, draws, losses = (int(np.sum(result == r)) for r in ("win", "draw", "loss"))
+    s = win_rate_summary(wins, draws, losses, draw_value=DRAW_VALUE)
+    names = [rules.REASON_NAMES[int(r)] for r in outcomes.reason]
+    reasons = {k: names.count(k) for k in sorted(set(names))}
+    by_result = {
+        r: {k: sum(1 for nm, rr in zip(names, result, strict=True) if nm == k and rr == r)
+            for k in sorted(set(names))}
+        for r in ("win", "draw", "loss")
+    }
+    by_result = {r: {k: c for k, c in d.items() if c} for r, d in by_result.items()}
+    return HeadToHead(x, y, wins, draws, losses, s.n_matches, s.win_rate, s.ci_low, s.ci_high,
+                      reasons, by_result, float(np.mean(outcomes.length)), deterministic,
+                      np.asarray(x_side_a, bool), score)
+
+
+def head_to_heads(
+    run: RunAgents,
+    matchups: Sequence[tuple[Contestant, Contestant]],
+    n_matches: int,
+    *,
+    seed: int = 0,
+    deterministic: bool = True,
+    batch_size: int = DEFAULT_BATCH,
+    progress: ProgressFn | None = None,
+) -> list[HeadToHead]:
+    """Several head-to-heads played together in one MatchBatch, all on the same M seeds."""
+    if isinstance(n_matches, bool) or not isinstance(n_matches, int | np.integer) or (
+        n_matches < 1
+    ):
+        raise ValueError(f"number of matches must be an integer >= 1, got {n_matches!r}")
+    seeds = episode_seeds(seed, int(n_matches))
+    specs: list[MatchSpec] = []
+    for x, y in matchups:
+        specs += head_to_head_specs(x, y, seeds)
+    out = play_matches(run, specs, deterministic=deterministic, batch_size=batch_size,
+                       progress=progress)
+    x_side_a = np.arange(n_matches) % 2 == 0
+    results = []
+    for k, (x, y) in enumerate(matchups):
+        part = slice(k * n_matches, (k + 1) * n_matches)
+        results.append(summarize(x, y, MatchOutcomes(*(a[part] for a in out)), x_side_a,
+                                 deterministic))
+    return results
+
+
+def head_to_head(run: RunAgents, x: Contestant, y: Contestant, n_matches: int, *,
+                 seed: int = 0, deterministic: bool = True, batch_size: int = DEFAULT_BATCH,
+                 progress: ProgressFn | None = None) -> HeadToHead:
+    """X vs Y over ``n_matches`` matches (see the module docstring for the protocol)."""
+    return head_to_heads(run, [(x, y)], n_matches, seed=seed, deterministic=deterministic,
+                         batch_size=batch_size, progress=progress)[0]
+
+
+# --------------------------------------------------------------------------------------------
+# the evaluation of a run
+
+
+def body_change(original: Genotype, evolved: Genotype,
+                physics: PhysicsConfig | None = None) -> dict[str, Any]:
+    """How ``evolved`` differs from ``original``: width, height (m) and mass (kg) of each and
+    their relative changes (paper §3.1: "15% wider, 6% higher, 25% heavier"), and the relative
+    change of every mutable parameter (0 where the original value is 0)."""
+    physics = PhysicsConfig() if physics is None else physics
+    so, se = body_summary(original, physics), body_summary(evolved, physics)
+    rel = relative_change(evolved, original)
+    return {
+        "original": so,
+        "evolved": se,
+        "relative": {k: (se[k] - so[k]) / so[k] for k in ("width", "height", "mass")},
+        "parameters": {name: float(r) for name, r in zip(evolved.parameter_names, rel,
+                                                          strict=True)},
+    }
+
+
+def _agent_row(a: Agent) -> dict[str, Any]:
+    return {"id": a.id, "subpop": a.subpop.value, "elo": a.rating, "generation": a.generation,
+            "frames": a.frames, "body": a.body_id}
+
+
+@dataclass(frozen=True)
+class RunEvaluation:
+    """Result of :func:`evaluate_run`; :meth:`to_dict` is the content of ``evaluation.json``."""
+
+    run: str
+    checkpoint: str
+    total_frames: int
+    settings: dict[str, Any]
+    top_body_improving: Agent
+    top_body_fixed: Agent
+    evolved_vs_fixed: HeadToHead
+    transplant_vs_fixed: HeadToHead
+    transplant_vs_all_fixed: tuple[HeadToHead, ...]
+    agents: tuple[Agent, ...]
+    body: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "run": self.run,
+            "checkpoint": self.checkpoint,
+            "total_frames": self.total_frames,
+            "settings": self.settings,
+            "top_body_improving": _agent_row(self.top_body_improving),
+            "top_body_fixed": _agent_row(self.top_body_fixed),
+            "evolved_vs_fixed": self.evolved_vs_fixed.to_dict(),
+            "transplant_vs_fixed": self.transplant_vs_fixed.to_dict(),
+            "transplant_vs_all_fixed": [h.to_dict() for h in self.transplant_vs_all_fixed],
+            "elo": [_agent_row(a) for a in sorted(self.agents, key=lambda a: -a.rating)],
+            "body": self.body,
+        }
+
+
+EVALUATION_KEYS: tuple[str, ...] = (
+    "run", "checkpoint", "total_frames", "settings", "top_body_improving", "top_body_fixed",
+    "evolved_vs_fixed", "transplant_vs_fixed", "transplant_vs_all_fixed", "elo", "body",
+)
+"""The top-level keys of ``evaluation.json``."""
+
+
+def evaluate_run(
+    run: RunAgents,
+    n_matches: int = 200,
+    *,
+    seed: int = 0,
+    deterministic: bool = True,
+    all_fixed: bool = False,
+    batch_size: int = DEFAULT_BATCH,
+    quiet: bool = True,
+) -> RunEvaluation:
+    """The §3.1 evaluation of one run: (a), (b) and (c) of the module docstring.
+
+    All match-ups are played together, each over the same ``n_matches`` episode seeds.
+    ``all_fixed`` adds the transplanted controller against every body-fixed agent.
+    """
+    best_i = run.top(SubPopulation.BODY_IMPROVING)
+    best_f = run.top(SubPopulation.BODY_FIXED)
+    original = run.original_body()
+    evolved = contestant(run, best_i.id, label=f"improving #{best_i.id}")
+    fixed = contestant(run, best_f.id, label=f"fixed #{best_f.id}")
+    transplant = contestant(run, best_i.id, original,
+                            label=f"improving #{best_i.id} in the original body")
+    matchups = [(evolved, fixed), (transplant, fixed)]
+    others = []
+    if all_fixed:  # the top body-fixed agent's match-up is (b) itself, not played twice
+        others = [contestant(run, a.id, label=f"fixed #{a.id}")
+                  for a in run.agents(SubPopulation.BODY_FIXED) if a.id != best_f.id]
+        matchups += [(transplant, o) for o in others]
+    total = len(matchups) * n_matches
+    with progress_bar(total, "poem evaluate", quiet) as advance:
+        results = head_to_heads(run, matchups, n_matches, seed=seed, deterministic=deterministic,
+                                batch_size=batch_size, progress=advance)
+    vs_all = sorted([results[1], *results[2:]] if all_fixed else [], key=lambda h: h.y.agent_id)
+    settings = {"matches": int(n_matches), "seed": int(seed), "deterministic": bool(deterministic),
+                "all_fixed": bool(all_fixed), "draw_value": DRAW_VALUE}
+    return RunEvaluation(
+        run=str(run.path), checkpoint=run.checkpoint.name, total_frames=run.total_frames,
+        settings=settings, top_body_improving=best_i, top_body_fixed=best_f,
+        evolved_vs_fixed=results[0], transplant_vs_fixed=results[1],
+        transplant_vs_all_fixed=tuple(vs_all), agents=tuple(run.population),
+        body=body_change(original, best_i.genotype, run.config.sumo.physics),
+    )
+
+
+def write_json(path: str | Path, data: dict[str, Any]) -> Path:
+    """Write ``data`` as indented JSON, atomically."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(p, json.dumps(data, indent=2, sort_keys=False) + "\n")
+    return p
+
+
+def read_json(path: str | Path, what: str) -> dict[str, Any]:
+    """Read a JSON object; a missing or malformed file raises ``ValueError`` naming it."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{what} {str(p)!r} does not exist")
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{what} {str(p)!r} is not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{what} {str(p)!r} must hold a JSON object")
+    return data

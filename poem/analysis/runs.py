@@ -1,0 +1,236 @@
+"""Loading the agents of a finished (or running) run for evaluation (the impure shell).
+
+A run's agents at evaluation time are those of its latest complete checkpoint: the population
+(bodies, ratings, lineage) and the learner state of all ``P`` agents (actors and their frozen
+observation statistics). :func:`load_run` returns them as one :class:`RunAgents`, whose
+:meth:`RunAgents.act` acts for any rows of agent ids in one jitted call — the controllers of a
+run can therefore drive any body of the ant topology (the paper's transplant test, §3.1, and
+the hybrid bodies of the Shapley analysis, §3.2).
+
+>>> run = load_run("runs/laptop-seed0")                       # doctest: +SKIP
+>>> best = run.top("body_improving")                          # highest Elo
+>>> actions = run.act(np.array([best.id, 0]), obs)            # (2, 8), mean actions
+
+Errors name what is wrong: a missing run directory, a run without a complete checkpoint, an
+agent id that is not in the run.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from poem import experiment
+from poem.experiment import ExperimentConfig
+from poem.genotype import Genotype
+from poem.learner import checkpoint as learner_ckpt
+from poem.learner import svg0
+from poem.learner.networks import make_networks
+from poem.learner.normalization import normalize
+from poem.pbt.population import Agent, Population, SubPopulation, population_from_dict
+from poem.store.checkpoint import latest_checkpoint, load_checkpoint
+from poem.store.rundir import RunDir
+
+
+@dataclass(frozen=True)
+class RunAgents:
+    """The agents of one run as of one checkpoint.
+
+    Attributes:
+      run_dir: the run directory.
+      config: the run's resolved experiment config (its ``sumo`` config is the game evaluated).
+      population: the population of the checkpoint (bodies, final Elo ratings).
+      policy: the acting view of the learner state of all ``P`` agents.
+      checkpoint: the checkpoint directory loaded.
+      total_frames: the run's frame clock at that checkpoint.
+    """
+
+    run_dir: RunDir
+    config: ExperimentConfig
+    population: Population
+    policy: svg0.PolicyParams
+    checkpoint: Path
+    total_frames: int
+
+    @property
+    def path(self) -> Path:
+        return self.run_dir.path
+
+    # ------------------------------------------------------------------ agents
+    def agent(self, agent_id: int) -> Agent:
+        """The agent with id ``agent_id``; an id not in the run raises ``ValueError`` naming it."""
+        n = len(self.population)
+        if isinstance(agent_id, bool) or not isinstance(agent_id, int | np.integer) or not (
+            0 <= int(agent_id) < n
+        ):
+            raise ValueError(
+                f"agent id {agent_id!r} is not in run {str(self.path)!r}: it has agents "
+                f"0..{n - 1} ({self._describe()})"
+            )
+        return self.population[int(agent_id)]
+
+    def agents(self, subpop: SubPopulation | str | None = None) -> tuple[Agent, ...]:
+        """All agents, or those of one sub-population, in id order."""
+        if subpop is None:
+            return tuple(self.population)
+        return self.population.by_subpop(subpop)
+
+    def top(self, subpop: SubPopulation | str) -> Agent:
+        """The highest-Elo agent of a sub-population (ties: the lowest id).
+
+        Raises ``ValueError`` when the run has no agent of that sub-population.
+        """
+        sp = SubPopulation(subpop)
+        members = self.population.by_subpop(sp)
+        if not members:
+            raise ValueError(
+                f"run {str(self.path)!r} has no {sp.value} agent ({self._describe()})"
+            )
+        return max(members, key=lambda a: (a.rating, -a.id))
+
+    def _describe(self) -> str:
+        parts = []
+        for sp in (SubPopulation.BODY_FIXED, SubPopulation.BODY_IMPROVING):
+            ids = [a.id for a in self.population.by_subpop(sp)]
+            parts.append(f"{sp.value}: {ids}")
+        return ", ".join(parts)
+
+    # ------------------------------------------------------------------ acting
+    def act(
+        self,
+        agent_ids: np.ndarray,
+        obs: np.ndarray,
+        *,
+        deterministic: bool = True,
+        episode_seeds: np.ndarray | None = None,
+        steps: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Actions f32[B, A] for B rows, row ``n`` acted by agent ``agent_ids[n]`` (one call).
+
+        ``deterministic=True`` (the default of every evaluation) returns the policy means.
+        Otherwise the actions are sampled with per-row noise from the key
+        ``fold_in(fold_in(key(0), episode_seeds[n]), steps[n])``: the noise of a row depends
+        only on its match's episode seed and the control step, never on which other matches
+        share the batch, so sampled evaluations are reproducible and common random numbers
+        hold across body variants. Actions are unclipped (the env clips to [−1, 1]).
+        """
+        agent_ids = np.asarray(agent_ids)
+        if agent_ids.size and (agent_ids.min() < 0 or agent_ids.max() >= self.policy.num_agents):
+            bad = agent_ids[(agent_ids < 0) | (agent_ids >= self.policy.num_agents)][0]
+            self.agent(int(bad))  # raises, naming the id
+        if deterministic:
+            action, _ = svg0.act(self.policy, jnp.asarray(agent_ids), jnp.asarray(obs),
+                                 jax.random.key(0), deterministic=True)
+            return np.asarray(action)
+        if episode_seeds is None or steps is None:
+            raise ValueError("act: sampling (deterministic=False) needs episode_seeds and steps")
+        mean, scale = policy_mean_scale(self.policy, agent_ids, obs)
+        noise = _row_noise(jnp.asarray(np.asarray(episode_seeds, np.uint32)),
+                           jnp.asarray(np.asarray(steps, np.uint32)), mean.shape[-1])
+        return np.asarray(mean + scale * noise)
+
+    def controller(self, agent_id: int, *, deterministic: bool = True,
+                   seed: int = 0) -> Callable[[np.ndarray], np.ndarray]:
+        """A one-body policy ``obs (D,) -> action (A,)`` of agent ``agent_id`` (for videos).
+
+        With ``deterministic=False`` it samples, counting its calls as control steps of an
+        episode with seed ``seed``.
+        """
+        self.agent(agent_id)
+        step = [0]
+
+        def policy(obs: np.ndarray) -> np.ndarray:
+            a = self.act(np.array([agent_id]), np.asarray(obs, np.float32)[None],
+                         deterministic=deterministic, episode_seeds=np.array([seed]),
+                         steps=np.array([step[0]]))
+            step[0] += 1
+            return a[0]
+
+        return policy
+
+    def original_body(self) -> Genotype:
+        """The unevolved (body-fixed) body: the reference genotype of the run's bodies."""
+        g = self.population[0].genotype
+        return g.from_vector(g.reference)
+
+
+@functools.partial(jax.jit)
+def policy_mean_scale(policy: svg0.PolicyParams, agent_ids, obs):
+    """(mean, scale), each f32[B, A], of the Gaussian policies of rows ``agent_ids`` at ``obs``.
+
+    The same computation as :func:`poem.learner.svg0.act` (gather each row's actor and
+    observation statistics, normalise, apply the actor) but returning the scale too, so that
+    the caller can draw its own, per-row noise (tested: its mean equals ``act``'s
+    deterministic action).
+    """
+    config = policy.config
+    nets = make_networks(config)
+    take = functools.partial(jax.tree.map, lambda x: x[agent_ids])
+    actor_params, stats = take(policy.actor_params), take(policy.normalizer)
+    obs = obs.astype(jnp.float32)
+    if config.normalize_observations:
+        obs = jax.vmap(
+            functools.partial(normalize, clip=config.obs_clip, std_floor=config.obs_std_floor)
+        )(stats, obs)
+    return jax.vmap(nets.actor)(actor_params, obs)
+
+
+@functools.partial(jax.jit, static_argnums=(2,))
+def _row_noise(seeds, steps, act_dim: int):
+    def one(seed, step):
+        key = jax.random.fold_in(jax.random.fold_in(jax.random.key(0), seed), step)
+        return jax.random.normal(key, (act_dim,), jnp.float32)
+
+    return jax.vmap(one)(seeds, steps)
+
+
+def check_run(path: str | os.PathLike[str]) -> tuple[RunDir, ExperimentConfig, Path]:
+    """Cheap validation of a run: (run directory, config, latest complete checkpoint).
+
+    Raises ``ValueError`` naming the path when it is not a run directory, its config is
+    malformed, or it has no complete checkpoint.
+    """
+    run_dir = RunDir.open(path)
+    config = experiment.from_dict(dict(run_dir.config))
+    ckpt = latest_checkpoint(run_dir.checkpoints_dir)
+    if ckpt is None:
+        raise ValueError(
+            f"run {str(run_dir.path)!r} has no complete checkpoint in "
+            f"{str(run_dir.checkpoints_dir)!r}: train it first (poem train) or let it reach "
+            f"its first checkpoint"
+        )
+    return run_dir, config, ckpt
+
+
+def load_run(path: str | os.PathLike[str]) -> RunAgents:
+    """The agents of run ``path`` at its latest complete checkpoint.
+
+    Raises:
+      ValueError: ``path`` is not a run directory, has no complete checkpoint, or its
+        checkpoint is corrupt or lacks the learner/population (each message names the path).
+    """
+    run_dir, config, ckpt = check_run(path)
+    ck = load_checkpoint(ckpt)
+    for entry in ("learner", "population"):
+        if entry not in ck.payload:
+            raise ValueError(f"checkpoint {str(ckpt)!r} has no {entry!r} entry")
+    with tempfile.TemporaryDirectory() as tmp:
+        f = Path(tmp) / "learner.npz"
+        f.write_bytes(ck.payload["learner"])
+        learner = learner_ckpt.load(f, config.learner)
+    population = population_from_dict(ck.payload["population"], source=f"{ckpt}/population")
+    if learner.num_agents != len(population):
+        raise ValueError(
+            f"checkpoint {str(ckpt)!r}: the learner holds {learner.num_agents} agents but the "
+            f"population {len(population)}"
+        )
+    frames = int(ck.meta.get("total_frames", ck.step))
+    return RunAgents(run_dir, config, population, svg0.policy_params(learner), ckpt, frames)

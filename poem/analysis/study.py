@@ -1,0 +1,138 @@
+"""Statistics over k runs (paper §3.1; ``poem study RUN1 RUN2 …``).
+
+For every run the §3.1 evaluation (:func:`poem.analysis.evaluate.evaluate_run`) gives the win
+rate of the top body-improving agent against the top body-fixed agent and of the transplanted
+controller (top body-improving controller in the original body) against the top body-fixed
+agent. Over the k runs the study reports, for each test, the number and fraction of runs where
+the win rate exceeds ½ (a run at exactly ½ does not count as a win) and the one-sided exact
+binomial-test p-value against "no better than a coin" (H₀: p = ½; the paper: "in over 70% of
+the runs … significant at the p < 0.001 level", transplant: "64% of the runs"). It also reports
+how often the top-Elo agent of the whole population is body-improving, and the mean change of
+the evolved bodies (width, height, mass; each parameter's relative change) — the paper's
+"15% wider, 6% higher, 25% heavier".
+
+A run whose ``evaluation.json`` was made with the same settings (matches, seed, action mode)
+at its current latest checkpoint is not re-evaluated; the study never writes into run
+directories.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from poem.analysis.evaluate import EVALUATION_NAME, evaluate_run, read_json
+from poem.analysis.runs import check_run, load_run
+from poem.analysis.stats import binomial_test_p
+
+STUDY_NAME = "study.json"
+STUDY_KEYS: tuple[str, ...] = (
+    "n_runs", "settings", "evolved_beats_fixed", "transplant_beats_fixed",
+    "top_elo_is_body_improving", "body_change", "parameter_change", "runs",
+)
+"""The top-level keys of ``study.json``."""
+
+
+def _test(flags: Sequence[bool]) -> dict[str, Any]:
+    k, n = int(sum(flags)), len(flags)
+    return {"runs": k, "of": n, "fraction": k / n,
+            "p_value": binomial_test_p(k, n, 0.5, "greater")}
+
+
+def _mean_std(x: Sequence[float]) -> dict[str, float]:
+    a = np.asarray(x, np.float64)
+    return {"mean": float(a.mean()), "std": float(a.std(ddof=1)) if a.size > 1 else 0.0}
+
+
+def run_row(ev: dict[str, Any]) -> dict[str, Any]:
+    """The per-run row of a study from an ``evaluation.json`` dict."""
+    top_elo = max(ev["elo"], key=lambda a: a["elo"])
+    return {
+        "run": ev["run"],
+        "checkpoint": ev["checkpoint"],
+        "total_frames": ev["total_frames"],
+        "top_body_improving": ev["top_body_improving"]["id"],
+        "top_body_fixed": ev["top_body_fixed"]["id"],
+        "elo_gap": ev["top_body_improving"]["elo"] - ev["top_body_fixed"]["elo"],
+        "top_elo_is_body_improving": top_elo["subpop"] == "body_improving",
+        "evolved_vs_fixed": {k: ev["evolved_vs_fixed"][k]
+                             for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")},
+        "transplant_vs_fixed": {k: ev["transplant_vs_fixed"][k]
+                                for k in ("win_rate", "ci_low", "ci_high", "wins", "draws",
+                                          "losses")},
+        "body_relative": ev["body"]["relative"],
+        "parameters": ev["body"]["parameters"],
+    }
+
+
+@dataclass(frozen=True)
+class Study:
+    """The result of :func:`study`; :meth:`to_dict` is the content of ``study.json``."""
+
+    rows: tuple[dict[str, Any], ...]
+    settings: dict[str, Any]
+
+    def to_dict(self) -> dict[str, Any]:
+        rows = self.rows
+        names = list(rows[0]["parameters"])
+        return {
+            "n_runs": len(rows),
+            "settings": self.settings,
+            "evolved_beats_fixed": _test([r["evolved_vs_fixed"]["win_rate"] > 0.5 for r in rows]),
+            "transplant_beats_fixed": _test([r["transplant_vs_fixed"]["win_rate"] > 0.5
+                                             for r in rows]),
+            "top_elo_is_body_improving": _test([r["top_elo_is_body_improving"] for r in rows]),
+            "body_change": {k: _mean_std([r["body_relative"][k] for r in rows])
+                            for k in ("width", "height", "mass")},
+            "parameter_change": {nm: _mean_std([r["parameters"][nm] for r in rows])
+                                 for nm in names},
+            "runs": list(rows),
+        }
+
+
+def _reusable(path: Path, settings: dict[str, Any], checkpoint: str) -> dict[str, Any] | None:
+    f = path / EVALUATION_NAME
+    if not f.is_file():
+        return None
+    try:
+        ev = read_json(f, "evaluation file")
+    except ValueError:
+        return None
+    s = ev.get("settings", {})
+    same = all(s.get(k) == v for k, v in settings.items()) and ev.get("checkpoint") == checkpoint
+    return ev if same else None
+
+
+def study(paths: Sequence[str | Path], n_matches: int = 200, *, seed: int = 0,
+          deterministic: bool = True, batch_size: int = 64, quiet: bool = True) -> Study:
+    """Evaluate (or reuse the evaluation of) every run of ``paths`` and gather the statistics.
+
+    Raises ``ValueError`` for no runs, a repeated run, or a run that cannot be evaluated
+    (named).
+    """
+    if not paths:
+        raise ValueError("study: no run directories given")
+    resolved = [Path(p).resolve() for p in paths]
+    seen: set[Path] = set()
+    for res, orig in zip(resolved, paths, strict=True):
+        if res in seen:
+            raise ValueError(f"study: run {str(orig)!r} is given twice")
+        seen.add(res)
+    for path in paths:  # validate every run before any work; load them one at a time
+        check_run(path)
+    settings = {"matches": int(n_matches), "seed": int(seed), "deterministic": bool(deterministic)}
+    rows = []
+    for path in paths:
+        run_dir, _, ckpt = check_run(path)
+        ev = _reusable(run_dir.path, settings, ckpt.name)
+        if ev is None:
+            ev = evaluate_run(load_run(path), n_matches, seed=seed, deterministic=deterministic,
+                              batch_size=batch_size, quiet=quiet).to_dict()
+        row = run_row(ev)
+        row["run"] = str(run_dir.path)  # where it is now (an evaluation.json may be copied)
+        rows.append(row)
+    return Study(tuple(rows), settings)

@@ -1,0 +1,321 @@
+"""The analysis commands of ``poem``: evaluate, study, shapley, ablation (paper §3.1, §3.2).
+
+``poem.cli.build_parser`` registers them with ``cli_analysis.add_subcommands(sub)``. Each
+command validates its input before any match is played — a missing run directory, a run
+without a complete checkpoint, an unknown agent id or a missing ``shapley.json`` is reported
+as ``poem <command>: error: …`` naming it, with exit status 2 (by ``poem.cli.main``).
+
+=============================  ==========================================================
+command                        writes
+=============================  ==========================================================
+``poem evaluate RUN``          ``RUN/evaluation.json`` (head-to-heads, transplant, Elo)
+``poem study RUN1 RUN2 …``     ``study.json`` in the current directory or ``--out DIR``
+``poem shapley RUN``           ``RUN/shapley.json`` (Shapley values of the body changes)
+``poem ablation RUN``          ``RUN/ablation.json`` (Fig. 6b curves; needs shapley.json)
+=============================  ==========================================================
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+METHODS: tuple[str, ...] = ("permutation", "antithetic", "kernel")
+"""``poem.analysis.shapley.METHODS``, spelled out so that building the parser imports no
+scipy/JAX (tested equal)."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _agent_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an agent id (an integer), got {text!r}") \
+            from None
+    return value
+
+
+def _console():
+    from rich.console import Console
+
+    # Piped output gets wide lines rather than tables wrapped at rich's default 80 columns.
+    return Console(stderr=False, highlight=False, width=None if sys.stdout.isatty() else 160)
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}%"
+
+
+def _signed_pct(x: float) -> str:
+    return f"{100 * x:+.1f}%"
+
+
+def _reasons(d: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(d.items(), key=lambda kv: -kv[1]))
+
+
+# --------------------------------------------------------------------------------- evaluate
+def _evaluate(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from poem.analysis.evaluate import EVALUATION_NAME, evaluate_run, write_json
+    from poem.analysis.runs import load_run
+
+    run = load_run(args.run)
+    ev = evaluate_run(run, args.matches, seed=args.seed, deterministic=not args.sample,
+                      all_fixed=args.all_fixed, batch_size=args.batch, quiet=args.quiet)
+    data = ev.to_dict()
+    path = write_json(run.path / EVALUATION_NAME, data)
+    c = _console()
+    mode = "sampled" if args.sample else "mean"
+    t = Table(title=f"poem evaluate {run.path} ({run.checkpoint.name}, {run.total_frames:,} "
+                    f"frames): {args.matches} matches per match-up, {mode} actions, "
+                    f"seed {args.seed}")
+    t.add_column("X")
+    t.add_column("vs Y")
+    for col in ("W", "D", "L", "win rate", "95% CI"):
+        t.add_column(col, justify="right")
+    t.add_column("ended by")
+    rows = [ev.evolved_vs_fixed, ev.transplant_vs_fixed,
+            *(h for h in ev.transplant_vs_all_fixed if h.y.agent_id != ev.top_body_fixed.id)]
+    for h in rows:
+        t.add_row(h.x.label, h.y.label, str(h.wins), str(h.draws), str(h.losses),
+                  _pct(h.win_rate), f"[{_pct(h.ci_low)}, {_pct(h.ci_high)}]",
+                  _reasons(h.reasons))
+    c.print(t)
+    e = Table(title="final Elo ratings")
+    for col in ("agent", "sub-population", "Elo", "generation", "frames", "body"):
+        e.add_column(col, justify="left" if col in ("sub-population", "body") else "right")
+    for a in data["elo"]:
+        e.add_row(str(a["id"]), a["subpop"], f"{a['elo']:.0f}", str(a["generation"]),
+                  f"{a['frames']:,}", a["body"])
+    c.print(e)
+    rel = data["body"]["relative"]
+    c.print(f"evolved body of #{ev.top_body_improving.id}: width {_signed_pct(rel['width'])}, "
+            f"height {_signed_pct(rel['height'])}, mass {_signed_pct(rel['mass'])} "
+            f"vs the original ant")
+    c.print(f"wrote {path}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------ study
+def _study(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from poem.analysis.evaluate import write_json
+    from poem.analysis.study import STUDY_NAME, study
+
+    out_dir = Path(args.out) if args.out else Path.cwd()
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ValueError(f"--out {str(out_dir)!r} exists and is not a directory")
+    st = study(args.runs, args.matches, seed=args.seed, deterministic=not args.sample,
+               batch_size=args.batch, quiet=args.quiet)
+    data = st.to_dict()
+    path = write_json(out_dir / STUDY_NAME, data)
+    c = _console()
+    t = Table(title=f"poem study: {data['n_runs']} runs, {args.matches} matches per match-up")
+    for col in ("run", "top improving", "top fixed", "Elo gap", "evolved vs fixed",
+                "transplant vs fixed", "width", "height", "mass"):
+        t.add_column(col, justify="left" if col == "run" else "right")
+    for r in data["runs"]:
+        ef, tf = r["evolved_vs_fixed"], r["transplant_vs_fixed"]
+        t.add_row(r["run"], f"#{r['top_body_improving']}", f"#{r['top_body_fixed']}",
+                  f"{r['elo_gap']:+.0f}",
+                  f"{_pct(ef['win_rate'])} [{_pct(ef['ci_low'])}, {_pct(ef['ci_high'])}]",
+                  f"{_pct(tf['win_rate'])} [{_pct(tf['ci_low'])}, {_pct(tf['ci_high'])}]",
+                  *(_signed_pct(r["body_relative"][k]) for k in ("width", "height", "mass")))
+    c.print(t)
+    for key, what in (("evolved_beats_fixed", "top body-improving beats top body-fixed"),
+                      ("transplant_beats_fixed", "transplanted controller beats top body-fixed"),
+                      ("top_elo_is_body_improving", "top-Elo agent is body-improving")):
+        s = data[key]
+        c.print(f"{what}: {s['runs']}/{s['of']} runs ({_pct(s['fraction'])}), one-sided "
+                f"binomial test p = {s['p_value']:.3g}")
+    b = data["body_change"]
+    c.print("mean evolved body vs the original: " + ", ".join(
+        f"{k} {_signed_pct(b[k]['mean'])} (sd {100 * b[k]['std']:.1f}%)"
+        for k in ("width", "height", "mass")))
+    c.print(f"wrote {path}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------- shapley
+def _shapley(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from poem.analysis.body_game import SHAPLEY_NAME, BodyGame, shapley_analysis
+    from poem.analysis.evaluate import write_json
+    from poem.analysis.runs import load_run
+
+    run = load_run(args.run)
+    for flag, value in (("--agent", args.agent), ("--baseline", args.baseline)):
+        if value is not None:
+            try:
+                run.agent(value)
+            except ValueError as exc:
+                raise ValueError(f"{flag} {value}: {exc}") from None
+    endpoint = args.endpoint_episodes
+    if endpoint is not None and endpoint < args.episodes:
+        raise ValueError(f"--endpoint-episodes ({endpoint}) must be >= --episodes "
+                         f"({args.episodes})")
+    c = _console()
+    with BodyGame(run, args.agent, args.baseline, episodes=args.episodes,
+                  endpoint_episodes=endpoint, seed=args.seed, deterministic=not args.sample,
+                  batch_size=args.batch, cache=not args.no_cache, quiet=args.quiet,
+                  description="poem shapley: coalitions") as game:
+        if not args.quiet:
+            print(f"poem shapley: agent #{game.agent.id} vs baseline #{game.baseline.id}, "
+                  f"{game.n_changed} changed parameters of {game.n_players}, budget "
+                  f"{args.budget} coalitions × {args.episodes} matches "
+                  f"(≤ {2 * game.endpoint_episodes + (args.budget - 2) * args.episodes:,} "
+                  f"matches; cached coalitions are reused)", file=sys.stderr)
+        an = shapley_analysis(game, budget=args.budget, method=args.method, seed=args.seed)
+        data = an.to_dict(run)
+    path = write_json(run.path / SHAPLEY_NAME, data)
+    t = Table(title=f"poem shapley {run.path}: agent #{data['settings']['agent']} vs baseline "
+                    f"#{data['settings']['baseline']}, {args.method}, {data['evaluations']} "
+                    f"coalitions × {args.episodes} matches")
+    for col in ("rank", "parameter", "Shapley value", "± stderr", "95% CI", "rel. change"):
+        t.add_column(col, justify="left" if col == "parameter" else "right")
+    order = sorted(range(len(an.names)), key=lambda i: -an.values[i])
+    changed = set(an.players)
+    for rank, i in enumerate(order, 1):
+        se = an.stderr[i]
+        if an.names[i] not in changed:
+            t.add_row(str(rank), an.names[i], f"{an.values[i]:+.4f}", "—", "—", "unchanged")
+            continue
+        t.add_row(str(rank), an.names[i], f"{an.values[i]:+.4f}",
+                  "inf" if not math.isfinite(se) else f"{se:.4f}",
+                  f"[{an.ci_low[i]:+.3f}, {an.ci_high[i]:+.3f}]",
+                  _signed_pct(float(an.relative_change[i])))
+    c.print(t)
+    c.print(f"v(∅) = {data['v_empty']:.3f}, v(N) = {data['v_full']:.3f} "
+            f"({data['endpoint_episodes']} matches each); Σφ = "
+            f"{sum(an.values):+.3f}; {data['matches_simulated']:,} matches simulated, "
+            f"{data['matches_cached']:,} reused (cached or repeated coalitions); unchanged "
+            f"parameters get 0")
+    if an.result.n_samples < 10:
+        c.print(f"note: only {an.result.n_samples} samples ({args.method}): standard errors "
+                f"from so few samples are unreliable (may be 0); raise --budget")
+    c.print(f"wrote {path}")
+    return 0
+
+
+# --------------------------------------------------------------------------------- ablation
+def _ablation(args: argparse.Namespace) -> int:
+    import numpy as np
+    from rich.table import Table
+
+    from poem.analysis.ablation import ABLATION_NAME, ORDERS, ablation_curves
+    from poem.analysis.body_game import SHAPLEY_NAME, BodyGame
+    from poem.analysis.evaluate import read_json, write_json
+    from poem.analysis.runs import load_run
+
+    run = load_run(args.run)
+    sh_path = run.path / SHAPLEY_NAME
+    if not sh_path.is_file():
+        raise ValueError(f"{str(sh_path)!r} does not exist: the ablation orders parameters by "
+                         f"their Shapley values; run `poem shapley {args.run}` first")
+    sh = read_json(sh_path, "Shapley file")
+    try:
+        names, values, settings = sh["names"], sh["values"], sh["settings"]
+        agent, baseline = int(settings["agent"]), int(settings["baseline"])
+        deterministic = bool(settings.get("deterministic", True))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{str(sh_path)!r} is malformed ({exc!r})") from None
+    if sh.get("checkpoint") != run.checkpoint.name:
+        raise ValueError(f"{str(sh_path)!r} was computed at checkpoint {sh.get('checkpoint')!r} "
+                         f"but the run's latest is {run.checkpoint.name!r}: rerun poem shapley")
+    with BodyGame(run, agent, baseline, episodes=args.matches, endpoint_episodes=args.matches,
+                  seed=args.seed, deterministic=deterministic, batch_size=args.batch,
+                  quiet=args.quiet, description="poem ablation: body variants") as game:
+        if list(names) != list(game.names):
+            raise ValueError(f"{str(sh_path)!r} names other parameters than agent {agent}'s "
+                             f"body")
+        curves = ablation_curves(game, np.asarray([v or 0.0 for v in values], np.float64))
+    data: dict[str, Any] = {
+        "run": str(run.path), "checkpoint": run.checkpoint.name,
+        "settings": {"matches": args.matches, "seed": args.seed, "agent": agent,
+                     "baseline": baseline, "deterministic": deterministic, "draw_value": 0.5},
+        "names": list(names),
+        "curves": {k: v.to_dict() for k, v in curves.items()},
+    }
+    path = write_json(run.path / ABLATION_NAME, data)
+    t = Table(title=f"poem ablation {run.path}: agent #{agent} vs baseline #{baseline}, "
+                    f"{args.matches} matches per body variant (win rate, 95% CI)")
+    t.add_column("changes", justify="right")
+    for k in ORDERS:
+        t.add_column(k.replace("_", " "), justify="right")
+    for n in range(len(names) + 1):
+        t.add_row(str(n), *(f"{_pct(curves[k].win_rate[n])} [{_pct(curves[k].ci_low[n])}, "
+                            f"{_pct(curves[k].ci_high[n])}]" for k in ORDERS))
+    _console().print(t)
+    _console().print(f"wrote {path}")
+    return 0
+
+
+# --------------------------------------------------------------------------------- parser
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    """Register ``evaluate``, ``study``, ``shapley`` and ``ablation`` on ``sub``."""
+
+    def common(p: argparse.ArgumentParser, matches_default: int | None) -> None:
+        if matches_default is not None:
+            p.add_argument("--matches", type=_positive_int, default=matches_default,
+                           help=f"matches per match-up (default {matches_default})")
+        p.add_argument("--seed", type=int, default=0,
+                       help="root of the episode seeds (default 0)")
+        p.add_argument("--sample", action="store_true",
+                       help="sample actions from the policies (default: deterministic means)")
+        p.add_argument("--batch", type=_positive_int, default=64,
+                       help="concurrent matches per MatchBatch (default 64)")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    e = sub.add_parser("evaluate", help="head-to-head and transplant evaluation of a run (§3.1)")
+    e.add_argument("run", metavar="RUN", help="run directory")
+    common(e, 200)
+    e.add_argument("--all-fixed", action="store_true",
+                   help="also play the transplanted controller against every body-fixed agent")
+    e.set_defaults(func=_evaluate)
+
+    s = sub.add_parser("study", help="statistics over k runs: fractions, binomial tests (§3.1)")
+    s.add_argument("runs", metavar="RUN", nargs="+", help="run directories")
+    common(s, 200)
+    s.add_argument("--out", metavar="DIR", help="directory of study.json (default: current)")
+    s.set_defaults(func=_study)
+
+    h = sub.add_parser("shapley", help="Shapley values of the evolved body changes (§3.2)")
+    h.add_argument("run", metavar="RUN", help="run directory")
+    h.add_argument("--agent", type=_agent_id, default=None,
+                   help="evolved agent (default: top-Elo body-improving)")
+    h.add_argument("--baseline", type=_agent_id, default=None,
+                   help="baseline agent, in its own body (default: top-Elo body-fixed)")
+    h.add_argument("--episodes", type=_positive_int, default=64,
+                   help="matches per coalition, m (default 64; the paper: 1000)")
+    h.add_argument("--endpoint-episodes", type=_positive_int, default=None,
+                   help="matches for v(∅) and v(N) (default 4·episodes)")
+    h.add_argument("--budget", type=_positive_int, default=1000,
+                   help="most coalition evaluations, v(∅) and v(N) included (default 1000)")
+    h.add_argument("--method", choices=METHODS, default="antithetic",
+                   help="Shapley estimator (default antithetic; the paper: permutation)")
+    h.add_argument("--no-cache", action="store_true",
+                   help="neither read nor write the run's coalition cache")
+    common(h, None)
+    h.set_defaults(func=_shapley)
+
+    a = sub.add_parser("ablation", help="win rate as evolved changes are applied in order "
+                                        "(Fig. 6b; needs shapley.json)")
+    a.add_argument("run", metavar="RUN", help="run directory")
+    common(a, 200)
+    a.set_defaults(func=_ablation)

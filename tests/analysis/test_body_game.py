@@ -1,0 +1,166 @@
+"""The body-change game with real physics (smoke run): endpoints, CRN, cache, null players,
+and the `poem shapley` / `poem ablation` CLIs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from poem.analysis.ablation import ABLATION_KEYS, ORDERS, ablation_orders, prefix_coalitions
+from poem.analysis.body_game import SHAPLEY_KEYS, BodyGame, binomial_std, shapley_analysis
+from poem.analysis.runs import load_run
+from poem.analysis.stats import win_rate_summary
+from poem.store.league import LeagueLog
+
+
+def _game(run, **kw):
+    kw.setdefault("episodes", 4)
+    kw.setdefault("deterministic", False)  # the smoke policies' means rarely decide a match
+    return BodyGame(run, **kw)
+
+
+def test_null_players_are_the_unchanged_parameters(smoke_agents):
+    game = _game(smoke_agents, cache=False)
+    v_evolved, v_original = game.evolved.to_vector(), game.original.to_vector()
+    np.testing.assert_array_equal(game.changed, v_evolved != v_original)
+    assert 0 < game.n_changed < game.n_players == 25
+    null = int(np.flatnonzero(~game.changed)[0])
+    a = np.zeros(25, bool)
+    b = a.copy()
+    b[null] = True  # differs only by a null player: same body, same cache key
+    assert game.key(a) == game.key(b)
+    assert game.body(a) == game.body(b) == game.original
+    assert game.body(np.ones(25, bool)) == game.evolved
+    assert game.episodes_of(b) == game.endpoint_episodes == 16
+
+
+def test_values_are_consistent_binomial_estimates(smoke_agents):
+    game = _game(smoke_agents, cache=False, episodes=6, endpoint_episodes=12)
+    rows = np.zeros((3, 25), bool)
+    rows[1, game.players[:5]] = True  # two coalitions that differ, plus ∅
+    rows[2] = game.changed
+    res = game.results(rows)
+    assert [r.n for r in res] == [12, 6, 12]  # endpoints get more episodes
+    assert game.matches_simulated == 30 and game.coalitions_simulated == 3
+    for r in res:
+        s = win_rate_summary(r.wins, r.draws, r.losses)
+        assert s.ci_low <= r.value <= s.ci_high
+        assert sum(r.reasons.values()) == r.n
+    # the same coalitions on other episode seeds: estimates of the same probabilities
+    other = _game(smoke_agents, cache=False, episodes=6, endpoint_episodes=12,
+                  seed=1).results(rows)
+    for r, q in zip(res, other, strict=True):
+        a = win_rate_summary(r.wins, r.draws, r.losses, confidence=0.999)
+        b = win_rate_summary(q.wins, q.draws, q.losses, confidence=0.999)
+        assert a.ci_low <= b.ci_high and b.ci_low <= a.ci_high
+    # common random numbers and layout independence: same seeds → identical results
+    again = _game(smoke_agents, cache=False, episodes=6, endpoint_episodes=12,
+                  batch_size=7).results(rows[::-1])
+    assert again[::-1] == res
+
+
+def test_cache_resumes_without_redoing_coalitions(run_copy):
+    run = load_run(run_copy)
+    rows = np.zeros((4, 25), bool)
+    with _game(run) as game:
+        rows[1, game.players[:3]] = True
+        rows[2, game.players[3:6]] = True
+        rows[3, game.players[:6]] = True
+        first = game.value_fn(rows[:2])  # "interrupted" after two coalitions
+        assert game.matches_simulated == 16 + 4
+    with _game(run) as game:  # a new process: only the two new coalitions are played
+        values = game.value_fn(rows)
+        assert game.matches_simulated == 8 and game.coalitions_cached == 2
+        np.testing.assert_array_equal(values[:2], first)
+    with _game(run) as game:
+        np.testing.assert_array_equal(game.value_fn(rows), values)
+        assert game.matches_simulated == 0
+    with LeagueLog(run.run_dir.league_path) as log:
+        cached = log.coalitions()
+    assert len(cached) == 4
+    assert sorted(c.n for c in cached.values()) == [4, 4, 4, 16]
+
+
+def test_shapley_endpoints_once_and_null_players_zero(smoke_agents):
+    game = _game(smoke_agents, cache=False, endpoint_episodes=8)
+    an = shapley_analysis(game, budget=2 + (game.n_changed - 1), method="permutation", seed=0)
+    r = an.result
+    assert r.n_evaluations == 2 + (game.n_changed - 1) and r.n_samples == 1
+    # v(∅), v(N) simulated once (with their extra episodes), each other coalition once
+    assert game.coalitions_simulated == r.n_evaluations  # one permutation: distinct rows
+    assert game.matches_simulated == 2 * 8 + (r.n_evaluations - 2) * 4
+    null = ~game.changed
+    assert np.all(an.values[null] == 0.0) and np.all(an.stderr[null] == 0.0)
+    assert np.all(np.isinf(an.stderr[game.changed]))  # one sample: no variance estimate
+    assert an.values.sum() == pytest.approx(r.value_full - r.value_empty)
+    assert an.noise_std == pytest.approx(max(binomial_std(r.value_empty, 8),
+                                             binomial_std(r.value_full, 8)))
+    assert an.to_dict(smoke_agents)["stderr"][int(game.players[0])] is None  # JSON-safe
+    with pytest.raises(ValueError, match="unknown method"):
+        shapley_analysis(game, method="exact")
+
+
+def test_ablation_orders_and_prefixes():
+    v = np.array([0.1, -0.2, 0.0, 0.3])
+    rel = np.array([0.01, -0.09, 0.0, 0.05])
+    o = ablation_orders(v, rel)
+    assert o["shapley_descending"].tolist() == [3, 0, 2, 1]
+    assert o["shapley_ascending"].tolist() == [1, 2, 0, 3]
+    assert o["magnitude"].tolist() == [1, 3, 0, 2]
+    p = prefix_coalitions(o["magnitude"])
+    assert p.shape == (5, 4) and p.sum(axis=1).tolist() == [0, 1, 2, 3, 4]
+    assert p[2].tolist() == [False, True, False, True]
+
+
+# ---------------------------------------------------------------------------------- CLI
+def test_cli_shapley_then_ablation(poem_main, run_copy, capsys):
+    args = ["shapley", str(run_copy), "--budget", "60", "--episodes", "4", "--method",
+            "permutation", "--sample", "--quiet"]
+    assert poem_main(args) == 0
+    out = capsys.readouterr().out
+    assert "Shapley value" in out and "unchanged" in out
+    data = json.loads((run_copy / "shapley.json").read_text())
+    assert set(data) == set(SHAPLEY_KEYS)
+    assert len(data["values"]) == len(data["names"]) == 25
+    assert data["episodes"] == 4 and data["endpoint_episodes"] == 16
+    assert data["settings"]["method"] == "permutation" and data["evaluations"] <= 60
+    assert sum(data["values"]) == pytest.approx(data["v_full"] - data["v_empty"])
+    first = data["matches_simulated"]
+    assert first > 0
+    # a second run reuses the coalition cache: nothing is simulated
+    assert poem_main(args) == 0
+    capsys.readouterr()
+    again = json.loads((run_copy / "shapley.json").read_text())
+    assert again["matches_simulated"] == 0 and again["values"] == data["values"]
+
+    assert poem_main(["ablation", str(run_copy), "--matches", "2", "--quiet"]) == 0
+    assert "shapley descending" in capsys.readouterr().out
+    ab = json.loads((run_copy / "ablation.json").read_text())
+    assert set(ab) == set(ABLATION_KEYS) and set(ab["curves"]) == set(ORDERS)
+    for curve in ab["curves"].values():
+        assert curve["n_changes"] == list(range(26)) and len(curve["win_rate"]) == 26
+        assert all(lo <= w <= hi for lo, w, hi in zip(curve["ci_low"], curve["win_rate"],
+                                                       curve["ci_high"], strict=True))
+        assert all(w + d + x == 2 for w, d, x in zip(curve["wins"], curve["draws"],
+                                                      curve["losses"], strict=True))
+    starts = {c["win_rate"][0] for c in ab["curves"].values()}
+    ends = {c["win_rate"][-1] for c in ab["curves"].values()}
+    assert len(starts) == 1 and len(ends) == 1  # same body, same seeds: same result
+    order = ab["curves"]["shapley_descending"]["order"]
+    assert order[0] == max(zip(data["values"], data["names"], strict=True))[1]
+
+
+def test_cli_shapley_and_ablation_bad_inputs(poem_main, run_copy, tmp_path, capsys):
+    assert poem_main(["shapley", str(run_copy), "--agent", "99", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--agent 99" in err and "not in run" in err
+    assert poem_main(["shapley", str(run_copy), "--baseline", "7", "--quiet"]) == 2
+    assert "--baseline 7" in capsys.readouterr().err
+    assert poem_main(["shapley", str(run_copy), "--agent", "0", "--quiet"]) == 2
+    assert "original body" in capsys.readouterr().err  # a body-fixed agent has no changes
+    assert poem_main(["shapley", str(tmp_path / "nope")]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert poem_main(["ablation", str(run_copy), "--quiet"]) == 2
+    assert "shapley.json" in capsys.readouterr().err

@@ -1,0 +1,83 @@
+"""Statistics over k runs: the study's tests and body-change means, and the `poem study` CLI."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+
+from poem.analysis import study as study_mod
+from poem.analysis.stats import binomial_test_p
+from poem.analysis.study import STUDY_KEYS, Study
+
+
+def _row(win, transplant, top_improving, width):
+    return {
+        "run": "r", "checkpoint": "c", "total_frames": 1, "top_body_improving": 3,
+        "top_body_fixed": 1, "elo_gap": 10.0, "top_elo_is_body_improving": top_improving,
+        "evolved_vs_fixed": {"win_rate": win}, "transplant_vs_fixed": {"win_rate": transplant},
+        "body_relative": {"width": width, "height": 0.0, "mass": 2 * width},
+        "parameters": {"torso.radius": width},
+    }
+
+
+def test_study_statistics_from_rows():
+    rows = (_row(0.8, 0.5, True, 0.1), _row(0.6, 0.7, True, 0.2), _row(0.4, 0.9, False, 0.3),
+            _row(0.9, 0.2, True, 0.0))
+    d = Study(rows, {"matches": 10}).to_dict()
+    assert set(d) == set(STUDY_KEYS) and d["n_runs"] == 4
+    e = d["evolved_beats_fixed"]
+    assert (e["runs"], e["of"], e["fraction"]) == (3, 4, 0.75)
+    assert e["p_value"] == pytest.approx(binomial_test_p(3, 4, 0.5, "greater"))
+    assert d["transplant_beats_fixed"]["runs"] == 2  # exactly ½ is not a win
+    assert d["top_elo_is_body_improving"]["runs"] == 3
+    assert d["body_change"]["width"]["mean"] == pytest.approx(0.15)
+    assert d["body_change"]["mass"]["mean"] == pytest.approx(0.3)
+    assert d["parameter_change"]["torso.radius"]["std"] == pytest.approx(0.1290994, abs=1e-6)
+
+
+def test_cli_study_over_two_runs(poem_main, run_copy, tmp_path, capsys, monkeypatch):
+    second = tmp_path / "run2"
+    shutil.copytree(run_copy, second)
+    # run 1 was evaluated with the same settings: the study reuses its evaluation.json
+    assert poem_main(["evaluate", str(run_copy), "--matches", "4", "--sample", "--quiet"]) == 0
+    capsys.readouterr()
+    calls = []
+    real = study_mod.evaluate_run
+    monkeypatch.setattr(study_mod, "evaluate_run",
+                        lambda run, *a, **k: calls.append(run.path) or real(run, *a, **k))
+    out_dir = tmp_path / "out"
+    rc = poem_main(["study", str(run_copy), str(second), "--matches", "4", "--sample",
+                    "--quiet", "--out", str(out_dir)])
+    assert rc == 0
+    assert calls == [second]
+    out = capsys.readouterr().out
+    assert "binomial test" in out and "mean evolved body" in out
+    data = json.loads((out_dir / "study.json").read_text())
+    assert set(data) == set(STUDY_KEYS) and data["n_runs"] == 2
+    assert [r["run"] for r in data["runs"]] == [str(run_copy), str(second)]
+    # identical runs, identical seeds: identical results
+    assert data["runs"][0]["evolved_vs_fixed"] == data["runs"][1]["evolved_vs_fixed"]
+    for key in ("evolved_beats_fixed", "transplant_beats_fixed"):
+        assert data[key]["of"] == 2 and 0.0 <= data[key]["p_value"] <= 1.0
+    assert set(data["body_change"]) == {"width", "height", "mass"}
+    assert len(data["parameter_change"]) == 25
+
+
+def test_cli_study_bad_inputs(poem_main, smoke_run, tmp_path, capsys):
+    assert poem_main(["study", str(smoke_run), str(tmp_path / "absent"), "--quiet"]) == 2
+    assert "absent" in capsys.readouterr().err
+    assert poem_main(["study", str(smoke_run), str(smoke_run), "--quiet"]) == 2
+    assert "given twice" in capsys.readouterr().err
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert poem_main(["study", str(smoke_run), "--out", str(f), "--quiet"]) == 2
+    assert "not a directory" in capsys.readouterr().err
+
+
+def test_cli_methods_match_the_estimators():
+    from poem import cli_analysis
+    from poem.analysis.shapley import METHODS
+
+    assert cli_analysis.METHODS == METHODS
