@@ -80,7 +80,7 @@ def _print_summary(s) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from poem import cli_analysis
+    from poem import cli_analysis, cli_viz
     from poem.experiment import PRESETS
 
     p = argparse.ArgumentParser(prog="poem", description=__doc__)
@@ -98,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--quiet", action="store_true", help="no progress lines")
     t.set_defaults(func=_train)
     cli_analysis.add_subcommands(sub)
+    cli_viz.add_subcommands(sub)
     return p
 
 

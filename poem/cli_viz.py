@@ -1,0 +1,314 @@
+"""The visualisation commands of ``poem``: ``report``, ``render`` and ``watch``.
+
+    poem report RUN [--out DIR] [--no-render] [--quiet]
+        RUN/report/index.html plus one PNG per figure (:mod:`poem.viz.report`), built from the
+        run directory's files only; works on a running or a smoke run.
+    poem render RUN [--agents A B] [--out match.mp4] [--seed N] [--gif] [--width W --height H]
+        one match between agents A and B of the run (their bodies, their learned controllers,
+        deterministic mean actions) recorded to MP4 (:func:`poem.viz.video.record_match`);
+        prints the outcome. Default agents: the top-Elo body-improving agent (red, side a) vs
+        the top-Elo body-fixed agent (blue); default file RUN/report/match-A-vs-B-seedN.mp4.
+    poem render --genotype FILE [--image body.png] [--width W --height H] [--top]
+        a still picture of any genotype JSON file (:func:`poem.genotype.load`).
+    poem watch RUN [--agents A B] [--seed N] [--matches K] [--realtime X]
+        the same match in MuJoCo's interactive viewer, where a display exists.
+
+The agents' controllers come from the run's latest complete checkpoint
+(:func:`poem.analysis.runs.load_run`), so a run must have written one (``poem train`` does
+at the end and every ``run.checkpoint_every_frames``).
+
+Exit codes: 0 done; 2 bad input, each message naming it (a missing run directory, an unknown
+agent id, a corrupt genotype file, odd MP4 sizes), and also where the machine cannot do it: no
+OpenGL backend for offscreen rendering (the message names ``libegl1`` and ``MUJOCO_GL=egl``) or
+no display for ``watch`` (the message suggests ``poem render``). Progress of ``render`` is a
+rich progress bar on stderr, shown only when stderr is a terminal and ``--quiet`` is not given.
+
+Wire into ``poem.cli.build_parser`` with ``add_subcommands(sub)``; ``python -m poem.cli_viz``
+runs these commands alone (same error handling as ``poem``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import warnings
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+
+
+def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``report``, ``render`` and ``watch`` on ``poem``'s sub-command parser."""
+    r = subparsers.add_parser(
+        "report", help="HTML report of a run (figures of Elo, bodies, Shapley, ...)",
+        description="Write RUN/report/index.html and one PNG per figure, from the run "
+                    "directory's files only (config.yaml, league.sqlite, shapley.json, "
+                    "ablation.json, evaluation.json).")
+    r.add_argument("run", metavar="RUN", help="run directory")
+    r.add_argument("--out", metavar="DIR", help="report folder (default RUN/report)")
+    r.add_argument("--no-render", action="store_true",
+                   help="leave out the body pictures (no OpenGL needed)")
+    r.add_argument("--max-snapshots", type=int, default=200, metavar="N",
+                   help="most population snapshots in the body-parameter figure (default 200)")
+    r.add_argument("--quiet", action="store_true", help="no progress lines")
+    r.set_defaults(func=cmd_report)
+
+    v = subparsers.add_parser(
+        "render", help="record a match of two agents of a run to MP4, or picture a genotype",
+        description="poem render RUN --agents A B: an MP4 of one match (deterministic "
+                    "actions of the learned controllers). poem render --genotype FILE --image "
+                    "body.png: a still picture of a genotype JSON file.")
+    v.add_argument("run", metavar="RUN", nargs="?", help="run directory (for a match video)")
+    v.add_argument("--agents", type=int, nargs=2, metavar=("A", "B"),
+                   help="agent ids of side a (red) and side b (blue); default: the top "
+                        "body-improving vs the top body-fixed agent")
+    v.add_argument("--out", metavar="FILE",
+                   help="video file, .mp4 or .gif (default RUN/report/match-A-vs-B-seedN.mp4)")
+    v.add_argument("--seed", type=int, default=0, help="episode seed of the match (default 0)")
+    v.add_argument("--gif", action="store_true", help="also write a GIF next to the MP4")
+    v.add_argument("--width", type=int, default=None, help="pixels (default 480; even for MP4)")
+    v.add_argument("--height", type=int, default=None, help="pixels (default 360; even for MP4)")
+    v.add_argument("--every", type=int, default=1, metavar="K",
+                   help="render every K-th control step (default 1: real time)")
+    v.add_argument("--genotype", metavar="FILE", help="picture this genotype JSON instead")
+    v.add_argument("--image", metavar="PNG",
+                   help="with --genotype: the PNG to write (default FILE with .png)")
+    v.add_argument("--top", action="store_true", help="with --genotype: view from above")
+    v.add_argument("--quiet", action="store_true", help="no progress bar")
+    v.set_defaults(func=cmd_render)
+
+    w = subparsers.add_parser(
+        "watch", help="watch a match of two agents of a run in MuJoCo's viewer (needs a "
+                      "display)")
+    w.add_argument("run", metavar="RUN", help="run directory")
+    w.add_argument("--agents", type=int, nargs=2, metavar=("A", "B"),
+                   help="agent ids (default: top body-improving vs top body-fixed)")
+    w.add_argument("--seed", type=int, default=0, help="episode seed of the first match")
+    w.add_argument("--matches", type=int, default=1, help="matches to play (seeds seed, "
+                                                          "seed+1, ...)")
+    w.add_argument("--realtime", type=float, default=1.0,
+                   help="playback speed (1.0: real time)")
+    w.set_defaults(func=cmd_watch)
+
+
+# ------------------------------------------------------------------------------ helpers
+def _err(command: str, message: object) -> int:
+    print(f"poem {command}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _pick_agents(run, agents: Sequence[int] | None) -> tuple[int, int]:
+    """The two agent ids (validated against the run); default top improving vs top fixed."""
+    if agents is not None:
+        a, b = (int(x) for x in agents)
+        run.agent(a)
+        run.agent(b)
+        return a, b
+    fixed = run.agents("body_fixed")
+    improving = run.agents("body_improving")
+    if fixed and improving:
+        return run.top("body_improving").id, run.top("body_fixed").id
+    ranked = sorted(run.population, key=lambda x: (-x.rating, x.id))
+    if len(ranked) < 2:
+        raise ValueError(f"run {str(run.path)!r} has fewer than two agents; give --agents A B")
+    return ranked[0].id, ranked[1].id
+
+
+def _label(run, agent_id: int, colour: str) -> str:
+    a = run.agent(agent_id)
+    kind = "body-improving" if a.subpop.value == "body_improving" else "body-fixed"
+    return f"#{a.id} {kind} ({colour})"
+
+
+@contextlib.contextmanager
+def _progress(total: int, description: str, quiet: bool) -> Iterator[Callable[[], None]]:
+    """A rich progress bar of control steps on stderr (silent when quiet or not a TTY)."""
+    if quiet or total <= 0 or not sys.stderr.isatty():
+        yield lambda: None
+        return
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("control steps"), TimeElapsedColumn(),
+                  console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(description, total=total)
+        yield lambda: bar.advance(task, 1)
+
+
+def _counting(policy: Callable, tick: Callable[[], None]) -> Callable:
+    def wrapped(obs):
+        tick()
+        return policy(obs)
+
+    return wrapped
+
+
+# ------------------------------------------------------------------------------ report
+def cmd_report(args: argparse.Namespace) -> int:
+    from poem.viz.report import build_report
+
+    def log(msg: str) -> None:
+        if not args.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    if args.max_snapshots < 2:
+        return _err("report", f"--max-snapshots must be >= 2, got {args.max_snapshots}")
+    rep = build_report(args.run, args.out, render=not args.no_render,
+                       max_snapshots=args.max_snapshots, log=log)
+    if not args.quiet:
+        for key, why in rep.missing.items():
+            print(f"poem report: not included: {key}: {why}", file=sys.stderr)
+        for note in rep.notes:
+            print(f"poem report: note: {note}", file=sys.stderr)
+    print(rep.index)
+    return 0
+
+
+# ------------------------------------------------------------------------------ render
+def cmd_render(args: argparse.Namespace) -> int:
+    if args.genotype is not None:
+        return _render_genotype(args)
+    if args.image is not None or args.top:
+        return _err("render", "--image and --top go with --genotype FILE (a still picture); "
+                              "a match video is written with --out")
+    if args.run is None:
+        return _err("render", "give a run directory (poem render RUN --agents A B) or a "
+                              "genotype file (poem render --genotype FILE --image body.png)")
+    width = 480 if args.width is None else args.width
+    height = 360 if args.height is None else args.height
+    if width < 2 or height < 2:
+        return _err("render", f"--width/--height must be >= 2, got {width}x{height}")
+    if args.every < 1:
+        return _err("render", f"--every must be >= 1, got {args.every}")
+    out = None if args.out is None else Path(args.out)
+    if out is not None and out.suffix.lower() not in (".mp4", ".gif"):
+        return _err("render", f"--out {str(out)!r} must end in .mp4 or .gif")
+    if (out is None or out.suffix.lower() == ".mp4") and (width % 2 or height % 2):
+        return _err("render", f"MP4 (H.264) needs an even width and height, got "
+                              f"{width}x{height}")
+
+    from poem.analysis.runs import load_run
+    from poem.store.rundir import RunDir
+
+    RunDir.open(args.run)  # names a missing run directory before the slow imports
+    run = load_run(args.run)
+    a, b = _pick_agents(run, args.agents)
+    if out is None:
+        out = run.path / "report" / f"match-{a}-vs-{b}-seed{args.seed}.mp4"
+    from poem.viz.gl import RenderingUnavailable
+    from poem.viz.video import record_match
+
+    labels = (_label(run, a, "red"), _label(run, b, "blue"))
+    max_steps = int(run.config.sumo.max_steps)
+    with _progress(max_steps, f"poem render #{a} vs #{b}", args.quiet) as tick, \
+            warnings.catch_warnings():
+        # the video writer starts ffmpeg (fork + exec at once): JAX's fork warning does not apply
+        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
+                                category=RuntimeWarning)
+        try:
+            rec = record_match(
+                run.agent(a).genotype, run.agent(b).genotype,
+                _counting(run.controller(a), tick), run.controller(b),
+                config=run.config.sumo, seed=args.seed, path=out, width=width, height=height,
+                gif=args.gif, every=args.every, labels=labels)
+        except RenderingUnavailable as exc:
+            return _err("render", exc)
+    seconds = rec.n_steps * run.config.sumo.physics.control_dt
+    print(f"{rec.text} after {rec.n_steps} steps ({seconds:.2f} s); outcome {rec.outcome} "
+          f"({rec.reason}), returns a {rec.returns[0]:+.1f} / b {rec.returns[1]:+.1f}")
+    print(f"wrote {rec.path} ({rec.n_frames} frames at {rec.fps:g} fps)"
+          + (f" and {rec.gif_path}" if rec.gif_path is not None else ""))
+    return 0
+
+
+def _render_genotype(args: argparse.Namespace) -> int:
+    if args.run is not None or args.agents is not None:
+        return _err("render", "--genotype FILE pictures one genotype; do not combine it with "
+                              "a run directory or --agents")
+    from poem.genotype import load
+
+    g = load(args.genotype)  # ValueError naming the file when missing or corrupt
+    width = 640 if args.width is None else args.width
+    height = 480 if args.height is None else args.height
+    if width < 1 or height < 1:
+        return _err("render", f"--width/--height must be >= 1, got {width}x{height}")
+    image = Path(args.image) if args.image else Path(args.genotype).with_suffix(".png")
+    if image.suffix.lower() != ".png":
+        return _err("render", f"--image {str(image)!r} must end in .png")
+    from poem.sim.body import body_summary
+    from poem.viz.bodies import TOP_VIEW, BodyCamera, save_body_png
+    from poem.viz.gl import RenderingUnavailable
+
+    try:
+        save_body_png(g, image, width, height, camera=TOP_VIEW if args.top else BodyCamera())
+    except RenderingUnavailable as exc:
+        return _err("render", exc)
+    s = body_summary(g)
+    print(f"wrote {image} ({width}x{height}): mass {s['mass']:.2f} kg, width {s['width']:.2f} m, "
+          f"height {s['height']:.2f} m")
+    return 0
+
+
+# ------------------------------------------------------------------------------ watch
+def cmd_watch(args: argparse.Namespace) -> int:
+    from poem.store.rundir import RunDir
+    from poem.viz.gl import DisplayUnavailable, RenderingUnavailable, require_display
+
+    RunDir.open(args.run)
+    if args.matches < 1:
+        return _err("watch", f"--matches must be >= 1, got {args.matches}")
+    if not args.realtime > 0:
+        return _err("watch", f"--realtime must be > 0, got {args.realtime}")
+    try:
+        require_display("poem watch (MuJoCo's interactive viewer)")
+    except DisplayUnavailable as exc:
+        return _err("watch", f"{exc} For example: poem render {args.run}"
+                             + (f" --agents {args.agents[0]} {args.agents[1]}"
+                                if args.agents else "") + f" --seed {args.seed}")
+    from poem.analysis.runs import load_run
+    from poem.viz.video import watch_match
+
+    run = load_run(args.run)
+    a, b = _pick_agents(run, args.agents)
+    try:
+        results = watch_match(run.agent(a).genotype, run.agent(b).genotype, run.controller(a),
+                              run.controller(b), config=run.config.sumo, seed=args.seed,
+                              realtime=args.realtime, n_matches=args.matches)
+    except (DisplayUnavailable, RenderingUnavailable) as exc:
+        return _err("watch", exc)
+    for k, (outcome, reason) in enumerate(results):
+        print(f"match {k + 1} (seed {args.seed + k}): {outcome} ({reason})")
+    return 0
+
+
+# ------------------------------------------------------------------------------ standalone
+def build_parser() -> argparse.ArgumentParser:
+    """A parser of just these commands (``python -m poem.cli_viz``; tests)."""
+    p = argparse.ArgumentParser(prog="poem", description="poem report / render / watch")
+    add_subcommands(p.add_subparsers(dest="command", required=True))
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one of these commands; errors exit 2 as in :func:`poem.cli.main`."""
+    from poem.configtools import ConfigError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
+        return _err(args.command, exc)
+    except KeyboardInterrupt:
+        print(f"poem {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

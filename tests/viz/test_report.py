@@ -1,0 +1,235 @@
+"""``poem.viz.report``: the HTML report of a run, on a real (tiny) smoke run.
+
+The smoke run is trained once per test session (:func:`smoke_run_dir`, shared with
+``test_cli_viz.py``); tests that change the run directory work on a copy.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from poem.genotype import ANT_PARAMETER_NAMES
+from poem.viz import report as rep
+from poem.viz.gl import RenderingUnavailable
+
+SMOKE_FRAMES = 2000
+SMOKE_SETTINGS = [f"league.total_frames={SMOKE_FRAMES}", "league.evolution.eligibility_frames=200"]
+"""The test run: the smoke preset cut to 2000 frames, with evolution events at 1000 and 2000
+(agents eligible after 200 frames each) and a checkpoint at 2000."""
+
+RUN_FIGURES = {"elo", "elo_histogram", "body_parameters", "body_change", "body_fixed",
+               "initial_bodies", "compare_bodies", "throughput", "metrics"}
+ANALYSIS_FIGURES = {"evaluation", "shapley", "ablation"}
+
+
+def smoke_run_dir(tmp_path_factory) -> Path:
+    """A smoke-preset run of :data:`SMOKE_FRAMES` frames, trained once per session."""
+    root = tmp_path_factory.getbasetemp() / "viz-smoke-run"
+    done = root.with_name(root.name + ".done")
+    if not done.exists():
+        from poem import experiment
+        from poem.pbt.loop import Trainer
+
+        if root.exists():
+            shutil.rmtree(root)
+        cfg = experiment.resolve("smoke", None, SMOKE_SETTINGS)
+        Trainer.create(cfg, root, quiet=True).run()
+        done.touch()
+    return root
+
+
+@pytest.fixture(scope="session")
+def smoke_run(tmp_path_factory) -> Path:
+    return smoke_run_dir(tmp_path_factory)
+
+
+@pytest.fixture
+def run_copy(smoke_run, tmp_path) -> Path:
+    dst = tmp_path / "run"
+    shutil.copytree(smoke_run, dst, ignore=shutil.ignore_patterns("report"))
+    return dst
+
+
+class _Refs(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__()
+        self.img: list[str] = []
+        self.other: list[str] = []
+        self.scripts = 0
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "img":
+            self.img.append(a.get("src", ""))
+        elif tag == "script":
+            self.scripts += 1
+        for key in ("href", "src"):
+            if tag != "img" and a.get(key):
+                self.other.append(a[key])
+
+
+def check_html(index: Path) -> list[str]:
+    """Parse the page: only local, existing images; no scripts, no network; returns img srcs."""
+    refs = _Refs()
+    refs.feed(index.read_text(encoding="utf-8"))
+    assert refs.scripts == 0
+    for src in refs.img:
+        assert src and "://" not in src and not src.startswith(("/", "data:")), src
+        assert (index.parent / src).is_file(), f"{src} is referenced but missing"
+    for ref in refs.other:  # only in-page anchors
+        assert ref.startswith("#"), ref
+    return refs.img
+
+
+def test_report_of_a_smoke_run_has_every_run_figure_and_only_local_images(smoke_run, tmp_path):
+    out = tmp_path / "report"
+    r = rep.build_report(smoke_run, out)
+    assert r.index == out / "index.html" and r.index.is_file()
+    rendered = set(rep.RENDERED)
+    if r.missing.keys() & rendered:  # only a machine without OpenGL may leave them out
+        assert all("rendering unavailable" in r.missing[k] for k in rendered)
+    expected = RUN_FIGURES - (r.missing.keys() & rendered)
+    assert set(r.figures) == expected
+    for key, path in r.figures.items():
+        assert path == out / rep.FIGURE_FILES[key] and path.stat().st_size > 1000
+    # no analysis files in a fresh run: said so, naming the command that makes them
+    assert set(r.missing) - rendered == ANALYSIS_FIGURES
+    assert "poem shapley" in r.missing["shapley"]
+    srcs = check_html(r.index)
+    assert sorted(srcs) == sorted(rep.FIGURE_FILES[k] for k in r.figures)
+    page = r.index.read_text(encoding="utf-8")
+    for text in ("Best agents per sub-population", "Evolution events", "frames/s",
+                 "league:", "Not in this report", "no shapley.json"):
+        assert text in page
+
+
+def _fake_analysis(run: Path) -> None:
+    """shapley.json, ablation.json and evaluation.json in the layouts that ``poem shapley``,
+    ``poem ablation`` and ``poem evaluate`` write (poem.analysis.body_game / ablation /
+    evaluate), with made-up numbers."""
+    names = list(ANT_PARAMETER_NAMES)
+    rng = np.random.default_rng(0)
+    values = rng.normal(0, 0.02, len(names))
+    stderr: list[float | None] = [0.01] * len(names)
+    stderr[0] = None  # an infinite stderr is written as null
+    (run / "shapley.json").write_text(json.dumps({
+        "names": names, "values": values.tolist(), "stderr": stderr,
+        "ci_low": (values - 0.02).tolist(), "ci_high": (values + 0.02).tolist(),
+        "players": names, "evaluations": 1200, "n_samples": 23, "v_empty": 0.4, "v_full": 0.6,
+        "noise_std": 0.03, "settings": {"agent": 3, "baseline": 1, "method": "antithetic",
+                                        "episodes": 64},
+        "run": str(run), "checkpoint": "ckpt-000000002000",
+    }))
+    k = np.arange(len(names) + 1)
+    curve = {"order": names, "n_changes": k.tolist(), "win_rate": (0.4 + 0.008 * k).tolist(),
+             "ci_low": (0.35 + 0.008 * k).tolist(), "ci_high": (0.45 + 0.008 * k).tolist(),
+             "wins": [1] * k.size, "draws": [0] * k.size, "losses": [1] * k.size}
+    (run / "ablation.json").write_text(json.dumps({
+        "run": str(run), "checkpoint": "ckpt-000000002000",
+        "settings": {"matches": 20, "seed": 0, "agent": 3, "baseline": 1},
+        "names": names,
+        "curves": {"shapley_descending": curve,
+                   "shapley_ascending": dict(curve, win_rate=[0.4] * k.size),
+                   "magnitude": {"win_rate": [0.45] * k.size}},
+    }))
+    h2h = {"x": {"label": "top body-improving #3", "agent": 3},
+           "y": {"label": "top body-fixed #1", "agent": 1},
+           "n_matches": 20, "wins": 9, "draws": 6, "losses": 5, "win_rate": 0.6,
+           "ci_low": 0.39, "ci_high": 0.78, "mean_length": 80.5,
+           "reasons": {"timeout": 6, "pushed_off": 14}}
+    # no wins at all: the draw-½ win rate's interval lies far right of the (empty) win bar
+    transplant = dict(h2h, x={"label": "#3's controller in the original body"}, wins=0,
+                      draws=20, losses=0, win_rate=0.5, ci_low=0.3, ci_high=0.7)
+    (run / "evaluation.json").write_text(json.dumps({
+        "run": str(run), "checkpoint": "ckpt-000000002000", "total_frames": 2000,
+        "settings": {"matches": 20, "seed": 0, "deterministic": True},
+        "top_body_improving": {"id": 3}, "top_body_fixed": {"id": 1},
+        "evolved_vs_fixed": h2h, "transplant_vs_fixed": transplant,
+        "transplant_vs_all_fixed": [transplant, dict(transplant, y={"label": "body-fixed #0"})],
+        "elo": [],
+        "body": {"original": {"width": 1.4, "height": 0.68, "mass": 1.54},
+                 "evolved": {"width": 1.45, "height": 0.7, "mass": 1.6},
+                 "relative": {"width": 0.036, "height": 0.03, "mass": 0.04}},
+    }))
+
+
+def test_analysis_files_add_their_figures_and_tables(run_copy):
+    _fake_analysis(run_copy)
+    r = rep.build_report(run_copy, render=False)
+    assert ANALYSIS_FIGURES <= set(r.figures)
+    assert set(r.missing) == set(rep.RENDERED)  # switched off, nothing else missing
+    srcs = check_html(r.index)
+    assert {"shapley.png", "ablation.png", "evaluation.png"} <= set(srcs)
+    page = r.index.read_text(encoding="utf-8")
+    for text in ("top body-improving #3 vs top body-fixed #1", "60.0% [39.0, 78.0]",
+                 "#3&#x27;s controller in the original body vs body-fixed #0",
+                 "antithetic", "Shapley values per parameter", "Orders applied",
+                 "Shapley value, highest first", "Evolved body", "+3.6%",
+                 "1 parameter(s) without a standard error"):
+        assert text in page, text
+    # the transplant match-up against the top body-fixed agent is listed once
+    assert page.count("#3&#x27;s controller in the original body vs top body-fixed #1") == 1
+
+
+def test_without_opengl_or_with_broken_inputs_the_rest_is_made_and_the_page_says_why(
+        run_copy, monkeypatch):
+    import poem.viz.bodies as bodies
+
+    def no_gl(*args, **kwargs):
+        raise RenderingUnavailable("no OpenGL backend (simulated): install libegl1")
+
+    monkeypatch.setattr(bodies, "make_renderer", no_gl)
+    (run_copy / "shapley.json").write_text("{broken")
+    (run_copy / "ablation.json").write_text(json.dumps({"curves": {"x": {"win_rate": "no"}}}))
+    (run_copy / "evaluation.json").write_text(json.dumps([1, 2]))
+    stale = run_copy / "report" / "shapley.png"  # from an earlier report
+    stale.parent.mkdir(exist_ok=True)
+    stale.write_bytes(b"old")
+    r = rep.build_report(run_copy)
+    assert set(r.figures) == RUN_FIGURES - set(rep.RENDERED)
+    for key in rep.RENDERED:
+        assert r.missing[key].startswith("rendering unavailable") and "libegl1" in r.missing[key]
+    assert not stale.exists()
+    assert any("shapley.json is not valid JSON" in n for n in r.notes)
+    assert any("evaluation.json does not hold a JSON object" in n for n in r.notes)
+    assert "ablation.json could not be read" in r.missing["ablation"]
+    page = r.index.read_text(encoding="utf-8")
+    for text in ("rendering unavailable", "compare_bodies.png", "shapley.json is not valid"):
+        assert text in page
+    check_html(r.index)
+
+
+def test_missing_run_directory_and_missing_league_log_name_the_path(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        rep.build_report(tmp_path / "nope")
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.yaml").write_text("run: {seed: 0}\n")
+    with pytest.raises(ValueError, match="league.sqlite"):
+        rep.build_report(tmp_path / "run")
+
+
+@pytest.mark.parametrize("doc", [
+    {"names": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]},
+    {"shapley": {"parameters": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]}},
+    {"values": {"a": 0.1, "b": -0.2}, "stderr": {"a": 0.01, "b": 0.02}},
+    {"parameters": [{"name": "a", "value": 0.1, "stderr": 0.01},
+                    {"name": "b", "value": -0.2, "stderr": 0.02}]},
+])
+def test_shapley_json_layouts(doc):
+    s = rep._shapley(doc)
+    assert s["names"] == ["a", "b"]
+    np.testing.assert_allclose(s["values"], [0.1, -0.2])
+    np.testing.assert_allclose(s["stderr"], [0.01, 0.02])
+
+
+def test_shapley_json_with_infinite_stderr_draws_no_error_bars():
+    s = rep._shapley({"names": ["a"], "values": [0.1], "stderr": [float("inf")]})
+    assert s["stderr"] is None
+    with pytest.raises(KeyError):
+        rep._shapley({"names": ["a"]})
