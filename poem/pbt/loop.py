@@ -324,6 +324,9 @@ class Trainer:
             self._metrics_acc.setdefault(f"reward/{name}", []).append(float(np.mean(v)))
 
     def _finish_matches(self, exp: Experience) -> None:
+        if len(exp.aborted_slots):
+            # a lost match is never recorded or rated: refill its slot with a new match
+            self._fill(np.asarray(exp.aborted_slots, dtype=np.int64))
         if len(exp.finished_slots) == 0:
             return
         c = self.counters

@@ -45,6 +45,9 @@ class Experience(NamedTuple):
     length: np.ndarray  # int[F]
     returns: np.ndarray  # f32[F, 2]
     terms: dict[str, np.ndarray]  # reward terms of this step, each (M,)
+    aborted_slots: np.ndarray = np.zeros(0, dtype=np.int64)
+    """Slots whose match was lost (e.g. a remote worker died): never recorded, to be refilled;
+    their streams' partial episodes must be dropped by the caller."""
 
 
 class Executor(Protocol):

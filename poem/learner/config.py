@@ -1,0 +1,248 @@
+"""Configuration of the population SVG(0) learner (paper §2.1.1).
+
+Two containers, deliberately separate:
+
+* :class:`LearnerConfig` — frozen, hashable, *static*: network sizes, batch and sequence shapes,
+  replay sizes. Changing it changes array shapes, so it is fixed for a run (and baked into the
+  jitted update as a static argument).
+* :class:`HParams` — the learner hyperparameters that population-based training evolves (paper
+  §2.1.2, Algorithm 2 and the mutation step). Every field is an array of shape ``(P,)``, one value
+  per agent, passed to the jitted update as data, so PBT can change one agent's value without a
+  recompilation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnerConfig:
+    """Static configuration of the learner, replay and networks (shared by the whole population)."""
+
+    obs_dim: int
+    """Size ``D`` of one agent's observation vector."""
+
+    act_dim: int
+    """Size ``A`` of one agent's action vector; actions live in ``[-1, 1]^A`` (the env clips)."""
+
+    actor_hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the policy MLP (each layer: Linear → LayerNorm → ELU)."""
+
+    critic_hidden: tuple[int, ...] = (256, 256)
+    """Hidden layer widths of the Q(o, a) MLP (each layer: Linear → LayerNorm → ELU)."""
+
+    min_scale: float = 0.05
+    """Exploration floor: the policy's per-dimension standard deviation is ``min_scale +
+    softplus(·)``, so it never falls below this value (units of the action, whose range is 2)."""
+
+    init_scale: float = 0.5
+    """Standard deviation of the freshly initialised policy (the softplus is offset so that a zero
+    pre-activation gives this value). Must exceed ``min_scale``."""
+
+    batch_size: int = 256
+    """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
+    so one update of one agent learns from ``B·k`` transitions)."""
+
+    sequence_length: int = 10
+    """Number ``k`` of transitions per replayed sequence (the k-step Retrace horizon). A sequence
+    stores ``k + 1`` time steps; consecutive sequences of an episode overlap by one step."""
+
+    num_value_samples: int = 4
+    """Number of actions sampled from the target policy to estimate ``V(s) = E_π Q_target(s, a)``
+    in the Retrace target."""
+
+    replay_capacity: int = 10_000
+    """Sequences kept per agent (FIFO). In environment steps that is about
+    ``replay_capacity · sequence_length``; the memory formula is in
+    :class:`poem.learner.replay.PopulationReplay`."""
+
+    min_replay_size: int = 100
+    """Sequences an agent's buffer must hold before it is trained (``Batch.ready``)."""
+
+    samples_per_insert: float = 16.0
+    """Replay ratio: how often, on average, each inserted environment step is replayed. An update
+    replays ``batch_size · sequence_length`` transitions, so an agent is due one update per
+    ``batch_size · sequence_length / samples_per_insert`` of its environment steps (counted once
+    its buffer holds ``min_replay_size`` sequences). "Frames processed for learning" in the PBT
+    eligibility rules (paper Appendix 7) are the agent's environment steps inserted into its replay
+    (:attr:`PopulationReplay.steps_inserted`)."""
+
+    normalize_observations: bool = True
+    """Normalise observations with per-agent running mean/variance (frozen inside ``update`` and
+    ``act``; refreshed only by :func:`poem.learner.update_normalizer`)."""
+
+    obs_clip: float = 5.0
+    """Normalised observations are clipped to ``[-obs_clip, obs_clip]``."""
+
+    obs_std_floor: float = 1e-2
+    """Lower bound on the running standard deviation used for normalisation, so that a feature
+    that has barely varied yet is not blown up to the clip value."""
+
+    reward_scale: float = 1.0
+    """Multiplier applied to rewards inside the critic loss (terminal ±100 vs. small shaping
+    terms: a scale such as 0.01 keeps Q in a LayerNorm-friendly range). Q is in scaled units."""
+
+    max_grad_norm: float = 40.0
+    """Global-norm gradient clip, applied separately to the actor's and the critic's gradient."""
+
+    agents_per_chunk: int = 2
+    """The population update vmaps over this many agents at a time and loops (``lax.map``,
+    inside the same jitted call) over the chunks; 0 means all ``P`` agents in one vmap. On CPU a
+    small working set is much faster (measured, 2 cores, 256×256, batch 256×10: P = 16 took
+    ≈ 120 ms CPU per agent-update with chunks of 2 against ≈ 210 ms in one vmap, and P = 64 in
+    one vmap was 4× slower still); on an accelerator use 0. Results per agent are the same up
+    to float rounding."""
+
+    adam_b1: float = 0.9
+    """Adam first-moment decay."""
+
+    adam_b2: float = 0.999
+    """Adam second-moment decay."""
+
+    adam_eps: float = 1e-8
+    """Adam epsilon."""
+
+    def __post_init__(self) -> None:
+        def need(cond: bool, field: str, expected: str) -> None:
+            if not cond:
+                raise ValueError(
+                    f"LearnerConfig.{field}={getattr(self, field)!r}: expected {expected}"
+                )
+
+        need(self.obs_dim >= 1, "obs_dim", "an int >= 1")
+        need(self.act_dim >= 1, "act_dim", "an int >= 1")
+        for name in ("actor_hidden", "critic_hidden"):
+            value = getattr(self, name)
+            if isinstance(value, list):  # e.g. from YAML/JSON: normalise to a hashable tuple
+                object.__setattr__(self, name, tuple(value))
+            need(
+                len(getattr(self, name)) >= 1 and all(int(h) >= 1 for h in getattr(self, name)),
+                name,
+                "a non-empty tuple of positive ints",
+            )
+        need(self.min_scale > 0.0, "min_scale", "> 0")
+        need(self.init_scale > self.min_scale, "init_scale", f"> min_scale={self.min_scale}")
+        need(self.batch_size >= 1, "batch_size", "an int >= 1")
+        need(self.sequence_length >= 1, "sequence_length", "an int >= 1")
+        need(self.num_value_samples >= 1, "num_value_samples", "an int >= 1")
+        need(self.replay_capacity >= 1, "replay_capacity", "an int >= 1")
+        need(
+            1 <= self.min_replay_size <= self.replay_capacity,
+            "min_replay_size",
+            f"an int in [1, replay_capacity={self.replay_capacity}]",
+        )
+        need(self.samples_per_insert > 0.0, "samples_per_insert", "> 0")
+        need(self.obs_clip > 0.0, "obs_clip", "> 0")
+        need(self.obs_std_floor > 0.0, "obs_std_floor", "> 0")
+        need(self.reward_scale > 0.0, "reward_scale", "> 0")
+        need(self.max_grad_norm > 0.0, "max_grad_norm", "> 0")
+        need(self.agents_per_chunk >= 0, "agents_per_chunk", "an int >= 0 (0: all agents)")
+
+    @property
+    def time_steps(self) -> int:
+        """``T = k + 1``: time steps stored per sequence."""
+        return self.sequence_length + 1
+
+    def to_dict(self) -> dict:
+        """Plain JSON/YAML-serialisable dict (tuples become lists)."""
+        return {
+            k: list(v) if isinstance(v, tuple) else v for k, v in dataclasses.asdict(self).items()
+        }
+
+    @classmethod
+    def from_dict(cls, values: dict) -> LearnerConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - names)
+        if unknown:
+            raise ValueError(f"LearnerConfig.from_dict: unknown fields {unknown}")
+        return cls(**values)
+
+
+class HParams(NamedTuple):
+    """Per-agent learner hyperparameters evolved by PBT; each field has shape ``(P,)``.
+
+    Pass a modified copy to :func:`poem.learner.update` (e.g. ``hp._replace(actor_lr=
+    hp.actor_lr.at[i].set(1e-4))``); values are data, so no recompilation happens.
+    """
+
+    actor_lr: jnp.ndarray
+    """f32[P] Adam learning rate of the policy."""
+    critic_lr: jnp.ndarray
+    """f32[P] Adam learning rate of the critic."""
+    entropy_cost: jnp.ndarray
+    """f32[P] weight α of the policy-entropy bonus in the SVG(0) actor loss (scaled-reward units
+    per nat). The Gaussian is not squashed, so the entropy keeps rewarding a wider policy even
+    once most samples are clipped by the environment (where the critic, fed clipped actions,
+    gives no counter-gradient): keep α small relative to the scaled Q range."""
+    discount: jnp.ndarray
+    """f32[P] discount factor γ per environment step."""
+    retrace_lambda: jnp.ndarray
+    """f32[P] Retrace λ; traces are ``c_t = λ·min(1, π/μ)``."""
+    target_update_period: jnp.ndarray
+    """i32[P] number of updates between hard copies of the online networks into the targets."""
+
+
+def default_hparams(
+    num_agents: int,
+    *,
+    actor_lr: float = 3e-4,
+    critic_lr: float = 3e-4,
+    entropy_cost: float = 1e-2,
+    discount: float = 0.99,
+    retrace_lambda: float = 0.95,
+    target_update_period: int = 100,
+) -> HParams:
+    """The same hyperparameters for ``num_agents`` agents, as arrays of shape ``(num_agents,)``."""
+    if num_agents < 1:
+        raise ValueError(f"default_hparams: num_agents={num_agents!r}, expected >= 1")
+    hp = HParams(
+        actor_lr=jnp.full((num_agents,), actor_lr, jnp.float32),
+        critic_lr=jnp.full((num_agents,), critic_lr, jnp.float32),
+        entropy_cost=jnp.full((num_agents,), entropy_cost, jnp.float32),
+        discount=jnp.full((num_agents,), discount, jnp.float32),
+        retrace_lambda=jnp.full((num_agents,), retrace_lambda, jnp.float32),
+        target_update_period=jnp.full((num_agents,), target_update_period, jnp.int32),
+    )
+    check_hparams(hp, num_agents)
+    return hp
+
+
+def check_hparams(hparams: HParams, num_agents: int) -> HParams:
+    """Validates shapes ``(P,)`` and value ranges (host-side); returns ``hparams`` as jnp arrays."""
+    out = {}
+    for name, value in hparams._asdict().items():
+        arr = np.asarray(value)
+        if arr.shape != (num_agents,):
+            raise ValueError(
+                f"HParams.{name} has shape {arr.shape}, expected ({num_agents},) (one per agent)"
+            )
+        out[name] = arr
+    bounds = {
+        "actor_lr": (0.0, np.inf),
+        "critic_lr": (0.0, np.inf),
+        "entropy_cost": (0.0, np.inf),
+        "discount": (0.0, 1.0),
+        "retrace_lambda": (0.0, 1.0),
+    }
+    for name, (lo, hi) in bounds.items():
+        bad = ~((out[name] >= lo) & (out[name] <= hi))
+        if bad.any():
+            raise ValueError(
+                f"HParams.{name}={out[name]!r}: expected values in [{lo}, {hi}] "
+                f"(agents {np.flatnonzero(bad).tolist()})"
+            )
+    period = out["target_update_period"]
+    if not np.issubdtype(period.dtype, np.integer) or (period < 1).any():
+        raise ValueError(f"HParams.target_update_period={period!r}: expected integers >= 1")
+    return HParams(
+        **{
+            n: jnp.asarray(v, jnp.int32 if n == "target_update_period" else jnp.float32)
+            for n, v in out.items()
+        }
+    )

@@ -1,0 +1,80 @@
+"""Actor/critic networks: shapes, bounds, initial scale, Gaussian log-density and entropy."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+from poem.learner import LearnerConfig
+from poem.learner.networks import (
+    gaussian_entropy,
+    gaussian_log_prob,
+    init_actor,
+    init_critic,
+    make_networks,
+)
+
+CONFIG = LearnerConfig(
+    obs_dim=3,
+    act_dim=2,
+    actor_hidden=(16, 16),
+    critic_hidden=(16, 16),
+    min_scale=0.1,
+    init_scale=0.4,
+)
+
+
+def test_shapes_and_bounds():
+    base = make_networks(CONFIG)
+    nets = type(base)(actor=jax.jit(base.actor), critic=jax.jit(base.critic))
+    actor = init_actor(jax.random.PRNGKey(0), CONFIG)
+    critic = init_critic(jax.random.PRNGKey(1), CONFIG)
+    obs = 10.0 * jax.random.normal(jax.random.PRNGKey(2), (7, 5, 3))
+    mean, scale = nets.actor(actor, obs)
+    assert mean.shape == scale.shape == (7, 5, 2)
+    # Initial policy ≈ N(0, init_scale²): tiny output weights.
+    np.testing.assert_allclose(scale, 0.4, atol=1e-2)
+    np.testing.assert_allclose(mean, 0.0, atol=5e-2)
+    # Large pre-activations: mean stays in [-1, 1], scale ≥ min_scale.
+    big = jax.tree.map(lambda x: 1e3 * x, actor)
+    mean, scale = nets.actor(big, obs)
+    assert float(jnp.max(jnp.abs(mean))) <= 1.0
+    assert float(jnp.min(scale)) >= 0.1 - 1e-6
+    q = nets.critic(critic, obs, jnp.zeros((7, 5, 2)))
+    assert q.shape == (7, 5)
+    # Broadcasting: several action samples for the same observations.
+    q_samples = nets.critic(critic, obs, jnp.zeros((4, 7, 5, 2)))
+    assert q_samples.shape == (4, 7, 5)
+    np.testing.assert_allclose(q_samples[2], q, rtol=1e-5, atol=1e-6)
+
+
+def test_critic_sees_the_clipped_action():
+    nets = make_networks(CONFIG)
+    critic = init_critic(jax.random.PRNGKey(1), CONFIG)
+    obs = jnp.ones((3,))
+    q_edge = nets.critic(critic, obs, jnp.array([1.0, -1.0]))
+    q_out = nets.critic(critic, obs, jnp.array([3.0, -7.0]))
+    np.testing.assert_allclose(q_edge, q_out)
+
+
+def test_log_prob_and_entropy_match_scipy():
+    rng = np.random.default_rng(0)
+    mean = rng.normal(size=(6, 3))
+    scale = rng.uniform(0.1, 2.0, size=(6, 3))
+    action = rng.normal(size=(6, 3)) * 2
+    want = stats.norm.logpdf(action, mean, scale).sum(-1)
+    got = gaussian_log_prob(jnp.asarray(mean), jnp.asarray(scale), jnp.asarray(action))
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+    np.testing.assert_allclose(
+        gaussian_entropy(jnp.asarray(scale)), stats.norm.entropy(0.0, scale).sum(-1), rtol=1e-5
+    )
+
+
+def test_config_validation_names_the_field():
+    with pytest.raises(ValueError, match="init_scale"):
+        LearnerConfig(obs_dim=3, act_dim=2, min_scale=0.5, init_scale=0.4)
+    with pytest.raises(ValueError, match="min_replay_size"):
+        LearnerConfig(obs_dim=3, act_dim=2, replay_capacity=10, min_replay_size=11)
+    cfg = LearnerConfig.from_dict(CONFIG.to_dict())
+    assert cfg == CONFIG and hash(cfg) == hash(CONFIG)
