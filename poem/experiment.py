@@ -178,6 +178,10 @@ def preset(name: str) -> ExperimentConfig:
     if name == "laptop":
         total = 8_000_000
         return ExperimentConfig(
+            # batch 64 sequences × k=10 and replay ratio 8: learning, not physics, bounds the
+            # loop on 2 CPU cores (benchmarks/RESULTS.md); 256 × 16 would take ~4× longer.
+            learner=dataclasses.replace(_default_learner(), batch_size=64,
+                                        samples_per_insert=8.0),
             league=LeagueConfig(
                 n_body_fixed=8, n_body_improving=8, n_matches=16, total_frames=total,
                 evolution_interval_frames=40_000,

@@ -107,6 +107,7 @@ class Counters:
     next_evolution_at: int = 0
     next_log_at: int = 0
     next_checkpoint_at: int = 0
+    owed: float = 0.0  # replayed transitions owed to the population (see Trainer._train)
 
 
 @dataclass(frozen=True)
@@ -320,6 +321,7 @@ class Trainer:
         ids, counts = np.unique(exp.agent_ids, return_counts=True)
         self.population = self.population.add_frames(ids, counts)
         self.counters.total_frames += int(len(exp.agent_ids))
+        self.counters.owed += len(exp.agent_ids) * self.config.learner.samples_per_insert
         for name, v in exp.terms.items():
             self._metrics_acc.setdefault(f"reward/{name}", []).append(float(np.mean(v)))
 
@@ -357,7 +359,16 @@ class Trainer:
         self._fill(exp.finished_slots)
 
     def _train(self) -> svg0.PolicyParams | None:
-        """Dispatch every update the replay ratio owes; return the policy to act with next.
+        """Dispatch the population updates the replay ratio owes; return the policy to act with.
+
+        The replay ratio is honoured at the population level: every inserted frame owes
+        ``samples_per_insert`` replayed transitions, and one population update replays
+        ``B·k`` transitions for each of the P agents, so one update is due per
+        ``P·B·k / samples_per_insert`` inserted frames. All agents are updated together (one
+        vmapped call computes every agent anyway; updating only the few whose own ratio is due
+        would waste the rest of the call). Random match-making gives every agent the same
+        expected share of frames, so each agent's own ratio matches in expectation; the
+        per-agent replayed and inserted counts are in the replay (``steps_inserted``).
 
         JAX dispatches asynchronously, so the updates run on XLA's threads while the executor
         keeps stepping physics (C threads, GIL released): learning and physics overlap. To
@@ -366,18 +377,23 @@ class Trainer:
         snapshot of this round is promoted when the next round starts. Metrics stay on the
         device until the next log.
         """
-        due = self.replay.updates_due()
-        if not due.any():
+        lc = self.config.learner
+        per_update = len(self.population) * lc.batch_size * lc.sequence_length
+        if self.counters.owed < per_update:
+            return None
+        ready = self.replay.ready
+        if not ready.any():
+            self.counters.owed = 0.0  # nothing can be trained yet: no debt accrues before min_replay_size
             return None
         promoted = self._pending_policy
-        while due.any():
-            batch = self.replay.sample(self.rngs["replay"], agents=due > 0)
+        while self.counters.owed >= per_update:
+            batch = self.replay.sample(self.rngs["replay"], agents=ready)
             self.learner, metrics = svg0.update(self.learner, batch, self._hparams)
             self._learner_metrics.append((metrics, batch.ready))
-            self.counters.updates += int(np.sum(due > 0))
-            due = self.replay.updates_due()
+            self.counters.updates += int(ready.sum())
+            self.counters.owed -= per_update
         self._pending_policy = svg0.policy_params(self.learner)
-        return promoted if promoted is not None else None
+        return promoted
 
     def _collect_learner_metrics(self) -> None:
         for metrics, ready in self._learner_metrics:
