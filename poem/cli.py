@@ -59,7 +59,6 @@ def _print_summary(s) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    from poem.pbt.population import SubPopulation
 
     t = Table(title=f"poem run {s.run_dir}")
     t.add_column("agent", justify="right")
@@ -73,7 +72,8 @@ def _print_summary(s) -> None:
     c.print(t)
     gap = ""
     if s.best_improving is not None and s.best_fixed[0] >= 0:
-        gap = f", Elo gap best improving − best fixed = {s.best_improving[1] - s.best_fixed[1]:+.0f}"
+        d = s.best_improving[1] - s.best_fixed[1]
+        gap = f", Elo gap best improving − best fixed = {d:+.0f}"
     c.print(f"{s.total_frames:,} frames in {s.wall_time:.0f} s ({s.frames_per_second:,.0f} "
             f"frames/s), {s.matches:,} matches, {s.evolution_events} evolution events "
             f"({s.inherited} inherited){gap}")

@@ -49,8 +49,8 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
             for n in d["nodes"]
         ]
         edges = [
-            Edge(str(e["name"]), str(e["parent"]), str(e["child"]),
-                 *(float(e[f]) for f in EDGE_FIELDS), reflection=bool(e["reflection"]))
+            Edge(name=str(e["name"]), parent=str(e["parent"]), child=str(e["child"]),
+                 reflection=bool(e["reflection"]), **{f: float(e[f]) for f in EDGE_FIELDS})
             for e in d["edges"]
         ]
         reference = np.asarray([float(x) for x in d["reference"]])

@@ -123,7 +123,7 @@ class Genotype:
         reference: np.ndarray | None = None,
         cap: float = 0.1,
     ) -> Genotype:
-        """Validate a graph and build a genotype; ``reference=None`` makes this body the reference."""
+        """Validate a graph and build a genotype (``reference=None``: this body is its own)."""
         nodes, edges = tuple(nodes), tuple(edges)
         _validate_graph(nodes, edges)
         if not (np.isfinite(cap) and 0.0 <= cap < 1.0):
@@ -269,7 +269,8 @@ class Genotype:
         return hash((tuple(self.to_vector().tolist()), tuple(self.parameter_names)))
 
     def __repr__(self) -> str:
-        return f"Genotype({len(self.nodes)} nodes, {len(self.edges)} edges, {self.n_parameters} params)"
+        n, e, k = len(self.nodes), len(self.edges), self.n_parameters
+        return f"Genotype({n} nodes, {e} edges, {k} params)"
 
 
 def _validate_graph(nodes: tuple[Node, ...], edges: tuple[Edge, ...]) -> None:

@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from poem import configtools
@@ -86,7 +87,6 @@ STREAMS = ("bodies", "matchmaking", "episodes", "replay", "evolution")
 
 def hparams_arrays(pop: Population) -> HParams:
     """The learner's per-agent hyperparameter arrays from the population's mappings."""
-    import jax.numpy as jnp
 
     cols = {n: [a.hparams[n] for a in pop] for n in HPARAM_NAMES}
     return HParams(
@@ -198,7 +198,7 @@ class Trainer:
             saved = p[f"rng_{name}"]
             self.rngs[name] = saved if isinstance(saved, np.random.Generator) else (
                 rng_from_state(saved))
-        self.key_act = jax.random.wrap_key_data(np.asarray(p["key_act"], dtype=np.uint32))
+        self.key_act = jax.random.wrap_key_data(jnp.asarray(p["key_act"], dtype=jnp.uint32))
         c = p["counters"]
         self.counters = Counters(**c)
         if "replay" in p:
@@ -383,7 +383,8 @@ class Trainer:
             return None
         ready = self.replay.ready
         if not ready.any():
-            self.counters.owed = 0.0  # nothing can be trained yet: no debt accrues before min_replay_size
+            # nothing can be trained yet: no debt accrues before min_replay_size
+            self.counters.owed = 0.0
             return None
         promoted = self._pending_policy
         while self.counters.owed >= per_update:

@@ -13,8 +13,8 @@ are untouched.
     done = res.terminated | res.truncated                          # reset those slots next
 
 A physics blow-up (an error MuJoCo raises, a non-finite or exploding state; MuJoCo's automatic
-reset is disabled in every model so that a blow-up cannot hide) ends that match as a draw with reason UNSTABLE and is
-counted in ``n_unstable``; it never raises.
+reset is disabled in every model so that a blow-up cannot hide) ends that match as a draw with
+reason UNSTABLE and is counted in ``n_unstable``; it never raises.
 """
 
 from __future__ import annotations

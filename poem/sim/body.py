@@ -160,7 +160,8 @@ def _rz(a: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def attachment_frame(parent: Node, parent_scale: float, edge: Edge) -> tuple[np.ndarray, np.ndarray]:
+def attachment_frame(parent: Node, parent_scale: float,
+                     edge: Edge) -> tuple[np.ndarray, np.ndarray]:
     """(origin (3,), rotation (3,3)) of the attachment frame in the parent part's frame."""
     if parent.shape == "sphere":
         r = parent.radius * parent_scale

@@ -94,7 +94,8 @@ class SumoEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         frame = self._frame()
         self._status = rules.status(frame, self.layout, self.config)
-        obs = rules.observe(frame, self.layout, self.config.arena, np.zeros(1), self.config.max_steps)
+        obs = rules.observe(frame, self.layout, self.config.arena, np.zeros(1),
+                            self.config.max_steps)
         return ({a: obs[0, i] for i, a in enumerate(self.possible_agents)},
                 {a: {} for a in self.possible_agents})
 

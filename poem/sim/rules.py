@@ -117,7 +117,10 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
         v_own = frame.qvel[:, layout.free_qvel[s] : layout.free_qvel[s] + 3]
         v_opp = frame.qvel[:, layout.free_qvel[o] : layout.free_qvel[o] + 3]
         rot_o = frame.xmat[:, layout.torso[o]].reshape(n, 3, 3)
-        rel = lambda x: _local(rot, x - p[:, None, :]).reshape(n, -1)  # noqa: E731
+
+        def rel(x: np.ndarray, rot: np.ndarray = rot, p: np.ndarray = p) -> np.ndarray:
+            return _local(rot, x - p[:, None, :]).reshape(n, -1)
+
         qacc = np.clip(frame.qacc[:, layout.hinge_qvel[s]] * QACC_SCALE, -10.0, 10.0)
         per_side.append(np.concatenate([
             (p[:, 2] - arena.height)[:, None],

@@ -1,4 +1,4 @@
-"""Shared fixtures of the analysis tests: one smoke-preset run per session (≈ 20 s).
+"""Shared fixtures of the analysis tests (the smoke run itself comes from tests/conftest.py).
 
 ``smoke_run`` is the pristine run directory (do not write into it); ``run_copy`` is a fresh
 copy per test for the commands that write ``evaluation.json``, ``shapley.json`` or the
@@ -13,16 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from poem import cli, cli_analysis, experiment
+from poem import cli, cli_analysis
 from poem.analysis.runs import RunAgents, load_run
-from poem.pbt.loop import Trainer
-
-
-@pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("analysis") / "smoke"
-    Trainer.create(experiment.resolve("smoke", None, []), out, quiet=True).run()
-    return out
 
 
 @pytest.fixture(scope="session")

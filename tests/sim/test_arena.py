@@ -132,7 +132,7 @@ def test_time_limit_truncates_as_draw():
     mb = MatchBatch(2, SumoConfig(max_steps=5))
     g = ant_genotype()
     mb.reset([0, 1], [g, g], [g, g], [0, 1])
-    for t in range(5):
+    for _t in range(5):
         res = mb.step(np.zeros((2, 2, 8)))
     assert np.all(res.truncated) and not np.any(res.terminated)
     assert np.all(res.outcome == rules.DRAW) and np.all(res.reason == rules.TIMEOUT)

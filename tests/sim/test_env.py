@@ -39,7 +39,7 @@ def test_env_and_match_batch_give_identical_trajectories():
     mb = MatchBatch(3, cfg)
     obs_b = mb.reset(np.arange(3), [b[0] for b in bodies], [b[1] for b in bodies], seeds)
     envs = [SumoEnv(b, cfg) for b in bodies]
-    obs_e = [e.reset(seed=s)[0] for e, s in zip(envs, seeds)]
+    obs_e = [e.reset(seed=s)[0] for e, s in zip(envs, seeds, strict=False)]
     for k in range(3):
         assert np.array_equal(obs_b[k, 0], obs_e[k]["player_0"])
     running = [True] * 3

@@ -13,12 +13,7 @@ import pytest
 
 from poem import cli_viz
 from poem.genotype import ant_genotype, save
-from tests.viz.test_report import RUN_FIGURES, check_html, smoke_run_dir
-
-
-@pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory) -> Path:
-    return smoke_run_dir(tmp_path_factory)
+from tests.viz.test_report import RUN_FIGURES, check_html
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """``poem.viz.report``: the HTML report of a run, on a real (tiny) smoke run.
 
-The smoke run is trained once per test session (:func:`smoke_run_dir`, shared with
-``test_cli_viz.py``); tests that change the run directory work on a copy.
+The smoke run is trained once per test session (the ``smoke_run`` fixture of
+tests/conftest.py); tests that change the run directory work on a copy.
 """
 
 from __future__ import annotations
@@ -18,35 +18,11 @@ from poem.genotype import ANT_PARAMETER_NAMES
 from poem.viz import report as rep
 from poem.viz.gl import RenderingUnavailable
 
-SMOKE_FRAMES = 2000
-SMOKE_SETTINGS = [f"league.total_frames={SMOKE_FRAMES}", "league.evolution.eligibility_frames=200"]
-"""The test run: the smoke preset cut to 2000 frames, with evolution events at 1000 and 2000
-(agents eligible after 200 frames each) and a checkpoint at 2000."""
-
 RUN_FIGURES = {"elo", "elo_histogram", "body_parameters", "body_change", "body_fixed",
                "initial_bodies", "compare_bodies", "throughput", "metrics"}
 ANALYSIS_FIGURES = {"evaluation", "shapley", "ablation"}
 
 
-def smoke_run_dir(tmp_path_factory) -> Path:
-    """A smoke-preset run of :data:`SMOKE_FRAMES` frames, trained once per session."""
-    root = tmp_path_factory.getbasetemp() / "viz-smoke-run"
-    done = root.with_name(root.name + ".done")
-    if not done.exists():
-        from poem import experiment
-        from poem.pbt.loop import Trainer
-
-        if root.exists():
-            shutil.rmtree(root)
-        cfg = experiment.resolve("smoke", None, SMOKE_SETTINGS)
-        Trainer.create(cfg, root, quiet=True).run()
-        done.touch()
-    return root
-
-
-@pytest.fixture(scope="session")
-def smoke_run(tmp_path_factory) -> Path:
-    return smoke_run_dir(tmp_path_factory)
 
 
 @pytest.fixture
