@@ -33,8 +33,6 @@ from poem.experiment import ExperimentConfig
 from poem.genotype import Genotype
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
-from poem.learner.networks import make_networks
-from poem.learner.normalization import normalize
 from poem.pbt.population import Agent, Population, SubPopulation, population_from_dict
 from poem.store.checkpoint import latest_checkpoint, load_checkpoint
 from poem.store.rundir import RunDir
@@ -132,7 +130,7 @@ class RunAgents:
             return np.asarray(action)
         if episode_seeds is None or steps is None:
             raise ValueError("act: sampling (deterministic=False) needs episode_seeds and steps")
-        mean, scale = policy_mean_scale(self.policy, agent_ids, obs)
+        mean, scale = svg0.policy_mean_scale(self.policy, agent_ids, obs)
         noise = _row_noise(jnp.asarray(np.asarray(episode_seeds, np.uint32)),
                            jnp.asarray(np.asarray(steps, np.uint32)), mean.shape[-1])
         return np.asarray(mean + scale * noise)
@@ -160,27 +158,6 @@ class RunAgents:
         """The unevolved (body-fixed) body: the reference genotype of the run's bodies."""
         g = self.population[0].genotype
         return g.from_vector(g.reference)
-
-
-@functools.partial(jax.jit)
-def policy_mean_scale(policy: svg0.PolicyParams, agent_ids, obs):
-    """(mean, scale), each f32[B, A], of the Gaussian policies of rows ``agent_ids`` at ``obs``.
-
-    The same computation as :func:`poem.learner.svg0.act` (gather each row's actor and
-    observation statistics, normalise, apply the actor) but returning the scale too, so that
-    the caller can draw its own, per-row noise (tested: its mean equals ``act``'s
-    deterministic action).
-    """
-    config = policy.config
-    nets = make_networks(config)
-    take = functools.partial(jax.tree.map, lambda x: x[agent_ids])
-    actor_params, stats = take(policy.actor_params), take(policy.normalizer)
-    obs = obs.astype(jnp.float32)
-    if config.normalize_observations:
-        obs = jax.vmap(
-            functools.partial(normalize, clip=config.obs_clip, std_floor=config.obs_std_floor)
-        )(stats, obs)
-    return jax.vmap(nets.actor)(actor_params, obs)
 
 
 @functools.partial(jax.jit, static_argnums=(2,))

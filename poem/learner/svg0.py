@@ -417,18 +417,36 @@ def policy_params(state: LearnerState) -> PolicyParams:
     return PolicyParams(state.actor_params, state.normalizer, state.config)
 
 
+def actor_head(config: LearnerConfig):
+    """``f(actor_params, normalizer_stats, obs[..., D]) -> (mean, scale)`` of ONE agent.
+
+    Normalises the raw observation with the agent's frozen statistics (when enabled) and applies
+    its actor; every acting path (row-gathered here, agent-grouped in
+    :mod:`poem.runtime.acting`, the evaluations of :mod:`poem.analysis`) uses this one head.
+    """
+    nets = make_networks(config)
+
+    def head(actor_params, stats, obs):
+        obs = obs.astype(jnp.float32)
+        if config.normalize_observations:
+            obs = normalize(stats, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
+        return nets.actor(actor_params, obs)
+
+    return head
+
+
+@jax.jit
+def policy_mean_scale(policy: PolicyParams, agent_ids, obs):
+    """(mean, scale), each f32[B, A], of the Gaussian policy of agent ``agent_ids[n]`` at
+    ``obs[n]``: each row gathers its agent's actor and statistics (one jitted call)."""
+    take = functools.partial(jax.tree.map, lambda x: x[agent_ids])
+    return jax.vmap(actor_head(policy.config))(take(policy.actor_params),
+                                               take(policy.normalizer), obs)
+
+
 @functools.partial(jax.jit, static_argnames=("deterministic",))
 def _act(policy: PolicyParams, agent_ids, obs, key, deterministic: bool):
-    config = policy.config
-    nets = make_networks(config)
-    take = functools.partial(jax.tree.map, lambda x: x[agent_ids])
-    actor_params, stats = take(policy.actor_params), take(policy.normalizer)
-    obs = obs.astype(jnp.float32)
-    if config.normalize_observations:
-        obs = jax.vmap(
-            functools.partial(normalize, clip=config.obs_clip, std_floor=config.obs_std_floor)
-        )(stats, obs)
-    mean, scale = jax.vmap(nets.actor)(actor_params, obs)
+    mean, scale = policy_mean_scale(policy, agent_ids, obs)
     if deterministic:
         action = mean
     else:

@@ -14,22 +14,14 @@ import functools
 import jax
 import numpy as np
 
-from poem.learner.networks import gaussian_log_prob, make_networks
-from poem.learner.normalization import normalize
-from poem.learner.svg0 import PolicyParams
+from poem.learner.networks import gaussian_log_prob
+from poem.learner.svg0 import PolicyParams, actor_head
 
 
 @functools.partial(jax.jit, static_argnames=("deterministic",))
 def _act_padded(policy: PolicyParams, obs_pad, key, deterministic: bool):
-    config = policy.config
-    nets = make_networks(config)
-
-    def one(params, stats, obs):
-        if config.normalize_observations:
-            obs = normalize(stats, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
-        return nets.actor(params, obs)
-
-    mean, scale = jax.vmap(one)(policy.actor_params, policy.normalizer, obs_pad)
+    mean, scale = jax.vmap(actor_head(policy.config))(policy.actor_params, policy.normalizer,
+                                                      obs_pad)
     if deterministic:
         action = mean
     else:

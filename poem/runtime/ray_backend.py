@@ -2,7 +2,7 @@
 
 This is the only module of ``poem`` that imports ``ray``, and it does so lazily (inside functions),
 so ``import poem.runtime.ray_backend`` works without Ray installed; only building a
-:class:`RayExecutor` needs it.
+:class:`RayExecutor` needs it (:func:`make_executor` names the extra if it is missing).
 
 Architecture
     The league (population, Elo, match-making, evolution, SQLite log, checkpoints) and the
@@ -10,50 +10,62 @@ Architecture
     serial backend. :class:`RayExecutor` replaces only the match slots: ``n_workers`` rollout
     workers (Ray actors, ``num_cpus=threads_per_worker`` each), worker ``w`` owning a contiguous
     share of the ``n_matches`` slots in its own :class:`poem.sim.batch.MatchBatch` (through an
-    in-actor :class:`~poem.runtime.executor.SerialExecutor`). One :meth:`RayExecutor.step` call
-    sends one ``step`` task to every worker that has a running match; each worker acts for its
-    own slots (:func:`poem.runtime.acting.act_grouped`, one jitted call) and advances them one
-    control step; the ``n_workers`` results come back as one batch per worker and are
-    concatenated in slot order into the same :class:`~poem.runtime.executor.Experience` layout as
-    the serial executor (stream id = 2·slot + side). The learner is *not* distributed in this
-    implementation: it runs in the driver process (one vmapped, jitted update of the whole
-    population), so more machines buy matches/s (environment frames), not updates/s.
+    in-actor :class:`~poem.runtime.executor.SerialExecutor`). One remote call per worker with a
+    running match carries the matches to start (:meth:`RayExecutor.start` queues them, no round
+    trip of its own), the policy if it changed, and the step key; the worker starts the queued
+    matches, acts for its own slots (:func:`poem.runtime.acting.act_grouped`, one jitted call)
+    and advances them ``steps_per_call`` control steps (default 1). The results come back as one
+    batch per worker and call and are concatenated in slot order into the same
+    :class:`~poem.runtime.executor.Experience` layout as the serial executor (stream id =
+    2·slot + side). The learner is *not* distributed in this implementation: it runs in the
+    driver process (one vmapped, jitted update of the whole population), so more workers buy
+    environment frames/s, not agent-updates/s.
 
 Policy transport and staleness
     The policy (stacked actors + frozen observation statistics) goes through Ray's object store
     once per distinct policy: when the object passed to :meth:`~RayExecutor.step` is not the one
-    of the previous call (identity check), it is converted to numpy and ``ray.put`` once, and
-    its version number increases; every worker task gets ``(version, [ObjectRef])`` (the ref
-    nested in a list so that Ray does not resolve it per call) and a worker fetches and
-    ``device_put``-s the parameters only when the version changes. The call blocks until every
-    worker has returned, so the policy a worker acts with in call ``t`` is always the one the
-    driver passed in call ``t``: the Ray backend adds **no** staleness. The only staleness is
-    the Trainer's own, identical to the serial backend: acting uses the snapshot of the previous
-    update round (exactly one round, fixed by the step count). Logged: ``policy_versions`` (how
-    many distinct policies were sent), ``policy_bytes`` (their size), and
-    ``max_version_lag`` (worker-reported version minus the driver's current version, always 0;
-    it would become positive only if a future asynchronous mode let workers run ahead), in
-    :meth:`RayExecutor.stats`; each new version is also logged at DEBUG level on the
-    ``poem.runtime.ray_backend`` logger.
+    of the previous call (identity check), it is converted to numpy and ``ray.put`` once and its
+    version number increases; the ObjectRef is passed only to workers whose last version is
+    older (other calls carry just the version number), and a worker ``device_put``-s the
+    parameters once per version. With ``steps_per_call=1`` the call blocks until every worker
+    has returned, so the policy a worker acts with in call ``t`` is the one the driver passed in
+    call ``t``: the Ray backend adds **no** staleness; the only staleness is the Trainer's own,
+    the same as with the serial backend (acting uses the snapshot of the previous update round:
+    exactly one round, fixed by the step count). With ``steps_per_call=K`` a worker runs K steps
+    with the policy of the call that started the block, so up to K − 1 further steps act with an
+    older policy than the Trainer's newest; the learner is off-policy (the behaviour
+    log-probabilities are recorded and Retrace corrects for the difference). Logged in
+    :meth:`RayExecutor.stats`: ``policy_versions`` (distinct policies sent), ``policy_bytes``,
+    ``stale_steps`` (steps acted with an older policy than the one passed) and
+    ``max_stale_steps`` (≤ K − 1; 0 with K = 1); each new version is also logged at DEBUG level
+    on the ``poem.runtime.ray_backend`` logger.
 
 Keys and determinism
-    Worker ``w`` acts with ``jax.random.fold_in(key, w)`` of the step key. For a fixed
-    ``n_workers``, and as long as no worker dies, a run is deterministic (every random choice is
-    keyed; physics is per slot), but it is *not* bit-identical to the serial backend (different
-    acting noise), nor across different ``n_workers``.
+    Step ``j`` of a call acts, in worker ``w``, with ``fold_in(fold_in(key, w), j)`` of the call's
+    step key. For a fixed ``n_workers`` and ``steps_per_call``, and as long as no worker dies, a
+    run is deterministic (every random choice is keyed; physics is per slot; tested), but it is
+    *not* bit-identical to the serial backend (different acting noise), nor across different
+    ``n_workers``.
 
 Faults
     A rollout worker that dies (``ray.kill``, a crashed process, a lost node: ``RayActorError``)
     is recreated with a fresh MatchBatch (at most ``max_restarts`` times per worker), and every
-    match it was running is reported in ``Experience.aborted_slots`` of that call and dropped:
-    it is never recorded or rated, so Elo and the match log stay consistent, and the driver
-    refills the slot. The caller must also drop those streams' pending partial sequences in its
-    replay (stream ids ``2·slot`` and ``2·slot + 1``). The experience of that worker's last step
-    is lost with it; nothing recorded as finished is lost. A learner (driver) failure is a
-    normal crash: ``poem train --resume RUN_DIR`` continues from the last checkpoint.
+    match it was running or about to start is reported in ``Experience.aborted_slots`` of that
+    call and dropped: it is never recorded or rated, so Elo and the match log stay consistent,
+    and the driver refills the slot. The caller must also drop those streams' pending partial
+    sequences in its replay (stream ids ``2·slot`` and ``2·slot + 1``), or the slot's next match
+    would continue the lost episode. The experience of that worker's last call is lost with it;
+    nothing recorded as finished is lost. A learner (driver) failure is a normal crash:
+    ``poem train --resume RUN_DIR`` continues from the last checkpoint.
+
+Warm-up
+    Each worker compiles acting for all its padded shapes on its first policy (≈1 s per shape
+    and worker, in parallel); :meth:`RayExecutor.prime` does it up front.
 
     ex = RayExecutor(16, SumoConfig(), n_workers=2)
     trainer = Trainer(config, run_dir, executor=ex)
+    ...
+    ex.close()
 """
 
 from __future__ import annotations
@@ -483,15 +495,17 @@ class RayExecutor:
             ray.shutdown()
 
 
-def make_executor(config: Any, address: str | None = None, *, n_workers: int | None = None
-                  ) -> Executor:
+def make_executor(config: Any, address: str | None = None, *, n_workers: int | None = None,
+                  steps_per_call: int | None = None) -> Executor:
     """The executor of ``config.run.backend`` for an :class:`~poem.experiment.ExperimentConfig`.
 
-    ``"serial"``: :class:`SerialExecutor` (``run.physics_threads`` MuJoCo threads). ``"ray"``:
-    :class:`RayExecutor` joining ``address`` (or ``$RAY_ADDRESS``; ``"auto"`` finds a cluster
-    started on this node with ``ray start``), else a local Ray with this machine's CPUs; with
-    ``threads_per_worker = run.physics_threads or 1`` and ``n_workers`` (default: the cluster's
-    CPUs / threads_per_worker, at most ``league.n_matches``).
+    ``"serial"``: :class:`SerialExecutor` with ``run.physics_threads`` MuJoCo threads (Ray is not
+    touched). ``"ray"``: :class:`RayExecutor` joining ``address`` (or ``$RAY_ADDRESS``; ``"auto"``
+    finds a cluster started on this node with ``ray start``), else a local Ray with this
+    machine's CPUs; ``threads_per_worker = run.physics_threads or 1``; ``n_workers`` (argument,
+    else ``run.ray_workers`` if the config has it and it is > 0, else the cluster's CPUs /
+    threads_per_worker) is capped at ``league.n_matches``; ``steps_per_call`` (argument, else
+    ``run.ray_steps_per_call`` if present, else 1).
     """
     lc, rc = config.league, config.run
     if rc.backend == "serial":
@@ -502,9 +516,15 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     owns = init_ray(address)
     threads = max(1, int(rc.physics_threads))
     if n_workers is None:
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        n_workers = max(1, min(lc.n_matches, cpus // threads))
+        n_workers = int(getattr(rc, "ray_workers", 0) or 0)
+    if n_workers <= 0:
+        n_workers = int(ray.cluster_resources().get("CPU", 1)) // threads
+    n_workers = max(1, min(lc.n_matches, n_workers))
+    if steps_per_call is None:
+        steps_per_call = int(getattr(rc, "ray_steps_per_call", 1) or 1)
     ex = RayExecutor(lc.n_matches, config.sumo, n_workers=n_workers, address=address,
-                     threads_per_worker=threads)
+                     threads_per_worker=threads, steps_per_call=steps_per_call)
     ex._owns_ray = ex._owns_ray or owns  # close() shuts down the Ray this call started
+    log.info("Ray backend: %d rollout workers × %d thread(s), %d match slots, "
+             "steps_per_call=%d", n_workers, threads, lc.n_matches, steps_per_call)
     return ex

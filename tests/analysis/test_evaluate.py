@@ -18,8 +18,9 @@ from poem.analysis.evaluate import (
     play_matches,
     x_scores,
 )
-from poem.analysis.runs import load_run, policy_mean_scale
+from poem.analysis.runs import load_run
 from poem.learner import svg0
+from poem.learner.svg0 import policy_mean_scale
 from poem.pbt.population import SubPopulation
 from poem.sim import rules
 
