@@ -8,9 +8,11 @@ themselves, always with the world and with each other (contype/conaffinity bits 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -115,6 +117,12 @@ class SumoConfig:
             raise ValueError(f"SumoConfig.tip_cos must be in [-1, 1), got {self.tip_cos!r}")
 
 
+class _Indices(NamedTuple):
+    torso: np.ndarray  # (2,) body ids
+    linear: np.ndarray  # (2, 3) dof addresses of the free joints' linear velocities (world)
+    angular: np.ndarray  # (2, 3) ... angular velocities (local frame)
+
+
 @dataclass(frozen=True)
 class MatchLayout:
     """Addresses in a match model, identical for every model compiled from one topology."""
@@ -128,6 +136,13 @@ class MatchLayout:
     tips: np.ndarray  # (2, E) site ids
     actuators: np.ndarray  # (2, J) actuator ids, in the order of the action vector
     bodies: tuple[BodyLayout, BodyLayout]
+
+    @functools.cached_property
+    def indices(self) -> _Indices:
+        """Index arrays over both sides used by the rules (computed once per layout)."""
+        fv = np.array(self.free_qvel)
+        return _Indices(np.array(self.torso), fv[:, None] + np.arange(3),
+                        fv[:, None] + 3 + np.arange(3))
 
     @property
     def n_joints(self) -> int:
@@ -201,6 +216,12 @@ def build_match(
     return model, match_layout(model, bodies)
 
 
+@functools.lru_cache(maxsize=4096)
+def _body_id(g: Genotype) -> str:
+    """``body_id`` memoised (a JSON dump + SHA-256, ~55 µs) for the per-reset cache lookups."""
+    return body_id(g)
+
+
 class ModelCache:
     """Compiled match models keyed by the two body ids (LRU; compiling costs milliseconds)."""
 
@@ -212,7 +233,7 @@ class ModelCache:
         )
 
     def get(self, a: Genotype, b: Genotype) -> tuple[mujoco.MjModel, MatchLayout]:
-        key = (body_id(a), body_id(b))
+        key = (_body_id(a), _body_id(b))
         hit = self._cache.get(key)
         if hit is not None:
             self._cache.move_to_end(key)

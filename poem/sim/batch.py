@@ -109,18 +109,16 @@ class MatchBatch:
         self.batch.forward(ids=ids)
         self.steps[slots] = 0
         self.active[slots] = True
-        st = rules.status(self.frame(), self.layout, self.config)
+        frame = self.frame()
         if self._status is None:
-            self._status = st
-        else:
-            self._status = rules.Status(*(np.where(self._mask(slots, x), y, x)
-                                          for x, y in zip(self._status, st, strict=True)))
-        return self.observe()[slots]
-
-    def _mask(self, slots: np.ndarray, like: np.ndarray) -> np.ndarray:
-        m = np.zeros(self.n, dtype=bool)
-        m[slots] = True
-        return m.reshape((self.n,) + (1,) * (like.ndim - 1))
+            self._status = rules.status(frame, self.layout, self.config)
+        # status and observations of the reset slots only (resets happen nearly every step)
+        sub = rules.Frame(*(x[slots] for x in frame))
+        for whole, part in zip(self._status, rules.status(sub, self.layout, self.config),
+                               strict=True):
+            whole[slots] = part
+        return rules.observe(sub, self.layout, self.config.arena, self.steps[slots],
+                             self.config.max_steps)
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> rules.StepResult:

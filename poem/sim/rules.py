@@ -99,50 +99,47 @@ def observation_size(n_joints: int, n_tips: int) -> int:
     return observation_layout(n_joints, n_tips)[-1][1].stop
 
 
-def _local(rot: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rᵀ·v for rot (N, 3, 3) and v (N, ..., 3)."""
-    return np.einsum("nji,n...j->n...i", rot, v)
-
-
 def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.ndarray,
             max_steps: int) -> np.ndarray:
-    """Observations (N, 2, D) of both sides; ``steps`` (N,) control steps taken so far."""
+    """Observations (N, 2, D) of both sides; ``steps`` (N,) control steps taken so far.
+
+    Every point (own and opponent end effectors and joints, the platform corners, the opponent's
+    torso) and vector (own velocity, velocity relative to the opponent, the opponent's up axis)
+    is expressed in the observer's torso frame by one batched matmul (row vectors: v·R = Rᵀv).
+    """
     n = frame.qpos.shape[0]
-    corners = arena.corners()
-    time_left = (1.0 - steps / max_steps).reshape(n, 1)
-    per_side = []
-    for s, o in ((0, 1), (1, 0)):
-        rot = frame.xmat[:, layout.torso[s]].reshape(n, 3, 3)
-        p = frame.xpos[:, layout.torso[s]]
-        v_own = frame.qvel[:, layout.free_qvel[s] : layout.free_qvel[s] + 3]
-        v_opp = frame.qvel[:, layout.free_qvel[o] : layout.free_qvel[o] + 3]
-        rot_o = frame.xmat[:, layout.torso[o]].reshape(n, 3, 3)
-
-        def rel(x: np.ndarray, rot: np.ndarray = rot, p: np.ndarray = p) -> np.ndarray:
-            return _local(rot, x - p[:, None, :]).reshape(n, -1)
-
-        qacc = np.clip(frame.qacc[:, layout.hinge_qvel[s]] * QACC_SCALE, -10.0, 10.0)
-        per_side.append(np.concatenate([
-            (p[:, 2] - arena.height)[:, None],
-            rot[:, 2, :],  # world z in the torso frame
-            _local(rot, v_own),
-            frame.qvel[:, layout.free_qvel[s] + 3 : layout.free_qvel[s] + 6],  # local already
-            frame.qpos[:, layout.hinge_qpos[s]],
-            frame.qvel[:, layout.hinge_qvel[s]],
-            qacc,
-            rel(frame.site_xpos[:, layout.tips[s]]),
-            rel(frame.xanchor[:, layout.hinge_ids[s]]),
-            rel(np.broadcast_to(corners, (n, 4, 3))),
-            rel(frame.xpos[:, layout.torso[o]][:, None, :]),
-            _local(rot, v_opp - v_own),
-            _local(rot, rot_o[:, :, 2]),  # opponent's up axis
-            frame.qpos[:, layout.hinge_qpos[o]],
-            frame.qvel[:, layout.hinge_qvel[o]],
-            rel(frame.site_xpos[:, layout.tips[o]]),
-            rel(frame.xanchor[:, layout.hinge_ids[o]]),
-            time_left,
-        ], axis=1))
-    return np.stack(per_side, axis=1).astype(np.float32)
+    ix = layout.indices
+    j, e = layout.n_joints, layout.n_tips
+    sw = [1, 0]  # the opponent of each side
+    rot = frame.xmat[:, ix.torso].reshape(n, 2, 3, 3)
+    p = frame.xpos[:, ix.torso]
+    lin = frame.qvel[:, ix.linear]
+    tips = frame.site_xpos[:, layout.tips]
+    anchors = frame.xanchor[:, layout.hinge_ids]
+    hq = frame.qpos[:, layout.hinge_qpos]
+    hv = frame.qvel[:, layout.hinge_qvel]
+    qacc = np.clip(frame.qacc[:, layout.hinge_qvel] * QACC_SCALE, -10.0, 10.0)
+    corners = np.broadcast_to(arena.corners(), (n, 2, 4, 3))
+    pts = np.concatenate([tips, anchors, corners, p[:, sw, None], tips[:, sw], anchors[:, sw]],
+                         axis=2) - p[:, :, None, :]
+    vecs = np.stack([lin, lin[:, sw] - lin, rot[:, sw][..., 2]], axis=2)
+    local = np.concatenate([pts, vecs], axis=2) @ rot
+    k = pts.shape[2]
+    loc, lv = local[:, :, :k], local[:, :, k:]
+    pieces = (
+        p[:, :, 2] - arena.height, rot[:, :, 2, :], lv[:, :, 0], frame.qvel[:, ix.angular],
+        hq, hv, qacc, loc[:, :, :e], loc[:, :, e : e + j], loc[:, :, e + j : e + j + 4],
+        loc[:, :, e + j + 4], lv[:, :, 1], lv[:, :, 2], hq[:, sw], hv[:, sw],
+        loc[:, :, e + j + 5 : 2 * e + j + 5], loc[:, :, 2 * e + j + 5 :],
+        np.broadcast_to((1.0 - steps / max_steps)[:, None], (n, 2)),
+    )
+    out = np.empty((n, 2, observation_size(j, e)), np.float32)
+    i = 0
+    for x in pieces:
+        x = x.reshape(n, 2, -1)
+        out[:, :, i : i + x.shape[2]] = x
+        i += x.shape[2]
+    return out
 
 
 class Status(NamedTuple):
@@ -272,7 +269,6 @@ def judge(prev: Status, frame: Frame, layout: MatchLayout, config: SumoConfig,
 
 def frame_unstable(frame: Frame, velocity_limit: float) -> np.ndarray:
     """(N,) True where the state is non-finite or a velocity exceeds ``velocity_limit``."""
-    bad = ~np.all(np.isfinite(frame.qpos), axis=1) | ~np.all(np.isfinite(frame.qvel), axis=1)
-    with np.errstate(invalid="ignore"):
-        bad |= np.nanmax(np.abs(frame.qvel), axis=1) > velocity_limit
-    return bad
+    # NaN compares False, so "not (|v| <= limit)" also catches non-finite velocities
+    return ~np.isfinite(frame.qpos).all(axis=1) | ~(np.abs(frame.qvel) <= velocity_limit).all(
+        axis=1)
