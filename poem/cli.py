@@ -16,26 +16,39 @@ def _train(args: argparse.Namespace) -> int:
     from poem.pbt.loop import Trainer
 
     if args.resume:
-        if args.config or args.set or args.preset:
-            print("poem train: --resume takes the run's own config.yaml; do not combine it with "
-                  "--preset/--config/--set", file=sys.stderr)
+        if args.config or args.set or args.preset or args.backend:
+            print("poem train: --resume takes the run's own config.yaml (backend included); do "
+                  "not combine it with --preset/--config/--set/--backend", file=sys.stderr)
             return 2
-        trainer = Trainer.resume(args.resume, quiet=args.quiet)
+        trainer = Trainer.resume(args.resume, quiet=args.quiet, address=args.address)
     else:
-        cfg = experiment.resolve(args.preset or "laptop", args.config, args.set or [], args.seed)
+        overrides = list(args.set or [])
+        if args.backend or args.address:
+            overrides.append(f"run.backend={args.backend or 'ray'}")
+        cfg = experiment.resolve(args.preset or "laptop", args.config, overrides, args.seed)
+        if cfg.run.backend == "ray":
+            from poem.runtime.ray_backend import ray_available
+
+            if not ray_available():
+                print("poem train: the ray backend needs the optional extra: "
+                      "pip install 'poem[ray]'", file=sys.stderr)
+                return 2
         out = Path(args.out) if args.out else _default_out(args.preset or "laptop", cfg.run.seed)
         runs = max(1, args.runs)
         if runs > 1:
-            return _train_many(cfg, out, runs, args.quiet)
-        trainer = Trainer.create(cfg, out, quiet=args.quiet)
+            return _train_many(cfg, out, runs, args.quiet, args.address)
+        trainer = Trainer.create(cfg, out, quiet=args.quiet, address=args.address)
         print(f"poem train: preset {args.preset or 'laptop'}, run directory {out}",
               file=sys.stderr)
-    summary = trainer.run()
+    try:
+        summary = trainer.run()
+    finally:
+        trainer.executor.close()
     _print_summary(summary)
     return 0
 
 
-def _train_many(cfg, out: Path, runs: int, quiet: bool) -> int:
+def _train_many(cfg, out: Path, runs: int, quiet: bool, address: str | None = None) -> int:
     import dataclasses
 
     from poem.pbt.loop import Trainer
@@ -45,7 +58,11 @@ def _train_many(cfg, out: Path, runs: int, quiet: bool) -> int:
         path = out / f"run-{k:03d}"
         print(f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}) → {path}",
               file=sys.stderr)
-        _print_summary(Trainer.create(run_cfg, path, quiet=quiet).run())
+        trainer = Trainer.create(run_cfg, path, quiet=quiet, address=address)
+        try:
+            _print_summary(trainer.run())
+        finally:
+            trainer.executor.close()
     return 0
 
 
@@ -96,6 +113,12 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--runs", type=int, default=1, help="train k seeded runs (seed, seed+1, …)")
     t.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
     t.add_argument("--quiet", action="store_true", help="no progress lines")
+    t.add_argument("--backend", choices=("serial", "ray"), default=None,
+                   help="where matches are played: serial (in-process, default) or ray "
+                        "(rollout workers as Ray actors; needs pip install 'poem[ray]')")
+    t.add_argument("--address", default=None, metavar="ADDR",
+                   help="Ray cluster to join (auto, HOST:6379, ray://HOST:10001); default "
+                        "$RAY_ADDRESS, else a local Ray with this machine's CPUs")
     t.set_defaults(func=_train)
     cli_analysis.add_subcommands(sub)
     cli_viz.add_subcommands(sub)
@@ -108,7 +131,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
+    except (ConfigError, ValueError, FileExistsError, FileNotFoundError, ImportError) as exc:
         print(f"poem {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

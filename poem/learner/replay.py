@@ -340,6 +340,17 @@ class PopulationReplay:
         self._pend_len[streams] = 0
         self._pend_agent[streams] = -1
 
+    def drop_streams(self, stream_ids: np.ndarray) -> None:
+        """Discards the pending partial sequences of ``stream_ids`` (their match was lost, e.g. a
+        remote rollout worker died): nothing of them is stored, and each stream's next step
+        starts a new episode, possibly for another agent. Unknown or idle streams are ignored;
+        lifetime counters and the rate limiter are unchanged."""
+        s = np.asarray(stream_ids, dtype=np.int64).reshape(-1)
+        s = s[(s >= 0) & (s < self._pend_len.shape[0])]
+        self._pend_len[s] = 0
+        self._pend_agent[s] = -1
+        self._pend_new_episode[s] = True
+
     def clear(self, agent: int) -> None:
         """Empties ``agent``'s buffer and its streams' pending steps; resets its rate limiter.
 

@@ -65,7 +65,8 @@ from poem.pbt.population import (
     population_from_dict,
     population_to_dict,
 )
-from poem.runtime.executor import Executor, Experience, SerialExecutor
+from poem.runtime.executor import Executor, Experience
+from poem.runtime.ray_backend import make_executor  # ray itself is imported lazily
 from poem.sim import rules
 from poem.store.checkpoint import (
     keep_last,
@@ -131,14 +132,13 @@ class Trainer:
 
     def __init__(self, config: ExperimentConfig, run_dir: RunDir, *,
                  executor: Executor | None = None, quiet: bool = False,
-                 max_frames: int | None = None):
+                 max_frames: int | None = None, address: str | None = None):
         self.config = config
         self.run_dir = run_dir
         self.quiet = quiet
         self.max_frames = max_frames
         lc = config.league
-        self.executor = executor or SerialExecutor(lc.n_matches, config.sumo,
-                                                   nthread=config.run.physics_threads)
+        self.executor = executor or make_executor(config, address=address)
         seeds = np.random.SeedSequence(config.run.seed).spawn(len(STREAMS) + 1)
         self.rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, seeds,
                                                                         strict=False)}
@@ -327,8 +327,11 @@ class Trainer:
 
     def _finish_matches(self, exp: Experience) -> None:
         if len(exp.aborted_slots):
-            # a lost match is never recorded or rated: refill its slot with a new match
-            self._fill(np.asarray(exp.aborted_slots, dtype=np.int64))
+            # a lost match is never recorded or rated: drop its streams' partial sequences and
+            # refill its slot with a new match
+            aborted = np.asarray(exp.aborted_slots, dtype=np.int64)
+            self.replay.drop_streams((2 * aborted[:, None] + np.arange(2)).reshape(-1))
+            self._fill(aborted)
         if len(exp.finished_slots) == 0:
             return
         c = self.counters
@@ -436,6 +439,9 @@ class Trainer:
         metrics["physics/unstable_matches"] = float(c.n_unstable)
         for k, v in self.timings.items():
             metrics[f"time/{k}"] = float(v)
+        stats = getattr(self.executor, "stats", None)
+        if stats is not None:
+            metrics.update({f"executor/{k}": float(v) for k, v in stats().items()})
         self.league.log_metrics(c.total_frames, metrics, wall_time=self._wall())
         self._metrics_acc = {}
 

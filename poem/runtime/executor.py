@@ -97,6 +97,8 @@ class SerialExecutor:
 
         t0 = time.perf_counter()
         slots = np.flatnonzero(self.batch.active)
+        if len(slots) == 0:
+            raise RuntimeError("SerialExecutor.step: no match is running; start() some first")
         rows_obs = self.obs[slots].reshape(-1, self.obs.shape[-1])
         rows_agents = self.agents[slots].reshape(-1)
         action, log_prob = act_grouped(policy, rows_agents, rows_obs, key)

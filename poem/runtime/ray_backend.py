@@ -503,8 +503,10 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     touched). ``"ray"``: :class:`RayExecutor` joining ``address`` (or ``$RAY_ADDRESS``; ``"auto"``
     finds a cluster started on this node with ``ray start``), else a local Ray with this
     machine's CPUs; ``threads_per_worker = run.physics_threads or 1``; ``n_workers`` (argument,
-    else ``run.ray_workers`` if the config has it and it is > 0, else the cluster's CPUs /
-    threads_per_worker) is capped at ``league.n_matches``; ``steps_per_call`` (argument, else
+    else ``run.ray_workers`` if the config has it and it is > 0, else the Ray's CPUs /
+    threads_per_worker — minus one CPU, left to the driver's learner, when this call started a
+    local Ray: on the 2-core machine one worker beat two, see benchmarks/ray_scaling.py) is
+    capped at ``league.n_matches``; ``steps_per_call`` (argument, else
     ``run.ray_steps_per_call`` if present, else 1).
     """
     lc, rc = config.league, config.run
@@ -518,7 +520,10 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     if n_workers is None:
         n_workers = int(getattr(rc, "ray_workers", 0) or 0)
     if n_workers <= 0:
-        n_workers = int(ray.cluster_resources().get("CPU", 1)) // threads
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        if owns and not (address or os.environ.get("RAY_ADDRESS")):
+            cpus -= 1  # a local Ray started here: the driver's learner keeps one core
+        n_workers = cpus // threads
     n_workers = max(1, min(lc.n_matches, n_workers))
     if steps_per_call is None:
         steps_per_call = int(getattr(rc, "ray_steps_per_call", 1) or 1)

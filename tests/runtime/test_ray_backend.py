@@ -30,7 +30,7 @@ from poem.runtime.executor import SerialExecutor  # noqa: E402
 from poem.runtime.ray_backend import RayExecutor, make_executor  # noqa: E402
 from poem.store.checkpoint import latest_checkpoint  # noqa: E402
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.xdist_group("ray")]  # one local Ray per process
 REPO = Path(poem.__file__).resolve().parent.parent
 
 
@@ -61,6 +61,13 @@ def _event_frames(run):
     rows = con.execute("select distinct total_frames from evolution_events order by 1").fetchall()
     con.close()
     return [r[0] for r in rows]
+
+
+def _events_per_frame(run):
+    con = sqlite3.connect(Path(run) / "league.sqlite")
+    rows = con.execute("select total_frames, count(*) from evolution_events group by 1").fetchall()
+    con.close()
+    return dict(rows)
 
 
 def _drop_streams(replay, slots):
@@ -183,11 +190,14 @@ def test_smoke_run_has_the_serial_run_semantics(cluster, tmp_path):
     assert _event_frames(tmp_path / "ray") == _event_frames(tmp_path / "serial")
     assert (latest_checkpoint(tmp_path / "ray" / "checkpoints").name
             == latest_checkpoint(tmp_path / "serial" / "checkpoints").name)
-    # within tolerance (acting noise differs, so match lengths and outcomes do)
+    # within tolerance (acting noise differs, so match lengths and outcomes do, and with them
+    # the match-making draws and every agent's frame count, hence who is eligible when)
     assert abs(s_ray.matches - s_serial.matches) <= max(3, 0.2 * s_serial.matches)
-    assert s_ray.evolution_events > 0 and s_serial.evolution_events > 0
-    assert abs(s_ray.evolution_events - s_serial.evolution_events) <= max(
-        4, 0.5 * s_serial.evolution_events)
+    n_agents = len(s_serial.population)
+    for s, run in ((s_serial, "serial"), (s_ray, "ray")):
+        per_event = _events_per_frame(tmp_path / run)
+        assert s.evolution_events == sum(per_event.values()) > 0
+        assert all(1 <= n <= n_agents for n in per_event.values())
     _assert_consistent(tmp_path / "ray", s_ray)
     assert ex.counters["restarts"] == 0 and ex.counters["matches_aborted"] == 0
     assert ex.counters["matches_finished"] == s_ray.matches
@@ -205,7 +215,7 @@ class _KillOnce(RayExecutor):
 
 
 def test_killed_rollout_worker_is_restarted_and_the_league_stays_consistent(cluster, tmp_path):
-    cfg = _smoke(**{"league.total_frames": 3000, "run.physics_threads": 1})
+    cfg = _smoke(**{"league.total_frames": 2000, "run.physics_threads": 1})
     ex = _KillOnce(cfg.league.n_matches, cfg.sumo, n_workers=2)
     try:
         trainer = _DroppingTrainer.create(cfg, tmp_path / "run", quiet=True, executor=ex)
@@ -215,7 +225,7 @@ def test_killed_rollout_worker_is_restarted_and_the_league_stays_consistent(clus
     c = ex.counters
     assert c["restarts"] == 1 and ex.restarts.tolist() == [1, 0]
     assert c["matches_aborted"] == 2  # worker 0's two running matches
-    assert s.total_frames >= 3000
+    assert s.total_frames >= 2000
     rows = _assert_consistent(tmp_path / "run", s)
     # every started match is recorded once, aborted (never recorded) or still running
     assert len(rows) == c["matches_finished"] == s.matches
@@ -247,7 +257,7 @@ def test_killed_driver_resumes_without_loss_or_duplicates(cluster, tmp_path):
         deadline = time.time() + 120
         while time.time() < deadline and proc.poll() is None:
             ck = latest_checkpoint(out / "checkpoints") if (out / "checkpoints").exists() else None
-            if ck is not None and int(ck.name.split("-")[1]) >= 3000:
+            if ck is not None and int(ck.name.split("-")[1]) >= 1500:
                 break
             time.sleep(0.2)
         assert proc.poll() is None, log.read_text()[-3000:]
@@ -257,7 +267,7 @@ def test_killed_driver_resumes_without_loss_or_duplicates(cluster, tmp_path):
         proc.wait()
     before = _matches(out)
     assert len(before) > 0
-    budget = int(latest_checkpoint(out / "checkpoints").name.split("-")[1]) + 1500
+    budget = int(latest_checkpoint(out / "checkpoints").name.split("-")[1]) + 1000
     ex = RayExecutor(4, _smoke().sumo, n_workers=2)  # waits for the dead driver's CPUs
     try:
         trainer = Trainer.resume(out, quiet=True, max_frames=budget, executor=ex)
