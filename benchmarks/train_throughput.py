@@ -66,7 +66,8 @@ def main() -> dict:
 
     warm = 30_000 if args.quick else 60_000
     frames = args.frames or (20_000 if args.quick else 150_000)
-    cfg = experiment.resolve(args.preset, None, [])
+    # the replay travels with the checkpoint, so the measured part learns from its first step
+    cfg = experiment.resolve(args.preset, None, ["run.save_replay=true"])
     tmp = tempfile.mkdtemp(prefix="poem-bench-")
     try:
         t = Trainer.create(cfg, os.path.join(tmp, "run"), quiet=True, max_frames=warm)

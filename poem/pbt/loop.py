@@ -203,6 +203,8 @@ class Trainer:
         self.counters = Counters(**c)
         if "replay" in p:
             self.replay.load_state_dict(p["replay"])
+            # the matches running at the checkpoint are abandoned: drop their partial sequences
+            self.replay.drop_streams(np.arange(2 * self.executor.n_matches))
         self._wall_offset = float(ck.meta.get("wall_time", 0.0))
         self._hparams = hparams_arrays(self.population)
         last = self.counters.next_match_id - 1

@@ -147,3 +147,17 @@ def test_missing_run_dir_for_resume(tmp_path, capsys):
 def test_refuses_to_overwrite_an_existing_run(smoke_run, capsys):
     out, _ = smoke_run
     assert main(["train", "--preset", "smoke", "--out", str(out)]) == 2
+
+
+def test_resume_with_saved_replay_drops_abandoned_episodes(tmp_path):
+    """With run.save_replay the buffers travel with the checkpoint; the streams of matches that
+    were running are cut, so the resumed run's new matches can reuse their stream ids."""
+    cfg = _smoke(**{"league.total_frames": 3000, "run.save_replay": "true",
+                    "run.checkpoint_every_frames": 1000})
+    Trainer.create(cfg, tmp_path / "r", quiet=True, max_frames=1500).run()
+    t = Trainer.resume(tmp_path / "r", quiet=True)
+    sizes_before = t.replay.sizes.copy()
+    assert sizes_before.sum() > 0  # the buffers came back
+    s = t.run()
+    assert s.total_frames >= 3000
+    assert [r[0] for r in _matches(tmp_path / "r")] == list(range(s.matches))
