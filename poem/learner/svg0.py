@@ -517,9 +517,15 @@ def _bucket(n: int) -> int:
 
 
 @jax.jit
+def _update_stats(stats, agent_ids, obs, weights):
+    return update_population(stats, agent_ids, obs.astype(jnp.float32), weights)
+
+
 def _update_normalizer(state: LearnerState, agent_ids, obs, weights) -> LearnerState:
-    stats = update_population(state.normalizer, agent_ids, obs.astype(jnp.float32), weights)
-    return dataclasses.replace(state, normalizer=stats)
+    # Only the statistics go through jit: jitting the whole state would copy every parameter
+    # and optimiser buffer on each call (~80 MB per control step at the laptop preset).
+    return dataclasses.replace(
+        state, normalizer=_update_stats(state.normalizer, agent_ids, obs, weights))
 
 
 def update_normalizer(

@@ -33,7 +33,6 @@ policy change, and bodies differ by at most a few percent after inheritance).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import os
 import sys
@@ -53,7 +52,6 @@ from poem.genotype import body_id
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.learner.config import HParams
-from poem.learner.normalization import update_population
 from poem.learner.replay import PopulationReplay
 from poem.pbt import elo
 from poem.pbt.evolution import evolve, network_copies
@@ -80,9 +78,6 @@ from poem.store.rundir import RunDir
 
 HPARAM_NAMES = HParams._fields
 _fold_in = jax.jit(jax.random.fold_in)  # un-jitted fold_in costs ~1 ms of dispatch per step
-# Only the statistics go through jit: passing the whole learner state would copy every
-# parameter and optimiser buffer on each control step (~80 MB at the laptop preset).
-_update_stats = jax.jit(update_population)
 STREAMS = ("bodies", "matchmaking", "episodes", "replay", "evolution")
 
 
@@ -317,9 +312,7 @@ class Trainer:
     def _learn_from(self, exp: Experience) -> None:
         self.replay.add(exp.stream_ids, exp.agent_ids, exp.obs, exp.action, exp.log_prob,
                         exp.reward, exp.discount, exp.next_obs, exp.last)
-        self.learner = dataclasses.replace(
-            self.learner, normalizer=_update_stats(self.learner.normalizer, exp.agent_ids,
-                                                   exp.obs))
+        self.learner = svg0.update_normalizer(self.learner, exp.agent_ids, exp.obs)
         ids, counts = np.unique(exp.agent_ids, return_counts=True)
         self.population = self.population.add_frames(ids, counts)
         self.counters.total_frames += int(len(exp.agent_ids))

@@ -27,7 +27,7 @@ import numpy as np
 
 from poem.genotype import Genotype
 from poem.sim import rules
-from poem.sim.arena import SHAPING_TERMS, MatchLayout, ModelCache, SumoConfig, default_match
+from poem.sim.arena import MatchLayout, ModelCache, SumoConfig, default_match
 
 
 def _same_layout(a: MatchLayout, b: MatchLayout) -> bool:
@@ -163,9 +163,6 @@ class MatchBatch:
         self.active &= ~done
         self.n_unstable += int(unstable.sum())
         return res
-
-    def shaping_terms(self) -> tuple[str, ...]:
-        return SHAPING_TERMS
 
 
 def _sanitize(frame: rules.Frame, unstable: np.ndarray) -> rules.Frame:
