@@ -15,8 +15,9 @@ One run measures, on the same 64 compiled match models (64 pairs of bodies drawn
                             the physics limit
   batch_rollout             ``mujoco.batch.Batch.rollout`` open loop (second reference)
   batch_step/*              ``mujoco.batch.Batch.step(nstep=frame_skip)`` closed loop alone (no
-                            rules), with the stage MatchBatch asks for (VEL) and alternatives
-                            (POS, NONE, persistent=True), to split MatchBatch's gap to the limit
+                            rules), with the stage MatchBatch asks for (NONE: no forward stage
+                            after the substeps) and alternatives (VEL, MatchBatch's before; POS;
+                            persistent=True with VEL), to split MatchBatch's gap to the limit
                             into "C call" and "Python/numpy" parts
 
 Rates are control steps per second (physics steps / frame_skip). Every measurement runs in R
@@ -281,10 +282,8 @@ class EnvPhysicsLoop:
             ctrl = self.rng.uniform(-1.0, 1.0, size=(100, m.nu))
             for k in range(100):
                 d.ctrl[:] = ctrl[k]
-                for _ in range(self.fs):
+                for _ in range(self.fs):  # SumoEnv computes no forward stage after these
                     mujoco.mj_step(m, d)
-                mujoco.mj_fwdPosition(m, d)
-                mujoco.mj_fwdVelocity(m, d)
             steps += 100
         wall = perf() - t_start
         return {"control_steps": steps, "wall_s": wall, "rate": steps / wall,
@@ -545,6 +544,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "matchbatch_new_over_rollout": ratio("matchbatch/new_bodies", "rollout"),
         "matchbatch_cached_over_sumo_env": ratio("matchbatch/cached_bodies", "sumo_env"),
         "matchbatch_new_over_sumo_env": ratio("matchbatch/new_bodies", "sumo_env"),
+        "batch_step_none_over_rollout": ratio("batch_step/none", "rollout"),
         "batch_step_vel_over_rollout": ratio("batch_step/vel", "rollout"),
         "batch_rollout_over_rollout": ratio("batch_rollout", "rollout"),
     }

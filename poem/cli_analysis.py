@@ -26,6 +26,8 @@ from typing import Any
 METHODS: tuple[str, ...] = ("permutation", "antithetic", "kernel")
 """``poem.analysis.shapley.METHODS``, spelled out so that building the parser imports no
 scipy/JAX (tested equal)."""
+SCRIPTED: tuple[str, ...] = ("standing", "random", "charger")
+"""``poem.sim.scripted.SCRIPTED``, spelled out for the same reason (tested equal)."""
 
 
 def _positive_int(text: str) -> int:
@@ -267,6 +269,43 @@ def _ablation(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------- parser
+# --------------------------------------------------------------------------------- scripted
+def _scripted(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from poem.analysis.evaluate import write_json
+    from poem.analysis.runs import load_run
+    from poem.analysis.vs_scripted import vs_scripted
+
+    run = load_run(args.run)
+    ids = args.agents if args.agents else [a.id for a in run.population]
+    for i in ids:
+        run.agent(i)
+    rates = vs_scripted(run.policy, ids, run.config.sumo, kinds=args.kinds,
+                        n_matches=args.matches, seed=args.seed,
+                        bodies={i: run.agent(i).genotype for i in ids},
+                        deterministic=not args.sample, batch_size=args.batch,
+                        nthread=run.config.run.physics_threads)
+    data = {"checkpoint": run.checkpoint.name, "total_frames": run.total_frames,
+            "matches": args.matches, "seed": args.seed, "sampled": bool(args.sample),
+            "agents": {str(a): r for a, r in rates.items()}}
+    path = write_json(run.path / "scripted.json", data)
+    t = Table(title=f"poem scripted {run.path} ({run.checkpoint.name}): {args.matches} matches "
+                    f"per opponent, each agent on side a in its own body")
+    t.add_column("agent")
+    t.add_column("sub-population")
+    for k in args.kinds:
+        t.add_column(f"vs {k} W/D/L", justify="right")
+    for a in ids:
+        cells = [f"{_pct(rates[a][k]['win'])} / {_pct(rates[a][k]['draw'])} / "
+                 f"{_pct(rates[a][k]['loss'])}" for k in args.kinds]
+        t.add_row(str(a), run.agent(a).subpop.value, *cells)
+    c = _console()
+    c.print(t)
+    c.print(f"wrote {path}")
+    return 0
+
+
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
     """Register ``evaluate``, ``study``, ``shapley`` and ``ablation`` on ``sub``."""
 
@@ -288,6 +327,16 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--all-fixed", action="store_true",
                    help="also play the transplanted controller against every body-fixed agent")
     e.set_defaults(func=_evaluate)
+
+    sc = sub.add_parser("scripted", help="a run's agents against the scripted opponents "
+                                         "(standing, random, charger)")
+    sc.add_argument("run", metavar="RUN", help="run directory")
+    common(sc, 20)
+    sc.add_argument("--agents", type=_agent_id, nargs="+", default=None,
+                    help="agent ids (default: every agent)")
+    sc.add_argument("--kinds", nargs="+", default=list(SCRIPTED), choices=list(SCRIPTED),
+                    help="scripted opponents (default: all)")
+    sc.set_defaults(func=_scripted)
 
     s = sub.add_parser("study", help="statistics over k runs: fractions, binomial tests (§3.1)")
     s.add_argument("runs", metavar="RUN", nargs="+", help="run directories")

@@ -24,6 +24,7 @@ from typing import Any
 
 from poem import configtools
 from poem.learner.config import LearnerConfig
+from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
 from poem.sim.arena import ArenaConfig, RewardConfig, SumoConfig
 from poem.sim.body import PhysicsConfig
@@ -70,6 +71,10 @@ class LeagueConfig:
     eligibility (``evolution``) decides who takes part."""
     evolution: EvolutionConfig = field(default_factory=EvolutionConfig)
     """Warm-up, eligibility, selection threshold, mutation (Appendix 7)."""
+    warmup: WarmupConfig = field(default_factory=WarmupConfig)
+    """Scripted warm-up opponents (default off: the paper plays population opponents only)."""
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    """Start distance / scripted-opponent strength widened over training (default off)."""
 
     def __post_init__(self) -> None:
         if self.n_body_fixed < 0 or self.n_body_improving < 0:
@@ -113,12 +118,21 @@ class RunConfig:
     """Log ratings, metrics and a population snapshot every this many total frames."""
     progress_seconds: float = 10.0
     """Seconds between progress lines on the terminal."""
+    scripted_eval_every_frames: int = 0
+    """Every this many total frames, play each agent against the scripted opponents (standing,
+    random, charger; policy means, fixed seeds) and log the win/draw/loss shares as metrics
+    ``eval/<kind>/win|draw|loss`` (mean over agents) and ``eval/<kind>/best_win``; 0: never."""
+    scripted_eval_matches: int = 8
+    """Matches per agent and scripted opponent in those evaluations."""
     backend: str = "serial"
     """Executor: "serial" (in-process, deterministic; the default) or "ray" (optional extra)."""
 
     def __post_init__(self) -> None:
         if self.backend not in ("serial", "ray"):
             raise ValueError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
+        if self.scripted_eval_every_frames < 0 or self.scripted_eval_matches < 1:
+            raise ValueError("run.scripted_eval_every_frames must be >= 0 and "
+                             "run.scripted_eval_matches >= 1")
         for name in ("checkpoint_every_frames", "log_every_frames", "keep_checkpoints"):
             if getattr(self, name) < 1:
                 raise ValueError(f"run.{name} must be >= 1, got {getattr(self, name)}")

@@ -44,6 +44,14 @@ class LearnerConfig:
     """Standard deviation of the freshly initialised policy (the softplus is offset so that a zero
     pre-activation gives this value). Must exceed ``min_scale``."""
 
+    max_scale: float | None = 1.0
+    """Ceiling of the policy's per-dimension standard deviation, or None for none. With a ceiling
+    the log-scale is squashed into ``[log min_scale, log max_scale]`` by a sigmoid (SAC's bounded
+    log-std) instead of the softplus.
+    Without one, the entropy bonus widens the Gaussian without bound once samples are clipped by
+    the environment (measured: scale ≈ 190 after 300k steps of sumo at entropy cost 1e-2, i.e.
+    bang-bang random actions and an ant that throws itself off the platform)."""
+
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
     so one update of one agent learns from ``B·k`` transitions)."""
@@ -127,6 +135,8 @@ class LearnerConfig:
             )
         need(self.min_scale > 0.0, "min_scale", "> 0")
         need(self.init_scale > self.min_scale, "init_scale", f"> min_scale={self.min_scale}")
+        need(self.max_scale is None or self.max_scale > self.init_scale, "max_scale",
+             f"None or > init_scale={self.init_scale}")
         need(self.batch_size >= 1, "batch_size", "an int >= 1")
         need(self.sequence_length >= 1, "sequence_length", "an int >= 1")
         need(self.num_value_samples >= 1, "num_value_samples", "an int >= 1")
@@ -179,7 +189,8 @@ class HParams(NamedTuple):
     """f32[P] weight α of the policy-entropy bonus in the SVG(0) actor loss (scaled-reward units
     per nat). The Gaussian is not squashed, so the entropy keeps rewarding a wider policy even
     once most samples are clipped by the environment (where the critic, fed clipped actions,
-    gives no counter-gradient): keep α small relative to the scaled Q range."""
+    gives no counter-gradient) — up to ``LearnerConfig.max_scale``: keep α small relative to the
+    scaled rewards per step, or the policy sits at its ceiling."""
     discount: jnp.ndarray
     """f32[P] discount factor γ per environment step."""
     retrace_lambda: jnp.ndarray

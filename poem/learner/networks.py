@@ -5,8 +5,10 @@ one agent's parameters; the population learner stacks them on a leading axis and
 
 Policy (actor)
     ``o → [Linear → LayerNorm → ELU]×L → Linear(2A) → (mean, scale)`` with
-    ``mean = tanh(·)`` in ``[-1, 1]`` and ``scale = min_scale + softplus(· + offset)``, where the
-    offset makes a zero pre-activation give ``init_scale``. The policy is a *diagonal Gaussian*
+    ``mean = tanh(·)`` in ``[-1, 1]`` and ``log scale = log min_scale + log(max_scale /
+    min_scale)·sigmoid(· + offset)`` (SAC's bounded log-std; or ``scale = min_scale + softplus(·
+    + offset)`` with ``max_scale=None``), where the offset makes a zero pre-activation give
+    ``init_scale``. The policy is a *diagonal Gaussian*
     ``N(mean, diag(scale²))`` over ``R^A`` — it is **not** tanh-squashed: only its mean is bounded.
     A sampled action may leave ``[-1, 1]``; the environment clips it. Log-probabilities are the
     exact Gaussian log-densities of the *unclipped* sample (which is what the replay stores, so
@@ -97,15 +99,25 @@ def init_critic(key: jax.Array, config: LearnerConfig) -> Params:
 def make_networks(config: LearnerConfig) -> Networks:
     """Apply functions for ``config`` (see the module docstring for the architecture)."""
     act_dim = config.act_dim
-    min_scale = config.min_scale
-    # softplus(offset) + min_scale == init_scale
-    offset = math.log(math.expm1(config.init_scale - min_scale))
+    min_scale, max_scale = config.min_scale, config.max_scale
+    if max_scale is None:
+        # softplus(offset) + min_scale == init_scale
+        offset = math.log(math.expm1(config.init_scale - min_scale))
+    else:
+        # log min_scale + log(max_scale / min_scale)·sigmoid(offset) == log init_scale
+        log_min, log_range = math.log(min_scale), math.log(max_scale / min_scale)
+        u = (math.log(config.init_scale) - log_min) / log_range
+        offset = math.log(u / (1.0 - u))
 
     def actor(params: Params, obs: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
         h = _apply_torso(params["torso"], obs)
         out = h @ params["head"]["w"] + params["head"]["b"]
         mean = jnp.tanh(out[..., :act_dim])
-        scale = min_scale + jax.nn.softplus(out[..., act_dim:] + offset)
+        pre = out[..., act_dim:] + offset
+        if max_scale is None:
+            scale = min_scale + jax.nn.softplus(pre)
+        else:
+            scale = jnp.exp(log_min + log_range * jax.nn.sigmoid(pre))
         return mean, scale
 
     def critic(params: Params, obs: jnp.ndarray, action: jnp.ndarray) -> jnp.ndarray:

@@ -529,7 +529,7 @@ def _update_normalizer(state: LearnerState, agent_ids, obs, weights) -> LearnerS
 
 
 def update_normalizer(
-    state: LearnerState, agent_ids: jnp.ndarray, obs: jnp.ndarray
+    state: LearnerState, agent_ids: np.ndarray | jnp.ndarray, obs: np.ndarray | jnp.ndarray
 ) -> LearnerState:
     """Adds observations to the agents' running statistics (call with what the replay gets).
 

@@ -38,6 +38,7 @@ import os
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -48,12 +49,13 @@ import numpy as np
 
 from poem import configtools
 from poem.experiment import ExperimentConfig
-from poem.genotype import body_id
+from poem.genotype import ant_genotype, body_id
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.learner.config import HParams
 from poem.learner.replay import PopulationReplay
 from poem.pbt import elo
+from poem.pbt.curriculum import Curriculum
 from poem.pbt.evolution import evolve, network_copies
 from poem.pbt.matchmaking import sample_matches
 from poem.pbt.population import (
@@ -63,9 +65,11 @@ from poem.pbt.population import (
     population_from_dict,
     population_to_dict,
 )
-from poem.runtime.executor import Executor, Experience
+from poem.runtime.executor import Executor, Experience, StartOptions
 from poem.runtime.ray_backend import make_executor  # ray itself is imported lazily
 from poem.sim import rules
+from poem.sim.arena import shaping_weights
+from poem.sim.scripted import SCRIPTED
 from poem.store.checkpoint import (
     keep_last,
     latest_checkpoint,
@@ -78,6 +82,7 @@ from poem.store.rundir import RunDir
 
 HPARAM_NAMES = HParams._fields
 _fold_in = jax.jit(jax.random.fold_in)  # un-jitted fold_in costs ~1 ms of dispatch per step
+_SCRIPTED_BODY = ant_genotype()  # scripted opponents play in the body-fixed ant
 STREAMS = ("bodies", "matchmaking", "episodes", "replay", "evolution")
 
 
@@ -104,6 +109,7 @@ class Counters:
     next_log_at: int = 0
     next_checkpoint_at: int = 0
     owed: float = 0.0  # replayed transitions owed to the population (see Trainer._train)
+    n_scripted: int = 0  # finished warm-up matches against scripted opponents
 
 
 @dataclass(frozen=True)
@@ -156,7 +162,9 @@ class Trainer:
         self._hparams = hparams_arrays(self.population)
         self._pending_policy: svg0.PolicyParams | None = None
         self._learner_metrics: list[tuple[Any, Any]] = []
+        self.curriculum = Curriculum(lc.curriculum, lc.n_agents)
         self._slot_agents = np.full((self.executor.n_matches, 2), -1, dtype=np.int64)
+        self._slot_scripted = np.full(self.executor.n_matches, -1, dtype=np.int64)
         self._slot_bodies: list[tuple[str, str]] = [("", "")] * self.executor.n_matches
 
     # ------------------------------------------------------------------ setup / resume
@@ -196,6 +204,8 @@ class Trainer:
         self.key_act = jax.random.wrap_key_data(jnp.asarray(p["key_act"], dtype=jnp.uint32))
         c = p["counters"]
         self.counters = Counters(**c)
+        if "curriculum" in p:
+            self.curriculum.load_state_dict(p["curriculum"])
         if "replay" in p:
             self.replay.load_state_dict(p["replay"])
             # the matches running at the checkpoint are abandoned: drop their partial sequences
@@ -220,6 +230,7 @@ class Trainer:
             "population": population_to_dict(self.population),
             "counters": dict(vars(c)),
             "key_act": np.asarray(jax.random.key_data(self.key_act)),
+            "curriculum": self.curriculum.state_dict(),
         }
         for name in STREAMS:
             payload[f"rng_{name}"] = self.rngs[name]
@@ -243,20 +254,50 @@ class Trainer:
             print(msg, file=sys.stderr, flush=True)
 
     def _fill(self, slots: np.ndarray) -> None:
-        """Random match-making (paper §2.1.2) for the free ``slots``."""
+        """Random match-making (paper §2.1.2) for the free ``slots``, with the optional
+        scripted warm-up opponents, curriculum and shaping schedules of the config."""
         if len(slots) == 0:
             return
-        pairs = sample_matches(len(self.population), len(slots), self.rngs["matchmaking"])
+        lc = self.config.league
+        pop = self.population
+        pairs = sample_matches(len(pop), len(slots), self.rngs["matchmaking"])
         seeds = self.rngs["episodes"].integers(0, 2**31 - 1, size=len(slots))
-        genos = [(self.population[int(a)].genotype, self.population[int(b)].genotype)
+        frames = np.array([a.frames for a in pop], dtype=np.int64)
+        scripted = np.full(len(slots), -1, dtype=np.int64)
+        warm = lc.warmup.active(frames[pairs[:, 0]])
+        if warm.any():
+            rng = self.rngs["matchmaking"]
+            use = warm & (rng.random(len(slots)) < lc.warmup.probability)
+            kinds = np.array([SCRIPTED.index(k) for k in lc.warmup.kinds])
+            scripted[use] = kinds[rng.integers(0, len(kinds), size=int(use.sum()))]
+            pairs = pairs.copy()
+            pairs[use, 1] = -1
+        genos = [(pop[int(a)].genotype, _SCRIPTED_BODY if b < 0 else pop[int(b)].genotype)
                  for a, b in pairs]
-        self.executor.start(slots, pairs, genos, seeds)
+        self.curriculum.update_frames(frames)
+        on = lc.curriculum.mode != "off"
+        weights = shaping_weights(self.config.sumo.rewards, frames[np.maximum(pairs, 0)])
+        weights[pairs < 0] = 0.0  # scripted sides are not learners
+        options = StartOptions(
+            start_distance=self.curriculum.start_distance(pairs) if on else None,
+            weights=weights, scripted=scripted,
+            strength=self.curriculum.opponent_strength(pairs) if on else None)
+        self.executor.start(slots, pairs, genos, seeds, options)
         self._slot_agents[slots] = pairs
+        self._slot_scripted[slots] = scripted
         for s, (ga, gb) in zip(slots, genos, strict=True):
             self._slot_bodies[int(s)] = (body_id(ga), body_id(gb))
 
-    def run(self) -> Summary:
+    def run(self, callback: Callable[[Trainer], None] | None = None,
+            callback_every: int | None = None) -> Summary:
+        """Train until the budget; ``callback(self)`` runs every ``callback_every`` total frames
+        (and at the end), e.g. for evaluations during training."""
         cfg = self.config
+        next_callback = (math.inf if callback is None or not callback_every
+                         else (self.counters.total_frames // callback_every + 1) * callback_every)
+        eval_every = cfg.run.scripted_eval_every_frames
+        next_eval = (self.counters.total_frames // eval_every + 1) * eval_every if eval_every \
+            else math.inf
         c = self.counters
         budget = cfg.league.total_frames if self.max_frames is None else min(
             cfg.league.total_frames, self.max_frames)
@@ -293,6 +334,13 @@ class Trainer:
                 if c.total_frames >= c.next_log_at:
                     self._log(frames_at_start)
                     c.next_log_at += cfg.run.log_every_frames
+                if c.total_frames >= next_eval:
+                    self._scripted_eval()
+                    next_eval += eval_every
+                if c.total_frames >= next_callback:
+                    assert callback is not None and callback_every
+                    callback(self)
+                    next_callback += callback_every
                 if c.total_frames >= c.next_checkpoint_at:
                     self._checkpoint()
                     c.next_checkpoint_at += cfg.run.checkpoint_every_frames
@@ -303,6 +351,8 @@ class Trainer:
         finally:
             self._log(frames_at_start)
             self._checkpoint()
+        if callback is not None and callback_every and c.total_frames % callback_every:
+            callback(self)
         wall = time.time() - self._t_start
         summary = self._summary(wall, frames_at_start)
         self.league.close()
@@ -335,8 +385,18 @@ class Trainer:
         for slot, res, why, length, ret in zip(exp.finished_slots, exp.outcome, exp.reason,
                                                exp.length, exp.returns, strict=True):
             a, b = (int(x) for x in self._slot_agents[slot])
-            ra, rb = ratings[a], ratings[b]
             code = {rules.A_WINS: 1, rules.B_WINS: -1}.get(int(res), 0)
+            self.curriculum.record(a, code > 0)
+            if b < 0:
+                # a warm-up match against a scripted opponent: metrics only, never rated
+                kind = SCRIPTED[int(self._slot_scripted[slot])]
+                for name, hit in (("win", code > 0), ("draw", code == 0), ("loss", code < 0)):
+                    self._metrics_acc.setdefault(f"scripted/{kind}/{name}", []).append(
+                        float(hit))
+                c.n_scripted += 1
+                continue
+            self.curriculum.record(b, code < 0)
+            ra, rb = ratings[a], ratings[b]
             if why == rules.UNSTABLE:
                 c.n_unstable += 1
                 na, nb = ra, rb  # a physics fault says nothing about skill
@@ -421,6 +481,26 @@ class Trainer:
         c.n_events += len(events)
         c.n_inherited += len(recipients)
 
+    def _scripted_eval(self) -> None:
+        """Every agent against the scripted opponents; shares logged as ``eval/…`` metrics."""
+        from poem.analysis.vs_scripted import vs_scripted
+
+        t0 = time.perf_counter()
+        rates = vs_scripted(svg0.policy_params(self.learner), range(len(self.population)),
+                            self.config.sumo, n_matches=self.config.run.scripted_eval_matches,
+                            seed=self.config.run.seed,
+                            bodies={a.id: a.genotype for a in self.population},
+                            nthread=self.config.run.physics_threads)
+        metrics = {}
+        for kind in SCRIPTED:
+            for name in ("win", "draw", "loss"):
+                metrics[f"eval/{kind}/{name}"] = float(np.mean([r[kind][name]
+                                                                for r in rates.values()]))
+            metrics[f"eval/{kind}/best_win"] = max(r[kind]["win"] for r in rates.values())
+        self.league.log_metrics(self.counters.total_frames, metrics, wall_time=self._wall())
+        self.timings["evaluation"] = self.timings.get("evaluation", 0.0) + (
+            time.perf_counter() - t0)
+
     def _log(self, frames_at_start: int) -> None:
         self._collect_learner_metrics()
         c = self.counters
@@ -461,6 +541,7 @@ class Trainer:
             f" | {fps:,.0f} frames/s | ETA {_hms(eta)} | matches {c.next_match_id:,}"
             f" | updates {c.updates:,} | best Elo {fixed}{improving}"
             f" | evolution events {c.n_events} (inherited {c.n_inherited})"
+            + (f" | scripted matches {c.n_scripted:,}" if c.n_scripted else "")
         )
 
     def _summary(self, wall: float, frames_at_start: int) -> Summary:

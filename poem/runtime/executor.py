@@ -21,10 +21,12 @@ from poem.learner import svg0
 from poem.runtime.acting import act_grouped
 from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
+from poem.sim.scripted import SCRIPTED, ScriptedOpponent, make_opponent
 
 
 class Experience(NamedTuple):
-    """One control step of M = 2·(running matches) streams (both sides of every match).
+    """One control step of the M learner streams of the running matches (both sides of every
+    match, less the scripted sides of warm-up matches, which are not learners).
 
     Stream id = 2·slot + side, so a stream keeps its id for as long as its slot's match runs.
     """
@@ -45,17 +47,38 @@ class Experience(NamedTuple):
     length: np.ndarray  # int[F]
     returns: np.ndarray  # f32[F, 2]
     terms: dict[str, np.ndarray]  # reward terms of this step, each (M,)
+    scripted: np.ndarray = np.zeros(0, dtype=np.int8)
+    """int8[F]: of each finished match, the index in :data:`~poem.sim.scripted.SCRIPTED` of
+    its scripted side b, or −1 for a match between two agents."""
     aborted_slots: np.ndarray = np.zeros(0, dtype=np.int64)
     """Slots whose match was lost (e.g. a remote worker died): never recorded, to be refilled;
     their streams' partial episodes must be dropped by the caller."""
+
+
+class StartOptions(NamedTuple):
+    """Per-match options of :meth:`Executor.start` (each optional, one row per started slot)."""
+
+    start_distance: np.ndarray | None = None
+    """f64[K]: torso–torso start distance (curricula); None: the arena's."""
+    weights: np.ndarray | None = None
+    """f64[K, 2, T]: shaping weights per side (annealing schedules); None: the config's."""
+    scripted: np.ndarray | None = None
+    """int[K]: index in :data:`~poem.sim.scripted.SCRIPTED` of a scripted opponent playing
+    side b (whose agent id is then −1), or −1 for none."""
+    strength: np.ndarray | None = None
+    """f64[K]: strength of the scripted opponents (curricula); None: 1."""
+
+    def select(self, index: np.ndarray) -> StartOptions:
+        return StartOptions(*(None if x is None else np.asarray(x)[index] for x in self))
 
 
 class Executor(Protocol):
     n_matches: int
 
     def start(self, slots: np.ndarray, agents: np.ndarray, genotypes: Sequence[
-              tuple[Genotype, Genotype]], seeds: np.ndarray) -> None:
-        """Start new matches: ``agents`` int[K, 2] of the K ``slots``."""
+              tuple[Genotype, Genotype]], seeds: np.ndarray,
+              options: StartOptions | None = None) -> None:
+        """Start new matches: ``agents`` int[K, 2] of the K ``slots`` (−1 on a scripted side)."""
         ...
 
     def step(self, policy: svg0.PolicyParams, key: jax.Array) -> Experience:
@@ -70,7 +93,11 @@ class Executor(Protocol):
 
 
 class SerialExecutor:
-    """All matches in one in-process MatchBatch; deterministic for a given key sequence."""
+    """All matches in one in-process MatchBatch; deterministic for a given key sequence.
+
+    Scripted opponents (warm-up and evaluation) act from their observations with numpy; their
+    random streams come from ``seed`` and the slots' episode seeds.
+    """
 
     def __init__(self, n_matches: int, config: SumoConfig, nthread: int = 0):
         self.n_matches = n_matches
@@ -78,19 +105,51 @@ class SerialExecutor:
         self.agents = np.full((n_matches, 2), -1, dtype=np.int64)
         self.obs = np.zeros((n_matches, 2, self.batch.obs_size), np.float32)
         self.returns = np.zeros((n_matches, 2), np.float64)
+        self.scripted = np.full(n_matches, -1, dtype=np.int8)
+        self.opponents: list[ScriptedOpponent | None] = [None] * n_matches
+        self._script_rng = [np.random.default_rng(0)] * n_matches
         self.timings = {"physics": 0.0, "acting": 0.0}
+        self.deterministic = False
+        """Act with the policies' means instead of sampling (evaluation)."""
 
-    def start(self, slots, agents, genotypes, seeds) -> None:
+    def start(self, slots, agents, genotypes, seeds, options: StartOptions | None = None
+              ) -> None:
         slots = np.asarray(slots, dtype=np.int64)
         if len(slots) == 0:
             return
-        obs = self.batch.reset(slots, [g[0] for g in genotypes], [g[1] for g in genotypes], seeds)
+        opt = options or StartOptions()
+        agents = np.asarray(agents, dtype=np.int64).reshape(len(slots), 2)
+        scripted = (np.full(len(slots), -1) if opt.scripted is None
+                    else np.asarray(opt.scripted, dtype=np.int64).reshape(len(slots)))
+        if (agents[:, 0] < 0).any() or ((agents[:, 1] < 0) != (scripted >= 0)).any():
+            raise ValueError("start: side a must be an agent; side b is an agent (id >= 0) "
+                             "exactly when it is not scripted")
+        obs = self.batch.reset(slots, [g[0] for g in genotypes], [g[1] for g in genotypes], seeds,
+                               start_distance=opt.start_distance, weights=opt.weights)
         self.obs[slots] = obs
-        self.agents[slots] = np.asarray(agents, dtype=np.int64)
+        self.agents[slots] = agents
         self.returns[slots] = 0.0
+        self.scripted[slots] = scripted
+        strength = np.ones(len(slots)) if opt.strength is None else np.asarray(opt.strength)
+        for i, slot in enumerate(slots):
+            kind = int(scripted[i])
+            self.opponents[slot] = (None if kind < 0
+                                    else make_opponent(SCRIPTED[kind], float(strength[i])))
+            if kind >= 0:
+                self._script_rng[slot] = np.random.default_rng([int(seeds[i]), 1])
 
     def running(self) -> np.ndarray:
         return self.batch.active.copy()
+
+    def _scripted_actions(self, slots: np.ndarray) -> np.ndarray:
+        """f64[len(slots), A] actions of the scripted sides b of ``slots``."""
+        out = np.zeros((len(slots), self.batch.n_joints))
+        for i, slot in enumerate(slots):
+            opp = self.opponents[slot]
+            assert opp is not None
+            out[i] = opp.act(self.obs[slot, 1][None], self.batch.steps[slot][None],
+                             self._script_rng[slot])[0]
+        return out
 
     def step(self, policy: svg0.PolicyParams, key: jax.Array) -> Experience:
         import time
@@ -99,11 +158,19 @@ class SerialExecutor:
         slots = np.flatnonzero(self.batch.active)
         if len(slots) == 0:
             raise RuntimeError("SerialExecutor.step: no match is running; start() some first")
-        rows_obs = self.obs[slots].reshape(-1, self.obs.shape[-1])
-        rows_agents = self.agents[slots].reshape(-1)
-        action, log_prob = act_grouped(policy, rows_agents, rows_obs, key)
+        learner = (self.agents[slots] >= 0).reshape(-1)  # rows (slot, side) acted by agents
+        rows_obs = self.obs[slots].reshape(-1, self.obs.shape[-1])[learner]
+        rows_agents = self.agents[slots].reshape(-1)[learner]
+        action, log_prob = act_grouped(policy, rows_agents, rows_obs, key,
+                                       deterministic=self.deterministic)
         full = np.zeros((self.n_matches, 2, action.shape[-1]))
-        full[slots] = action.reshape(len(slots), 2, -1)
+        sub = np.zeros((len(slots) * 2, action.shape[-1]))
+        sub[learner] = action
+        scripted = slots[self.scripted[slots] >= 0]
+        if len(scripted):
+            sub.reshape(len(slots), 2, -1)[self.scripted[slots] >= 0, 1] = (
+                self._scripted_actions(scripted))
+        full[slots] = sub.reshape(len(slots), 2, -1)
         t1 = time.perf_counter()
         res = self.batch.step(full)
         t2 = time.perf_counter()
@@ -112,22 +179,28 @@ class SerialExecutor:
         done = (res.terminated | res.truncated)[slots]
         self.returns[slots] += res.reward[slots]
         next_obs = res.obs[slots]
+
+        def rows(x: np.ndarray) -> np.ndarray:  # (S, 2, ...) → learner rows
+            return x.reshape(len(slots) * 2, *x.shape[2:])[learner]
+
         exp = Experience(
-            stream_ids=(2 * slots[:, None] + np.arange(2)).reshape(-1),
+            stream_ids=rows(2 * slots[:, None] + np.arange(2)),
             agent_ids=rows_agents,
             obs=rows_obs,
             action=action.astype(np.float32),
             log_prob=log_prob.astype(np.float32),
-            reward=res.reward[slots].reshape(-1).astype(np.float32),
-            discount=np.repeat(np.where(res.terminated[slots], 0.0, 1.0), 2).astype(np.float32),
-            next_obs=next_obs.reshape(-1, next_obs.shape[-1]),
-            last=np.repeat(done, 2),
+            reward=rows(res.reward[slots]).astype(np.float32),
+            discount=rows(np.repeat(np.where(res.terminated[slots], 0.0, 1.0)[:, None], 2,
+                                    axis=1)).astype(np.float32),
+            next_obs=rows(next_obs),
+            last=rows(np.repeat(done[:, None], 2, axis=1)),
             finished_slots=slots[done],
             outcome=res.outcome[slots][done],
             reason=res.reason[slots][done],
             length=self.batch.steps[slots][done].copy(),
             returns=self.returns[slots][done].astype(np.float32),
-            terms={k: v[slots].reshape(-1) for k, v in res.terms.items()},
+            terms={k: rows(v[slots]) for k, v in res.terms.items()},
+            scripted=self.scripted[slots][done].copy(),
         )
         self.obs[slots] = next_obs
         return exp

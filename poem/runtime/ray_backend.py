@@ -81,7 +81,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from poem.runtime.executor import Executor, Experience, SerialExecutor
+from poem.runtime.executor import Executor, Experience, SerialExecutor, StartOptions
 from poem.sim.arena import SumoConfig
 
 log = logging.getLogger(__name__)
@@ -352,7 +352,8 @@ class RayExecutor:
         return lost
 
     # ------------------------------------------------------------------ protocol
-    def start(self, slots, agents, genotypes: Sequence, seeds) -> None:
+    def start(self, slots, agents, genotypes: Sequence, seeds,
+              options: StartOptions | None = None) -> None:
         """Queue new matches for the slots' workers; they travel with the worker's next step
         call (no extra round trip; errors such as an invalid body surface there)."""
         slots = np.asarray(slots, dtype=np.int64)
@@ -366,7 +367,8 @@ class RayExecutor:
         for w in np.unique(owner):
             sel = np.flatnonzero(owner == w)
             self._pending_starts[w].append((slots[sel] - self.offsets[w], agents[sel],
-                                            [genotypes[i] for i in sel], seeds[sel]))
+                                            [genotypes[i] for i in sel], seeds[sel],
+                                            None if options is None else options.select(sel)))
         self._active[slots] = True
         self.counters["matches_started"] += len(slots)
 

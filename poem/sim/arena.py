@@ -19,6 +19,7 @@ import numpy as np
 
 from poem.genotype import Genotype, ant_genotype, body_id
 from poem.sim.body import BodyLayout, PhysicsConfig, add_body, new_spec, standing_height
+from poem.sim.schedule import Schedule
 
 PREFIXES = ("a/", "b/")
 _CONTYPE = (2, 4)
@@ -72,11 +73,26 @@ class ArenaConfig:
 
 
 @dataclass(frozen=True)
+class ShapingSchedules:
+    """One :class:`~poem.sim.schedule.Schedule` per shaping term, multiplying its weight as a
+    function of the receiving agent's frames (constant 1 by default: no annealing)."""
+
+    approach: Schedule = field(default_factory=Schedule)
+    velocity_toward: Schedule = field(default_factory=Schedule)
+    push_out: Schedule = field(default_factory=Schedule)
+    contact: Schedule = field(default_factory=Schedule)
+    upright: Schedule = field(default_factory=Schedule)
+    control_cost: Schedule = field(default_factory=Schedule)
+
+
+@dataclass(frozen=True)
 class RewardConfig:
     """Rewards (paper Appendix 6): ±100 for the game, plus shaping terms (each logged apart).
 
-    Every shaping term is per control step and for the agent receiving it; weights are the
-    config's, schedules (annealing) multiply them from outside.
+    Every shaping term is per control step and for the agent receiving it. The game never
+    changes (+win / −win / 0); the shaping weights are multiplied by their ``schedules`` at the
+    agent's frame count when a match starts (:func:`shaping_weights`), so dense rewards can be
+    annealed away as in multiagent-competition.
     """
 
     win: float = 100.0
@@ -85,14 +101,48 @@ class RewardConfig:
     """Weight of the decrease of the horizontal torso–torso distance (per metre closed)."""
     velocity_toward: float = 0.0
     """Weight of max(0, own horizontal torso velocity · unit direction to the opponent) · dt,
-    RoboSumo's 0.1·max(0, v·direction) reward (m per step)."""
+    RoboSumo's 0.1·max(0, v·direction) reward (m per step; RoboSumo's 0.1 per m/s is
+    0.1/control_dt = 4 here)."""
     push_out: float = 0.0
-    """Weight of the increase of the opponent's distance from the platform centre (per metre)."""
+    """Weight of the increase of the opponent's distance from the platform centre (per metre);
+    a potential difference, so it sums to the opponent's net displacement towards the edge."""
+    contact: float = 0.0
+    """Weight of the indicator "torsos within ``contact_distance``" per step (a cheap proxy for
+    touching the opponent that needs no contact list)."""
+    contact_distance: float = 0.8
+    """Horizontal torso–torso distance (m) under which ``contact`` pays (the body-fixed ants'
+    torsos touch at 0.5 m, their legs at about 0.9 m)."""
+    upright: float = 0.0
+    """Weight of the own torso's up-axis z component (1 upright, 0 on its side) per step."""
     control_cost: float = 0.0
     """Weight of the penalty −mean(action²) per step."""
+    schedules: ShapingSchedules = field(default_factory=ShapingSchedules)
+    """Annealing schedule of each shaping weight, over the receiving agent's frames."""
+
+    def __post_init__(self) -> None:
+        for name in ("win", *SHAPING_TERMS, "contact_distance"):
+            v = getattr(self, name)
+            if not math.isfinite(v):
+                raise ValueError(f"RewardConfig.{name} must be finite, got {v!r}")
+        if self.contact_distance <= 0:
+            raise ValueError("RewardConfig.contact_distance must be > 0, "
+                             f"got {self.contact_distance!r}")
+
+    def base_weights(self) -> np.ndarray:
+        """(T,) the configured weights of :data:`SHAPING_TERMS`, before schedules."""
+        return np.array([getattr(self, t) for t in SHAPING_TERMS], dtype=np.float64)
 
 
-SHAPING_TERMS = ("approach", "velocity_toward", "push_out", "control_cost")
+SHAPING_TERMS = ("approach", "velocity_toward", "push_out", "contact", "upright", "control_cost")
+"""The shaping terms, in the order of the last axis of shaping weight arrays."""
+
+
+def shaping_weights(config: RewardConfig, frames: np.ndarray) -> np.ndarray:
+    """(…, T) shaping weights for agents with ``frames`` (any shape): weight × schedule."""
+    frames = np.asarray(frames)
+    sched = config.schedules
+    w = [getattr(config, t) * getattr(sched, t).value(frames) for t in SHAPING_TERMS]
+    return np.stack(w, axis=-1)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,16 @@ are untouched.
 A physics blow-up (an error MuJoCo raises, a non-finite or exploding state; MuJoCo's automatic
 reset is disabled in every model so that a blow-up cannot hide) ends that match as a draw with
 reason UNSTABLE and is counted in ``n_unstable``; it never raises.
+
+Timing of the observed quantities: a control step is ``frame_skip`` plain ``mj_step`` substeps
+with no forward stage recomputed afterwards (``Batch.step(stage=mjSTAGE_NONE)``; recomputing
+positions and velocities would run a collision detection per control step for quantities the
+next step recomputes anyway). So, as after any ``mj_step``, qpos and qvel are the new state and
+MuJoCo's derived fields are from the start of the last substep. The rules take the torsos'
+positions and orientations from the free joints' qpos (exact, see :class:`poem.sim.rules.Frame`);
+end effectors (``site_xpos``), joint positions (``xanchor``) and joint accelerations (``qacc``,
+the last substep's) are one physics timestep old. :class:`poem.sim.env.SumoEnv` does the same,
+so the two stay bit-identical; right after ``reset`` (a full forward) everything is current.
 """
 
 from __future__ import annotations
@@ -27,7 +37,7 @@ import numpy as np
 
 from poem.genotype import Genotype
 from poem.sim import rules
-from poem.sim.arena import MatchLayout, ModelCache, SumoConfig, default_match
+from poem.sim.arena import SHAPING_TERMS, MatchLayout, ModelCache, SumoConfig, default_match
 
 
 def _same_layout(a: MatchLayout, b: MatchLayout) -> bool:
@@ -54,6 +64,8 @@ class MatchBatch:
         b = self.batch
         self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self._derived = {k: b.bind(k) for k in ("qacc", "xpos", "xmat", "xanchor", "site_xpos")}
+        # the actuators of both sides in the order of actions.reshape(N, 2A)
+        self._act_ids = np.asarray(self.layout.actuators).reshape(-1)
         self.steps = np.zeros(n, dtype=np.int64)
         self.active = np.zeros(n, dtype=bool)
         self.n_unstable = 0
@@ -64,12 +76,20 @@ class MatchBatch:
         self.obs_size = rules.observation_size(self.layout.n_joints, self.layout.n_tips)
 
     # ------------------------------------------------------------------ state
-    def frame(self) -> rules.Frame:
-        d = self._derived
-        return rules.Frame(self._qpos.copy(), self._qvel.copy(), d["qacc"].copy(),
-                           d["xpos"].reshape(self.n, -1, 3), d["xmat"].reshape(self.n, -1, 9),
-                           d["xanchor"].reshape(self.n, -1, 3),
-                           d["site_xpos"].reshape(self.n, -1, 3))
+    def frame(self, *, copy: bool = True) -> rules.Frame:
+        """The simulator arrays of all matches, torso rows current (see the module docstring).
+
+        ``copy=False`` leaves qpos, qvel, qacc, xanchor and site_xpos views of the batch's
+        arrays (changed by the next step); xpos and xmat are always copies. By default qpos,
+        qvel and qacc are copies, xanchor and site_xpos views.
+        """
+        d, n = self._derived, self.n
+        qpos, qvel, qacc = self._qpos, self._qvel, d["qacc"]
+        if copy:
+            qpos, qvel, qacc = qpos.copy(), qvel.copy(), qacc.copy()
+        return rules.Frame(qpos, qvel, qacc, d["xpos"].reshape(n, -1, 3),
+                           d["xmat"].reshape(n, -1, 9), d["xanchor"].reshape(n, -1, 3),
+                           d["site_xpos"].reshape(n, -1, 3)).with_exact_torsos(self.layout)
 
     def observe(self) -> np.ndarray:
         return rules.observe(self.frame(), self.layout, self.config.arena, self.steps,
@@ -77,10 +97,15 @@ class MatchBatch:
 
     # ------------------------------------------------------------------ reset
     def reset(self, slots: Sequence[int] | np.ndarray, genotypes_a: Sequence[Genotype],
-              genotypes_b: Sequence[Genotype], seeds: Sequence[int] | np.ndarray) -> np.ndarray:
+              genotypes_b: Sequence[Genotype], seeds: Sequence[int] | np.ndarray, *,
+              start_distance: Sequence[float] | np.ndarray | None = None,
+              weights: np.ndarray | None = None) -> np.ndarray:
         """Start new matches in ``slots`` with the given bodies and episode seeds.
 
-        Returns the first observations of those slots, (len(slots), 2, D).
+        ``start_distance`` (K,) overrides the arena's start distance per match and ``weights``
+        (K, 2, T) the config's shaping weights per match and side (curricula and annealing;
+        they hold until the slot is reset again). Returns the first observations of those
+        slots, (len(slots), 2, D).
         """
         slots = np.asarray(slots, dtype=np.int64)
         if not (len(slots) == len(genotypes_a) == len(genotypes_b) == len(seeds)):
@@ -92,14 +117,28 @@ class MatchBatch:
         if slots.min() < 0 or slots.max() >= self.n or len(set(slots.tolist())) != len(slots):
             raise ValueError(f"reset: slots must be distinct and in [0, {self.n}), got {slots}")
         starts = []
-        for slot, ga, gb, seed in zip(slots, genotypes_a, genotypes_b, seeds, strict=True):
+        for slot, ga, gb in zip(slots, genotypes_a, genotypes_b, strict=True):
             model, layout = self.cache.get(ga, gb)
             if not _same_layout(layout, self.layout):
                 raise ValueError("reset: every body of a MatchBatch must have the ant topology "
                                  "(same joints and end effectors)")
             self.models[slot] = model
+        dist = [None] * len(slots) if start_distance is None else [
+            float(d) for d in np.asarray(start_distance, dtype=np.float64).reshape(len(slots))]
+        for seed, d in zip(seeds, dist, strict=True):
             starts.append(rules.sample_start(np.random.default_rng(int(seed)),
-                                             self.config.arena, self.n_joints))
+                                             self.config.arena, self.n_joints, d))
+        if weights is not None:
+            weights = np.asarray(weights, dtype=np.float64)
+            if weights.shape != (len(slots), 2, len(SHAPING_TERMS)):
+                raise ValueError(f"reset: weights have shape {weights.shape}, expected "
+                                 f"({len(slots)}, 2, {len(SHAPING_TERMS)})")
+            if self.weights is None:
+                self.weights = np.broadcast_to(self.config.rewards.base_weights(),
+                                               (self.n, 2, len(SHAPING_TERMS))).copy()
+            self.weights[slots] = weights
+        elif self.weights is not None:
+            self.weights[slots] = self.config.rewards.base_weights()
         self.batch.set_models(self.models)
         ids = slots.astype(np.int32)
         self.batch.reset(ids=ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -132,19 +171,24 @@ class MatchBatch:
                              f"({self.n}, 2, {self.n_joints})")
         if self._status is None:
             raise RuntimeError("step: call reset() before step()")
-        actions = np.clip(np.nan_to_num(actions), -1.0, 1.0)
+        # = np.clip(np.nan_to_num(actions), -1, 1) (NaN → 0, ±inf → ±1), a third of the time
+        actions = np.minimum(np.maximum(actions, -1.0), 1.0)
+        nan = np.isnan(actions)
+        if nan.any():
+            actions[nan] = 0.0
         ids = np.flatnonzero(self.active).astype(np.int32)
-        for s in range(2):
-            self._ctrl[:, self.layout.actuators[s]] = actions[:, s]
+        self._ctrl[:, self._act_ids] = actions.reshape(self.n, -1)
         fs = self.config.physics.frame_skip
         failed = np.zeros(self.n, dtype=bool)
         if len(ids):
             try:
-                self.batch.step(ids=ids, nstep=fs, stage=mujoco.mjtStage.mjSTAGE_VEL)
+                # no forward stage after the substeps: see the module docstring
+                self.batch.step(ids=ids, nstep=fs, stage=mujoco.mjtStage.mjSTAGE_NONE)
             except mujoco.batch.SimulationError as exc:
                 failed[np.asarray(exc.ids, dtype=np.int64)] = True
         self.steps[ids] += 1
-        frame = self.frame()
+        # views suffice: the rules copy what they keep (status, observations) before the next step
+        frame = self.frame(copy=False)
         unstable = self.active & (failed | rules.frame_unstable(frame, self.config.velocity_limit))
         frame = _sanitize(frame, unstable)
         st, res = rules.judge(self._status, frame, self.layout, self.config, self.steps, actions,

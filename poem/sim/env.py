@@ -2,7 +2,11 @@
 
 Same rules, observations and rewards as :class:`poem.sim.batch.MatchBatch` (both call
 :mod:`poem.sim.rules`), on one ``MjData`` stepped with ``mj_step``: for the same bodies, episode
-seed and actions the two give the same trajectories (tested).
+seed and actions the two give the same trajectories (tested). Like MatchBatch, a control step
+is ``frame_skip`` plain ``mj_step`` calls with no forward stage recomputed afterwards: torso
+poses come from qpos and are current, end effectors, joint positions and joint accelerations
+are one physics timestep old (see :class:`poem.sim.rules.Frame`), and so is every derived field
+of ``self.data`` (``render`` draws the bodies where they were one physics timestep earlier).
 
     env = SumoEnv(genotypes=(ant_genotype(), ant_genotype()))
     obs, infos = env.reset(seed=0)
@@ -72,8 +76,8 @@ class SumoEnv(ParallelEnv):
     def _frame(self) -> rules.Frame:
         d = self.data
         return rules.Frame(d.qpos[None].copy(), d.qvel[None].copy(), d.qacc[None].copy(),
-                           d.xpos[None].copy(), d.xmat[None].copy(), d.xanchor[None].copy(),
-                           d.site_xpos[None].copy())
+                           d.xpos[None], d.xmat[None], d.xanchor[None].copy(),
+                           d.site_xpos[None].copy()).with_exact_torsos(self.layout)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if options and "genotypes" in options:
@@ -112,10 +116,9 @@ class SumoEnv(ParallelEnv):
         bad_before = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
         failed = False
         try:
+            # no forward stage after the substeps, as in MatchBatch (see the module docstring)
             for _ in range(self.config.physics.frame_skip):
                 mujoco.mj_step(self.model, self.data)
-            mujoco.mj_fwdPosition(self.model, self.data)
-            mujoco.mj_fwdVelocity(self.model, self.data)
         except mujoco.FatalError:
             failed = True
         self._steps += 1

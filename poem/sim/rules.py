@@ -32,7 +32,20 @@ QACC_SCALE = 0.01
 
 
 class Frame(NamedTuple):
-    """Simulator arrays of N matches after a control step (derived fields current)."""
+    """Simulator arrays of N matches after a control step.
+
+    Timing convention (both env APIs step with plain ``mj_step`` substeps and compute no
+    forward stage afterwards, which would cost a collision detection per control step): as
+    after any ``mj_step``, ``qpos`` and ``qvel`` are the current state, while MuJoCo's derived
+    fields describe the state at the start of the last physics substep, one physics timestep
+    (``PhysicsConfig.timestep``) old, and ``qacc`` is that substep's acceleration. The rules
+    need the torsos exactly, so :meth:`with_exact_torsos` recomputes the torso rows of ``xpos``
+    and ``xmat`` (body ids ``layout.torso``) from the free joints' ``qpos`` (a torso's body
+    frame is its free joint's frame): torso positions, orientations (the observer's frame, the
+    up axes, out/tipped) and all velocities are current; end effectors (``site_xpos``), joint
+    positions (``xanchor``), every other body's ``xpos``/``xmat`` and ``qacc`` are one physics
+    timestep old. After a reset (a full ``mj_forward``) every field is current.
+    """
 
     qpos: np.ndarray  # (N, nq)
     qvel: np.ndarray  # (N, nv)
@@ -41,6 +54,90 @@ class Frame(NamedTuple):
     xmat: np.ndarray  # (N, nbody, 9)
     xanchor: np.ndarray  # (N, njnt, 3)
     site_xpos: np.ndarray  # (N, nsite, 3)
+
+    @staticmethod
+    def torso_pose(qpos: np.ndarray, layout: MatchLayout) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (N, 2, 3), rotation matrices (N, 2, 9), row-major like ``xmat``) of both
+        torsos, straight from the free joints' ``qpos`` (N, nq).
+
+        The closed form of the rotation of a quaternion (w, x, y, z), not necessarily of unit
+        norm: every entry is a signed sum of four products q_i·q_j divided by |q|² (agrees with
+        MuJoCo's ``xmat`` to rounding), computed elementwise (no BLAS, no reductions), so that
+        the result does not depend on N.
+        """
+        n = qpos.shape[0]
+        pos_ids, quat_ids = _torso_qpos_ids(layout)
+        q = qpos[:, quat_ids].reshape(-1, 4).T  # (4, 2N), component-major
+        qq = (q[:, None, :] * q[None, :, :]).reshape(16, -1)
+        t = qq[_QUAT_MAT_PRODUCTS]  # (9, 4, 2N)
+        t *= _QUAT_MAT_SIGNS[:, :, None]
+        rot = t[:, 0] + t[:, 1]
+        rot += t[:, 2]
+        rot += t[:, 3]
+        rot /= _norm2(qq[0], qq[5], qq[10], qq[15])
+        return qpos[:, pos_ids], rot.T.reshape(n, 2, 9)
+
+    @staticmethod
+    def torso_up_z(qpos: np.ndarray, layout: MatchLayout) -> np.ndarray:
+        """(N, 2) world-z component of both torsos' up axes: ``torso_pose(...)[1][..., 8]``,
+        bit for bit, without the other eight entries."""
+        n = qpos.shape[0]
+        q = qpos[:, _torso_qpos_ids(layout)[1]].reshape(-1, 4).T
+        qq = q * q
+        up = qq[0] - qq[1]
+        up -= qq[2]
+        up += qq[3]
+        up /= _norm2(qq[0], qq[1], qq[2], qq[3])
+        return up.reshape(n, 2)
+
+    def with_exact_torsos(self, layout: MatchLayout) -> Frame:
+        """This frame with the torso rows of ``xpos``/``xmat`` from :meth:`torso_pose` (those
+        two arrays copied, the others shared)."""
+        pos, rot = Frame.torso_pose(self.qpos, layout)
+        xpos, xmat = self.xpos.copy(), self.xmat.copy()
+        torso = list(layout.torso)
+        xpos[:, torso] = pos
+        xmat[:, torso] = rot
+        return self._replace(xpos=xpos, xmat=xmat)
+
+
+def _norm2(ww: np.ndarray, xx: np.ndarray, yy: np.ndarray, zz: np.ndarray) -> np.ndarray:
+    """|q|² from the squares; a zero quaternion (a zeroed, blown-up frame) gives 1e-300, so
+    that its matrix is zero, as a zeroed xmat would be."""
+    out = ww + xx
+    out += yy
+    out += zz
+    return np.maximum(out, 1e-300, out=out)
+
+
+_TORSO_QPOS_IDS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _torso_qpos_ids(layout: MatchLayout) -> tuple[np.ndarray, np.ndarray]:
+    """qpos addresses (2, 3) of the torso positions and (2, 4) of their quaternions."""
+    ids = _TORSO_QPOS_IDS.get(layout.free_qpos)
+    if ids is None:
+        fq = np.asarray(layout.free_qpos)[:, None]
+        ids = _TORSO_QPOS_IDS[layout.free_qpos] = (fq + np.arange(3), fq + 3 + np.arange(4))
+    return ids
+
+
+# quaternion (w, x, y, z) → row-major rotation matrix · |q|²: entry k is the sum over i of
+# SIGNS[k, i] · q_a·q_b with PRODUCTS[k, i] = 4a + b (the flattened outer product q qᵀ)
+_W, _X, _Y, _Z = 0, 1, 2, 3
+_QUAT_MAT_TERMS = (
+    ((_W, _W, 1), (_X, _X, 1), (_Y, _Y, -1), (_Z, _Z, -1)),  # R00 = w² + x² − y² − z²
+    ((_X, _Y, 1), (_Y, _X, 1), (_W, _Z, -1), (_Z, _W, -1)),  # R01 = 2(xy − wz)
+    ((_X, _Z, 1), (_Z, _X, 1), (_W, _Y, 1), (_Y, _W, 1)),  # R02 = 2(xz + wy)
+    ((_X, _Y, 1), (_Y, _X, 1), (_W, _Z, 1), (_Z, _W, 1)),  # R10 = 2(xy + wz)
+    ((_W, _W, 1), (_X, _X, -1), (_Y, _Y, 1), (_Z, _Z, -1)),  # R11 = w² − x² + y² − z²
+    ((_Y, _Z, 1), (_Z, _Y, 1), (_W, _X, -1), (_X, _W, -1)),  # R12 = 2(yz − wx)
+    ((_X, _Z, 1), (_Z, _X, 1), (_W, _Y, -1), (_Y, _W, -1)),  # R20 = 2(xz − wy)
+    ((_Y, _Z, 1), (_Z, _Y, 1), (_W, _X, 1), (_X, _W, 1)),  # R21 = 2(yz + wx)
+    ((_W, _W, 1), (_X, _X, -1), (_Y, _Y, -1), (_Z, _Z, 1)),  # R22 = w² − x² − y² + z²
+)
+_QUAT_MAT_PRODUCTS = np.array([[4 * a + b for a, b, _ in row] for row in _QUAT_MAT_TERMS])
+_QUAT_MAT_SIGNS = np.array([[float(s) for _, _, s in row] for row in _QUAT_MAT_TERMS])
 
 
 class Start(NamedTuple):
@@ -51,10 +148,19 @@ class Start(NamedTuple):
     joints: np.ndarray  # (2, J) hinge angles
 
 
-def sample_start(rng: np.random.Generator, arena: ArenaConfig, n_joints: int) -> Start:
-    """Opposite each other at a uniformly random angle, facing each other, with small noise."""
+def sample_start(rng: np.random.Generator, arena: ArenaConfig, n_joints: int,
+                 distance: float | None = None) -> Start:
+    """Opposite each other at a uniformly random angle, facing each other, with small noise.
+
+    ``distance`` overrides ``arena.start_distance`` (curricula); it must leave both torsos on
+    the platform."""
     angle = rng.uniform(0.0, 2 * math.pi)
-    half = arena.start_distance / 2
+    if distance is None:
+        distance = arena.start_distance
+    elif not 0 < distance < 2 * arena.limit:
+        raise ValueError(f"sample_start: start distance {distance!r} must be in "
+                         f"(0, {2 * arena.limit}) to start both bodies on the platform")
+    half = distance / 2
     direction = np.array([math.cos(angle), math.sin(angle)])
     xy = np.stack([-half * direction, half * direction])
     xy = xy + rng.normal(0.0, arena.start_position_noise, size=(2, 2))
@@ -149,18 +255,19 @@ class Status(NamedTuple):
     tipped: np.ndarray  # torso tilted beyond tip_cos
     xy: np.ndarray  # (N, 2, 2) torso positions
     velocity: np.ndarray  # (N, 2, 2) horizontal torso velocities
+    up: np.ndarray  # (N, 2) z component of the torso's up axis (1 upright, < 0 upside down)
 
 
 def status(frame: Frame, layout: MatchLayout, config: SumoConfig) -> Status:
-    n = frame.qpos.shape[0]
-    torso = np.array(layout.torso)
-    pos = frame.xpos[:, torso]  # (N, 2, 3)
-    up_z = frame.xmat[:, torso].reshape(n, 2, 3, 3)[:, :, 2, 2]
+    """Status of both sides; the torso poses come from ``qpos`` (:meth:`Frame.torso_pose`), so
+    they are current whatever stage MuJoCo's derived fields are at."""
+    pos = frame.qpos[:, _torso_qpos_ids(layout)[0]]  # (N, 2, 3)
+    up_z = Frame.torso_up_z(frame.qpos, layout)
     ar = config.arena
     centre = centre_distance(pos[..., :2], ar)
     out = (centre > ar.limit) | (pos[..., 2] < ar.height)
     vel = np.stack([frame.qvel[:, a : a + 2] for a in layout.free_qvel], axis=1)
-    return Status(out, up_z < config.tip_cos, pos[..., :2], vel)
+    return Status(out, up_z < config.tip_cos, pos[..., :2], vel, up_z)
 
 
 def centre_distance(xy: np.ndarray, arena: ArenaConfig) -> np.ndarray:
@@ -202,12 +309,14 @@ def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
     """(total (N, 2), terms name → (N, 2)) for one control step from ``prev`` to ``st``.
 
     Terms (each already multiplied by its weight; ``weights`` (N, 2, T) optionally overrides
-    the config's per match and side, for annealing schedules):
+    the config's per match and side, for annealing schedules), per step and receiving side:
       game            +win / −win at the final step of a decided match, 0 for a draw
-      approach        Δ(−distance between torsos), metres closed this step
-      velocity_toward max(0, v_own·û_to_opponent)·dt, metres moved towards the opponent
-      push_out        Δ(opponent's distance from the centre), metres
-      control_cost    −mean(action²)
+      approach        Δ(−distance between torsos), metres closed this step (both sides alike)
+      velocity_toward max(0, v_own·û_to_opponent)·dt, metres moved towards the opponent (≥ 0)
+      push_out        Δ(opponent's distance from the centre), metres (> 0 when it moves out)
+      contact         1 while the torsos are within ``contact_distance``, else 0
+      upright         the own torso's up-axis z component, in [−1, 1]
+      control_cost    −mean(action²), in [−1, 0]
     """
     n = st.xy.shape[0]
     d_prev = np.linalg.norm(prev.xy[:, 0] - prev.xy[:, 1], axis=-1)
@@ -219,12 +328,13 @@ def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
     c_prev = centre_distance(prev.xy, arena)
     c_now = centre_distance(st.xy, arena)
     push = (c_now - c_prev)[:, ::-1]  # the opponent's
+    contact = np.repeat((d_now < config.contact_distance)[:, None], 2, axis=1).astype(np.float64)
     ctrl = -np.mean(np.square(actions), axis=-1)
     raw = {"approach": approach, "velocity_toward": toward, "push_out": push,
-           "control_cost": ctrl}
+           "contact": contact, "upright": st.up, "control_cost": ctrl}
     w = weights
     if w is None:
-        w = np.broadcast_to(np.array([getattr(config, t) for t in SHAPING_TERMS]), (n, 2, 4))
+        w = np.broadcast_to(config.base_weights(), (n, 2, len(SHAPING_TERMS)))
     terms = {t: w[..., i] * raw[t] for i, t in enumerate(SHAPING_TERMS)}
     game = np.zeros((n, 2))
     game[res == A_WINS] = [config.win, -config.win]

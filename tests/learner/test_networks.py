@@ -1,5 +1,7 @@
 """Actor/critic networks: shapes, bounds, initial scale, Gaussian log-density and entropy."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -41,6 +43,8 @@ def test_shapes_and_bounds():
     mean, scale = nets.actor(big, obs)
     assert float(jnp.max(jnp.abs(mean))) <= 1.0
     assert float(jnp.min(scale)) >= 0.1 - 1e-6
+    assert float(jnp.max(scale)) <= CONFIG.max_scale + 1e-6  # the default ceiling, 1.0
+    assert float(jnp.max(scale)) > 0.9  # and the range up to it is reachable
     q = nets.critic(critic, obs, jnp.zeros((7, 5, 2)))
     assert q.shape == (7, 5)
     # Broadcasting: several action samples for the same observations.
@@ -78,3 +82,30 @@ def test_config_validation_names_the_field():
         LearnerConfig(obs_dim=3, act_dim=2, replay_capacity=10, min_replay_size=11)
     cfg = LearnerConfig.from_dict(CONFIG.to_dict())
     assert cfg == CONFIG and hash(cfg) == hash(CONFIG)
+
+
+def test_unbounded_scale_without_ceiling_and_entropy_gradient_vanishes_at_it():
+    from poem.learner.networks import gaussian_entropy
+
+    capped = make_networks(CONFIG)
+    obs = jnp.ones((4, 3))
+
+    def entropy(params):
+        return jnp.mean(gaussian_entropy(capped.actor(params, obs)[1]))
+
+    def push_head(params, c):  # move the scale pre-activations by c
+        head = dict(params["head"])
+        head["b"] = head["b"].at[CONFIG.act_dim:].add(c)
+        return {**params, "head": head}
+
+    free = dataclasses.replace(CONFIG, max_scale=None)
+    _, scale = make_networks(free).actor(push_head(init_actor(jax.random.PRNGKey(0), free), 50.0),
+                                         obs)
+    assert float(jnp.min(scale)) > 10.0  # softplus: no ceiling
+    _, scale = capped.actor(push_head(init_actor(jax.random.PRNGKey(0), CONFIG), 50.0), obs)
+    assert float(jnp.max(scale)) == pytest.approx(CONFIG.max_scale, rel=1e-5)
+
+    at_init = init_actor(jax.random.PRNGKey(0), CONFIG)
+    g_init = jax.grad(lambda c: entropy(push_head(at_init, c)))(0.0)
+    g_high = jax.grad(lambda c: entropy(push_head(at_init, c)))(20.0)
+    assert float(g_init) > 0.1 and abs(float(g_high)) < 1e-6

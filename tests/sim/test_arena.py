@@ -8,10 +8,10 @@ from poem.sim.batch import MatchBatch
 from poem.sim.env import SumoEnv
 
 
-def _status(xy, out=(False, False), tipped=(False, False), vel=None):
+def _status(xy, out=(False, False), tipped=(False, False), vel=None, up=(1.0, 1.0)):
     xy = np.asarray(xy, float).reshape(1, 2, 2)
     vel = np.zeros((1, 2, 2)) if vel is None else np.asarray(vel, float).reshape(1, 2, 2)
-    return rules.Status(np.array([out]), np.array([tipped]), xy, vel)
+    return rules.Status(np.array([out]), np.array([tipped]), xy, vel, np.array([up], float))
 
 
 @pytest.mark.parametrize("out, tipped, steps, expect", [

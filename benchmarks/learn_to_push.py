@@ -1,0 +1,255 @@
+"""Learning to push (issues 3 and 8): body-fixed agents trained against scripted opponents.
+
+Every *arm* is one training setup (shaping terms, annealing, curriculum, opponents); it trains
+``--seeds`` independently initialised body-fixed agents (one population, no evolution) for
+``--steps`` environment steps each, and every ``--eval-every`` steps per agent evaluates each
+agent against the standing, random and charger opponents (``poem.analysis.vs_scripted``:
+``--eval-matches`` matches per kind, policy means, fixed seeds). Agents train against a
+uniform mix of the three scripted opponents (``league.warmup.probability = 1``), except the
+``selfplay`` arm, where they play each other only.
+
+Arms (each a set of ``--set``-style overrides on the base config below):
+
+  baseline     the game's default shaping: approach (1 per metre closed)
+  velocity     + RoboSumo's velocity-towards-the-opponent term (4 ≙ 0.1 per m/s)
+  push         + pushing the opponent out (10 per metre it moves away from the centre)
+  contact      + torsos within 0.8 m (0.05 per step)
+  curriculum   start distance 1.0 → 2.0 m over the first half of the steps
+  all          velocity + push + contact + curriculum, shaping annealed to 0 at the end
+  strong       as "all" with the shaping ×10 (velocity 40, push 30, contact 0.2)
+  selfplay     "all" in self-play (no scripted opponents)
+
+    python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
+    python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
+    python benchmarks/learn_to_push.py --merge a.json b.json # one JSON + PNG from several runs
+    python benchmarks/learn_to_push.py --quick               # within 60 s
+
+Writes ``--json`` (curves) and a PNG next to it; the last line of output is one JSON object
+with each arm's final rates and the steps at which it first won ≥ 90% against the standing
+opponent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from poem import configtools
+from poem.analysis.vs_scripted import vs_scripted
+from poem.experiment import ExperimentConfig, preset
+from poem.learner import svg0
+from poem.pbt.loop import Trainer
+from poem.sim.scripted import SCRIPTED
+
+ARMS: dict[str, dict[str, Any]] = {
+    "baseline": {},
+    "velocity": {"sumo.rewards.velocity_toward": 4.0},
+    "push": {"sumo.rewards.push_out": 10.0},
+    "contact": {"sumo.rewards.contact": 0.05},
+    "curriculum": {"league.curriculum.mode": "frames",
+                   "league.curriculum.start_distance": [1.0, 2.0]},
+    "all": {"sumo.rewards.velocity_toward": 4.0, "sumo.rewards.push_out": 10.0,
+            "sumo.rewards.contact": 0.05, "league.curriculum.mode": "frames",
+            "league.curriculum.start_distance": [1.0, 2.0], "anneal": True},
+}
+ARMS["strong"] = {"sumo.rewards.velocity_toward": 40.0, "sumo.rewards.push_out": 30.0,
+                  "sumo.rewards.contact": 0.2, "league.curriculum.mode": "frames",
+                  "league.curriculum.start_distance": [1.0, 2.0], "anneal": True}
+ARMS["selfplay"] = {**ARMS["all"], "league.warmup.probability": 0.0}
+TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact")
+
+
+def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
+               extra: dict[str, Any] | None = None) -> ExperimentConfig:
+    """The base config (``laptop`` learner, body-fixed agents, scripted opponents, no
+    evolution) with the arm's overrides."""
+    base = configtools.to_dict(preset("laptop"))
+    overrides: dict[str, Any] = {
+        "league.n_body_fixed": seeds, "league.n_body_improving": 0,
+        "league.n_matches": n_matches, "league.total_frames": steps * seeds,
+        "league.evolution.warmup_frames": 10 * steps * seeds,  # no evolution event
+        "league.warmup.probability": 1.0,
+        "league.curriculum.frames_to_final": max(1, steps // 2),
+        "run.checkpoint_every_frames": 10 * steps * seeds, "run.progress_seconds": 30.0,
+        "run.log_every_frames": max(1, steps * seeds // 50),
+    }
+    spec = dict(ARMS[arm])
+    if spec.pop("anneal", False):
+        for t in TERMS_ANNEALED:
+            overrides[f"sumo.rewards.schedules.{t}.kind"] = "linear"
+            overrides[f"sumo.rewards.schedules.{t}.end_frames"] = steps
+    overrides.update(spec)
+    overrides.update(extra or {})
+    for key, value in overrides.items():
+        node = base
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node[p]
+        if leaf not in node:
+            raise KeyError(f"arm {arm}: unknown config key {key}")
+        node[leaf] = value
+    return configtools.from_dict(ExperimentConfig, base)
+
+
+def run_arm(arm: str, args: argparse.Namespace,
+            save: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Train one arm; ``save(partial)`` is called after every evaluation."""
+    cfg = arm_config(arm, args.seeds, args.steps, args.matches, args.extra)
+    curve: list[dict[str, Any]] = []
+    t_start = time.time()
+
+    def evaluate(trainer: Trainer) -> None:
+        t0 = time.time()
+        policy = svg0.policy_params(trainer.learner)
+        rates = vs_scripted(policy, range(args.seeds), cfg.sumo, n_matches=args.eval_matches,
+                            seed=1234)
+        steps_done = trainer.counters.total_frames // args.seeds
+        point = {"steps": int(steps_done), "wall": round(time.time() - t_start, 1),
+                 "eval_seconds": round(time.time() - t0, 1),
+                 "agents": {str(a): r for a, r in rates.items()}}
+        curve.append(point)
+        if save is not None:
+            save({"arm": arm + args.label, "curve": curve, "partial": True,
+                  "overrides": {**ARMS[arm], **args.extra}, "frames_per_second": 0.0})
+        mean = {k: float(np.mean([rates[a][k]["win"] for a in rates])) for k in SCRIPTED}
+        print(f"[{arm}] {steps_done:>9,} steps  win standing {mean['standing']:.2f}  "
+              f"random {mean['random']:.2f}  charger {mean['charger']:.2f}  "
+              f"({time.time() - t_start:.0f} s)", file=sys.stderr, flush=True)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        where = Path(args.keep) if args.keep else Path(tmp)
+        trainer = Trainer.create(cfg, where / (arm + args.label), quiet=args.quiet)
+        evaluate(trainer)
+        summary = trainer.run(callback=evaluate, callback_every=args.eval_every * args.seeds)
+    return {"arm": arm + args.label, "overrides": {**ARMS[arm], **args.extra},
+            "curve": curve, "wall_seconds": round(time.time() - t_start, 1),
+            "frames_per_second": round(summary.frames_per_second, 1)}
+
+
+def mean_curve(arm: dict[str, Any], kind: str, outcome: str = "win") -> tuple[list, list, list]:
+    steps, mean, spread = [], [], []
+    for p in arm["curve"]:
+        vals = [r[kind][outcome] for r in p["agents"].values()]
+        steps.append(p["steps"])
+        mean.append(float(np.mean(vals)))
+        spread.append((float(np.min(vals)), float(np.max(vals))))
+    return steps, mean, spread
+
+
+def headline(arms: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for arm in arms:
+        final = {k: round(mean_curve(arm, k)[1][-1], 3) for k in SCRIPTED}
+        draws = {k: round(mean_curve(arm, k, "draw")[1][-1], 3) for k in SCRIPTED}
+        steps, wins, _ = mean_curve(arm, "standing")
+        first90 = next((s for s, w in zip(steps, wins, strict=True) if w >= 0.9), None)
+        out[arm["arm"]] = {"final_win": final, "final_draw": draws,
+                           "steps_to_90_standing": first90, "steps": steps[-1],
+                           "frames_per_second": arm["frames_per_second"]}
+    return out
+
+
+def plot(arms: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(SCRIPTED), figsize=(5 * len(SCRIPTED), 4), sharey=True)
+    for ax, kind in zip(axes, SCRIPTED, strict=True):
+        for arm in arms:
+            steps, mean, spread = mean_curve(arm, kind)
+            x = np.asarray(steps) / 1e6
+            (line,) = ax.plot(x, mean, label=arm["arm"])
+            ax.fill_between(x, [s[0] for s in spread], [s[1] for s in spread],
+                            color=line.get_color(), alpha=0.15)
+        ax.set_title(f"vs {kind}")
+        ax.set_xlabel("environment steps per agent (millions)")
+        ax.axhline(0.9, color="grey", lw=0.8, ls="--")
+        ax.set_ylim(-0.02, 1.02)
+    axes[0].set_ylabel("win rate (mean of seeds; band: min–max)")
+    axes[-1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _value(text: str) -> Any:
+    import yaml
+
+    try:
+        return float(text) if "." in text or "e" in text.lower() else int(text)
+    except ValueError:
+        return yaml.safe_load(text)
+
+
+def main() -> dict[str, Any]:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="spot check within 60 s")
+    ap.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms")
+    ap.add_argument("--seeds", type=int, default=2, help="agents (seeds) per arm")
+    ap.add_argument("--steps", type=int, default=2_000_000, help="environment steps per agent")
+    ap.add_argument("--eval-every", type=int, default=100_000, help="steps per agent")
+    ap.add_argument("--eval-matches", type=int, default=20, help="matches per scripted kind")
+    ap.add_argument("--matches", type=int, default=8, help="concurrent training matches")
+    ap.add_argument("--json", default="benchmarks/results/learn_to_push.json")
+    ap.add_argument("--merge", nargs="+", help="merge these JSON results (no training)")
+    ap.add_argument("--quiet", action="store_true", help="no training progress lines")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for every arm (YAML value), e.g. "
+                         "hparams.entropy_cost=1e-3")
+    ap.add_argument("--keep", metavar="DIR", help="keep the arms' run directories here")
+    ap.add_argument("--label", default="", help="suffix of the arm names in the results")
+    args = ap.parse_args()
+    args.extra = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
+    if args.quick:
+        args.arms, args.steps, args.eval_every, args.eval_matches = "baseline", 6_000, 3_000, 2
+        args.json = os.path.join(tempfile.mkdtemp(), "learn_to_push.json")
+    out_path = Path(args.json)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    if args.merge:
+        arms = [a for f in args.merge for a in json.loads(Path(f).read_text())["arms"]]
+        meta = json.loads(Path(args.merge[0]).read_text())["meta"]
+    else:
+        names = [a for a in args.arms.split(",") if a]
+        bad = [a for a in names if a not in ARMS]
+        if bad:
+            ap.error(f"unknown arms {bad}; choose from {list(ARMS)}")
+        meta = {"overrides_all_arms": args.extra,
+                "machine": f"{platform.processor() or platform.machine()}, "
+                           f"{os.cpu_count()} CPUs", "python": platform.python_version(),
+                "date": datetime.date.today().isoformat(), "seeds": args.seeds,
+                "steps": args.steps, "eval_every": args.eval_every,
+                "eval_matches": args.eval_matches, "matches": args.matches,
+                "base": "laptop preset learner; body-fixed agents; no evolution; scripted "
+                        "opponents standing/random/charger uniformly (selfplay: none)"}
+        arms = []
+        for name in names:
+            def save(partial: dict[str, Any], done: list = arms) -> None:
+                out_path.write_text(json.dumps({"meta": meta, "arms": [*done, partial]},
+                                               indent=1))
+
+            arms.append(run_arm(name, args, save))
+            out_path.write_text(json.dumps({"meta": meta, "arms": arms}, indent=1))
+    out_path.write_text(json.dumps({"meta": meta, "arms": arms}, indent=1))
+    plot(arms, out_path.with_suffix(".png"))
+    result = {"benchmark": "learn_to_push", **meta, "json": str(out_path),
+              "png": str(out_path.with_suffix(".png")), "arms": headline(arms)}
+    print(json.dumps(result))
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""Agents against the scripted opponents (standing, random, charger): win/draw/loss rates.
+
+The learner's sanity check of the sumo game: an agent that has learned to push beats a
+standing opponent and a random one. Each agent plays side a of ``n_matches`` matches against
+every scripted kind, in its own body (``bodies``; the body-fixed ant by default; the scripted
+opponents always play in the body-fixed ant), with fixed episode seeds
+(:func:`poem.analysis.evaluate.episode_seeds`; the same seeds for every agent and kind, so
+agents are compared on the same start poses) and the policy means by default.
+
+    rates = vs_scripted(policy, [0, 1], config.sumo, n_matches=32, seed=0)
+    rates[0]["standing"]["win"]   # agent 0's share of wins against the standing opponent
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import jax
+import numpy as np
+
+from poem.analysis.evaluate import episode_seeds
+from poem.genotype import Genotype, ant_genotype
+from poem.learner import svg0
+from poem.runtime.executor import SerialExecutor, StartOptions
+from poem.sim import rules
+from poem.sim.arena import SumoConfig
+from poem.sim.scripted import SCRIPTED
+
+
+def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: SumoConfig, *,
+                kinds: Sequence[str] = SCRIPTED, n_matches: int = 32, seed: int = 0,
+                bodies: Mapping[int, Genotype] | None = None, strength: float = 1.0,
+                deterministic: bool = True, batch_size: int = 64,
+                nthread: int = 0) -> dict[int, dict[str, dict[str, Any]]]:
+    """``{agent: {kind: {"win", "draw", "loss": shares, "n", "reasons": {reason: count},
+    "mean_length"}}}`` of every agent on side a against every scripted kind."""
+    if n_matches < 1:
+        raise ValueError(f"vs_scripted: n_matches must be >= 1, got {n_matches}")
+    bad = [k for k in kinds if k not in SCRIPTED]
+    if bad:
+        raise ValueError(f"vs_scripted: unknown scripted kinds {bad}; expected {SCRIPTED}")
+    ant = ant_genotype()
+    bodies = dict(bodies or {})
+    seeds = episode_seeds(seed, n_matches, stream=7)
+    specs = [(int(a), SCRIPTED.index(k), int(s)) for a in agent_ids for k in kinds for s in seeds]
+    n_slots = min(batch_size, len(specs))
+    ex = SerialExecutor(n_slots, config, nthread=nthread)
+    ex.deterministic = deterministic
+    slot_spec = np.full(n_slots, -1)
+    results: list[tuple[int, int, int] | None] = [None] * len(specs)
+    nxt = 0
+
+    def fill(slots: np.ndarray) -> None:
+        nonlocal nxt
+        slots = slots[: max(0, min(len(slots), len(specs) - nxt))]
+        if not len(slots):
+            return
+        batch = specs[nxt : nxt + len(slots)]
+        ex.start(slots, np.array([(a, -1) for a, _, _ in batch]),
+                 [(bodies.get(a, ant), ant) for a, _, _ in batch],
+                 np.array([s for _, _, s in batch]),
+                 StartOptions(scripted=np.array([k for _, k, _ in batch]),
+                              strength=np.full(len(slots), strength)))
+        slot_spec[slots] = np.arange(nxt, nxt + len(slots))
+        nxt += len(slots)
+
+    fill(np.arange(n_slots))
+    key = jax.random.key(seed)
+    step = 0
+    while ex.running().any():
+        exp = ex.step(policy, jax.random.fold_in(key, step))
+        step += 1
+        for slot, res, why, length in zip(exp.finished_slots, exp.outcome, exp.reason,
+                                          exp.length, strict=True):
+            results[slot_spec[slot]] = (int(res), int(why), int(length))
+        fill(exp.finished_slots)
+    out: dict[int, dict[str, dict[str, Any]]] = {}
+    for (a, k, _), r in zip(specs, results, strict=True):
+        assert r is not None
+        entry = out.setdefault(a, {}).setdefault(SCRIPTED[k], {
+            "win": 0, "draw": 0, "loss": 0, "n": 0, "reasons": {}, "mean_length": 0.0})
+        res, why, length = r
+        name = "win" if res == rules.A_WINS else "loss" if res == rules.B_WINS else "draw"
+        entry[name] += 1
+        entry["n"] += 1
+        entry["mean_length"] += length
+        reason = rules.REASON_NAMES[why]
+        entry["reasons"][reason] = entry["reasons"].get(reason, 0) + 1
+    for per_kind in out.values():
+        for entry in per_kind.values():
+            n = entry["n"]
+            for name in ("win", "draw", "loss"):
+                entry[name] = entry[name] / n
+            entry["mean_length"] /= n
+    return out

@@ -1,0 +1,30 @@
+"""`poem scripted RUN`: a run's agents against the scripted opponents."""
+
+import json
+import shutil
+
+from poem.cli import main as poem_main
+
+
+def test_cli_scripted_kinds_match_the_module():
+    from poem import cli_analysis
+    from poem.sim.scripted import SCRIPTED
+
+    assert cli_analysis.SCRIPTED == SCRIPTED
+
+
+def test_poem_scripted_writes_rates_for_the_chosen_agents(smoke_run, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(smoke_run, run)
+    assert poem_main(["scripted", str(run), "--agents", "0", "3", "--matches", "2",
+                      "--kinds", "standing", "charger", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "vs standing" in out and "vs charger" in out
+    data = json.loads((run / "scripted.json").read_text())
+    assert set(data["agents"]) == {"0", "3"}
+    for per_kind in data["agents"].values():
+        assert set(per_kind) == {"standing", "charger"}
+        for e in per_kind.values():
+            assert e["n"] == 2 and abs(e["win"] + e["draw"] + e["loss"] - 1) < 1e-9
+    assert poem_main(["scripted", str(run), "--agents", "99", "--quiet"]) == 2
+    assert "99" in capsys.readouterr().err

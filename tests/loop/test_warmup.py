@@ -1,0 +1,180 @@
+"""Scripted warm-up opponents, curricula and shaping schedules inside the training loop."""
+
+import sqlite3
+
+import jax
+import numpy as np
+import pytest
+
+from poem import experiment
+from poem.analysis.vs_scripted import vs_scripted
+from poem.genotype import ant_genotype
+from poem.learner import svg0
+from poem.pbt.curriculum import Curriculum, CurriculumConfig, WarmupConfig
+from poem.pbt.loop import Trainer
+from poem.runtime.executor import SerialExecutor, StartOptions
+from poem.sim import rules
+from poem.sim.arena import SHAPING_TERMS, SumoConfig
+from poem.sim.scripted import SCRIPTED
+from poem.store.checkpoint import latest_checkpoint, load_checkpoint
+
+WARM = {"league.warmup.probability": 0.5, "league.curriculum.mode": "frames",
+        "league.curriculum.start_distance": "[1.0, 2.0]",
+        "league.curriculum.opponent_strength": "[0.5, 1.0]",
+        "league.curriculum.frames_to_final": 3000,
+        "sumo.rewards.velocity_toward": 4.0,
+        "sumo.rewards.schedules.velocity_toward.kind": "linear",
+        "sumo.rewards.schedules.velocity_toward.end_frames": 2000}
+
+
+def _cfg(**over):
+    return experiment.resolve("smoke", None, [f"{k}={v}" for k, v in {**WARM, **over}.items()])
+
+
+def _policy(n_agents=2, seed=0):
+    cfg = experiment.preset("smoke")
+    hp = svg0.HParams(*(np.full(n_agents, v, np.float32) for v in (3e-4, 3e-4, 1e-2, 0.99, 0.95))
+                      , target_update_period=np.full(n_agents, 100, np.int32))
+    return svg0.policy_params(svg0.init(jax.random.key(seed), cfg.learner, n_agents, hp))
+
+
+def test_scripted_sides_are_not_learner_streams():
+    ex = SerialExecutor(4, SumoConfig(max_steps=30))
+    g = ant_genotype()
+    ex.start(np.arange(4), np.array([[0, 1], [1, -1], [0, -1], [1, 0]]), [(g, g)] * 4,
+             np.arange(4), StartOptions(scripted=np.array([-1, 0, 2, -1])))
+    exp = ex.step(_policy(), jax.random.key(0))
+    # 2 rows for each agent match, 1 for each scripted one; streams 2·slot + side
+    assert exp.stream_ids.tolist() == [0, 1, 2, 4, 6, 7]
+    assert exp.agent_ids.tolist() == [0, 1, 1, 0, 1, 0]
+    assert exp.obs.shape == (6, 144) and all(v.shape == (6,) for v in exp.terms.values())
+    # the standing opponent (slot 1) does not act
+    assert np.all(ex.batch._ctrl[1, ex.batch.layout.actuators[1]] == 0.0)
+    while ex.running().any():
+        exp = ex.step(_policy(), jax.random.key(1))
+        if len(exp.finished_slots):
+            assert set(exp.scripted.tolist()) <= {-1, 0, 2}
+    with pytest.raises(ValueError, match="scripted"):
+        ex.start([0], np.array([[0, -1]]), [(g, g)], [0], StartOptions(scripted=np.array([-1])))
+
+
+def test_start_distance_and_weights_options_reach_the_matches():
+    cfg = SumoConfig(max_steps=30)
+    ex = SerialExecutor(2, cfg)
+    g = ant_genotype()
+    w = np.zeros((2, 2, len(SHAPING_TERMS)))
+    w[1, 0, SHAPING_TERMS.index("upright")] = 2.0
+    ex.start(np.arange(2), np.array([[0, 1], [0, 1]]), [(g, g)] * 2, np.array([5, 6]),
+             StartOptions(start_distance=np.array([1.0, 1.6]), weights=w))
+    xy = np.stack([ex.batch._qpos[:, a : a + 2] for a in ex.batch.layout.free_qpos], axis=1)
+    assert np.linalg.norm(xy[:, 0] - xy[:, 1], axis=-1) == pytest.approx([1.0, 1.6], abs=0.2)
+    exp = ex.step(_policy(), jax.random.key(0))
+    up = exp.terms["upright"].reshape(2, 2)
+    assert up[0].tolist() == [0.0, 0.0] and up[1, 1] == 0.0 and up[1, 0] == pytest.approx(
+        2.0, abs=0.05)
+    assert exp.terms["approach"].tolist() == [0.0] * 4
+
+
+def test_warmup_matches_train_side_a_and_are_not_rated(tmp_path):
+    tr = Trainer.create(_cfg(**{"league.total_frames": 3000}), tmp_path / "run", quiet=True)
+    s = tr.run()
+    assert tr.counters.n_scripted > 0
+    con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
+    n_rows = con.execute("select count(*) from matches").fetchone()[0]
+    assert n_rows == s.matches and con.execute(
+        "select min(agent_b) from matches").fetchone()[0] >= 0  # scripted ones not in the table
+    names = {r[0] for r in con.execute("select distinct name from metrics")}
+    con.close()
+    assert any(n.startswith("scripted/") for n in names)
+    # frames count only the learners' sides: the sum of the agents' frames is the total
+    assert sum(a.frames for a in s.population) == s.total_frames
+    # the frames curriculum moved every agent's progress with its frames
+    frames = np.array([a.frames for a in s.population])
+    assert np.all(tr.curriculum.progress <= np.minimum(1.0, frames / 3000) + 1e-9)
+    assert tr.curriculum.progress.max() > 0.1
+    # and its state is in the checkpoint
+    ck = load_checkpoint(latest_checkpoint(tmp_path / "run" / "checkpoints"))
+    assert "curriculum" in ck.payload
+
+
+def test_warmup_runs_are_deterministic_and_resume_the_curriculum(tmp_path):
+    over = {"league.total_frames": 2500, "league.curriculum.mode": "win_rate",
+            "league.curriculum.window": 3, "league.curriculum.win_rate": 0.3}
+    a = Trainer.create(_cfg(**over), tmp_path / "a", quiet=True)
+    a.run()
+    b = Trainer.create(_cfg(**over), tmp_path / "b", quiet=True)
+    b.run()
+    assert a.counters.n_scripted == b.counters.n_scripted > 0
+    assert np.array_equal(a.curriculum.progress, b.curriculum.progress)
+    assert np.array_equal(a.population.ratings(), b.population.ratings())
+    r = Trainer.resume(tmp_path / "a", quiet=True)
+    assert np.array_equal(r.curriculum.progress, a.curriculum.progress)
+    assert np.array_equal(r.curriculum.wins, a.curriculum.wins)
+
+
+def test_curriculum_progress_by_frames_and_by_win_rate():
+    c = Curriculum(CurriculumConfig(mode="frames", start_distance=(1.0, 2.0),
+                                    frames_to_final=1000), 3)
+    c.update_frames(np.array([0, 500, 5000]))
+    assert c.progress.tolist() == [0.0, 0.5, 1.0]
+    assert c.start_distance(np.array([[0, -1], [1, -1], [1, 2]])).tolist() == pytest.approx(
+        [1.0, 1.5, 1.75])
+    w = Curriculum(CurriculumConfig(mode="win_rate", window=4, win_rate=0.5, step=0.25), 2)
+    for won in (True, True, False, False):  # 2/4 ≥ 0.5: one step
+        w.record(0, won)
+    for won in (True, False, False, False):  # 1/4 < 0.5: none
+        w.record(1, won)
+    assert w.progress.tolist() == [0.25, 0.0]
+    assert w.played.tolist() == [0, 0]
+    off = Curriculum(CurriculumConfig(), 2)
+    assert off.opponent_strength(np.array([[0, 1]])).tolist() == [1.0]
+
+
+@pytest.mark.parametrize("make, word", [
+    (lambda: WarmupConfig(probability=1.5), "probability"),
+    (lambda: WarmupConfig(kinds=("walker",)), "kinds"),
+    (lambda: CurriculumConfig(mode="sometimes"), "mode"),
+    (lambda: CurriculumConfig(opponent_strength=(0.0, 2.0)), "opponent_strength"),
+    (lambda: CurriculumConfig(start_distance=(0.0, 2.0)), "start_distance"),
+])
+def test_bad_warmup_and_curriculum_configs_are_named(make, word):
+    with pytest.raises(ValueError, match=word):
+        make()
+
+
+def test_platform_size_curriculum_is_not_implemented():
+    with pytest.raises(NotImplementedError, match="platform"):
+        CurriculumConfig(platform_half_size=(3.0, 2.3))
+
+
+def test_vs_scripted_rates_are_shares_and_reproducible():
+    policy = _policy()
+    cfg = SumoConfig(max_steps=60)
+    r1 = vs_scripted(policy, [0, 1], cfg, n_matches=3, seed=5)
+    r2 = vs_scripted(policy, [0, 1], cfg, n_matches=3, seed=5)
+    assert r1 == r2
+    assert set(r1) == {0, 1} and set(r1[0]) == set(SCRIPTED)
+    for per_kind in r1.values():
+        for e in per_kind.values():
+            assert e["n"] == 3 and e["win"] + e["draw"] + e["loss"] == pytest.approx(1.0)
+            assert sum(e["reasons"].values()) == 3 and 0 < e["mean_length"] <= 60
+    # a near-motionless fresh policy cannot beat a standing opponent in 60 steps: all timeouts
+    assert r1[0]["standing"]["reasons"] == {rules.REASON_NAMES[rules.TIMEOUT]: 3}
+
+
+def test_periodic_scripted_evaluation_is_logged(tmp_path):
+    cfg = experiment.resolve("smoke", None, ["league.total_frames=1200",
+                                             "run.scripted_eval_every_frames=600",
+                                             "run.scripted_eval_matches=1",
+                                             "sumo.max_steps=40"])
+    Trainer.create(cfg, tmp_path / "run", quiet=True).run()
+    con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
+    rows = con.execute("select total_frames, value from metrics where name = "
+                       "'eval/standing/draw' order by total_frames").fetchall()
+    names = {r[0] for r in con.execute("select distinct name from metrics "
+                                       "where name like 'eval/%'")}
+    con.close()
+    assert len(rows) == 2 and rows[0][0] >= 600
+    assert all(0.0 <= v <= 1.0 for _, v in rows)
+    assert {f"eval/{k}/{n}" for k in SCRIPTED for n in ("win", "draw", "loss", "best_win")} \
+        == names

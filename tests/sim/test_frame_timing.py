@@ -1,0 +1,54 @@
+"""A Frame's timing: torsos exact (from qpos), the other derived fields one substep old."""
+
+import mujoco
+import numpy as np
+
+from poem.genotype import ant_genotype, sample_uniform
+from poem.sim.arena import SumoConfig, default_match
+from poem.sim.batch import MatchBatch
+from poem.sim.rules import Frame
+
+
+def test_torso_pose_is_mujocos_kinematics_and_independent_of_n():
+    model, layout = default_match()
+    data = mujoco.MjData(model)
+    rng = np.random.default_rng(0)
+    qpos = np.tile(model.qpos0, (40, 1))
+    for a in layout.free_qpos:
+        qpos[:, a : a + 3] = rng.normal(size=(40, 3))
+        qpos[:, a + 3 : a + 7] = rng.normal(size=(40, 4))  # not unit: MuJoCo normalises
+    pos, rot = Frame.torso_pose(qpos, layout)
+    assert np.array_equal(Frame.torso_up_z(qpos, layout), rot[..., 8])
+    torso = list(layout.torso)
+    for i in range(40):
+        data.qpos[:] = qpos[i]
+        mujoco.mj_kinematics(model, data)
+        assert np.array_equal(pos[i], data.xpos[torso])  # the torso's frame is its free joint's
+        np.testing.assert_allclose(rot[i], data.xmat[torso], rtol=0, atol=1e-12)
+        one_pos, one_rot = Frame.torso_pose(qpos[i : i + 1], layout)
+        assert np.array_equal(one_rot[0], rot[i]) and np.array_equal(one_pos[0], pos[i])
+    zero_pos, zero_rot = Frame.torso_pose(np.zeros((1, model.nq)), layout)
+    assert np.all(zero_rot == 0)  # a zeroed (blown-up) frame: no NaN, no warning
+
+
+def test_batch_frame_torsos_are_current_after_a_step():
+    """After a control step (no forward stage), the frame's torso rows equal a full forward of
+    the new state; the end effectors are not recomputed (one physics timestep old)."""
+    g = ant_genotype()
+    rng = np.random.default_rng(1)
+    bodies = [(sample_uniform(g, rng), sample_uniform(g, rng)) for _ in range(2)]
+    mb = MatchBatch(2, SumoConfig())
+    mb.reset(np.arange(2), [b[0] for b in bodies], [b[1] for b in bodies], [5, 6])
+    for _ in range(3):
+        mb.step(rng.uniform(-1, 1, (2, 2, 8)))
+    frame = mb.frame()
+    torso = list(mb.layout.torso)
+    moved = 0.0
+    for k in range(2):
+        data = mujoco.MjData(mb.models[k])
+        data.qpos[:], data.qvel[:] = frame.qpos[k], frame.qvel[k]
+        mujoco.mj_forward(mb.models[k], data)
+        np.testing.assert_array_equal(frame.xpos[k, torso], data.xpos[torso])
+        np.testing.assert_allclose(frame.xmat[k, torso], data.xmat[torso], rtol=0, atol=1e-12)
+        moved += float(np.abs(frame.site_xpos[k] - data.site_xpos).max())
+    assert moved > 0.0  # the end effectors are from the start of the last substep
