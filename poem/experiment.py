@@ -153,6 +153,19 @@ class ExperimentConfig:
     run: RunConfig = field(default_factory=RunConfig)
 
     def __post_init__(self) -> None:
+        cur, arena = self.league.curriculum, self.sumo.arena
+        if cur.mode != "off":
+            lo, hi = 0.5, 2 * arena.limit
+            if not all(lo <= d < hi for d in cur.start_distance):
+                raise ValueError(
+                    f"league.curriculum.start_distance {list(cur.start_distance)} must lie in "
+                    f"[{lo}, {hi}) for sumo.arena (torsos touch at 0.5 m; both must start on the "
+                    "platform)")
+            if cur.start_distance[1] != arena.start_distance:
+                raise ValueError(
+                    f"league.curriculum.start_distance ends at {cur.start_distance[1]}, but the "
+                    f"game starts at sumo.arena.start_distance = {arena.start_distance}: the "
+                    "final value must be the game's")
         expected = observation_size(8, 4)
         if self.learner.obs_dim != expected or self.learner.act_dim != 8:
             raise ValueError(
@@ -233,6 +246,14 @@ def resolve(preset_name: str = "laptop", config_file: str | None = None,
 
 
 def from_dict(data: dict) -> ExperimentConfig:
+    """The config of a nested dict (a preset's, or a run's saved ``config.yaml``).
+
+    Saved configs from before ``learner.max_scale`` existed had an unbounded policy scale; they
+    load as ``max_scale: null``, so that old runs resume and replay exactly as they trained.
+    """
+    learner = data.get("learner") if isinstance(data, dict) else None
+    if isinstance(learner, dict) and "max_scale" not in learner:
+        data = {**data, "learner": {**learner, "max_scale": None}}
     return configtools.from_dict(ExperimentConfig, data)
 
 

@@ -37,12 +37,12 @@ class LearnerConfig:
     """Hidden layer widths of the Q(o, a) MLP (each layer: Linear → LayerNorm → ELU)."""
 
     min_scale: float = 0.05
-    """Exploration floor: the policy's per-dimension standard deviation is ``min_scale +
-    softplus(·)``, so it never falls below this value (units of the action, whose range is 2)."""
+    """Exploration floor: the policy's per-dimension standard deviation never falls below this
+    value (units of the action, whose range is 2); see ``max_scale`` for the parametrisation."""
 
     init_scale: float = 0.5
-    """Standard deviation of the freshly initialised policy (the softplus is offset so that a zero
-    pre-activation gives this value). Must exceed ``min_scale``."""
+    """Standard deviation of the freshly initialised policy (the scale's squashing function is
+    offset so that a zero pre-activation gives this value). Must exceed ``min_scale``."""
 
     max_scale: float | None = 1.0
     """Ceiling of the policy's per-dimension standard deviation, or None for none. With a ceiling
@@ -171,6 +171,8 @@ class LearnerConfig:
         unknown = sorted(set(values) - names)
         if unknown:
             raise ValueError(f"LearnerConfig.from_dict: unknown fields {unknown}")
+        if "max_scale" not in values:  # saved before the ceiling existed: unbounded
+            values = {**values, "max_scale": None}
         return cls(**values)
 
 

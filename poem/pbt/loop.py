@@ -47,7 +47,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from poem import configtools
+from poem import configtools, experiment
 from poem.experiment import ExperimentConfig
 from poem.genotype import ant_genotype, body_id
 from poem.learner import checkpoint as learner_ckpt
@@ -177,8 +177,7 @@ class Trainer:
     def resume(cls, path: str | os.PathLike, **kw: Any) -> Trainer:
         """Continue a run from its last complete checkpoint (or from the start if it has none)."""
         run_dir = RunDir.open(path)
-        data = configtools.load_yaml(run_dir.config_path)
-        config = configtools.from_dict(ExperimentConfig, data)
+        config = experiment.from_dict(configtools.load_yaml(run_dir.config_path))
         trainer = cls(config, run_dir, **kw)
         ckpt = latest_checkpoint(run_dir.checkpoints_dir)
         if ckpt is None:
@@ -295,6 +294,7 @@ class Trainer:
         cfg = self.config
         next_callback = (math.inf if callback is None or not callback_every
                          else (self.counters.total_frames // callback_every + 1) * callback_every)
+        called_at = -1
         eval_every = cfg.run.scripted_eval_every_frames
         next_eval = (self.counters.total_frames // eval_every + 1) * eval_every if eval_every \
             else math.inf
@@ -336,11 +336,12 @@ class Trainer:
                     c.next_log_at += cfg.run.log_every_frames
                 if c.total_frames >= next_eval:
                     self._scripted_eval()
-                    next_eval += eval_every
+                    next_eval = (c.total_frames // eval_every + 1) * eval_every
                 if c.total_frames >= next_callback:
                     assert callback is not None and callback_every
                     callback(self)
-                    next_callback += callback_every
+                    called_at = c.total_frames
+                    next_callback = (c.total_frames // callback_every + 1) * callback_every
                 if c.total_frames >= c.next_checkpoint_at:
                     self._checkpoint()
                     c.next_checkpoint_at += cfg.run.checkpoint_every_frames
@@ -351,7 +352,7 @@ class Trainer:
         finally:
             self._log(frames_at_start)
             self._checkpoint()
-        if callback is not None and callback_every and c.total_frames % callback_every:
+        if callback is not None and called_at != c.total_frames:
             callback(self)
         wall = time.time() - self._t_start
         summary = self._summary(wall, frames_at_start)
@@ -386,18 +387,24 @@ class Trainer:
                                                exp.length, exp.returns, strict=True):
             a, b = (int(x) for x in self._slot_agents[slot])
             code = {rules.A_WINS: 1, rules.B_WINS: -1}.get(int(res), 0)
-            self.curriculum.record(a, code > 0)
+            unstable = why == rules.UNSTABLE
+            if not unstable:  # a physics fault says nothing about skill
+                self.curriculum.record(a, code > 0)
             if b < 0:
                 # a warm-up match against a scripted opponent: metrics only, never rated
                 kind = SCRIPTED[int(self._slot_scripted[slot])]
+                c.n_scripted += 1
+                if unstable:
+                    c.n_unstable += 1
+                    continue
                 for name, hit in (("win", code > 0), ("draw", code == 0), ("loss", code < 0)):
                     self._metrics_acc.setdefault(f"scripted/{kind}/{name}", []).append(
                         float(hit))
-                c.n_scripted += 1
                 continue
-            self.curriculum.record(b, code < 0)
+            if not unstable:
+                self.curriculum.record(b, code < 0)
             ra, rb = ratings[a], ratings[b]
-            if why == rules.UNSTABLE:
+            if unstable:
                 c.n_unstable += 1
                 na, nb = ra, rb  # a physics fault says nothing about skill
             else:

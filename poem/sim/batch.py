@@ -117,12 +117,6 @@ class MatchBatch:
         if slots.min() < 0 or slots.max() >= self.n or len(set(slots.tolist())) != len(slots):
             raise ValueError(f"reset: slots must be distinct and in [0, {self.n}), got {slots}")
         starts = []
-        for slot, ga, gb in zip(slots, genotypes_a, genotypes_b, strict=True):
-            model, layout = self.cache.get(ga, gb)
-            if not _same_layout(layout, self.layout):
-                raise ValueError("reset: every body of a MatchBatch must have the ant topology "
-                                 "(same joints and end effectors)")
-            self.models[slot] = model
         dist = [None] * len(slots) if start_distance is None else [
             float(d) for d in np.asarray(start_distance, dtype=np.float64).reshape(len(slots))]
         for seed, d in zip(seeds, dist, strict=True):
@@ -133,6 +127,17 @@ class MatchBatch:
             if weights.shape != (len(slots), 2, len(SHAPING_TERMS)):
                 raise ValueError(f"reset: weights have shape {weights.shape}, expected "
                                  f"({len(slots)}, 2, {len(SHAPING_TERMS)})")
+        # validate and compile everything before changing any state
+        models = []
+        for ga, gb in zip(genotypes_a, genotypes_b, strict=True):
+            model, layout = self.cache.get(ga, gb)
+            if not _same_layout(layout, self.layout):
+                raise ValueError("reset: every body of a MatchBatch must have the ant topology "
+                                 "(same joints and end effectors)")
+            models.append(model)
+        for slot, model in zip(slots, models, strict=True):
+            self.models[slot] = model
+        if weights is not None:
             if self.weights is None:
                 self.weights = np.broadcast_to(self.config.rewards.base_weights(),
                                                (self.n, 2, len(SHAPING_TERMS))).copy()

@@ -15,7 +15,7 @@ from poem.pbt.loop import Trainer
 from poem.runtime.executor import SerialExecutor, StartOptions
 from poem.sim import rules
 from poem.sim.arena import SHAPING_TERMS, SumoConfig
-from poem.sim.scripted import SCRIPTED
+from poem.sim.scripted import SCRIPTED, make_opponent
 from poem.store.checkpoint import latest_checkpoint, load_checkpoint
 
 WARM = {"league.warmup.probability": 0.5, "league.curriculum.mode": "frames",
@@ -43,13 +43,18 @@ def test_scripted_sides_are_not_learner_streams():
     g = ant_genotype()
     ex.start(np.arange(4), np.array([[0, 1], [1, -1], [0, -1], [1, 0]]), [(g, g)] * 4,
              np.arange(4), StartOptions(scripted=np.array([-1, 0, 2, -1])))
+    obs0 = ex.obs.copy()
     exp = ex.step(_policy(), jax.random.key(0))
     # 2 rows for each agent match, 1 for each scripted one; streams 2·slot + side
     assert exp.stream_ids.tolist() == [0, 1, 2, 4, 6, 7]
     assert exp.agent_ids.tolist() == [0, 1, 1, 0, 1, 0]
     assert exp.obs.shape == (6, 144) and all(v.shape == (6,) for v in exp.terms.values())
-    # the standing opponent (slot 1) does not act
+    # the standing opponent (slot 1) does not act; the charger (slot 2) acts as the charger does
     assert np.all(ex.batch._ctrl[1, ex.batch.layout.actuators[1]] == 0.0)
+    assert np.array_equal(ex.batch._ctrl[2, ex.batch.layout.actuators[1]],
+                          make_opponent("charger").act(obs0[2, 1][None], np.zeros(1),
+                                                       np.random.default_rng(0))[0])
+    assert np.abs(ex.batch._ctrl[2, ex.batch.layout.actuators[1]]).max() > 0.05
     while ex.running().any():
         exp = ex.step(_policy(), jax.random.key(1))
         if len(exp.finished_slots):
@@ -178,3 +183,57 @@ def test_periodic_scripted_evaluation_is_logged(tmp_path):
     assert all(0.0 <= v <= 1.0 for _, v in rows)
     assert {f"eval/{k}/{n}" for k in SCRIPTED for n in ("win", "draw", "loss", "best_win")} \
         == names
+
+
+def test_rollout_worker_plays_scripted_sides_like_the_serial_executor():
+    from poem.runtime.ray_backend import RolloutWorker
+
+    cfg = SumoConfig(max_steps=20)
+    g = ant_genotype()
+    start = (np.arange(3), np.array([[0, -1], [1, 0], [1, -1]]), [(g, g)] * 3, np.arange(3),
+             StartOptions(scripted=np.array([2, -1, 1]), start_distance=np.array([1.2, 2.0, 1.5])))
+    worker = RolloutWorker(0, 3, cfg)
+    policy = _policy()
+    key = jax.random.key(3)
+    steps, _, _ = worker.run(0, policy, np.asarray(jax.random.key_data(key)),
+                             str(jax.random.key_impl(key)), n_steps=25, starts=[start])
+    serial = SerialExecutor(3, cfg)
+    serial.start(*start)
+    from poem.runtime.ray_backend import _worker_key
+
+    for j, exp in enumerate(steps):
+        ref = serial.step(policy, _worker_key(np.asarray(jax.random.key_data(key)), 0, j,
+                                              str(jax.random.key_impl(key))))
+        assert np.array_equal(exp.stream_ids, ref.stream_ids)
+        assert np.array_equal(exp.obs, ref.obs) and np.array_equal(exp.scripted, ref.scripted)
+    assert steps[0].stream_ids.tolist() == [0, 2, 3, 4]
+
+
+def test_callback_runs_at_every_interval_and_once_at_the_end(tmp_path):
+    cfg = experiment.resolve("smoke", None, ["league.total_frames=1000"])
+    seen = []
+    Trainer.create(cfg, tmp_path / "run", quiet=True).run(
+        callback=lambda t: seen.append(t.counters.total_frames), callback_every=500)
+    assert len(seen) == len(set(seen)) == 2
+    assert 500 <= seen[0] < 1000 <= seen[1]
+
+
+def test_curriculum_distances_must_fit_the_arena():
+    with pytest.raises(ValueError, match="start_distance"):
+        _cfg(**{"league.curriculum.start_distance": "[1.0, 5.0]"})
+    with pytest.raises(ValueError, match="final value must be the game"):
+        _cfg(**{"league.curriculum.start_distance": "[1.0, 1.8]"})
+    with pytest.raises(ValueError, match="start_distance"):
+        _cfg(**{"league.curriculum.start_distance": "[0.2, 2.0]"})
+
+
+def test_configs_saved_before_the_scale_ceiling_load_unbounded():
+    from poem import configtools
+    from poem.learner.config import LearnerConfig
+
+    data = configtools.to_dict(experiment.preset("smoke"))
+    assert data["learner"]["max_scale"] == 1.0
+    del data["learner"]["max_scale"]
+    assert experiment.from_dict(data).learner.max_scale is None
+    lc = dict(data["learner"])
+    assert LearnerConfig.from_dict(lc).max_scale is None
