@@ -17,6 +17,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   curriculum   start distance 1.0 → 2.0 m over the first half of the steps
   all          velocity + push + contact + curriculum, shaping annealed to 0 at the end
   strong       as "all" with the shaping ×10 (velocity 40, push 30, contact 0.2)
+  x100_standing  shaping ×100 (velocity 400, push 100, contact 1), not annealed, curriculum,
+               trained against the standing opponent only
   selfplay     "all" in self-play (no scripted opponents)
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
@@ -50,6 +52,7 @@ from poem.analysis.vs_scripted import vs_scripted
 from poem.experiment import ExperimentConfig, preset
 from poem.learner import svg0
 from poem.pbt.loop import Trainer
+from poem.sim.arena import RewardConfig
 from poem.sim.scripted import SCRIPTED
 
 ARMS: dict[str, dict[str, Any]] = {
@@ -66,6 +69,10 @@ ARMS: dict[str, dict[str, Any]] = {
 ARMS["strong"] = {"sumo.rewards.velocity_toward": 40.0, "sumo.rewards.push_out": 30.0,
                   "sumo.rewards.contact": 0.2, "league.curriculum.mode": "frames",
                   "league.curriculum.start_distance": [1.0, 2.0], "anneal": True}
+ARMS["x100_standing"] = {"sumo.rewards.velocity_toward": 400.0, "sumo.rewards.push_out": 100.0,
+                         "sumo.rewards.contact": 1.0, "league.curriculum.mode": "frames",
+                         "league.curriculum.start_distance": [1.0, 2.0],
+                         "league.warmup.kinds": ["standing"]}
 ARMS["selfplay"] = {**ARMS["all"], "league.warmup.probability": 0.0}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact")
 
@@ -74,12 +81,17 @@ def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
                extra: dict[str, Any] | None = None) -> ExperimentConfig:
     """The base config (``laptop`` learner, body-fixed agents, scripted opponents, no
     evolution) with the arm's overrides."""
+    # the laptop preset's learner with the plain game's shaping (approach only) and an explicit
+    # entropy cost: the arms below add their levers to this, whatever the preset's recipe is
     base = configtools.to_dict(preset("laptop"))
+    base["sumo"]["rewards"] = configtools.to_dict(RewardConfig())
+    base["hparams"]["entropy_cost"] = 1e-2
     overrides: dict[str, Any] = {
         "league.n_body_fixed": seeds, "league.n_body_improving": 0,
         "league.n_matches": n_matches, "league.total_frames": steps * seeds,
         "league.evolution.warmup_frames": 10 * steps * seeds,  # no evolution event
         "league.warmup.probability": 1.0,
+        "league.warmup.kinds": list(SCRIPTED),
         "league.curriculum.frames_to_final": max(1, steps // 2),
         "run.checkpoint_every_frames": 10 * steps * seeds, "run.progress_seconds": 30.0,
         "run.log_every_frames": max(1, steps * seeds // 50),
@@ -140,7 +152,7 @@ def run_arm(arm: str, args: argparse.Namespace,
 def mean_curve(arm: dict[str, Any], kind: str, outcome: str = "win") -> tuple[list, list, list]:
     steps, mean, spread = [], [], []
     for p in arm["curve"]:
-        vals = [r[kind][outcome] for r in p["agents"].values()]
+        vals = [r[kind].get(outcome, float("nan")) for r in p["agents"].values()]
         steps.append(p["steps"])
         mean.append(float(np.mean(vals)))
         spread.append((float(np.min(vals)), float(np.max(vals))))

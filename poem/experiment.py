@@ -26,8 +26,9 @@ from poem import configtools
 from poem.learner.config import LearnerConfig
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
-from poem.sim.arena import ArenaConfig, RewardConfig, SumoConfig
+from poem.sim.arena import ArenaConfig, RewardConfig, ShapingSchedules, SumoConfig
 from poem.sim.body import PhysicsConfig
+from poem.sim.schedule import Schedule
 from poem.sim.rules import observation_size
 
 
@@ -184,6 +185,27 @@ def _paper_ratio_evolution(frames_per_agent: float, **kw: Any) -> EvolutionConfi
     )
 
 
+RECIPE_SHAPING = {"velocity_toward": 400.0, "push_out": 100.0, "contact": 1.0}
+"""Shaping weights of the training recipe (``benchmarks/learn_to_push.py``, README "Training
+recipe"): strong enough that agents walk at the opponent and stay in contact within ≈300k steps;
+with RoboSumo-sized weights (×100 smaller) they learn to stand still instead. Neither makes them
+push a standing opponent off reliably (≤ 7% wins within 1M steps; see benchmarks/RESULTS.md)."""
+RECIPE_ENTROPY_COST = 1e-4
+"""Initial entropy cost of the recipe (evolved by PBT from there): at 1e-2 the policy sits at its
+scale ceiling (flailing), at 3e-4 it tips itself over more often than at 1e-4."""
+
+
+def recipe_rewards(frames_per_agent: float) -> RewardConfig:
+    """The recipe's shaping: approach + :data:`RECIPE_SHAPING`, every term annealed linearly
+    to zero over the agent's frame budget (the game's ±100 then decides alone)."""
+    end = max(1, int(frames_per_agent))
+    anneal = Schedule("linear", start=1.0, end=0.0, end_frames=end)
+    return RewardConfig(
+        approach=1.0, **RECIPE_SHAPING,
+        schedules=ShapingSchedules(approach=anneal, velocity_toward=anneal, push_out=anneal,
+                                   contact=anneal))
+
+
 def preset(name: str) -> ExperimentConfig:
     """The named preset (``smoke``, ``laptop``, ``paper``)."""
     if name == "smoke":
@@ -207,8 +229,10 @@ def preset(name: str) -> ExperimentConfig:
         return ExperimentConfig(
             # batch 64 sequences × k=10 and replay ratio 8: learning, not physics, bounds the
             # loop on 2 CPU cores (benchmarks/RESULTS.md); 256 × 16 would take ~4× longer.
+            sumo=SumoConfig(rewards=recipe_rewards(total / 16)),
             learner=dataclasses.replace(_default_learner(), batch_size=64,
                                         samples_per_insert=8.0),
+            hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
             league=LeagueConfig(
                 n_body_fixed=8, n_body_improving=8, n_matches=16, total_frames=total,
                 evolution_interval_frames=40_000,
@@ -218,6 +242,8 @@ def preset(name: str) -> ExperimentConfig:
     if name == "paper":
         per_agent = 2e9
         return ExperimentConfig(
+            sumo=SumoConfig(rewards=recipe_rewards(per_agent)),
+            hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
             league=LeagueConfig(
                 n_body_fixed=64, n_body_improving=64, n_matches=256,
                 total_frames=int(per_agent * 128), evolution_interval_frames=1_000_000,

@@ -237,3 +237,18 @@ def test_configs_saved_before_the_scale_ceiling_load_unbounded():
     assert experiment.from_dict(data).learner.max_scale is None
     lc = dict(data["learner"])
     assert LearnerConfig.from_dict(lc).max_scale is None
+
+
+@pytest.mark.parametrize("name, per_agent", [("laptop", 8_000_000 / 16), ("paper", 2e9)])
+def test_presets_carry_the_recipe_annealed_over_the_agent_budget(name, per_agent):
+    from poem.sim.arena import shaping_weights
+
+    cfg = experiment.preset(name)
+    assert cfg.hparams.entropy_cost == experiment.RECIPE_ENTROPY_COST
+    assert cfg.learner.max_scale == 1.0
+    assert cfg.league.warmup.probability == 0.0 and cfg.league.curriculum.mode == "off"
+    w0, w_mid, w_end = shaping_weights(cfg.sumo.rewards, np.array([0, per_agent / 2, per_agent]))
+    for term, weight in experiment.RECIPE_SHAPING.items():
+        i = SHAPING_TERMS.index(term)
+        assert (w0[i], w_mid[i], w_end[i]) == pytest.approx((weight, weight / 2, 0.0))
+    assert cfg.sumo.rewards.win == 100.0  # the game itself never changes
