@@ -28,8 +28,8 @@ from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
 from poem.sim.arena import ArenaConfig, RewardConfig, ShapingSchedules, SumoConfig
 from poem.sim.body import PhysicsConfig
-from poem.sim.schedule import Schedule
 from poem.sim.rules import observation_size
+from poem.sim.schedule import Schedule
 
 
 @dataclass(frozen=True)

@@ -265,8 +265,17 @@ class Genotype:
             and self.cap == other.cap
         )
 
+    def __getstate__(self) -> dict:
+        # never ship the cached hash: string hashes differ between processes
+        return {k: v for k, v in self.__dict__.items() if k != "_hash"}
+
     def __hash__(self) -> int:
-        return hash((tuple(self.to_vector().tolist()), tuple(self.parameter_names)))
+        # immutable, so computed once (the model cache looks bodies up at every match reset)
+        cached = self.__dict__.get("_hash")
+        if cached is None:
+            cached = hash((tuple(self.to_vector().tolist()), tuple(self.parameter_names)))
+            self.__dict__["_hash"] = cached
+        return cached
 
     def __repr__(self) -> str:
         n, e, k = len(self.nodes), len(self.edges), self.n_parameters

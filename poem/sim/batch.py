@@ -91,6 +91,14 @@ class MatchBatch:
                            d["xmat"].reshape(n, -1, 9), d["xanchor"].reshape(n, -1, 3),
                            d["site_xpos"].reshape(n, -1, 3)).with_exact_torsos(self.layout)
 
+    def _frame_rows(self, rows: np.ndarray) -> rules.Frame:
+        """:meth:`frame` of the matches ``rows`` only (copies), the same values row by row."""
+        d, k = self._derived, len(rows)
+        return rules.Frame(self._qpos[rows], self._qvel[rows], d["qacc"][rows],
+                           d["xpos"][rows].reshape(k, -1, 3), d["xmat"][rows].reshape(k, -1, 9),
+                           d["xanchor"][rows].reshape(k, -1, 3),
+                           d["site_xpos"][rows].reshape(k, -1, 3)).with_exact_torsos(self.layout)
+
     def observe(self) -> np.ndarray:
         return rules.observe(self.frame(), self.layout, self.config.arena, self.steps,
                              self.config.max_steps)
@@ -153,11 +161,10 @@ class MatchBatch:
         self.batch.forward(ids=ids)
         self.steps[slots] = 0
         self.active[slots] = True
-        frame = self.frame()
         if self._status is None:
-            self._status = rules.status(frame, self.layout, self.config)
+            self._status = rules.status(self.frame(), self.layout, self.config)
         # status and observations of the reset slots only (resets happen nearly every step)
-        sub = rules.Frame(*(x[slots] for x in frame))
+        sub = self._frame_rows(slots)
         for whole, part in zip(self._status, rules.status(sub, self.layout, self.config),
                                strict=True):
             whole[slots] = part

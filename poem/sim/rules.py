@@ -12,6 +12,7 @@ the size is 22 + 6J + 3E (own) + 9 + 5J + 3E (opponent) + 1 (time left) — 144 
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -203,8 +204,16 @@ def observation_layout(n_joints: int, n_tips: int) -> list[tuple[str, slice]]:
     return out
 
 
+@functools.cache
 def observation_size(n_joints: int, n_tips: int) -> int:
     return observation_layout(n_joints, n_tips)[-1][1].stop
+
+
+@functools.lru_cache(maxsize=16)
+def _corners(arena: ArenaConfig) -> np.ndarray:
+    c = arena.corners()
+    c.setflags(write=False)
+    return c
 
 
 def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.ndarray,
@@ -227,7 +236,7 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
     hq = frame.qpos[:, layout.hinge_qpos]
     hv = frame.qvel[:, layout.hinge_qvel]
     qacc = np.clip(frame.qacc[:, layout.hinge_qvel] * QACC_SCALE, -10.0, 10.0)
-    corners = np.broadcast_to(arena.corners(), (n, 2, 4, 3))
+    corners = np.broadcast_to(_corners(arena), (n, 2, 4, 3))
     pts = np.concatenate([tips, anchors, corners, p[:, sw, None], tips[:, sw], anchors[:, sw]],
                          axis=2) - p[:, :, None, :]
     vecs = np.stack([lin, lin[:, sw] - lin, rot[:, sw][..., 2]], axis=2)
