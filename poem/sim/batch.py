@@ -200,7 +200,8 @@ class MatchBatch:
                 failed[np.asarray(exc.ids, dtype=np.int64)] = True
         self.steps[ids] += 1
         # views suffice: the rules copy what they keep (status, observations) before the next step
-        frame = self.frame(copy=False)
+        with np.errstate(all="ignore"):  # a blown-up state is flagged just below, never raised
+            frame = self.frame(copy=False)
         unstable = self.active & (failed | rules.frame_unstable(frame, self.config.velocity_limit))
         frame = _sanitize(frame, unstable)
         st, res = rules.judge(self._status, frame, self.layout, self.config, self.steps, actions,

@@ -122,7 +122,8 @@ class SumoEnv(ParallelEnv):
         except mujoco.FatalError:
             failed = True
         self._steps += 1
-        frame = self._frame()
+        with np.errstate(all="ignore"):  # a blown-up state is flagged just below, never raised
+            frame = self._frame()
         reset = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > bad_before
         unstable = np.array([failed or reset]) | rules.frame_unstable(frame,
                                                                      self.config.velocity_limit)

@@ -57,7 +57,6 @@ class Frame(NamedTuple):
     site_xpos: np.ndarray  # (N, nsite, 3)
 
     @staticmethod
-    @np.errstate(all="ignore")  # a blown-up state is flagged afterwards, never raised here
     def torso_pose(qpos: np.ndarray, layout: MatchLayout) -> tuple[np.ndarray, np.ndarray]:
         """(positions (N, 2, 3), rotation matrices (N, 2, 9), row-major like ``xmat``) of both
         torsos, straight from the free joints' ``qpos`` (N, nq).
@@ -80,7 +79,6 @@ class Frame(NamedTuple):
         return qpos[:, pos_ids], rot.T.reshape(n, 2, 9)
 
     @staticmethod
-    @np.errstate(all="ignore")
     def torso_up_z(qpos: np.ndarray, layout: MatchLayout) -> np.ndarray:
         """(N, 2) world-z component of both torsos' up axes: ``torso_pose(...)[1][..., 8]``,
         bit for bit, without the other eight entries."""

@@ -124,3 +124,17 @@ def test_extreme_bodies_and_random_actions_stay_stable():
         if len(done):
             mb.reset(done, [corner() for _ in done], [corner() for _ in done], done + 100 * t)
     assert unstable == 0
+
+
+def test_blow_up_with_infinite_quaternion_raises_no_numpy_warning():
+    import warnings
+
+    g = ant_genotype()
+    mb = MatchBatch(2, SumoConfig())
+    mb.reset([0, 1], [g, g], [g, g], [0, 1])
+    mb._qpos[0, mb.layout.free_qpos[0] + 3] = np.inf
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = mb.step(np.zeros((2, 2, 8)))
+    assert res.unstable.tolist() == [True, False]
+    assert np.isfinite(res.obs).all()
