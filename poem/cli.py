@@ -131,7 +131,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ConfigError, ValueError, FileExistsError, FileNotFoundError, ImportError) as exc:
+    except (ConfigError, ValueError, NotImplementedError, FileExistsError, FileNotFoundError,
+            ImportError) as exc:
         print(f"poem {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -125,12 +125,20 @@ class RunConfig:
     ``eval/<kind>/win|draw|loss`` (mean over agents) and ``eval/<kind>/best_win``; 0: never."""
     scripted_eval_matches: int = 8
     """Matches per agent and scripted opponent in those evaluations."""
+    ray_workers: int = 0
+    """Ray backend: rollout workers (0: the cluster's CPUs / threads per worker, at most
+    ``league.n_matches``)."""
+    ray_steps_per_call: int = 1
+    """Ray backend: control steps a worker runs per remote call (1: synchronous; K > 1 amortises
+    the call overhead at up to K − 1 steps of extra policy staleness)."""
     backend: str = "serial"
     """Executor: "serial" (in-process, deterministic; the default) or "ray" (optional extra)."""
 
     def __post_init__(self) -> None:
         if self.backend not in ("serial", "ray"):
             raise ValueError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
+        if self.ray_workers < 0 or self.ray_steps_per_call < 1:
+            raise ValueError("run.ray_workers must be >= 0 and run.ray_steps_per_call >= 1")
         if self.scripted_eval_every_frames < 0 or self.scripted_eval_matches < 1:
             raise ValueError("run.scripted_eval_every_frames must be >= 0 and "
                              "run.scripted_eval_matches >= 1")

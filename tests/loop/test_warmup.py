@@ -252,3 +252,19 @@ def test_presets_carry_the_recipe_annealed_over_the_agent_budget(name, per_agent
         i = SHAPING_TERMS.index(term)
         assert (w0[i], w_mid[i], w_end[i]) == pytest.approx((weight, weight / 2, 0.0))
     assert cfg.sumo.rewards.win == 100.0  # the game itself never changes
+
+
+def test_cli_names_the_unimplemented_platform_curriculum(capsys, tmp_path):
+    from poem.cli import main as poem_main
+
+    assert poem_main(["train", "--preset", "smoke", "--out", str(tmp_path / "r"), "--set",
+                      "league.curriculum.platform_half_size=[2.0, 2.3]"]) == 2
+    assert "platform_half_size" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+def test_ray_settings_are_config_keys():
+    cfg = experiment.resolve("smoke", None, ["run.ray_steps_per_call=16", "run.ray_workers=3"])
+    assert (cfg.run.ray_steps_per_call, cfg.run.ray_workers) == (16, 3)
+    with pytest.raises(ValueError, match="ray_steps_per_call"):
+        experiment.resolve("smoke", None, ["run.ray_steps_per_call=0"])
