@@ -358,9 +358,7 @@ class BatchRolloutLoop:
         t_start, c_start = perf(), time.process_time()
         while perf() - t_start < seconds:
             if self.k == 0:
-                b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-                self.qpos[:] = self.qpos0
-                self.qvel[:] = 0.0
+                _restart(b, self.qpos, self.qvel, self.qpos0)
             a = self.k * CHUNK * self.fs
             b.rollout(CHUNK * self.fs, self.ctrl[:, a : a + CHUNK * self.fs], out=self.out)
             self.k = (self.k + 1) % (HORIZON // CHUNK)
@@ -368,6 +366,13 @@ class BatchRolloutLoop:
         wall = perf() - t_start
         return {"physics_steps": phys, "wall_s": wall, "rate": phys / self.fs / wall,
                 "cpu_s": time.process_time() - c_start}
+
+
+def _restart(b, qpos: np.ndarray, qvel: np.ndarray, qpos0: np.ndarray) -> None:
+    """Every simulation of Batch ``b`` back to its start state (``qpos0``, at rest)."""
+    b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
+    qpos[:] = qpos0
+    qvel[:] = 0.0
 
 
 class BatchStepLoop:
@@ -391,9 +396,7 @@ class BatchStepLoop:
         t_start, c_start = perf(), time.process_time()
         while perf() - t_start < seconds:
             if self.k == 0:
-                b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-                self.qpos[:] = self.qpos0
-                self.qvel[:] = 0.0
+                _restart(b, self.qpos, self.qvel, self.qpos0)
                 b.forward()
             self.c[:] = self.ctrl[self.k]
             b.step(ids=self.ids, nstep=self.fs, stage=self.stage)

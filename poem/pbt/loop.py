@@ -261,7 +261,7 @@ class Trainer:
         pop = self.population
         pairs = sample_matches(len(pop), len(slots), self.rngs["matchmaking"])
         seeds = self.rngs["episodes"].integers(0, 2**31 - 1, size=len(slots))
-        frames = np.array([a.frames for a in pop], dtype=np.int64)
+        frames = pop.frames()
         scripted = np.full(len(slots), -1, dtype=np.int64)
         warm = lc.warmup.active(frames[pairs[:, 0]])
         if warm.any():

@@ -228,6 +228,10 @@ class Population:
         """(N,) float64 Elo ratings indexed by id."""
         return np.asarray([a.rating for a in self.agents], dtype=np.float64)
 
+    def frames(self) -> np.ndarray:
+        """(N,) int64 frames processed for learning since the start, indexed by id."""
+        return np.asarray([a.frames for a in self.agents], dtype=np.int64)
+
     def subpops(self) -> tuple[SubPopulation, ...]:
         return tuple(a.subpop for a in self.agents)
 
