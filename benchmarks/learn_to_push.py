@@ -74,6 +74,16 @@ ARMS["x100_standing"] = {"sumo.rewards.velocity_toward": 400.0, "sumo.rewards.pu
                          "league.curriculum.start_distance": [1.0, 2.0],
                          "league.warmup.kinds": ["standing"]}
 ARMS["selfplay"] = {**ARMS["all"], "league.warmup.probability": 0.0}
+# warm start: behaviour cloning of the charger (poem.pbt.warmstart), then RL with the
+# presets' recipe shaping (annealed over the steps), the critic learning alone for 500 updates
+RECIPE = {"sumo.rewards.velocity_toward": 400.0, "sumo.rewards.push_out": 100.0,
+          "sumo.rewards.contact": 1.0, "hparams.entropy_cost": 1e-4, "anneal": True}
+CLONE = {"league.warm_start.teacher": "charger", "learner.actor_delay": 500}
+ARMS["clone_standing"] = {**RECIPE, **CLONE, "league.warmup.kinds": ["standing"]}
+ARMS["clone_mix"] = {**RECIPE, **CLONE}
+ARMS["clone_selfplay"] = {**RECIPE, **CLONE, "league.warmup.probability": 0.0}
+# the game alone (approach 1 per metre) after cloning
+ARMS["clone_game"] = {**CLONE, "hparams.entropy_cost": 1e-4, "league.warmup.kinds": ["standing"]}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact")
 
 
@@ -142,6 +152,8 @@ def run_arm(arm: str, args: argparse.Namespace,
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(args.keep) if args.keep else Path(tmp)
         trainer = Trainer.create(cfg, where / (arm + args.label), quiet=args.quiet)
+        if cfg.league.warm_start.enabled:
+            trainer.warm_start()  # so that the first evaluation is of the cloned actors
         evaluate(trainer)
         summary = trainer.run(callback=evaluate, callback_every=args.eval_every * args.seeds)
     return {"arm": arm + args.label, "overrides": {**ARMS[arm], **args.extra},

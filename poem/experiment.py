@@ -19,6 +19,7 @@ paper    64 + 64        the paper's frame counts (eligibility 1e8, cooldown 4e6)
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,6 +27,7 @@ from poem import configtools
 from poem.learner.config import LearnerConfig
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
+from poem.pbt.warmstart import WarmStartConfig
 from poem.sim.arena import ArenaConfig, RewardConfig, ShapingSchedules, SumoConfig
 from poem.sim.body import PhysicsConfig
 from poem.sim.rules import observation_size
@@ -76,6 +78,8 @@ class LeagueConfig:
     """Scripted warm-up opponents (default off: the paper plays population opponents only)."""
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     """Start distance / scripted-opponent strength widened over training (default off)."""
+    warm_start: WarmStartConfig = field(default_factory=WarmStartConfig)
+    """Behaviour cloning of a scripted teacher before the first match (default off)."""
 
     def __post_init__(self) -> None:
         if self.n_body_fixed < 0 or self.n_body_improving < 0:
@@ -175,6 +179,12 @@ class ExperimentConfig:
                     f"league.curriculum.start_distance ends at {cur.start_distance[1]}, but the "
                     f"game starts at sumo.arena.start_distance = {arena.start_distance}: the "
                     "final value must be the game's")
+        ws, lrn = self.league.warm_start, self.learner
+        hi = math.inf if lrn.max_scale is None else lrn.max_scale
+        if ws.enabled and not lrn.min_scale < ws.scale < hi:
+            raise ValueError(
+                f"league.warm_start.scale {ws.scale} must lie strictly between "
+                f"learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})")
         expected = observation_size(8, 4)
         if self.learner.obs_dim != expected or self.learner.act_dim != 8:
             raise ValueError(

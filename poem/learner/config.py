@@ -52,6 +52,22 @@ class LearnerConfig:
     the environment (measured: scale ≈ 190 after 300k steps of sumo at entropy cost 1e-2, i.e.
     bang-bang random actions and an ant that throws itself off the platform)."""
 
+    actor_delay: int = 0
+    """Updates of each agent during which only its critic learns: the actor, its Adam moments
+    and its target stay as they are. For warm-started actors (:mod:`poem.learner.cloning`):
+    their untrained critic's gradient would otherwise undo the cloned behaviour. 0: none."""
+
+    anchor_weight: float = 0.0
+    """Weight β of the behaviour anchor: the actor loss adds β·mean_o ‖μ(o) − μ_anchor(o)‖²/A,
+    the mean squared distance of the policy mean from a frozen *anchor* actor's (the actor as
+    :func:`poem.learner.cloning.clone_actors` left it) at the replayed states. Keeps a
+    warm-started agent near the demonstrated behaviour while its critic is still poor
+    (kickstarting, Schmitt et al. 2018, with the cloned actor as teacher). 0: no anchor (the
+    state then holds none)."""
+
+    anchor_decay_updates: int = 0
+    """If > 0, β decays linearly to 0 over this many updates of the agent; 0: constant."""
+
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
     so one update of one agent learns from ``B·k`` transitions)."""
@@ -137,6 +153,9 @@ class LearnerConfig:
         need(self.init_scale > self.min_scale, "init_scale", f"> min_scale={self.min_scale}")
         need(self.max_scale is None or self.max_scale > self.init_scale, "max_scale",
              f"None or > init_scale={self.init_scale}")
+        need(self.actor_delay >= 0, "actor_delay", "an int >= 0")
+        need(self.anchor_weight >= 0.0, "anchor_weight", ">= 0")
+        need(self.anchor_decay_updates >= 0, "anchor_decay_updates", "an int >= 0")
         need(self.batch_size >= 1, "batch_size", "an int >= 1")
         need(self.sequence_length >= 1, "sequence_length", "an int >= 1")
         need(self.num_value_samples >= 1, "num_value_samples", "an int >= 1")

@@ -138,6 +138,7 @@ class ActorAux(NamedTuple):
     q: jnp.ndarray  # mean Q(o, a(ε))
     entropy: jnp.ndarray  # mean analytic entropy (nats)
     scale: jnp.ndarray  # mean policy standard deviation
+    anchor: jnp.ndarray  # mean squared distance of the mean from the anchor's (0 without one)
 
 
 def actor_loss(
@@ -149,14 +150,19 @@ def actor_loss(
     key: jax.Array,
     *,
     entropy_cost: jnp.ndarray | float,
+    anchor_params: Params | None = None,
+    anchor_weight: jnp.ndarray | float = 0.0,
 ) -> tuple[jnp.ndarray, ActorAux]:
-    """SVG(0) loss ``−mean_o [Q(o, mean + scale·ε) + α·H[π(·|o)]]`` over states with ``mask``.
+    """SVG(0) loss ``−mean_o [Q(o, mean + scale·ε) + α·H[π(·|o)]]`` over states with ``mask``,
+    plus ``β·mean_o ‖mean(o) − mean_anchor(o)‖²/A`` if ``anchor_params`` are given.
 
     Args:
       obs: f32[..., D] normalised observations; mask: bool[...] which states count.
       key: PRNG key for ε (one sample per state).
       entropy_cost: α ≥ 0.
-    Gradients flow into ``actor_params`` only (the critic parameters are held fixed).
+      anchor_params: a frozen actor whose means the policy's are pulled towards, or None.
+      anchor_weight: β ≥ 0.
+    Gradients flow into ``actor_params`` only (critic and anchor parameters are held fixed).
     """
     mean, scale = networks.actor(actor_params, obs)
     eps = jax.random.normal(key, mean.shape, mean.dtype)
@@ -164,9 +170,16 @@ def actor_loss(
     q = networks.critic(jax.lax.stop_gradient(critic_params), obs, action)
     entropy = gaussian_entropy(scale)
     loss = -masked_mean(q + entropy_cost * entropy, mask)
+    if anchor_params is None:
+        anchor = jnp.zeros((), mean.dtype)
+    else:
+        anchor_mean, _ = networks.actor(jax.lax.stop_gradient(anchor_params), obs)
+        anchor = masked_mean(jnp.mean(jnp.square(mean - anchor_mean), axis=-1), mask)
+        loss = loss + anchor_weight * anchor
     aux = ActorAux(
         q=masked_mean(q, mask),
         entropy=masked_mean(entropy, mask),
         scale=masked_mean(jnp.mean(scale, axis=-1), mask),
+        anchor=anchor,
     )
     return loss, aux

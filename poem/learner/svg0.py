@@ -68,6 +68,7 @@ from poem.learner.types import Batch, Sequences
         "steps",
         "rng",
         "hparams",
+        "anchor_params",
     ],
     meta_fields=["config"],
 )
@@ -84,6 +85,9 @@ class LearnerState:
       rng: u32[P, 2] each agent's PRNG key.
       hparams: :class:`HParams` last used (saved with checkpoints; ``update`` can override).
       config: the static :class:`LearnerConfig` (pytree metadata, not a leaf).
+      anchor_params: the frozen anchor actors if ``config.anchor_weight > 0`` (see
+        ``LearnerConfig.anchor_weight``; initially the actors themselves), else None (no
+        leaves: configs without an anchor keep the checkpoint layout they always had).
     """
 
     actor_params: Params
@@ -97,6 +101,7 @@ class LearnerState:
     rng: jnp.ndarray
     hparams: HParams
     config: LearnerConfig
+    anchor_params: Params | None = None
 
     @property
     def num_agents(self) -> int:
@@ -136,6 +141,7 @@ class Metrics(NamedTuple):
     critic_grad_norm: jnp.ndarray  # global norm before clipping
     actor_grad_norm: jnp.ndarray  # global norm before clipping
     nonfinite: jnp.ndarray  # 1.0 if a non-finite loss/gradient made this agent skip the step
+    anchor_distance: jnp.ndarray  # mean ‖μ − μ_anchor‖²/A (0 without an anchor)
 
 
 # --------------------------------------------------------------------------------------------
@@ -176,6 +182,7 @@ def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams
             normalizer=init_normalizer(config.obs_dim),
             steps=jnp.zeros((), jnp.int32),
             rng=k_rng,
+            anchor_params=actor if config.anchor_weight > 0 else None,
         )
 
     fields = jax.vmap(one)(jax.random.split(key, num_agents))
@@ -225,6 +232,15 @@ def _clip_by_global_norm(grads: Params, max_norm: float) -> tuple[Params, jnp.nd
     return jax.tree.map(lambda g: g * factor, grads), norm
 
 
+def anchor_weight_at(config: LearnerConfig, steps: jnp.ndarray) -> jnp.ndarray:
+    """β after ``steps`` updates: ``anchor_weight``, decayed linearly to 0 over
+    ``anchor_decay_updates`` if that is > 0 (see :class:`LearnerConfig`)."""
+    weight = jnp.float32(config.anchor_weight)
+    if config.anchor_decay_updates:
+        weight = weight * jnp.clip(1.0 - steps / config.anchor_decay_updates, 0.0, 1.0)
+    return weight
+
+
 def _agent_update(
     state: LearnerState, seq: Sequences, ready: jnp.ndarray
 ) -> tuple[LearnerState, Metrics]:
@@ -269,6 +285,8 @@ def _agent_update(
         state.critic_params
     )
 
+    anchor_weight = anchor_weight_at(config, state.steps)
+
     def actor_objective(actor_params):
         return losses.actor_loss(
             nets,
@@ -278,6 +296,8 @@ def _agent_update(
             step_mask,
             key_actor,
             entropy_cost=hp.entropy_cost,
+            anchor_params=state.anchor_params,
+            anchor_weight=anchor_weight,
         )
 
     (actor_loss, actor_aux), actor_grads = jax.value_and_grad(actor_objective, has_aux=True)(
@@ -290,6 +310,11 @@ def _agent_update(
     actor_dir, actor_opt_state = adam.update(actor_grads, state.actor_opt_state)
     critic_params = jax.tree.map(lambda p, u: p - hp.critic_lr * u, state.critic_params, critic_dir)
     actor_params = jax.tree.map(lambda p, u: p - hp.actor_lr * u, state.actor_params, actor_dir)
+    if config.actor_delay:  # the critic learns alone for the first actor_delay updates
+        actor_on = state.steps >= config.actor_delay
+        actor_params, actor_opt_state = jax.tree.map(
+            lambda new, old: jnp.where(actor_on, new, old),
+            (actor_params, actor_opt_state), (state.actor_params, state.actor_opt_state))
 
     steps = state.steps + 1
     sync = (steps % jnp.maximum(hp.target_update_period, 1)) == 0
@@ -335,6 +360,7 @@ def _agent_update(
         critic_grad_norm=critic_grad_norm,
         actor_grad_norm=actor_grad_norm,
         nonfinite=(~finite).astype(jnp.float32),
+        anchor_distance=actor_aux.anchor,
     )
     metrics = jax.tree.map(lambda m: jnp.where(ready, m.astype(jnp.float32), nan), metrics)
     return new_state, metrics

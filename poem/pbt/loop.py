@@ -51,10 +51,10 @@ from poem import configtools, experiment
 from poem.experiment import ExperimentConfig
 from poem.genotype import ant_genotype, body_id
 from poem.learner import checkpoint as learner_ckpt
-from poem.learner import svg0
+from poem.learner import cloning, svg0
 from poem.learner.config import HParams
 from poem.learner.replay import PopulationReplay
-from poem.pbt import elo
+from poem.pbt import elo, warmstart
 from poem.pbt.curriculum import Curriculum
 from poem.pbt.evolution import evolve, network_copies
 from poem.pbt.matchmaking import sample_matches
@@ -140,10 +140,12 @@ class Trainer:
         self.max_frames = max_frames
         lc = config.league
         self.executor = executor or make_executor(config, address=address)
-        seeds = np.random.SeedSequence(config.run.seed).spawn(len(STREAMS) + 1)
+        # children 0..len(STREAMS)-1: the numpy streams; then the JAX key; then the warm start
+        seeds = np.random.SeedSequence(config.run.seed).spawn(len(STREAMS) + 2)
         self.rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, seeds,
                                                                         strict=False)}
-        jax_seed = int(seeds[-1].generate_state(1)[0])
+        self._warm_seed = seeds[len(STREAMS) + 1]
+        jax_seed = int(seeds[len(STREAMS)].generate_state(1)[0])
         key_init, self.key_act = jax.random.split(jax.random.key(jax_seed))
         hp = {n: float(getattr(config.hparams, n)) for n in HPARAM_NAMES}
         self.population = init_population(lc.n_body_fixed, lc.n_body_improving, hp,
@@ -166,6 +168,7 @@ class Trainer:
         self._slot_agents = np.full((self.executor.n_matches, 2), -1, dtype=np.int64)
         self._slot_scripted = np.full(self.executor.n_matches, -1, dtype=np.int64)
         self._slot_bodies: list[tuple[str, str]] = [("", "")] * self.executor.n_matches
+        self._warm_started = False
 
     # ------------------------------------------------------------------ setup / resume
     @classmethod
@@ -287,6 +290,38 @@ class Trainer:
         for s, (ga, gb) in zip(slots, genos, strict=True):
             self._slot_bodies[int(s)] = (body_id(ga), body_id(gb))
 
+    def warm_start(self) -> None:
+        """Clone the scripted teacher into every agent's actor (``league.warm_start``; see
+        :mod:`poem.pbt.warmstart`). :meth:`run` calls it before the first match of a new run;
+        call it earlier to evaluate the cloned agents first. Runs at most once."""
+        ws = self.config.league.warm_start
+        if not ws.enabled:
+            raise ValueError("warm_start: league.warm_start.teacher is 'off'")
+        if self._warm_started or self.counters.total_frames:
+            raise RuntimeError("warm_start: this run has already warm-started or trained")
+        t0 = time.perf_counter()
+        rng = np.random.default_rng(self._warm_seed)
+        genos = self.population.genotypes()
+        demo = warmstart.demonstrations(self.config.sumo, genos, ws, rng)
+        key = jax.random.key(int(rng.integers(0, 2**31 - 1)))
+        self.learner, mse = cloning.clone_actors(
+            self.learner, np.arange(len(genos)), demo.obs, demo.actions, key,
+            updates=ws.updates, batch_size=ws.batch_size, learning_rate=ws.learning_rate,
+            scale=ws.scale)
+        wins, draws, losses = demo.outcomes.sum(axis=0)
+        n = max(int(demo.outcomes.sum()), 1)
+        seconds = time.perf_counter() - t0
+        self.timings["warm_start"] = seconds
+        self._warm_started = True
+        self.league.log_metrics(0, {
+            "warm_start/demonstration_steps": float(demo.obs.shape[0] * demo.obs.shape[1]),
+            "warm_start/teacher_win": wins / n, "warm_start/teacher_draw": draws / n,
+            "warm_start/teacher_loss": losses / n, "warm_start/clone_mse": float(mse.mean()),
+            "warm_start/seconds": seconds}, wall_time=self._wall_offset)
+        self._say(f"[poem] warm start: {ws.teacher} demonstrations, {demo.obs.shape[1]:,} "
+                  f"steps per agent against {ws.opponent} (teacher won {wins}/{n}); cloned "
+                  f"{len(genos)} actors, MSE {float(mse.mean()):.4f}, in {seconds:.0f} s")
+
     def run(self, callback: Callable[[Trainer], None] | None = None,
             callback_every: int | None = None) -> Summary:
         """Train until the budget; ``callback(self)`` runs every ``callback_every`` total frames
@@ -304,6 +339,8 @@ class Trainer:
         self._t_start = time.time()
         t_last_progress = time.perf_counter()
         frames_at_start = c.total_frames
+        if c.total_frames == 0 and cfg.league.warm_start.enabled and not self._warm_started:
+            self.warm_start()
         if c.total_frames == 0:
             self.league.log_agents(self.population, 0)
             self.league.log_ratings(0, self.population.ids(), self.population.ratings())
@@ -465,7 +502,8 @@ class Trainer:
         for metrics, ready in self._learner_metrics:
             m = jax.device_get(metrics)
             ready = np.asarray(ready)
-            for name in ("critic_loss", "actor_loss", "entropy", "q_mean", "policy_scale"):
+            for name in ("critic_loss", "actor_loss", "entropy", "q_mean", "policy_scale",
+                         "anchor_distance"):
                 if hasattr(m, name):
                     vals = np.asarray(getattr(m, name))[ready]
                     if vals.size:
