@@ -179,6 +179,18 @@ class ExperimentConfig:
                     f"league.curriculum.start_distance ends at {cur.start_distance[1]}, but the "
                     f"game starts at sumo.arena.start_distance = {arena.start_distance}: the "
                     "final value must be the game's")
+            if cur.platform_half_size is not None:
+                sizes = cur.platform_half_size
+                if sizes[1] != arena.half_size or sizes[0] > arena.half_size:
+                    raise ValueError(
+                        f"league.curriculum.platform_half_size {list(sizes)} must end at the "
+                        f"game's sumo.arena.half_size = {arena.half_size} and not exceed it")
+                for d, h in zip(cur.start_distance, sizes, strict=True):
+                    if not d < 2 * (h - arena.out_margin):
+                        raise ValueError(
+                            f"league.curriculum: start distance {d} does not fit a platform of "
+                            f"half size {h} (must be < {2 * (h - arena.out_margin)}, "
+                            f"out_margin {arena.out_margin})")
         ws, lrn = self.league.warm_start, self.learner
         hi = math.inf if lrn.max_scale is None else lrn.max_scale
         if ws.enabled and not lrn.min_scale < ws.scale < hi:

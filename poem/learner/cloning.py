@@ -5,8 +5,8 @@ regression (mean squared error on the tanh-bounded mean, optax Adam on random mi
 in the same loss, their log-scale to a chosen exploration scale, so that a warm-started agent
 explores around the demonstrated behaviour with a known noise level. It also sets those agents'
 observation statistics to the demonstrations' (the actor was fitted on observations normalised
-by them), copies the fitted actor into the target actor (and into the anchor actor, if the
-learner has one: ``LearnerConfig.anchor_weight``) and clears the actor's Adam moments.
+by them), copies the fitted actor into the target actor (and, with these statistics, into the
+anchor, if the learner has one: ``LearnerConfig.anchor_weight``) and clears the actor's Adam moments.
 The critics are untouched: ``LearnerConfig.actor_delay`` lets them learn the cloned policy's
 values before the actor follows their gradient.
 
@@ -134,5 +134,7 @@ def clone_actors(state: LearnerState, agents: np.ndarray, obs: np.ndarray, actio
         normalizer=jax.tree.map(put, state.normalizer, normalizer),
         anchor_params=(None if state.anchor_params is None
                        else jax.tree.map(put, state.anchor_params, fitted)),
+        anchor_normalizer=(None if state.anchor_normalizer is None
+                           else jax.tree.map(put, state.anchor_normalizer, normalizer)),
     )
     return new, np.asarray(mse)

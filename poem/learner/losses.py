@@ -152,6 +152,7 @@ def actor_loss(
     entropy_cost: jnp.ndarray | float,
     anchor_params: Params | None = None,
     anchor_weight: jnp.ndarray | float = 0.0,
+    anchor_obs: jnp.ndarray | None = None,
 ) -> tuple[jnp.ndarray, ActorAux]:
     """SVG(0) loss ``−mean_o [Q(o, mean + scale·ε) + α·H[π(·|o)]]`` over states with ``mask``,
     plus ``β·mean_o ‖mean(o) − mean_anchor(o)‖²/A`` if ``anchor_params`` are given.
@@ -162,6 +163,8 @@ def actor_loss(
       entropy_cost: α ≥ 0.
       anchor_params: a frozen actor whose means the policy's are pulled towards, or None.
       anchor_weight: β ≥ 0.
+      anchor_obs: the same states as the anchor sees them (normalised with its own
+        statistics); None: ``obs``.
     Gradients flow into ``actor_params`` only (critic and anchor parameters are held fixed).
     """
     mean, scale = networks.actor(actor_params, obs)
@@ -173,7 +176,8 @@ def actor_loss(
     if anchor_params is None:
         anchor = jnp.zeros((), mean.dtype)
     else:
-        anchor_mean, _ = networks.actor(jax.lax.stop_gradient(anchor_params), obs)
+        anchor_mean, _ = networks.actor(jax.lax.stop_gradient(anchor_params),
+                                        obs if anchor_obs is None else anchor_obs)
         anchor = masked_mean(jnp.mean(jnp.square(mean - anchor_mean), axis=-1), mask)
         loss = loss + anchor_weight * anchor
     aux = ActorAux(

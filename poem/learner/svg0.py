@@ -69,6 +69,7 @@ from poem.learner.types import Batch, Sequences
         "rng",
         "hparams",
         "anchor_params",
+        "anchor_normalizer",
     ],
     meta_fields=["config"],
 )
@@ -85,9 +86,12 @@ class LearnerState:
       rng: u32[P, 2] each agent's PRNG key.
       hparams: :class:`HParams` last used (saved with checkpoints; ``update`` can override).
       config: the static :class:`LearnerConfig` (pytree metadata, not a leaf).
-      anchor_params: the frozen anchor actors if ``config.anchor_weight > 0`` (see
+      anchor_params, anchor_normalizer: the frozen anchor actors and the observation statistics
+        they normalise with, if ``config.anchor_weight > 0`` (see
         ``LearnerConfig.anchor_weight``; initially the actors themselves), else None (no
-        leaves: configs without an anchor keep the checkpoint layout they always had).
+        leaves: configs without an anchor keep the checkpoint layout they always had). The
+        anchor keeps its own statistics so that its behaviour, a function of the raw
+        observation, does not drift as the agent's statistics follow new experience.
     """
 
     actor_params: Params
@@ -102,6 +106,7 @@ class LearnerState:
     hparams: HParams
     config: LearnerConfig
     anchor_params: Params | None = None
+    anchor_normalizer: NormalizerState | None = None
 
     @property
     def num_agents(self) -> int:
@@ -183,6 +188,8 @@ def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams
             steps=jnp.zeros((), jnp.int32),
             rng=k_rng,
             anchor_params=actor if config.anchor_weight > 0 else None,
+            anchor_normalizer=init_normalizer(config.obs_dim) if config.anchor_weight > 0
+            else None,
         )
 
     fields = jax.vmap(one)(jax.random.split(key, num_agents))
@@ -251,7 +258,7 @@ def _agent_update(
     adam = _adam(config)
     rng, key_value, key_actor = jax.random.split(state.rng, 3)
 
-    obs = seq.obs.astype(jnp.float32)
+    obs = raw_obs = seq.obs.astype(jnp.float32)
     if config.normalize_observations:
         obs = normalize(state.normalizer, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
     seq = Sequences(
@@ -286,6 +293,10 @@ def _agent_update(
     )
 
     anchor_weight = anchor_weight_at(config, state.steps)
+    anchor_obs = None
+    if state.anchor_normalizer is not None and config.normalize_observations:
+        anchor_obs = normalize(state.anchor_normalizer, raw_obs[:, :num_steps],
+                               clip=config.obs_clip, std_floor=config.obs_std_floor)
 
     def actor_objective(actor_params):
         return losses.actor_loss(
@@ -298,6 +309,7 @@ def _agent_update(
             entropy_cost=hp.entropy_cost,
             anchor_params=state.anchor_params,
             anchor_weight=anchor_weight,
+            anchor_obs=anchor_obs,
         )
 
     (actor_loss, actor_aux), actor_grads = jax.value_and_grad(actor_objective, has_aux=True)(

@@ -72,8 +72,11 @@ class CurriculumConfig:
     opponent_strength: tuple[float, float] = (1.0, 1.0)
     """(easy, final) strength in [0, 1] of scripted opponents."""
     platform_half_size: tuple[float, float] | None = None
-    """(easy, final) platform half size: not implemented (raises NotImplementedError); the
-    platform is compiled into every match model, so it is fixed by ``sumo.arena.half_size``."""
+    """(easy, final) platform half size, metres, or None for the arena's throughout; the final
+    one must be the game's (``sumo.arena.half_size``) and neither may exceed it. A smaller
+    platform is a rule (see :meth:`poem.sim.batch.MatchBatch.reset`): a torso is out once its
+    centre passes ``half_size − out_margin`` and the observed corners move in; the compiled
+    platform, and what videos show, keep the arena's size."""
     frames_to_final: int = 1_000_000
     """Mode "frames": the agent's frames at which progress reaches 1."""
     win_rate: float = 0.6
@@ -87,11 +90,14 @@ class CurriculumConfig:
         if self.mode not in CURRICULUM_MODES:
             raise ValueError(f"league.curriculum.mode must be one of {CURRICULUM_MODES}, "
                              f"got {self.mode!r}")
+        names = ["start_distance", "opponent_strength"]
         if self.platform_half_size is not None:
-            raise NotImplementedError(
-                "league.curriculum.platform_half_size: a platform-size curriculum is not "
-                "implemented (the platform is compiled into every match model); leave it None")
-        for name in ("start_distance", "opponent_strength"):
+            object.__setattr__(self, "platform_half_size", tuple(self.platform_half_size))
+            names.append("platform_half_size")
+            if min(self.platform_half_size) <= 0:
+                raise ValueError("league.curriculum.platform_half_size must be > 0, "
+                                 f"got {self.platform_half_size!r}")
+        for name in names:
             v = getattr(self, name)
             if len(v) != 2 or not all(math.isfinite(x) for x in v):
                 raise ValueError(f"league.curriculum.{name} must be two finite numbers "
@@ -157,6 +163,12 @@ class Curriculum:
 
     def opponent_strength(self, agents: np.ndarray) -> np.ndarray:
         return self._lerp(self.config.opponent_strength, self.match_progress(agents))
+
+    def platform_half_size(self, agents: np.ndarray) -> np.ndarray | None:
+        """Per-match platform half sizes, or None if the curriculum leaves the platform be."""
+        if self.config.platform_half_size is None:
+            return None
+        return self._lerp(self.config.platform_half_size, self.match_progress(agents))
 
     def state_dict(self) -> dict[str, Any]:
         return {"progress": self.progress.tolist(), "wins": self.wins.tolist(),

@@ -282,6 +282,7 @@ class Trainer:
         weights[pairs < 0] = 0.0  # scripted sides are not learners
         options = StartOptions(
             start_distance=self.curriculum.start_distance(pairs) if on else None,
+            platform_half_size=self.curriculum.platform_half_size(pairs) if on else None,
             weights=weights, scripted=scripted,
             strength=self.curriculum.opponent_strength(pairs) if on else None)
         self.executor.start(slots, pairs, genos, seeds, options)

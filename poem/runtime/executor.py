@@ -67,6 +67,8 @@ class StartOptions(NamedTuple):
     side b (whose agent id is then −1), or −1 for none."""
     strength: np.ndarray | None = None
     """f64[K]: strength of the scripted opponents (curricula); None: 1."""
+    platform_half_size: np.ndarray | None = None
+    """f64[K]: platform half size, at most the arena's (curricula); None: the arena's."""
 
     def select(self, index: np.ndarray) -> StartOptions:
         return StartOptions(*(None if x is None else np.asarray(x)[index] for x in self))
@@ -125,7 +127,8 @@ class SerialExecutor:
             raise ValueError("start: side a must be an agent; side b is an agent (id >= 0) "
                              "exactly when it is not scripted")
         obs = self.batch.reset(slots, [g[0] for g in genotypes], [g[1] for g in genotypes], seeds,
-                               start_distance=opt.start_distance, weights=opt.weights)
+                               start_distance=opt.start_distance, weights=opt.weights,
+                               platform_half_size=opt.platform_half_size)
         self.obs[slots] = obs
         self.agents[slots] = agents
         self.returns[slots] = 0.0

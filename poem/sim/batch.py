@@ -71,6 +71,8 @@ class MatchBatch:
         self.n_unstable = 0
         self.weights: np.ndarray | None = None
         """Optional (N, 2, T) shaping weights overriding the config's (annealing schedules)."""
+        self.half_size: np.ndarray | None = None
+        """Optional (N,) platform half sizes overriding the arena's (a platform curriculum)."""
         self._status: rules.Status | None = None
         self.n_joints = self.layout.n_joints
         self.obs_size = rules.observation_size(self.layout.n_joints, self.layout.n_tips)
@@ -101,19 +103,23 @@ class MatchBatch:
 
     def observe(self) -> np.ndarray:
         return rules.observe(self.frame(), self.layout, self.config.arena, self.steps,
-                             self.config.max_steps)
+                             self.config.max_steps, self.half_size)
 
     # ------------------------------------------------------------------ reset
     def reset(self, slots: Sequence[int] | np.ndarray, genotypes_a: Sequence[Genotype],
               genotypes_b: Sequence[Genotype], seeds: Sequence[int] | np.ndarray, *,
               start_distance: Sequence[float] | np.ndarray | None = None,
-              weights: np.ndarray | None = None) -> np.ndarray:
+              weights: np.ndarray | None = None,
+              platform_half_size: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
         """Start new matches in ``slots`` with the given bodies and episode seeds.
 
-        ``start_distance`` (K,) overrides the arena's start distance per match and ``weights``
-        (K, 2, T) the config's shaping weights per match and side (curricula and annealing;
-        they hold until the slot is reset again). Returns the first observations of those
-        slots, (len(slots), 2, D).
+        ``start_distance`` (K,) overrides the arena's start distance per match, ``weights``
+        (K, 2, T) the config's shaping weights per match and side and ``platform_half_size``
+        (K,) the platform's half size, at most the arena's (curricula and annealing; they hold
+        until the slot is reset again). A smaller platform is a rule, not geometry: the
+        compiled platform keeps the arena's size, a torso is out once its centre passes the
+        smaller platform's limit, and the observed corners are the smaller platform's.
+        Returns the first observations of those slots, (len(slots), 2, D).
         """
         slots = np.asarray(slots, dtype=np.int64)
         if not (len(slots) == len(genotypes_a) == len(genotypes_b) == len(seeds)):
@@ -124,12 +130,26 @@ class MatchBatch:
             return np.zeros((0, 2, self.obs_size), np.float32)
         if slots.min() < 0 or slots.max() >= self.n or len(set(slots.tolist())) != len(slots):
             raise ValueError(f"reset: slots must be distinct and in [0, {self.n}), got {slots}")
+        arena = self.config.arena
+        sizes = None
+        if platform_half_size is not None:
+            sizes = np.asarray(platform_half_size, dtype=np.float64).reshape(len(slots))
+            if not np.all((sizes > arena.out_margin) & (sizes <= arena.half_size)):
+                raise ValueError(f"reset: platform_half_size {sizes.tolist()} must lie in "
+                                 f"({arena.out_margin}, {arena.half_size}] (the arena's "
+                                 "out_margin and half_size)")
         starts = []
         dist = [None] * len(slots) if start_distance is None else [
             float(d) for d in np.asarray(start_distance, dtype=np.float64).reshape(len(slots))]
-        for seed, d in zip(seeds, dist, strict=True):
-            starts.append(rules.sample_start(np.random.default_rng(int(seed)),
-                                             self.config.arena, self.n_joints, d))
+        for i, (seed, d) in enumerate(zip(seeds, dist, strict=True)):
+            if sizes is not None:
+                limit = sizes[i] - arena.out_margin
+                if not (d if d is not None else arena.start_distance) < 2 * limit:
+                    raise ValueError(f"reset: start distance {d or arena.start_distance} does "
+                                     f"not fit a platform of half size {sizes[i]} (must be "
+                                     f"< {2 * limit})")
+            starts.append(rules.sample_start(np.random.default_rng(int(seed)), arena,
+                                             self.n_joints, d))
         if weights is not None:
             weights = np.asarray(weights, dtype=np.float64)
             if weights.shape != (len(slots), 2, len(SHAPING_TERMS)):
@@ -152,6 +172,12 @@ class MatchBatch:
             self.weights[slots] = weights
         elif self.weights is not None:
             self.weights[slots] = self.config.rewards.base_weights()
+        if sizes is not None:
+            if self.half_size is None:
+                self.half_size = np.full(self.n, arena.half_size)
+            self.half_size[slots] = sizes
+        elif self.half_size is not None:
+            self.half_size[slots] = arena.half_size
         self.batch.set_models(self.models)
         ids = slots.astype(np.int32)
         self.batch.reset(ids=ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
@@ -162,14 +188,14 @@ class MatchBatch:
         self.steps[slots] = 0
         self.active[slots] = True
         if self._status is None:
-            self._status = rules.status(self.frame(), self.layout, self.config)
+            self._status = rules.status(self.frame(), self.layout, self.config, self.half_size)
         # status and observations of the reset slots only (resets happen nearly every step)
         sub = self._frame_rows(slots)
-        for whole, part in zip(self._status, rules.status(sub, self.layout, self.config),
+        for whole, part in zip(self._status, rules.status(sub, self.layout, self.config, sizes),
                                strict=True):
             whole[slots] = part
-        return rules.observe(sub, self.layout, self.config.arena, self.steps[slots],
-                             self.config.max_steps)
+        return rules.observe(sub, self.layout, arena, self.steps[slots],
+                             self.config.max_steps, sizes)
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> rules.StepResult:
@@ -205,7 +231,7 @@ class MatchBatch:
         unstable = self.active & (failed | rules.frame_unstable(frame, self.config.velocity_limit))
         frame = _sanitize(frame, unstable)
         st, res = rules.judge(self._status, frame, self.layout, self.config, self.steps, actions,
-                              unstable, self.weights)
+                              unstable, self.weights, self.half_size)
         self._status = st
         inactive = ~self.active
         if inactive.any():

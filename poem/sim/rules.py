@@ -215,8 +215,11 @@ def _corners(arena: ArenaConfig) -> np.ndarray:
 
 
 def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.ndarray,
-            max_steps: int) -> np.ndarray:
+            max_steps: int, half_size: np.ndarray | None = None) -> np.ndarray:
     """Observations (N, 2, D) of both sides; ``steps`` (N,) control steps taken so far.
+
+    ``half_size`` (N,) is each match's platform half size if a curriculum shrinks it
+    (:func:`platform_scale`); the observed corners are then those of that platform.
 
     Every point (own and opponent end effectors and joints, the platform corners, the opponent's
     torso) and vector (own velocity, velocity relative to the opponent, the opponent's up axis)
@@ -234,7 +237,10 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
     hq = frame.qpos[:, layout.hinge_qpos]
     hv = frame.qvel[:, layout.hinge_qvel]
     qacc = np.clip(frame.qacc[:, layout.hinge_qvel] * QACC_SCALE, -10.0, 10.0)
-    corners = np.broadcast_to(_corners(arena), (n, 2, 4, 3))
+    corners = _corners(arena)
+    if half_size is not None:
+        corners = corners * platform_scale(arena, half_size)[:, None, None, :]
+    corners = np.broadcast_to(corners, (n, 2, 4, 3))
     pts = np.concatenate([tips, anchors, corners, p[:, sw, None], tips[:, sw], anchors[:, sw]],
                          axis=2) - p[:, :, None, :]
     vecs = np.stack([lin, lin[:, sw] - lin, rot[:, sw][..., 2]], axis=2)
@@ -267,14 +273,26 @@ class Status(NamedTuple):
     up: np.ndarray  # (N, 2) z component of the torso's up axis (1 upright, < 0 upside down)
 
 
-def status(frame: Frame, layout: MatchLayout, config: SumoConfig) -> Status:
+def platform_scale(arena: ArenaConfig, half_size: np.ndarray) -> np.ndarray:
+    """(N, 3) factors taking the arena's corners to those of platforms of ``half_size`` (N,)."""
+    r = np.asarray(half_size, dtype=np.float64) / arena.half_size
+    return np.stack([r, r, np.ones_like(r)], axis=-1)
+
+
+def status(frame: Frame, layout: MatchLayout, config: SumoConfig,
+           half_size: np.ndarray | None = None) -> Status:
     """Status of both sides; the torso poses come from ``qpos`` (:meth:`Frame.torso_pose`), so
-    they are current whatever stage MuJoCo's derived fields are at."""
+    they are current whatever stage MuJoCo's derived fields are at.
+
+    ``half_size`` (N,): each match's platform half size (a platform-size curriculum); a torso is
+    then out when its centre is farther than ``half_size − out_margin`` from the centre. None:
+    the arena's."""
     pos = frame.qpos[:, _torso_qpos_ids(layout)[0]]  # (N, 2, 3)
     up_z = Frame.torso_up_z(frame.qpos, layout)
     ar = config.arena
     centre = centre_distance(pos[..., :2], ar)
-    out = (centre > ar.limit) | (pos[..., 2] < ar.height)
+    limit = ar.limit if half_size is None else (np.asarray(half_size) - ar.out_margin)[:, None]
+    out = (centre > limit) | (pos[..., 2] < ar.height)
     vel = np.stack([frame.qvel[:, a : a + 2] for a in layout.free_qvel], axis=1)
     return Status(out, up_z < config.tip_cos, pos[..., :2], vel, up_z)
 
@@ -368,9 +386,11 @@ class StepResult(NamedTuple):
 
 def judge(prev: Status, frame: Frame, layout: MatchLayout, config: SumoConfig,
           steps: np.ndarray, actions: np.ndarray, unstable: np.ndarray,
-          weights: np.ndarray | None = None) -> tuple[Status, StepResult]:
-    """Apply the rules after a control step: status, outcome, rewards and observations."""
-    st = status(frame, layout, config)
+          weights: np.ndarray | None = None, half_size: np.ndarray | None = None
+          ) -> tuple[Status, StepResult]:
+    """Apply the rules after a control step: status, outcome, rewards and observations
+    (``half_size`` (N,): per-match platform half sizes, see :func:`status`)."""
+    st = status(frame, layout, config, half_size)
     res, why = outcome(st, steps, config.max_steps, unstable)
     total, terms = rewards(prev, st, actions, res, config.rewards, config.physics.control_dt,
                            config.arena, weights)
@@ -379,7 +399,7 @@ def judge(prev: Status, frame: Frame, layout: MatchLayout, config: SumoConfig,
         total[unstable] = 0.0
         for t in terms.values():
             t[unstable] = 0.0
-    obs = observe(frame, layout, config.arena, steps, config.max_steps)
+    obs = observe(frame, layout, config.arena, steps, config.max_steps, half_size)
     obs[unstable] = 0.0
     truncated = why == TIMEOUT
     terminated = (res != ONGOING) & ~truncated

@@ -146,12 +146,19 @@ def test_the_anchor_is_the_cloned_actor_and_holds_the_policy_near_it(tmp_path):
         cloned = state.actor_params
         if weight:
             assert leaves_equal(state.anchor_params, cloned)
+            assert leaves_equal(state.anchor_normalizer, state.normalizer)
+            anchor_stats = state.anchor_normalizer
         rng = np.random.default_rng(0)
+        # new experience moves the agent's statistics, not the anchor's
+        state = learner.update_normalizer(state, np.zeros(64, np.int64),
+                                          rng.normal(size=(64, 4)).astype(np.float32) - 3.0)
         for _ in range(30):
             state, metrics = learner.update(state, random_batch(rng, config, 2),
                                             toy_hparams(2))
         if weight:
             assert leaves_equal(state.anchor_params, cloned)  # frozen
+            assert leaves_equal(state.anchor_normalizer, anchor_stats)
+            assert not np.allclose(state.normalizer.mean[0], anchor_stats.mean[0])
             assert np.all(np.asarray(metrics.anchor_distance) >= 0)
             path = learner.save(state, tmp_path / "anchor.npz")
             assert leaves_equal(learner.load(path).anchor_params, cloned)

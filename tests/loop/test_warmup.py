@@ -147,9 +147,59 @@ def test_bad_warmup_and_curriculum_configs_are_named(make, word):
         make()
 
 
-def test_platform_size_curriculum_is_not_implemented():
-    with pytest.raises(NotImplementedError, match="platform"):
-        CurriculumConfig(platform_half_size=(3.0, 2.3))
+def test_platform_curriculum_moves_the_out_line_and_the_observed_corners():
+    import dataclasses
+
+    from poem.sim.batch import MatchBatch
+
+    cfg = SumoConfig()
+    g = ant_genotype()
+    mb = MatchBatch(2, cfg)
+    obs = mb.reset([0, 1], [g, g], [g, g], [3, 3], platform_half_size=[1.3, 2.3])
+    # observed corners: those of a 1.3 m platform in slot 0, of the game's in slot 1
+    small = dataclasses.replace(cfg.arena, half_size=1.3, start_distance=1.0)
+    corners = dict(rules.observation_layout(8, 4))["own/corners"]
+    frame = mb.frame()
+    want_small = rules.observe(frame, mb.layout, small, mb.steps, cfg.max_steps)[0]
+    want_game = rules.observe(frame, mb.layout, cfg.arena, mb.steps, cfg.max_steps)[1]
+    assert np.allclose(obs[0][:, corners], want_small[:, corners], atol=1e-6)
+    assert np.allclose(obs[1][:, corners], want_game[:, corners], atol=1e-6)
+    assert not np.allclose(obs[0][:, corners], obs[1][:, corners], atol=1e-3)
+    # a torso 1.2 m from the centre is out of the 1.3 m platform (limit 1.1), in on the game's
+    x = mb.layout.free_qpos[0]
+    mb._qpos[:, x : x + 2] = [1.2, 0.0]
+    res = mb.step(np.zeros((2, 2, 8)))
+    assert res.outcome.tolist() == [rules.B_WINS, rules.ONGOING]
+    assert res.reason[0] == rules.PUSHED_OFF
+    # the next reset without a size gives the slot the game's platform back
+    mb.reset([0], [g], [g], [4])
+    assert mb.half_size.tolist() == [2.3, 2.3]
+    with pytest.raises(ValueError, match="platform_half_size"):
+        mb.reset([0], [g], [g], [4], platform_half_size=[3.0])
+    with pytest.raises(ValueError, match="does not fit"):
+        mb.reset([0], [g], [g], [4], platform_half_size=[1.0])  # 2.0 m start, limit 0.8
+
+
+def test_platform_curriculum_values_and_validation(tmp_path):
+    cur = Curriculum(CurriculumConfig(mode="frames", platform_half_size=(1.5, 2.3),
+                                      frames_to_final=1000), 2)
+    cur.update_frames(np.array([0, 500]))
+    assert cur.platform_half_size(np.array([[0, 0], [1, 1]])) == pytest.approx([1.5, 1.9])
+    assert Curriculum(CurriculumConfig(mode="frames"), 2).platform_half_size(
+        np.array([[0, 1]])) is None
+    ok = ["league.curriculum.mode=frames", "league.curriculum.start_distance=[1.0, 2.0]",
+          "league.curriculum.frames_to_final=3000"]
+    with pytest.raises(ValueError, match="must end at"):
+        experiment.resolve("smoke", None, ok + ["league.curriculum.platform_half_size=[1.5, 2.0]"])
+    with pytest.raises(ValueError, match="does not fit"):
+        experiment.resolve("smoke", None, ok + ["league.curriculum.platform_half_size=[0.6, 2.3]"])
+    cfg = experiment.resolve("smoke", None, ok + ["league.curriculum.platform_half_size=[1.2, 2.3]"])
+    t = Trainer.create(cfg, tmp_path / "run", quiet=True)
+    t._fill(np.arange(t.executor.n_matches))  # every agent at progress 0: the easy platform
+    assert np.allclose(t.executor.batch.half_size, 1.2)
+    summary = t.run()
+    assert summary.total_frames >= cfg.league.total_frames
+    assert np.all((t.executor.batch.half_size > 1.2) & (t.executor.batch.half_size <= 2.3))
 
 
 def test_vs_scripted_rates_are_shares_and_reproducible():
@@ -252,15 +302,6 @@ def test_presets_carry_the_recipe_annealed_over_the_agent_budget(name, per_agent
         i = SHAPING_TERMS.index(term)
         assert (w0[i], w_mid[i], w_end[i]) == pytest.approx((weight, weight / 2, 0.0))
     assert cfg.sumo.rewards.win == 100.0  # the game itself never changes
-
-
-def test_cli_names_the_unimplemented_platform_curriculum(capsys, tmp_path):
-    from poem.cli import main as poem_main
-
-    assert poem_main(["train", "--preset", "smoke", "--out", str(tmp_path / "r"), "--set",
-                      "league.curriculum.platform_half_size=[2.0, 2.3]"]) == 2
-    assert "platform_half_size" in capsys.readouterr().err
-    assert not (tmp_path / "r").exists()
 
 
 def test_ray_settings_are_config_keys():
