@@ -5,8 +5,9 @@ regression (mean squared error on the tanh-bounded mean, optax Adam on random mi
 in the same loss, their log-scale to a chosen exploration scale, so that a warm-started agent
 explores around the demonstrated behaviour with a known noise level. It also sets those agents'
 observation statistics to the demonstrations' (the actor was fitted on observations normalised
-by them), copies the fitted actor into the target actor (and, with these statistics, into the
-anchor, if the learner has one: ``LearnerConfig.anchor_weight``) and clears the actor's Adam moments.
+by them), copies the fitted actor into the target actor (and, with these statistics, into
+the anchor, if the learner has one: ``LearnerConfig.anchor_weight``) and clears the actor's
+Adam moments.
 The critics are untouched: ``LearnerConfig.actor_delay`` lets them learn the cloned policy's
 values before the actor follows their gradient.
 

@@ -189,11 +189,12 @@ def test_platform_curriculum_values_and_validation(tmp_path):
         np.array([[0, 1]])) is None
     ok = ["league.curriculum.mode=frames", "league.curriculum.start_distance=[1.0, 2.0]",
           "league.curriculum.frames_to_final=3000"]
+    size = "league.curriculum.platform_half_size="
     with pytest.raises(ValueError, match="must end at"):
-        experiment.resolve("smoke", None, ok + ["league.curriculum.platform_half_size=[1.5, 2.0]"])
+        experiment.resolve("smoke", None, ok + [size + "[1.5, 2.0]"])
     with pytest.raises(ValueError, match="does not fit"):
-        experiment.resolve("smoke", None, ok + ["league.curriculum.platform_half_size=[0.6, 2.3]"])
-    cfg = experiment.resolve("smoke", None, ok + ["league.curriculum.platform_half_size=[1.2, 2.3]"])
+        experiment.resolve("smoke", None, ok + [size + "[0.6, 2.3]"])
+    cfg = experiment.resolve("smoke", None, ok + [size + "[1.2, 2.3]"])
     t = Trainer.create(cfg, tmp_path / "run", quiet=True)
     t._fill(np.arange(t.executor.n_matches))  # every agent at progress 0: the easy platform
     assert np.allclose(t.executor.batch.half_size, 1.2)
