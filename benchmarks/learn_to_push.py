@@ -20,6 +20,12 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   x100_standing  shaping ×100 (velocity 400, push 100, contact 1), not annealed, curriculum,
                trained against the standing opponent only
   selfplay     "all" in self-play (no scripted opponents)
+  clone        warm start (the presets' recipe): the charger cloned into each actor, critic
+               alone for 500 updates, actor anchored to its clone (β = 10), game shaping only,
+               trained against the standing opponent; clone_mix: the three opponents;
+               clone_selfplay: each other
+  clone_no_anchor[...]  the same without the anchor (and: critic alone for 2000 updates;
+               with the x100 shaping annealed; against the three opponents)
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -74,16 +80,21 @@ ARMS["x100_standing"] = {"sumo.rewards.velocity_toward": 400.0, "sumo.rewards.pu
                          "league.curriculum.start_distance": [1.0, 2.0],
                          "league.warmup.kinds": ["standing"]}
 ARMS["selfplay"] = {**ARMS["all"], "league.warmup.probability": 0.0}
-# warm start: behaviour cloning of the charger (poem.pbt.warmstart), then RL with the
-# presets' recipe shaping (annealed over the steps), the critic learning alone for 500 updates
+# warm start (the presets' recipe): behaviour cloning of the charger (poem.pbt.warmstart), the
+# critic learning alone for 500 updates, then the actor anchored to its cloned self (β = 10)
+CLONE = {"league.warm_start.teacher": "charger", "learner.actor_delay": 500,
+         "learner.anchor_weight": 10.0, "hparams.entropy_cost": 1e-4}
+NO_ANCHOR = {**CLONE, "learner.anchor_weight": 0.0}
 RECIPE = {"sumo.rewards.velocity_toward": 400.0, "sumo.rewards.push_out": 100.0,
-          "sumo.rewards.contact": 1.0, "hparams.entropy_cost": 1e-4, "anneal": True}
-CLONE = {"league.warm_start.teacher": "charger", "learner.actor_delay": 500}
-ARMS["clone_standing"] = {**RECIPE, **CLONE, "league.warmup.kinds": ["standing"]}
-ARMS["clone_mix"] = {**RECIPE, **CLONE}
-ARMS["clone_selfplay"] = {**RECIPE, **CLONE, "league.warmup.probability": 0.0}
-# the game alone (approach 1 per metre) after cloning
-ARMS["clone_game"] = {**CLONE, "hparams.entropy_cost": 1e-4, "league.warmup.kinds": ["standing"]}
+          "sumo.rewards.contact": 1.0, "anneal": True}
+STANDING = {"league.warmup.kinds": ["standing"]}
+ARMS["clone"] = {**CLONE, **STANDING}
+ARMS["clone_mix"] = dict(CLONE)
+ARMS["clone_selfplay"] = {**CLONE, "league.warmup.probability": 0.0}
+ARMS["clone_no_anchor"] = {**NO_ANCHOR, **STANDING}
+ARMS["clone_no_anchor_delay2000"] = {**NO_ANCHOR, **STANDING, "learner.actor_delay": 2000}
+ARMS["clone_no_anchor_recipe"] = {**NO_ANCHOR, **RECIPE, **STANDING}
+ARMS["clone_no_anchor_recipe_mix"] = {**NO_ANCHOR, **RECIPE}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact")
 
 

@@ -225,6 +225,16 @@ RECIPE_ENTROPY_COST = 1e-4
 scale ceiling (flailing), at 3e-4 it tips itself over more often than at 1e-4."""
 
 
+RECIPE_WARM_START = WarmStartConfig(teacher="charger")
+"""Warm start of the recipe: every agent's actor cloned from the charger in its own body
+(:mod:`poem.pbt.warmstart`)."""
+RECIPE_LEARNER = {"actor_delay": 500, "anchor_weight": 10.0}
+"""Learner settings of the recipe: the critic learns alone for 500 updates, then the actor is
+held near its cloned self by the anchor (β = 10). Without the anchor RL undid the cloned gait
+within 100k–200k steps (wins against the standing opponent 0.97 → 0.00), with or without the
+shaping below (benchmarks/RESULTS.md, "Learning to push")."""
+
+
 def recipe_rewards(frames_per_agent: float) -> RewardConfig:
     """The recipe's shaping: approach + :data:`RECIPE_SHAPING`, every term annealed linearly
     to zero over the agent's frame budget (the game's ±100 then decides alone)."""
@@ -259,26 +269,27 @@ def preset(name: str) -> ExperimentConfig:
         return ExperimentConfig(
             # batch 64 sequences × k=10 and replay ratio 8: learning, not physics, bounds the
             # loop on 2 CPU cores (benchmarks/RESULTS.md); 256 × 16 would take ~4× longer.
-            sumo=SumoConfig(rewards=recipe_rewards(total / 16)),
             learner=dataclasses.replace(_default_learner(), batch_size=64,
-                                        samples_per_insert=8.0),
+                                        samples_per_insert=8.0, **RECIPE_LEARNER),
             hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
             league=LeagueConfig(
                 n_body_fixed=8, n_body_improving=8, n_matches=16, total_frames=total,
                 evolution_interval_frames=40_000,
                 evolution=_paper_ratio_evolution(total / 16, warmup_frames=total // 20),
+                warm_start=RECIPE_WARM_START,
             ),
         )
     if name == "paper":
         per_agent = 2e9
         return ExperimentConfig(
-            sumo=SumoConfig(rewards=recipe_rewards(per_agent)),
+            learner=dataclasses.replace(_default_learner(), **RECIPE_LEARNER),
             hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
             league=LeagueConfig(
                 n_body_fixed=64, n_body_improving=64, n_matches=256,
                 total_frames=int(per_agent * 128), evolution_interval_frames=1_000_000,
                 evolution=EvolutionConfig(eligibility_frames=100_000_000,
                                           recipient_cooldown_frames=4_000_000),
+                warm_start=RECIPE_WARM_START,
             ),
             run=RunConfig(checkpoint_every_frames=50_000_000, log_every_frames=5_000_000),
         )

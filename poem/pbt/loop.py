@@ -303,6 +303,8 @@ class Trainer:
         t0 = time.perf_counter()
         rng = np.random.default_rng(self._warm_seed)
         genos = self.population.genotypes()
+        self._say(f"[poem] warm start: {ws.steps:,} {ws.teacher} demonstration steps in each of "
+                  f"{len(genos)} bodies, then {ws.updates:,} cloning updates per actor ...")
         demo = warmstart.demonstrations(self.config.sumo, genos, ws, rng)
         key = jax.random.key(int(rng.integers(0, 2**31 - 1)))
         self.learner, mse = cloning.clone_actors(
@@ -337,11 +339,13 @@ class Trainer:
         c = self.counters
         budget = cfg.league.total_frames if self.max_frames is None else min(
             cfg.league.total_frames, self.max_frames)
-        self._t_start = time.time()
-        t_last_progress = time.perf_counter()
-        frames_at_start = c.total_frames
+        t_run = time.time()
         if c.total_frames == 0 and cfg.league.warm_start.enabled and not self._warm_started:
             self.warm_start()
+            self._wall_offset += time.time() - t_run  # the run's wall clock includes it
+        self._t_start = time.time()  # frames/s and ETA count from here
+        t_last_progress = time.perf_counter()
+        frames_at_start = c.total_frames
         if c.total_frames == 0:
             self.league.log_agents(self.population, 0)
             self.league.log_ratings(0, self.population.ids(), self.population.ratings())
@@ -392,8 +396,8 @@ class Trainer:
             self._checkpoint()
         if callback is not None and called_at != c.total_frames:
             callback(self)
-        wall = time.time() - self._t_start
-        summary = self._summary(wall, frames_at_start)
+        summary = self._summary(time.time() - t_run, frames_at_start,
+                                time.time() - self._t_start)
         self.league.close()
         return summary
 
@@ -590,12 +594,13 @@ class Trainer:
             + (f" | scripted matches {c.n_scripted:,}" if c.n_scripted else "")
         )
 
-    def _summary(self, wall: float, frames_at_start: int) -> Summary:
+    def _summary(self, wall: float, frames_at_start: int, training: float) -> Summary:
+        """``wall``: the whole call (warm start included); ``training``: the training loop."""
         c = self.counters
         bf = self._best(SubPopulation.BODY_FIXED)
         return Summary(
             run_dir=self.run_dir.path, total_frames=c.total_frames, wall_time=wall,
-            frames_per_second=(c.total_frames - frames_at_start) / max(wall, 1e-9),
+            frames_per_second=(c.total_frames - frames_at_start) / max(training, 1e-9),
             matches=c.next_match_id, evolution_events=c.n_events, inherited=c.n_inherited,
             best_fixed=bf if bf else (-1, float("nan")),
             best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population)

@@ -290,19 +290,29 @@ def test_configs_saved_before_the_scale_ceiling_load_unbounded():
     assert LearnerConfig.from_dict(lc).max_scale is None
 
 
-@pytest.mark.parametrize("name, per_agent", [("laptop", 8_000_000 / 16), ("paper", 2e9)])
-def test_presets_carry_the_recipe_annealed_over_the_agent_budget(name, per_agent):
-    from poem.sim.arena import shaping_weights
-
+@pytest.mark.parametrize("name", ["laptop", "paper"])
+def test_presets_carry_the_recipe(name):
     cfg = experiment.preset(name)
     assert cfg.hparams.entropy_cost == experiment.RECIPE_ENTROPY_COST
     assert cfg.learner.max_scale == 1.0
+    assert cfg.league.warm_start == experiment.RECIPE_WARM_START
+    assert cfg.league.warm_start.teacher == "charger"
+    for key, value in experiment.RECIPE_LEARNER.items():
+        assert getattr(cfg.learner, key) == value
     assert cfg.league.warmup.probability == 0.0 and cfg.league.curriculum.mode == "off"
-    w0, w_mid, w_end = shaping_weights(cfg.sumo.rewards, np.array([0, per_agent / 2, per_agent]))
+    assert cfg.sumo.rewards == experiment.RewardConfig()  # the game's own shaping
+    assert cfg.sumo.rewards.win == 100.0  # the game itself never changes
+
+
+def test_recipe_rewards_anneal_over_the_agent_budget():
+    from poem.sim.arena import shaping_weights
+
+    per_agent = 500_000
+    rewards = experiment.recipe_rewards(per_agent)
+    w0, w_mid, w_end = shaping_weights(rewards, np.array([0, per_agent / 2, per_agent]))
     for term, weight in experiment.RECIPE_SHAPING.items():
         i = SHAPING_TERMS.index(term)
         assert (w0[i], w_mid[i], w_end[i]) == pytest.approx((weight, weight / 2, 0.0))
-    assert cfg.sumo.rewards.win == 100.0  # the game itself never changes
 
 
 def test_ray_settings_are_config_keys():
