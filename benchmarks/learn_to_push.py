@@ -256,7 +256,9 @@ def main() -> dict[str, Any]:
     out_path.parent.mkdir(parents=True, exist_ok=True)
     if args.merge:
         arms = [a for f in args.merge for a in json.loads(Path(f).read_text())["arms"]]
-        meta = json.loads(Path(args.merge[0]).read_text())["meta"]
+        meta = dict(json.loads(Path(args.merge[0]).read_text())["meta"])
+        # the first file's --set overrides need not be the others': every arm keeps its own
+        meta["overrides_all_arms"] = "merged: see each arm's overrides"
     else:
         names = [a for a in args.arms.split(",") if a]
         bad = [a for a in names if a not in ARMS]
