@@ -118,3 +118,18 @@ def test_run_warm_starts_a_new_run_and_trains_on(tmp_path):
     assert np.all(np.asarray(t.learner.normalizer.count) > 400)  # demonstrations + its own
     policy = svg0.policy_params(t.learner)
     assert np.all(np.isfinite(np.asarray(jax.tree.leaves(policy.actor_params)[0])))
+
+
+def test_a_resumed_run_keeps_its_cloned_actors_and_does_not_clone_again(tmp_path):
+    cfg = experiment.resolve("smoke", None, WARM)
+    first = Trainer.create(cfg, tmp_path / "run", quiet=True, max_frames=2_500)
+    first.run()  # checkpoints at 2,000 frames and at the end
+    saved = _actors(first)
+    resumed = Trainer.resume(tmp_path / "run", quiet=True, max_frames=2_500)
+    assert all(np.array_equal(x, y) for x, y in zip(saved, _actors(resumed), strict=True))
+    resumed.max_frames = None
+    resumed.run()
+    assert "warm_start" not in resumed.timings
+    con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
+    (n,) = con.execute("select count(*) from metrics where name = 'warm_start/seconds'").fetchone()
+    assert n == 1
