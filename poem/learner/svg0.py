@@ -611,7 +611,8 @@ def copy_agent(state: LearnerState, src: int | np.ndarray, dst: int | np.ndarray
 
     Copies online and target networks, both optimiser states, the observation statistics, the
     anchor (if any), the update counter and the hyperparameters (overwrite those afterwards for
-    the coin-flip crossover, e.g. ``dataclasses.replace(state, hparams=...)`` or pass them to ``update``).
+    the coin-flip crossover, e.g. ``dataclasses.replace(state, hparams=...)`` or pass them to
+    ``update``).
     ``dst`` keeps its own PRNG key so the two agents do not share noise. ``src``/``dst`` may be
     ints or equal-length int arrays (distinct destinations) to copy several agents at once.
     """
