@@ -41,7 +41,8 @@ def _fit(actor_params, normalizer: NormalizerState, obs, actions, keys, *, confi
     opt = optax.adam(learning_rate)
 
     def one(params, norm, obs, actions, key):
-        x_all = normalize(norm, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
+        x_all = (normalize(norm, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
+                 if config.normalize_observations else obs)  # as act() will see them
 
         def loss_fn(p, x, a):
             mean, scale = nets.actor(p, x)

@@ -83,6 +83,8 @@ from poem.store.rundir import RunDir
 HPARAM_NAMES = HParams._fields
 _fold_in = jax.jit(jax.random.fold_in)  # un-jitted fold_in costs ~1 ms of dispatch per step
 _SCRIPTED_BODY = ant_genotype()  # scripted opponents play in the body-fixed ant
+WARM_START_CHUNK = 16
+"""Agents warm-started together (demonstrations and one vmapped cloning call per chunk)."""
 STREAMS = ("bodies", "matchmaking", "episodes", "replay", "evolution")
 
 
@@ -305,25 +307,31 @@ class Trainer:
         genos = self.population.genotypes()
         self._say(f"[poem] warm start: {ws.steps:,} {ws.teacher} demonstration steps in each of "
                   f"{len(genos)} bodies, then {ws.updates:,} cloning updates per actor ...")
-        demo = warmstart.demonstrations(self.config.sumo, genos, ws, rng)
-        key = jax.random.key(int(rng.integers(0, 2**31 - 1)))
-        self.learner, mse = cloning.clone_actors(
-            self.learner, np.arange(len(genos)), demo.obs, demo.actions, key,
-            updates=ws.updates, batch_size=ws.batch_size, learning_rate=ws.learning_rate,
-            scale=ws.scale)
-        wins, draws, losses = demo.outcomes.sum(axis=0)
-        n = max(int(demo.outcomes.sum()), 1)
+        outcomes, mse = np.zeros(3, np.int64), []
+        # WARM_START_CHUNK bodies at a time bound the demonstrations' memory (paper: 128 agents)
+        for lo in range(0, len(genos), WARM_START_CHUNK):
+            agents = np.arange(lo, min(lo + WARM_START_CHUNK, len(genos)))
+            demo = warmstart.demonstrations(self.config.sumo, genos[lo:agents[-1] + 1], ws, rng)
+            key = jax.random.key(int(rng.integers(0, 2**31 - 1)))
+            self.learner, part = cloning.clone_actors(
+                self.learner, agents, demo.obs, demo.actions, key, updates=ws.updates,
+                batch_size=ws.batch_size, learning_rate=ws.learning_rate, scale=ws.scale)
+            outcomes += demo.outcomes.sum(axis=0)
+            mse.extend(np.asarray(part).tolist())
+            del demo
+        wins, draws, losses = (int(x) for x in outcomes)
+        n = max(int(outcomes.sum()), 1)
         seconds = time.perf_counter() - t0
         self.timings["warm_start"] = seconds
         self._warm_started = True
         self.league.log_metrics(0, {
-            "warm_start/demonstration_steps": float(demo.obs.shape[0] * demo.obs.shape[1]),
+            "warm_start/demonstration_steps": float(ws.steps * len(genos)),
             "warm_start/teacher_win": wins / n, "warm_start/teacher_draw": draws / n,
-            "warm_start/teacher_loss": losses / n, "warm_start/clone_mse": float(mse.mean()),
+            "warm_start/teacher_loss": losses / n, "warm_start/clone_mse": float(np.mean(mse)),
             "warm_start/seconds": seconds}, wall_time=self._wall_offset)
-        self._say(f"[poem] warm start: {ws.teacher} demonstrations, {demo.obs.shape[1]:,} "
+        self._say(f"[poem] warm start: {ws.teacher} demonstrations, {ws.steps:,} "
                   f"steps per agent against {ws.opponent} (teacher won {wins}/{n}); cloned "
-                  f"{len(genos)} actors, MSE {float(mse.mean()):.4f}, in {seconds:.0f} s")
+                  f"{len(genos)} actors, MSE {float(np.mean(mse)):.4f}, in {seconds:.0f} s")
 
     def run(self, callback: Callable[[Trainer], None] | None = None,
             callback_every: int | None = None) -> Summary:

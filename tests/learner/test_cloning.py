@@ -180,3 +180,15 @@ def test_the_anchor_weight_decays_linearly():
     assert np.allclose(anchor_weight_at(toy_config(anchor_weight=2.0), steps), 2.0)
     with pytest.raises(ValueError, match="anchor_weight"):
         toy_config(anchor_weight=-1.0)
+
+
+@pytest.mark.parametrize("normalize", [True, False])
+def test_the_clone_acts_as_fitted_through_act(normalize):
+    config = toy_config(obs_dim=4, act_dim=2, normalize_observations=normalize)
+    state = learner.init(jax.random.key(0), config, 2, toy_hparams(2))
+    obs, actions = _demos(2048)
+    state, mse = clone_actors(state, np.arange(2), obs, actions, jax.random.key(1),
+                              updates=1500, batch_size=128, learning_rate=3e-3)
+    acted, _ = learner.act(state, np.zeros(256, np.int64), obs[0, :256], jax.random.key(2),
+                           deterministic=True)
+    assert float(np.mean((np.asarray(acted) - actions[0, :256]) ** 2)) < 2 * float(mse[0]) + 1e-3

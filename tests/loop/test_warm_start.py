@@ -133,3 +133,17 @@ def test_a_resumed_run_keeps_its_cloned_actors_and_does_not_clone_again(tmp_path
     con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
     (n,) = con.execute("select count(*) from metrics where name = 'warm_start/seconds'").fetchone()
     assert n == 1
+
+
+def test_warm_start_in_chunks_clones_every_agent(tmp_path, monkeypatch):
+    import poem.pbt.loop as loop
+
+    monkeypatch.setattr(loop, "WARM_START_CHUNK", 3)  # 4 agents: chunks of 3 and 1
+    cfg = experiment.resolve("smoke", None, WARM)
+    plain = Trainer.create(experiment.resolve("smoke", None, []), tmp_path / "plain",
+                           quiet=True)
+    t = Trainer.create(cfg, tmp_path / "t", quiet=True)
+    t.warm_start()
+    for x, y in zip(_actors(t), _actors(plain), strict=True):
+        assert all(not np.array_equal(x[i], y[i]) for i in range(cfg.league.n_agents))
+    assert np.all(np.asarray(t.learner.normalizer.count) == 400)
