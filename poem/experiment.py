@@ -192,6 +192,11 @@ class ExperimentConfig:
                             f"half size {h} (must be < {2 * (h - arena.out_margin)}, "
                             f"out_margin {arena.out_margin})")
         ws, lrn = self.league.warm_start, self.learner
+        if lrn.anchor_weight > 0 and not ws.enabled:
+            raise ValueError(
+                f"learner.anchor_weight {lrn.anchor_weight} needs league.warm_start (the anchor "
+                "is the cloned actor; without a warm start it would pull towards the random "
+                "initial one)")
         hi = math.inf if lrn.max_scale is None else lrn.max_scale
         if ws.enabled and not lrn.min_scale < ws.scale < hi:
             raise ValueError(

@@ -66,7 +66,8 @@ class LearnerConfig:
     state then holds none)."""
 
     anchor_decay_updates: int = 0
-    """If > 0, β decays linearly to 0 over this many updates of the agent; 0: constant."""
+    """If > 0, β decays linearly to 0 over this many updates of the agent after its
+    ``actor_delay`` (the decay starts when the actor starts to move); 0: constant."""
 
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
@@ -156,6 +157,8 @@ class LearnerConfig:
         need(self.actor_delay >= 0, "actor_delay", "an int >= 0")
         need(self.anchor_weight >= 0.0, "anchor_weight", ">= 0")
         need(self.anchor_decay_updates >= 0, "anchor_decay_updates", "an int >= 0")
+        need(self.anchor_decay_updates == 0 or self.anchor_weight > 0, "anchor_decay_updates",
+             "0 unless anchor_weight > 0 (there is no anchor to decay)")
         need(self.batch_size >= 1, "batch_size", "an int >= 1")
         need(self.sequence_length >= 1, "sequence_length", "an int >= 1")
         need(self.num_value_samples >= 1, "num_value_samples", "an int >= 1")

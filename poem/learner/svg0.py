@@ -240,11 +240,13 @@ def _clip_by_global_norm(grads: Params, max_norm: float) -> tuple[Params, jnp.nd
 
 
 def anchor_weight_at(config: LearnerConfig, steps: jnp.ndarray) -> jnp.ndarray:
-    """β after ``steps`` updates: ``anchor_weight``, decayed linearly to 0 over
-    ``anchor_decay_updates`` if that is > 0 (see :class:`LearnerConfig`)."""
+    """β after ``steps`` updates: ``anchor_weight``, decayed linearly to 0 over the
+    ``anchor_decay_updates`` updates that follow the ``actor_delay`` ones if that is > 0 (see
+    :class:`LearnerConfig`)."""
     weight = jnp.float32(config.anchor_weight)
     if config.anchor_decay_updates:
-        weight = weight * jnp.clip(1.0 - steps / config.anchor_decay_updates, 0.0, 1.0)
+        moving = jnp.maximum(steps - config.actor_delay, 0)
+        weight = weight * jnp.clip(1.0 - moving / config.anchor_decay_updates, 0.0, 1.0)
     return weight
 
 

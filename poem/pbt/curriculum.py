@@ -91,6 +91,9 @@ class CurriculumConfig:
             raise ValueError(f"league.curriculum.mode must be one of {CURRICULUM_MODES}, "
                              f"got {self.mode!r}")
         names = ["start_distance", "opponent_strength"]
+        if self.platform_half_size is not None and self.mode == "off":
+            raise ValueError("league.curriculum.platform_half_size needs a curriculum mode "
+                             "('frames' or 'win_rate'); with mode 'off' it would be ignored")
         if self.platform_half_size is not None:
             object.__setattr__(self, "platform_half_size", tuple(self.platform_half_size))
             names.append("platform_half_size")

@@ -210,6 +210,8 @@ class Trainer:
         self.counters = Counters(**c)
         if "curriculum" in p:
             self.curriculum.load_state_dict(p["curriculum"])
+        # a checkpoint written at 0 frames after the warm start must not clone again
+        self._warm_started = bool(p.get("warm_started", False))
         if "replay" in p:
             self.replay.load_state_dict(p["replay"])
             # the matches running at the checkpoint are abandoned: drop their partial sequences
@@ -235,6 +237,7 @@ class Trainer:
             "counters": dict(vars(c)),
             "key_act": np.asarray(jax.random.key_data(self.key_act)),
             "curriculum": self.curriculum.state_dict(),
+            "warm_started": self._warm_started,
         }
         for name in STREAMS:
             payload[f"rng_{name}"] = self.rngs[name]
@@ -324,6 +327,7 @@ class Trainer:
         seconds = time.perf_counter() - t0
         self.timings["warm_start"] = seconds
         self._warm_started = True
+        self._wall_offset += seconds  # the run's wall clock includes the warm start
         self.league.log_metrics(0, {
             "warm_start/demonstration_steps": float(ws.steps * len(genos)),
             "warm_start/teacher_win": wins / n, "warm_start/teacher_draw": draws / n,
@@ -350,7 +354,6 @@ class Trainer:
         t_run = time.time()
         if c.total_frames == 0 and cfg.league.warm_start.enabled and not self._warm_started:
             self.warm_start()
-            self._wall_offset += time.time() - t_run  # the run's wall clock includes it
         self._t_start = time.time()  # frames/s and ETA count from here
         t_last_progress = time.perf_counter()
         frames_at_start = c.total_frames

@@ -178,8 +178,13 @@ def test_the_anchor_weight_decays_linearly():
     assert np.allclose(anchor_weight_at(toy_config(anchor_weight=2.0, anchor_decay_updates=100),
                                         steps), [2.0, 1.0, 0.0, 0.0])
     assert np.allclose(anchor_weight_at(toy_config(anchor_weight=2.0), steps), 2.0)
+    # the decay starts when the actor starts to move, after actor_delay updates
+    delayed = toy_config(anchor_weight=2.0, anchor_decay_updates=100, actor_delay=50)
+    assert np.allclose(anchor_weight_at(delayed, steps), [2.0, 2.0, 1.0, 0.0])
     with pytest.raises(ValueError, match="anchor_weight"):
         toy_config(anchor_weight=-1.0)
+    with pytest.raises(ValueError, match="no anchor to decay"):
+        toy_config(anchor_decay_updates=10)
 
 
 @pytest.mark.parametrize("normalize", [True, False])

@@ -68,6 +68,8 @@ def test_warm_start_scale_must_fit_the_learners_range():
     with pytest.raises(ValueError, match="warm_start.scale"):
         experiment.resolve("smoke", None, ["league.warm_start.teacher=charger",
                                            "league.warm_start.scale=0.01"])
+    with pytest.raises(ValueError, match="needs league.warm_start"):
+        experiment.resolve("smoke", None, ["learner.anchor_weight=10"])
     with pytest.raises(ValueError, match="demonstrations"):
         demonstrations(SumoConfig(), [ant_genotype()], WarmStartConfig(),
                        np.random.default_rng(0))
@@ -147,3 +149,15 @@ def test_warm_start_in_chunks_clones_every_agent(tmp_path, monkeypatch):
     for x, y in zip(_actors(t), _actors(plain), strict=True):
         assert all(not np.array_equal(x[i], y[i]) for i in range(cfg.league.n_agents))
     assert np.all(np.asarray(t.learner.normalizer.count) == 400)
+
+
+def test_a_checkpoint_at_zero_frames_after_the_warm_start_does_not_clone_again(tmp_path):
+    cfg = experiment.resolve("smoke", None, WARM)
+    t = Trainer.create(cfg, tmp_path / "run", quiet=True, max_frames=0)
+    t.run()  # warm start, no training, a checkpoint at 0 frames
+    cloned = _actors(t)
+    resumed = Trainer.resume(tmp_path / "run", quiet=True, max_frames=0)
+    assert resumed._warm_started
+    resumed.run()
+    assert "warm_start" not in resumed.timings
+    assert all(np.array_equal(x, y) for x, y in zip(cloned, _actors(resumed), strict=True))

@@ -187,6 +187,8 @@ def test_platform_curriculum_values_and_validation(tmp_path):
     assert cur.platform_half_size(np.array([[0, 0], [1, 1]])) == pytest.approx([1.5, 1.9])
     assert Curriculum(CurriculumConfig(mode="frames"), 2).platform_half_size(
         np.array([[0, 1]])) is None
+    with pytest.raises(ValueError, match="needs a curriculum mode"):
+        CurriculumConfig(platform_half_size=(1.5, 2.3))
     ok = ["league.curriculum.mode=frames", "league.curriculum.start_distance=[1.0, 2.0]",
           "league.curriculum.frames_to_final=3000"]
     size = "league.curriculum.platform_half_size="
