@@ -142,14 +142,9 @@ class MatchBatch:
         dist = [None] * len(slots) if start_distance is None else [
             float(d) for d in np.asarray(start_distance, dtype=np.float64).reshape(len(slots))]
         for i, (seed, d) in enumerate(zip(seeds, dist, strict=True)):
-            if sizes is not None:
-                limit = sizes[i] - arena.out_margin
-                if not (d if d is not None else arena.start_distance) < 2 * limit:
-                    raise ValueError(f"reset: start distance {d or arena.start_distance} does "
-                                     f"not fit a platform of half size {sizes[i]} (must be "
-                                     f"< {2 * limit})")
             starts.append(rules.sample_start(np.random.default_rng(int(seed)), arena,
-                                             self.n_joints, d))
+                                             self.n_joints, d,
+                                             None if sizes is None else float(sizes[i])))
         if weights is not None:
             weights = np.asarray(weights, dtype=np.float64)
             if weights.shape != (len(slots), 2, len(SHAPING_TERMS)):

@@ -150,17 +150,19 @@ class Start(NamedTuple):
 
 
 def sample_start(rng: np.random.Generator, arena: ArenaConfig, n_joints: int,
-                 distance: float | None = None) -> Start:
+                 distance: float | None = None, half_size: float | None = None) -> Start:
     """Opposite each other at a uniformly random angle, facing each other, with small noise.
 
-    ``distance`` overrides ``arena.start_distance`` (curricula); it must leave both torsos on
-    the platform."""
+    ``distance`` overrides ``arena.start_distance`` and ``half_size`` the platform's half size
+    (curricula); the distance must leave both torsos on that platform."""
     angle = rng.uniform(0.0, 2 * math.pi)
+    limit = arena.limit if half_size is None else half_size - arena.out_margin
     if distance is None:
         distance = arena.start_distance
-    elif not 0 < distance < 2 * arena.limit:
-        raise ValueError(f"sample_start: start distance {distance!r} must be in "
-                         f"(0, {2 * arena.limit}) to start both bodies on the platform")
+    if not 0 < distance < 2 * limit:
+        raise ValueError(f"sample_start: start distance {distance!r} does not fit a platform "
+                         f"of half size {limit + arena.out_margin} (must be in (0, {2 * limit}) "
+                         "to start both bodies on it)")
     half = distance / 2
     direction = np.array([math.cos(angle), math.sin(angle)])
     xy = np.stack([-half * direction, half * direction])
