@@ -102,11 +102,16 @@ def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
                extra: dict[str, Any] | None = None) -> ExperimentConfig:
     """The base config (``laptop`` learner, body-fixed agents, scripted opponents, no
     evolution) with the arm's overrides."""
-    # the laptop preset's learner with the plain game's shaping (approach only) and an explicit
-    # entropy cost: the arms below add their levers to this, whatever the preset's recipe is
+    # the laptop preset's learner from scratch (no warm start, no anchor, no critic-only
+    # phase) with the plain game's shaping (approach only) and the presets' entropy cost: the
+    # arms below add their levers to this, whatever the preset's recipe is
     base = configtools.to_dict(preset("laptop"))
     base["sumo"]["rewards"] = configtools.to_dict(RewardConfig())
-    base["hparams"]["entropy_cost"] = 1e-2
+    base["hparams"]["entropy_cost"] = 1e-4
+    base["league"]["warm_start"]["teacher"] = "off"
+    base["learner"]["actor_delay"] = 0
+    base["learner"]["anchor_weight"] = 0.0
+    base["learner"]["anchor_decay_updates"] = 0
     overrides: dict[str, Any] = {
         "league.n_body_fixed": seeds, "league.n_body_improving": 0,
         "league.n_matches": n_matches, "league.total_frames": steps * seeds,
