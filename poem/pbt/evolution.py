@@ -164,6 +164,12 @@ class EvolutionConfig:
                 f"integer_hparams must be a sequence of names, got {self.integer_hparams!r}"
             )
         object.__setattr__(self, "integer_hparams", tuple(self.integer_hparams))
+        for key in self.integer_hparams:
+            lo = self.hparam_lower.get(key, -math.inf)
+            hi = self.hparam_upper.get(key, math.inf)
+            if math.ceil(lo) > hi:
+                raise ValueError(f"hparam bounds of the whole-number {key!r}: [{lo!r}, {hi!r}] "
+                                 "contains no whole number")
         if self.rating_on_inherit not in RATING_ON_INHERIT:
             raise ValueError(
                 f"rating_on_inherit must be one of {RATING_ON_INHERIT}, "
@@ -311,19 +317,20 @@ def mutate_hparams(
     h: Mapping[str, float], cfg: EvolutionConfig, rng: np.random.Generator
 ) -> FrozenMap:
     """Multiply each hyperparameter by ``U(1−f, 1+f)``, ``f = cfg.perturb_factor(name)`` (one
-    draw per name, in ``h``'s order), round the integer ones, then clip to the bounds."""
+    draw per name, in ``h``'s order), clip to the bounds, then round the integer ones (to the
+    nearest whole number inside the bounds)."""
     names = list(h)
     f = np.asarray([cfg.perturb_factor(n) for n in names], dtype=np.float64)
     factors = rng.uniform(1.0 - f, 1.0 + f)
     out: dict[str, float] = {}
     for n, factor in zip(names, factors, strict=True):
         v = h[n] * float(factor)
+        lo, hi = cfg.hparam_lower.get(n, -math.inf), cfg.hparam_upper.get(n, math.inf)
+        v = min(max(v, lo), hi)
         if n in cfg.integer_hparams:
-            v = float(math.floor(v + 0.5))
-        if n in cfg.hparam_lower:
-            v = max(v, cfg.hparam_lower[n])
-        if n in cfg.hparam_upper:
-            v = min(v, cfg.hparam_upper[n])
+            r = float(math.floor(v + 0.5))
+            # a fractional bound: the nearest whole number on its inner side
+            v = r if lo <= r <= hi else float(math.ceil(lo)) if r < lo else float(math.floor(hi))
         out[n] = v
     return FrozenMap(out)
 

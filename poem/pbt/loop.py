@@ -382,7 +382,10 @@ class Trainer:
                 self.timings["acting"] = getattr(self.executor, "timings", {}).get("acting", 0.0)
                 c.step += 1
                 if c.total_frames >= c.next_evolution_at:
-                    self._evolve()
+                    if self._evolve():
+                        # recipients act with their inherited networks from the next step on
+                        # (not with the snapshot taken before the copy, in their new bodies)
+                        policy = self._pending_policy = svg0.policy_params(self.learner)
                     c.next_evolution_at += cfg.league.evolution_interval_frames
                 if c.total_frames >= c.next_log_at:
                     self._log(frames_at_start)
@@ -527,12 +530,13 @@ class Trainer:
                             float(np.mean(vals)))
         self._learner_metrics = []
 
-    def _evolve(self) -> None:
+    def _evolve(self) -> bool:
+        """One evolution event; True when some recipient inherited a donor's networks."""
         c = self.counters
         new_pop, events = evolve(self.population, self.config.league.evolution,
                                  self.rngs["evolution"], c.total_frames)
         if not events:
-            return
+            return False
         recipients, donors = network_copies(events)
         if len(recipients):
             self.learner = svg0.copy_agent(self.learner, donors, recipients)
@@ -541,6 +545,7 @@ class Trainer:
         self.league.log_events(events)
         c.n_events += len(events)
         c.n_inherited += len(recipients)
+        return bool(len(recipients))
 
     def _scripted_eval(self) -> None:
         """Every agent against the scripted opponents; shares logged as ``eval/…`` metrics."""

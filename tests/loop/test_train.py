@@ -161,3 +161,40 @@ def test_resume_with_saved_replay_drops_abandoned_episodes(tmp_path):
     s = t.run()
     assert s.total_frames >= 3000
     assert [r[0] for r in _matches(tmp_path / "r")] == list(range(s.matches))
+
+
+def test_recipients_act_with_their_inherited_networks_right_after_an_event(tmp_path,
+                                                                           monkeypatch):
+    """After an inheritance the acting snapshot is refreshed: the step after the event acts
+    with the networks just copied (not with the snapshot taken before the copy)."""
+    import jax
+
+    from poem.learner import svg0
+
+    copied = []
+    real = svg0.copy_agent
+
+    def spy(state, donors, recipients):
+        out = real(state, donors, recipients)
+        copied.append((np.asarray(recipients), jax.device_get(out.actor_params)))
+        return out
+
+    monkeypatch.setattr(svg0, "copy_agent", spy)
+    cfg = _smoke(**{"league.total_frames": 4000, "league.evolution.threshold": 0.99})
+    trainer = Trainer.create(cfg, tmp_path / "r", quiet=True)
+    seen = []
+    step = trainer.executor.step
+
+    def recording_step(policy, key):
+        if copied and not seen:
+            seen.append(jax.device_get(policy.actor_params))
+        return step(policy, key)
+
+    monkeypatch.setattr(trainer.executor, "step", recording_step)
+    trainer.run()
+    assert seen, "no inheritance happened"
+    recipients, after_copy = copied[0]
+    assert len(recipients)
+    for acted, copy in zip(jax.tree_util.tree_leaves(seen[0]),
+                           jax.tree_util.tree_leaves(after_copy), strict=True):
+        np.testing.assert_array_equal(acted, copy)

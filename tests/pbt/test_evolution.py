@@ -188,6 +188,23 @@ def test_hparams_move_by_at_most_their_factor_and_respect_bounds():
     assert 80.0 <= tup <= 120.0 and tup.is_integer()
 
 
+def test_whole_number_hparams_stay_whole_inside_fractional_bounds():
+    cfg = EvolutionConfig(hparam_perturb={"target_update_period": 0.5},
+                          hparam_lower={"target_update_period": 1.5},
+                          hparam_upper={"target_update_period": 3.5})
+    rng = np.random.default_rng(0)
+    seen = set()
+    for start in (1.0, 2.0, 3.0, 4.0):
+        for _ in range(200):
+            v = mutate_hparams({"target_update_period": start}, cfg, rng)["target_update_period"]
+            assert v.is_integer() and 1.5 <= v <= 3.5, v
+            seen.add(v)
+    assert seen == {2.0, 3.0}
+    with pytest.raises(ValueError, match="target_update_period.*no whole number"):
+        EvolutionConfig(hparam_lower={"target_update_period": 1.2},
+                        hparam_upper={"target_update_period": 1.8})
+
+
 def test_inherit_copies_donor_body_then_mutates_improving_only():
     pop = four_by_four()
     cfg = EvolutionConfig(eligibility_frames=100, recipient_cooldown_frames=10, body_mutation=0.01)
