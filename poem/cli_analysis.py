@@ -143,8 +143,9 @@ def _study(args: argparse.Namespace) -> int:
                       ("transplant_beats_fixed", "transplanted controller beats top body-fixed"),
                       ("top_elo_is_body_improving", "top-Elo agent is body-improving")):
         s = data[key]
+        null = s.get("null_probability", 0.5)
         c.print(f"{what}: {s['runs']}/{s['of']} runs ({_pct(s['fraction'])}), one-sided "
-                f"binomial test p = {s['p_value']:.3g}")
+                f"binomial test against {_pct(null)} p = {s['p_value']:.3g}")
     b = data["body_change"]
     c.print("mean evolved body vs the original: " + ", ".join(
         f"{k} {_signed_pct(b[k]['mean'])} (sd {100 * b[k]['std']:.1f}%)"
@@ -221,7 +222,7 @@ def _ablation(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from poem.analysis.ablation import ABLATION_NAME, ORDERS, ablation_curves
-    from poem.analysis.body_game import SHAPLEY_NAME, BodyGame
+    from poem.analysis.body_game import ABLATION_STREAM, SHAPLEY_NAME, BodyGame
     from poem.analysis.evaluate import read_json, write_json
     from poem.analysis.runs import load_run
 
@@ -240,8 +241,10 @@ def _ablation(args: argparse.Namespace) -> int:
     if sh.get("checkpoint") != run.checkpoint.name:
         raise ValueError(f"{str(sh_path)!r} was computed at checkpoint {sh.get('checkpoint')!r} "
                          f"but the run's latest is {run.checkpoint.name!r}: rerun poem shapley")
+    # other matches than the Shapley game's (ABLATION_STREAM): the curves test its ranking
     with BodyGame(run, agent, baseline, episodes=args.matches, endpoint_episodes=args.matches,
-                  seed=args.seed, deterministic=deterministic, batch_size=args.batch,
+                  seed=args.seed, stream=ABLATION_STREAM, deterministic=deterministic,
+                  batch_size=args.batch,
                   quiet=args.quiet, description="poem ablation: body variants") as game:
         if list(names) != list(game.names):
             raise ValueError(f"{str(sh_path)!r} names other parameters than agent {agent}'s "
@@ -249,7 +252,8 @@ def _ablation(args: argparse.Namespace) -> int:
         curves = ablation_curves(game, np.asarray([v or 0.0 for v in values], np.float64))
     data: dict[str, Any] = {
         "run": str(run.path), "checkpoint": run.checkpoint.name,
-        "settings": {"matches": args.matches, "seed": args.seed, "agent": agent,
+        "settings": {"matches": args.matches, "seed": args.seed,
+                     "seed_stream": ABLATION_STREAM, "agent": agent,
                      "baseline": baseline, "deterministic": deterministic, "draw_value": 0.5},
         "names": list(names),
         "curves": {k: v.to_dict() for k, v in curves.items()},

@@ -16,6 +16,11 @@ Estimation choices (each documented where it is made):
 * **Common random numbers.** Every coalition is played on the SAME episode seeds (start poses;
   with sampled actions also the same policy noise), with the same side alternation, so the
   difference v(S ∪ {i}) − v(S) is not swamped by start-pose noise.
+* **Fresh matches for the ablation.** ``stream`` separates the episode seeds of the Shapley
+  game (:data:`SHAPLEY_STREAM`) from those of the ablation curves (:data:`ABLATION_STREAM`),
+  so the curves that test the Shapley ranking (paper §3.2) are played on other matches than
+  the ones that produced it (on the same seeds, the ranking's own noise would favour the
+  descending curve).
 * **Endpoints.** v(∅) and v(N) enter every Shapley estimate (and their noise is shared by all
   samples); they get ``endpoint_episodes`` (default 4m) matches instead of m.
 * **Zero-contribution players.** A parameter whose evolved value equals its original value
@@ -60,6 +65,10 @@ from poem.store.league import LeagueLog
 
 SHAPLEY_NAME = "shapley.json"
 KEY_VERSION = "bodygame-v1"
+SHAPLEY_STREAM = 1
+"""Episode-seed stream of the Shapley game (:func:`poem.analysis.evaluate.episode_seeds`)."""
+ABLATION_STREAM = 2
+"""Episode-seed stream of the ablation curves: matches independent of the Shapley game's."""
 
 SHAPLEY_KEYS: tuple[str, ...] = (
     "values", "stderr", "ci_low", "ci_high", "names", "players", "ranking", "evaluations",
@@ -100,6 +109,8 @@ class BodyGame:
       episodes: m, matches per coalition.
       endpoint_episodes: matches for v(∅) and v(N) (default 4m; at least m).
       seed: root of the episode seeds (the same for every coalition).
+      stream: the seed stream (:data:`SHAPLEY_STREAM` or :data:`ABLATION_STREAM`): games on
+        different streams play different matches.
       deterministic: mean actions (default) or sampled actions.
       batch_size: concurrent matches per MatchBatch.
       cache: the run's league log for the ``coalitions`` cache (default: open the run's
@@ -119,6 +130,7 @@ class BodyGame:
         episodes: int = 64,
         endpoint_episodes: int | None = None,
         seed: int = 0,
+        stream: int = SHAPLEY_STREAM,
         deterministic: bool = True,
         batch_size: int = DEFAULT_BATCH,
         cache: LeagueLog | bool = True,
@@ -153,7 +165,8 @@ class BodyGame:
         self.seed = int(seed)
         self.deterministic = bool(deterministic)
         self.batch_size = int(batch_size)
-        self.seeds = episode_seeds(self.seed, self.endpoint_episodes, stream=1)
+        self.stream = int(stream)
+        self.seeds = episode_seeds(self.seed, self.endpoint_episodes, stream=self.stream)
         self.quiet = quiet
         self.description = description
         self._own_cache = False
@@ -218,6 +231,7 @@ class BodyGame:
         bits = "".join("1" if b else "0" for b in c)
         return (f"{KEY_VERSION}|ckpt={self.run.checkpoint.name}|agent={self.agent.id}"
                 f"|baseline={self.baseline.id}|episodes={self.episodes_of(c)}|seed={self.seed}"
+                f"{'' if self.stream == SHAPLEY_STREAM else f'|stream={self.stream}'}"
                 f"|deterministic={int(self.deterministic)}|bits={bits}")
 
     def results(self, coalitions: np.ndarray) -> list[CoalitionResult]:

@@ -16,6 +16,7 @@ intervals and p-values.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Real
 from typing import NamedTuple
@@ -128,6 +129,23 @@ def binomial_test_p(k: int, n: int, p: float = 0.5, alternative: str = "greater"
             f"unknown alternative {alternative!r}; expected one of {', '.join(ALTERNATIVES)}"
         )
     return float(scipy_stats.binomtest(k_, n_, p=float(p), alternative=alternative).pvalue)
+
+
+def poisson_binomial_test_p(k: int, probabilities: Sequence[float]) -> float:
+    """One-sided p-value P(X ≥ k) of k successes in trials with success probabilities
+    ``probabilities`` (X Poisson-binomial; equal probabilities p: the binomial test's "greater"
+    p-value). Via ``scipy.stats.poisson_binom``.
+
+    Raises:
+        ValueError: no trials, k outside [0, n], a probability outside [0, 1].
+    """
+    p = np.asarray(probabilities, np.float64)
+    k_, n_ = _check_successes_n(k, int(p.size))
+    if not np.all((p >= 0.0) & (p <= 1.0)):
+        raise ValueError(f"probabilities must be in [0, 1], got {p.tolist()}")
+    if np.all(p == p[0]):
+        return binomial_test_p(k_, n_, float(p[0]), "greater")
+    return float(min(1.0, scipy_stats.poisson_binom(p).sf(k_ - 1)))
 
 
 @dataclass(frozen=True)

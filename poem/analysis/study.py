@@ -7,7 +7,9 @@ agent. Over the k runs the study reports, for each test, the number and fraction
 the win rate exceeds ½ (a run at exactly ½ does not count as a win) and the one-sided exact
 binomial-test p-value against "no better than a coin" (H₀: p = ½; the paper: "in over 70% of
 the runs … significant at the p < 0.001 level", transplant: "64% of the runs"). It also reports
-how often the top-Elo agent of the whole population is body-improving, and the mean change of
+how often the top-Elo agent of the whole population is body-improving, tested against the
+sub-populations' sizes (H₀: the top agent is body-improving with probability
+n_body_improving / n in each run; a Poisson-binomial test when runs differ), and the mean change of
 the evolved bodies (width, height, mass; each parameter's relative change) — the paper's
 "15% wider, 6% higher, 25% heavier".
 
@@ -27,7 +29,7 @@ import numpy as np
 
 from poem.analysis.evaluate import EVALUATION_NAME, evaluate_run, read_json
 from poem.analysis.runs import check_run, load_run
-from poem.analysis.stats import binomial_test_p
+from poem.analysis.stats import binomial_test_p, poisson_binomial_test_p
 
 STUDY_NAME = "study.json"
 STUDY_KEYS: tuple[str, ...] = (
@@ -37,10 +39,17 @@ STUDY_KEYS: tuple[str, ...] = (
 """The top-level keys of ``study.json``."""
 
 
-def _test(flags: Sequence[bool]) -> dict[str, Any]:
+def _test(flags: Sequence[bool], null: Sequence[float] | None = None) -> dict[str, Any]:
+    """Runs where ``flags`` holds, and the one-sided p-value against H₀: run r's flag holds
+    with probability ``null[r]`` (default ½ for every run)."""
     k, n = int(sum(flags)), len(flags)
-    return {"runs": k, "of": n, "fraction": k / n,
-            "p_value": binomial_test_p(k, n, 0.5, "greater")}
+    out: dict[str, Any] = {"runs": k, "of": n, "fraction": k / n}
+    if null is None:
+        out["p_value"] = binomial_test_p(k, n, 0.5, "greater")
+    else:
+        out["p_value"] = poisson_binomial_test_p(k, null)
+        out["null_probability"] = float(np.mean(null))
+    return out
 
 
 def _mean_std(x: Sequence[float]) -> dict[str, float]:
@@ -59,6 +68,10 @@ def run_row(ev: dict[str, Any]) -> dict[str, Any]:
         "top_body_fixed": ev["top_body_fixed"]["id"],
         "elo_gap": ev["top_body_improving"]["elo"] - ev["top_body_fixed"]["elo"],
         "top_elo_is_body_improving": top_elo["subpop"] == "body_improving",
+        # H₀ of that test: with exchangeable agents the top one is body-improving with
+        # probability n_body_improving / n (½ only for equal sub-populations)
+        "body_improving_share": sum(a["subpop"] == "body_improving" for a in ev["elo"])
+        / len(ev["elo"]),
         "evolved_vs_fixed": {k: ev["evolved_vs_fixed"][k]
                              for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")},
         "transplant_vs_fixed": {k: ev["transplant_vs_fixed"][k]
@@ -85,7 +98,8 @@ class Study:
             "evolved_beats_fixed": _test([r["evolved_vs_fixed"]["win_rate"] > 0.5 for r in rows]),
             "transplant_beats_fixed": _test([r["transplant_vs_fixed"]["win_rate"] > 0.5
                                              for r in rows]),
-            "top_elo_is_body_improving": _test([r["top_elo_is_body_improving"] for r in rows]),
+            "top_elo_is_body_improving": _test([r["top_elo_is_body_improving"] for r in rows],
+                                               [r["body_improving_share"] for r in rows]),
             "body_change": {k: _mean_std([r["body_relative"][k] for r in rows])
                             for k in ("width", "height", "mass")},
             "parameter_change": {nm: _mean_std([r["parameters"][nm] for r in rows])

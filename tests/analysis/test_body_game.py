@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from poem.analysis.ablation import ABLATION_KEYS, ORDERS, ablation_orders, prefix_coalitions
-from poem.analysis.body_game import SHAPLEY_KEYS, BodyGame, binomial_std, shapley_analysis
+from poem.analysis.body_game import (
+    ABLATION_STREAM,
+    SHAPLEY_KEYS,
+    BodyGame,
+    binomial_std,
+    shapley_analysis,
+)
 from poem.analysis.runs import load_run
 from poem.analysis.stats import win_rate_summary
 from poem.store.league import LeagueLog
@@ -102,6 +108,18 @@ def test_shapley_endpoints_once_and_null_players_zero(smoke_agents):
         shapley_analysis(game, method="exact")
 
 
+def test_ablation_plays_other_matches_than_the_shapley_game(smoke_agents):
+    """The curves that test the Shapley ranking must not reuse the matches that produced it."""
+    shap = _game(smoke_agents, cache=False, episodes=16, endpoint_episodes=16)
+    abl = _game(smoke_agents, cache=False, episodes=16, endpoint_episodes=16,
+                stream=ABLATION_STREAM)
+    assert not set(shap.seeds.tolist()) & set(abl.seeds.tolist())
+    full = shap.changed.copy()
+    assert shap.key(full) != abl.key(full)  # no cache entry is shared either
+    # the Shapley game's keys are those of earlier versions (caches stay valid)
+    assert "stream" not in shap.key(full) and "|stream=2|" in abl.key(full)
+
+
 def test_ablation_orders_and_prefixes():
     v = np.array([0.1, -0.2, 0.0, 0.3])
     rel = np.array([0.01, -0.09, 0.0, 0.05])
@@ -139,6 +157,7 @@ def test_cli_shapley_then_ablation(poem_main, run_copy, capsys):
     assert "shapley descending" in capsys.readouterr().out
     ab = json.loads((run_copy / "ablation.json").read_text())
     assert set(ab) == set(ABLATION_KEYS) and set(ab["curves"]) == set(ORDERS)
+    assert ab["settings"]["seed_stream"] == ABLATION_STREAM
     for curve in ab["curves"].values():
         assert curve["n_changes"] == list(range(26)) and len(curve["win_rate"]) == 26
         assert all(lo <= w <= hi for lo, w, hi in zip(curve["ci_low"], curve["win_rate"],

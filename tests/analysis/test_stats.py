@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy import stats as scipy_stats
@@ -10,6 +12,7 @@ from poem.analysis.stats import (
     Interval,
     binomial_test_p,
     clopper_pearson_interval,
+    poisson_binomial_test_p,
     wilson_bounds,
     wilson_interval,
     win_rate_summary,
@@ -136,3 +139,21 @@ def test_bad_arguments_are_named():
         win_rate_summary(1.5, 1, 1)
     with pytest.raises(ValueError, match="p_hat"):
         wilson_bounds(1.2, 10)
+
+
+def test_poisson_binomial_tail_by_enumeration():
+    import itertools
+
+    p = [0.2, 0.5, 0.9, 0.65]
+    for k in range(5):
+        brute = sum(
+            math.prod(q if x else 1 - q for q, x in zip(p, xs, strict=True))
+            for xs in itertools.product([0, 1], repeat=4) if sum(xs) >= k
+        )
+        assert poisson_binomial_test_p(k, p) == pytest.approx(brute, abs=1e-12)
+    assert poisson_binomial_test_p(3, [0.3] * 6) == pytest.approx(
+        binomial_test_p(3, 6, 0.3, "greater"))
+    with pytest.raises(ValueError, match="probabilities"):
+        poisson_binomial_test_p(1, [0.5, 1.5])
+    with pytest.raises(ValueError):
+        poisson_binomial_test_p(3, [0.5, 0.5])

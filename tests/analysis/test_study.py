@@ -12,10 +12,11 @@ from poem.analysis.stats import binomial_test_p
 from poem.analysis.study import STUDY_KEYS, Study
 
 
-def _row(win, transplant, top_improving, width):
+def _row(win, transplant, top_improving, width, share=0.5):
     return {
         "run": "r", "checkpoint": "c", "total_frames": 1, "top_body_improving": 3,
         "top_body_fixed": 1, "elo_gap": 10.0, "top_elo_is_body_improving": top_improving,
+        "body_improving_share": share,
         "evolved_vs_fixed": {"win_rate": win}, "transplant_vs_fixed": {"win_rate": transplant},
         "body_relative": {"width": width, "height": 0.0, "mass": 2 * width},
         "parameters": {"torso.radius": width},
@@ -35,6 +36,21 @@ def test_study_statistics_from_rows():
     assert d["body_change"]["width"]["mean"] == pytest.approx(0.15)
     assert d["body_change"]["mass"]["mean"] == pytest.approx(0.3)
     assert d["parameter_change"]["torso.radius"]["std"] == pytest.approx(0.1290994, abs=1e-6)
+
+
+def test_top_elo_test_is_against_the_sub_population_sizes():
+    """With 24 body-improving agents of 32 the top agent is body-improving 3 times in 4 by
+    chance: 16 of 20 runs is no evidence (against ½ it would look like p = 0.006)."""
+    rows = tuple(_row(0.6, 0.6, i < 16, 0.1, share=0.75) for i in range(20))
+    t = Study(rows, {}).to_dict()["top_elo_is_body_improving"]
+    assert t["runs"] == 16 and t["null_probability"] == 0.75
+    assert t["p_value"] == pytest.approx(binomial_test_p(16, 20, 0.75, "greater"))
+    assert t["p_value"] > 0.3 and binomial_test_p(16, 20, 0.5, "greater") < 0.01
+    # runs with different sizes: the Poisson-binomial tail, between the two binomial ones
+    mixed = rows[:10] + tuple(_row(0.6, 0.6, i < 6, 0.1, share=0.5) for i in range(10))
+    p = Study(mixed, {}).to_dict()["top_elo_is_body_improving"]["p_value"]
+    k = 10 + 6
+    assert binomial_test_p(k, 20, 0.5, "greater") < p < binomial_test_p(k, 20, 0.75, "greater")
 
 
 def test_cli_study_over_two_runs(poem_main, run_copy, tmp_path, capsys, monkeypatch):
