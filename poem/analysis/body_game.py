@@ -34,19 +34,29 @@ Estimation choices (each documented where it is made):
   and baseline ids, the checkpoint, the number of episodes, the seed and the action mode. An
   interrupted ``poem shapley`` run again with the same arguments draws the same permutations
   and simulates only the coalitions that were not finished.
-* **Honest error bars.** ``noise_std`` of :func:`poem.analysis.shapley.estimate_shapley` is the
-  binomial standard deviation of the endpoint estimates, √(p̃(1 − p̃)/m_e) with the Laplace
-  estimate p̃ = (m_e·v + 1)/(m_e + 2) (never 0, even when every endpoint match was won), the
-  larger of v(∅)'s and v(N)'s.
+* **Error bars under common random numbers.** Because every coalition is played on the same
+  seeds, part of the match noise is shared by all sampled rows: no number of permutations
+  averages it out, and the estimator's sampling stderr (the spread over permutations) misses
+  it. :func:`shapley_analysis` therefore adds a delete-a-block jackknife over the episode
+  seeds: the seeds are split into G = min(:data:`SEED_BLOCKS`, m) blocks (seed j in block
+  j mod G, for every coalition alike), the same permutations are re-scored with each block
+  left out (no new matches: each coalition keeps its per-match scores), and
+  stderr² = (sampling stderr)² + (seed jackknife stderr)² — conservative, since the sampling
+  part also holds some match noise. The endpoints' noise is part of the jackknife.
+  ``noise_std`` (reported) is the binomial standard deviation of the endpoint estimates,
+  √(p̃(1 − p̃)/m_e) with the Laplace estimate p̃ = (m_e·v + 1)/(m_e + 2), the larger of v(∅)'s
+  and v(N)'s; it enters the stderr only when m = 1 (no jackknife possible).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from scipy import stats as scipy_stats
 
 from poem.analysis.evaluate import (
     DEFAULT_BATCH,
@@ -69,23 +79,28 @@ SHAPLEY_STREAM = 1
 """Episode-seed stream of the Shapley game (:func:`poem.analysis.evaluate.episode_seeds`)."""
 ABLATION_STREAM = 2
 """Episode-seed stream of the ablation curves: matches independent of the Shapley game's."""
+SEED_BLOCKS = 16
+"""The most blocks of episode seeds in the Shapley stderr's jackknife (see the docstring)."""
 
 SHAPLEY_KEYS: tuple[str, ...] = (
     "values", "stderr", "ci_low", "ci_high", "names", "players", "ranking", "evaluations",
     "n_samples", "episodes", "endpoint_episodes", "settings", "v_empty", "v_full", "noise_std",
     "matches_simulated", "matches_cached", "relative_change", "run", "checkpoint",
+    "sampling_stderr", "seed_stderr",
 )
 """The top-level keys of ``shapley.json``."""
 
 
 @dataclass(frozen=True)
 class CoalitionResult:
-    """The matches of one coalition's hybrid body against the baseline, from its side."""
+    """The matches of one coalition's hybrid body against the baseline, from its side;
+    ``scores`` are the per-match scores (1 win, ½ draw, 0 loss) in episode-seed order."""
 
     wins: int
     draws: int
     losses: int
     reasons: dict[str, int]
+    scores: tuple[float, ...] = ()
 
     @property
     def n(self) -> int:
@@ -249,10 +264,12 @@ class BodyGame:
             if k in self._memory or k in missing:
                 continue
             hit = self.cache.get_coalition(k) if self.cache is not None else None
-            if hit is not None and "wins" in hit.meta:
+            # entries without per-match scores (written before they were kept) are replayed
+            if hit is not None and "wins" in hit.meta and "scores2" in hit.meta:
                 m = hit.meta
-                self._memory[k] = CoalitionResult(int(m["wins"]), int(m["draws"]),
-                                                  int(m["losses"]), dict(m.get("reasons", {})))
+                self._memory[k] = CoalitionResult(
+                    int(m["wins"]), int(m["draws"]), int(m["losses"]),
+                    dict(m.get("reasons", {})), tuple(x / 2 for x in m["scores2"]))
                 self.coalitions_cached += 1
             else:
                 missing[k] = r
@@ -262,7 +279,7 @@ class BodyGame:
 
     def _simulate(self, missing: dict[str, np.ndarray]) -> None:
         specs: list[MatchSpec] = []
-        owner: list[tuple[str, bool]] = []  # (key, hybrid on side a)
+        owner: list[tuple[str, bool, int]] = []  # (key, hybrid on side a, seed index)
         for k, r in missing.items():
             body = self.body(r)
             for j in range(self.episodes_of(r)):
@@ -273,28 +290,32 @@ class BodyGame:
                 else:
                     specs.append(MatchSpec(self.baseline.id, self.agent.id,
                                            self.baseline.genotype, body, s))
-                owner.append((k, j % 2 == 0))
+                owner.append((k, j % 2 == 0, j))
         todo = {k: self.episodes_of(r) for k, r in missing.items()}
         acc: dict[str, list[Any]] = {k: [0, 0, 0, {}] for k in missing}
+        scores2 = {k: np.zeros(todo[k], np.int64) for k in missing}  # 2 · score per match
 
         def on_result(i: int, outcome: int, reason: int, length: int) -> None:
-            k, side_a = owner[i]
+            k, side_a, j = owner[i]
             a = acc[k]
             won = outcome == (rules.A_WINS if side_a else rules.B_WINS)
             lost = outcome == (rules.B_WINS if side_a else rules.A_WINS)
             a[0 if won else 2 if lost else 1] += 1
+            scores2[k][j] = 2 if won else 0 if lost else 1
             name = rules.REASON_NAMES[reason]
             a[3][name] = a[3].get(name, 0) + 1
             self.matches_simulated += 1
             todo[k] -= 1
             if todo[k] == 0:
-                res = CoalitionResult(a[0], a[1], a[2], dict(sorted(a[3].items())))
+                res = CoalitionResult(a[0], a[1], a[2], dict(sorted(a[3].items())),
+                                      tuple(float(x) / 2 for x in scores2[k]))
                 self._memory[k] = res
                 self.coalitions_simulated += 1
                 if self.cache is not None:
                     self.cache.put_coalition(k, res.value, res.n, {
                         "wins": res.wins, "draws": res.draws, "losses": res.losses,
-                        "reasons": res.reasons, "agent": self.agent.id,
+                        "reasons": res.reasons, "scores2": scores2[k].tolist(),
+                        "agent": self.agent.id,
                         "baseline": self.baseline.id,
                         "coalition": [self.names[i] for i in np.flatnonzero(missing[k])
                                       if self.changed[i]],
@@ -313,6 +334,10 @@ class BodyGame:
         """v for coalitions of the reduced game bool[k, n_changed] → float[k]."""
         return self.value_fn(self.expand(coalitions))
 
+    def reduced_scores_fn(self, coalitions: np.ndarray) -> list[np.ndarray]:
+        """Per-match scores (episode-seed order) of coalitions of the reduced game."""
+        return [np.asarray(r.scores, np.float64) for r in self.results(self.expand(coalitions))]
+
 
 # --------------------------------------------------------------------------------------------
 # the Shapley analysis
@@ -330,7 +355,9 @@ class ShapleyAnalysis:
 
     result: ShapleyResult  # of the reduced game (changed players)
     values: np.ndarray  # (n_players,)
-    stderr: np.ndarray  # (n_players,)
+    stderr: np.ndarray  # (n_players,) √(sampling_stderr² + seed_stderr²)
+    sampling_stderr: np.ndarray  # (n_players,) the estimator's, over permutations/pairs
+    seed_stderr: np.ndarray  # (n_players,) the seed-block jackknife's (shared match noise)
     ci_low: np.ndarray  # (n_players,) 95%
     ci_high: np.ndarray
     names: tuple[str, ...]
@@ -350,6 +377,8 @@ class ShapleyAnalysis:
         return {
             "values": _floats(self.values),
             "stderr": _floats(self.stderr),
+            "sampling_stderr": _floats(self.sampling_stderr),
+            "seed_stderr": _floats(self.seed_stderr),
             "ci_low": _floats(self.ci_low),
             "ci_high": _floats(self.ci_high),
             "names": list(self.names),
@@ -376,13 +405,43 @@ def _floats(x: np.ndarray) -> list[float | None]:
     return [float(v) if math.isfinite(v) else None for v in np.asarray(x, np.float64)]
 
 
+def seed_jackknife_stderr(scores_fn: Callable[[np.ndarray], list[np.ndarray]], n: int,
+                          blocks: int, *, budget: int, method: str, seed: int) -> np.ndarray:
+    """The delete-a-block jackknife stderr (n,) of the Shapley estimate over episode seeds.
+
+    ``scores_fn`` maps coalitions bool[k, n] to each one's per-match scores in seed order
+    (played on common seeds). Seed j is in block j mod ``blocks``; for each block the estimator
+    is re-run with the same ``budget``, ``method`` and ``seed`` (so on the same coalitions) on
+    values that leave that block's matches out: Var = (G − 1)/G · Σ_g (φ̂₋g − φ̄)².
+    """
+    if blocks < 2:
+        raise ValueError(f"the seed jackknife needs >= 2 blocks, got {blocks}")
+    phis = []
+    for g in range(blocks):
+        def left_out(rows: np.ndarray, g: int = g) -> np.ndarray:
+            out = []
+            for sc in scores_fn(rows):
+                if sc.size < blocks:
+                    raise ValueError(f"a coalition has {sc.size} per-match scores, fewer "
+                                     f"than the {blocks} seed blocks")
+                out.append(sc[np.arange(sc.size) % blocks != g].mean())
+            return np.asarray(out, np.float64)
+
+        phis.append(estimate_shapley(left_out, n, budget=budget, method=method,
+                                     seed=seed).values)
+    p = np.asarray(phis)
+    return np.sqrt((blocks - 1) / blocks * ((p - p.mean(axis=0)) ** 2).sum(axis=0))
+
+
 def shapley_analysis(game: BodyGame, *, budget: int = 1000, method: str = "antithetic",
                      seed: int = 0) -> ShapleyAnalysis:
     """Estimate the Shapley values of ``game`` with at most ``budget`` coalition evaluations.
 
     v(∅) and v(N) are evaluated first (their binomial noise gives ``noise_std``); then
     :func:`poem.analysis.shapley.estimate_shapley` runs on the reduced game (changed players
-    only), its first rows being answered from the game's memory.
+    only), its first rows being answered from the game's memory, and
+    :func:`seed_jackknife_stderr` adds the match noise that the common seeds share (module
+    docstring); the 95% intervals use Student-t quantiles.
 
     Raises ``ValueError`` when no parameter changed (nothing to attribute) or for a bad
     method/budget (named).
@@ -400,26 +459,37 @@ def shapley_analysis(game: BodyGame, *, budget: int = 1000, method: str = "antit
     ends[1] = True
     v_ends = game.reduced_value_fn(ends)
     noise = max(binomial_std(float(v), game.endpoint_episodes) for v in v_ends)
+    blocks = min(SEED_BLOCKS, game.episodes)
     res = estimate_shapley(game.reduced_value_fn, n, budget=int(budget), method=method,
-                           seed=int(seed), noise_std=noise)
-    values = np.zeros(game.n_players)
-    stderr = np.zeros(game.n_players)
-    values[game.players] = res.values
-    stderr[game.players] = res.stderr
-    lo_r, hi_r = res.interval(0.95)
+                           seed=int(seed), noise_std=None if blocks >= 2 else noise)
+    seed_se = (seed_jackknife_stderr(game.reduced_scores_fn, n, blocks, budget=int(budget),
+                                     method=method, seed=int(seed))
+               if blocks >= 2 else np.zeros(n))
+    se = np.sqrt(res.stderr**2 + seed_se**2)
+    # Student-t on the smaller of the two variance estimates' degrees of freedom
+    dof = res.dof if blocks < 2 else min(res.dof, blocks - 1)
+    q = float(scipy_stats.t.ppf(0.975, dof)) if dof >= 1 else math.inf
+    with np.errstate(invalid="ignore"):  # inf · 0 for an exactly known entry
+        half = np.where(se == 0.0, 0.0, q * se)
+    values, stderr = np.zeros(game.n_players), np.zeros(game.n_players)
+    sampling, seed_part = np.zeros(game.n_players), np.zeros(game.n_players)
+    values[game.players], stderr[game.players] = res.values, se
+    sampling[game.players], seed_part[game.players] = res.stderr, seed_se
     lo, hi = values.copy(), values.copy()
-    lo[game.players], hi[game.players] = lo_r, hi_r
+    lo[game.players], hi[game.players] = res.values - half, res.values + half
     settings = {
         "agent": game.agent.id, "baseline": game.baseline.id, "method": method,
         "budget": int(budget), "seed": int(seed), "episode_seed": game.seed,
         "episodes": game.episodes, "endpoint_episodes": game.endpoint_episodes,
         "deterministic": game.deterministic, "draw_value": DRAW_VALUE,
+        "seed_blocks": blocks if blocks >= 2 else 0,
     }
     # every coalition row the estimator used, with its number of matches
     rows_matches = 2 * game.endpoint_episodes + (res.n_evaluations - 2) * game.episodes
     simulated = game.matches_simulated - before_sim
     return ShapleyAnalysis(
-        result=res, values=values, stderr=stderr, ci_low=lo, ci_high=hi, names=game.names,
+        result=res, values=values, stderr=stderr, sampling_stderr=sampling,
+        seed_stderr=seed_part, ci_low=lo, ci_high=hi, names=game.names,
         players=tuple(game.names[i] for i in game.players), noise_std=noise, settings=settings,
         matches_simulated=simulated, matches_cached=max(rows_matches - simulated, 0),
         relative_change=relative_change(game.evolved, game.original),

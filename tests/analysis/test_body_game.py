@@ -54,6 +54,9 @@ def test_values_are_consistent_binomial_estimates(smoke_agents):
         s = win_rate_summary(r.wins, r.draws, r.losses)
         assert s.ci_low <= r.value <= s.ci_high
         assert sum(r.reasons.values()) == r.n
+        # the per-match scores (seed order) behind the counts, for the seed jackknife
+        assert len(r.scores) == r.n and set(r.scores) <= {0.0, 0.5, 1.0}
+        assert sum(r.scores) == r.wins + 0.5 * r.draws
     # the same coalitions on other episode seeds: estimates of the same probabilities
     other = _game(smoke_agents, cache=False, episodes=6, endpoint_episodes=12,
                   seed=1).results(rows)
@@ -83,10 +86,20 @@ def test_cache_resumes_without_redoing_coalitions(run_copy):
     with _game(run) as game:
         np.testing.assert_array_equal(game.value_fn(rows), values)
         assert game.matches_simulated == 0
+        from_cache = game.results(rows)
+    with _game(run, cache=False) as fresh:  # the cache keeps the per-match scores exactly
+        assert fresh.results(rows) == from_cache
     with LeagueLog(run.run_dir.league_path) as log:
         cached = log.coalitions()
-    assert len(cached) == 4
-    assert sorted(c.n for c in cached.values()) == [4, 4, 4, 16]
+        assert len(cached) == 4
+        assert sorted(c.n for c in cached.values()) == [4, 4, 4, 16]
+        # an entry of an older version (counts, no per-match scores) is played again
+        k, old = next(iter(cached.items()))
+        log.put_coalition(k, old.value, old.n,
+                          {x: v for x, v in old.meta.items() if x != "scores2"})
+    with _game(run) as game:
+        assert game.results(rows) == from_cache
+        assert game.coalitions_cached == 3 and game.coalitions_simulated == 1
 
 
 def test_shapley_endpoints_once_and_null_players_zero(smoke_agents):
@@ -100,6 +113,8 @@ def test_shapley_endpoints_once_and_null_players_zero(smoke_agents):
     null = ~game.changed
     assert np.all(an.values[null] == 0.0) and np.all(an.stderr[null] == 0.0)
     assert np.all(np.isinf(an.stderr[game.changed]))  # one sample: no variance estimate
+    assert an.settings["seed_blocks"] == 4  # m = 4 episodes: 4 blocks of one seed
+    assert np.all(np.isfinite(an.seed_stderr)) and np.all(an.seed_stderr[null] == 0.0)
     assert an.values.sum() == pytest.approx(r.value_full - r.value_empty)
     assert an.noise_std == pytest.approx(max(binomial_std(r.value_empty, 8),
                                              binomial_std(r.value_full, 8)))
