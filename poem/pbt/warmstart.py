@@ -110,8 +110,8 @@ def demonstrations(sumo: SumoConfig, genotypes: Sequence[Genotype], config: Warm
     k, m = len(genotypes), config.matches
     if k == 0:
         raise ValueError("demonstrations: no bodies given")
-    teacher = make_opponent(config.teacher)
-    opponent = make_opponent(config.opponent)
+    teacher = make_opponent(config.teacher, control_dt=sumo.physics.control_dt)
+    opponent = make_opponent(config.opponent, control_dt=sumo.physics.control_dt)
     opp_body = opponent_genotype or ant_genotype()
     batch = MatchBatch(k * m, sumo)
     owner = np.repeat(np.arange(k), m)

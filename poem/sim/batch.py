@@ -196,7 +196,8 @@ class MatchBatch:
     def step(self, actions: np.ndarray) -> rules.StepResult:
         """One control step of every running match; ``actions`` (N, 2, A), clipped to [−1, 1].
 
-        Rows of slots that are not running are zeros/False (outcome ONGOING).
+        Rows of slots that are not running (observations included) are zeros/False (outcome
+        ONGOING).
         """
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != (self.n, 2, self.n_joints):
@@ -230,6 +231,7 @@ class MatchBatch:
         self._status = st
         inactive = ~self.active
         if inactive.any():
+            res.obs[inactive] = 0.0  # (a blown-up slot's frame would otherwise be seen again)
             res.reward[inactive] = 0.0
             res.terminated[inactive] = False
             res.truncated[inactive] = False

@@ -177,6 +177,11 @@ def charger_actions(obs: np.ndarray, steps: np.ndarray, control_dt: float,
     return np.clip(col(kp) * (target - q) - col(kd) * qd, -1.0, 1.0)
 
 
-def make_opponent(kind: str, strength: float = 1.0) -> ScriptedOpponent:
-    """The scripted opponent ``kind`` (one of :data:`SCRIPTED`) at ``strength`` in [0, 1]."""
-    return ScriptedOpponent(kind, strength)
+def make_opponent(kind: str, strength: float = 1.0, *,
+                  control_dt: float | None = None) -> ScriptedOpponent:
+    """The scripted opponent ``kind`` (one of :data:`SCRIPTED`) at ``strength`` in [0, 1];
+    ``control_dt`` (s per control step, the game's ``PhysicsConfig.control_dt``) sets the
+    charger's gait clock (default: the default physics' 0.025 s)."""
+    if control_dt is None:
+        return ScriptedOpponent(kind, strength)
+    return ScriptedOpponent(kind, strength, control_dt=float(control_dt))

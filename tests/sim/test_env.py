@@ -99,6 +99,10 @@ def test_physics_blow_up_is_an_unstable_draw_and_never_crashes():
     assert res.terminated[0] and np.all(res.reward[0] == 0) and np.all(np.isfinite(res.obs))
     assert not res.unstable[1] and mb.active[1]
     assert mb.n_unstable == 1
+    # the finished slot is not stepped again: its rows are zeros (observations too)
+    after = mb.step(np.zeros((2, 2, 8)))
+    assert np.all(after.obs[0] == 0) and np.isfinite(after.obs).all() and after.obs[1].any()
+    assert after.outcome[0] == rules.ONGOING and not after.unstable[0] and mb.n_unstable == 1
     env = SumoEnv(config=SumoConfig(max_steps=50))
     env.reset(seed=0)
     env.data.qvel[:] = np.nan

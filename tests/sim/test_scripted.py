@@ -114,3 +114,27 @@ def test_bad_kind_and_strength():
     assert make_opponent("random", np.float32(0.5)).strength == 0.5
     with pytest.raises(ValueError, match="frequency"):
         ScriptedOpponent("charger", frequency=0.0)
+
+
+def test_charger_gait_clock_follows_the_games_control_step():
+    """The charger's gait is in seconds: with a longer control step (frame_skip 10) the
+    executor's and the warm start's chargers advance their clock by that step."""
+    import dataclasses
+
+    from poem.runtime.executor import SerialExecutor, StartOptions
+    from poem.sim.body import PhysicsConfig
+
+    cfg = SumoConfig(physics=dataclasses.replace(PhysicsConfig(), frame_skip=10))
+    assert cfg.physics.control_dt == pytest.approx(0.05)
+    ex = SerialExecutor(1, cfg)
+    g = ant_genotype()
+    ex.start(np.array([0]), np.array([[0, -1]]), [(g, g)], np.array([3]),
+             StartOptions(scripted=np.array([SCRIPTED.index("charger")])))
+    assert ex.opponents[0].control_dt == pytest.approx(0.05)
+    assert make_opponent("charger").control_dt == pytest.approx(0.025)
+    # one step at 0.05 s is two at 0.025 s: the same gait phase, the same actions
+    obs = np.zeros((1, observation_size(8, 4)))
+    obs[0, observation_layout(8, 4)[10][1]] = [1.0, 0.0, 0.0]  # opponent ahead
+    slow = make_opponent("charger", control_dt=0.05).act(obs, np.array([3]), None)
+    fast = make_opponent("charger").act(obs, np.array([6]), None)
+    np.testing.assert_allclose(slow, fast)
