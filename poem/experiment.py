@@ -33,6 +33,9 @@ from poem.sim.body import PhysicsConfig
 from poem.sim.rules import observation_size
 from poem.sim.schedule import Schedule
 
+LEGACY_OBS_DIM = 144
+"""The ant's observation size before poem 0.2 (no opponent joint accelerations)."""
+
 
 @dataclass(frozen=True)
 class HParamsConfig:
@@ -204,9 +207,12 @@ class ExperimentConfig:
                 f"learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})")
         expected = observation_size(8, 4)
         if self.learner.obs_dim != expected or self.learner.act_dim != 8:
+            legacy = (" (a run made by poem < 0.2, whose observation had no opponent joint "
+                      "accelerations: its networks cannot read this version's observations)"
+                      if self.learner.obs_dim == LEGACY_OBS_DIM else "")
             raise ValueError(
                 f"learner.obs_dim/act_dim must match the ant's observation and action sizes "
-                f"({expected}, 8), got ({self.learner.obs_dim}, {self.learner.act_dim})"
+                f"({expected}, 8), got ({self.learner.obs_dim}, {self.learner.act_dim}){legacy}"
             )
 
 

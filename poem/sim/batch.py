@@ -248,5 +248,5 @@ class MatchBatch:
 def _sanitize(frame: rules.Frame, unstable: np.ndarray) -> rules.Frame:
     if not unstable.any():
         return frame
-    return rules.Frame(*(np.where(unstable.reshape((-1,) + (1,) * (x.ndim - 1)),
-                                  0.0, np.nan_to_num(x)) for x in frame))
+    return frame.map(lambda x: np.where(unstable.reshape((-1,) + (1,) * (x.ndim - 1)), 0.0,
+                                        np.nan_to_num(x)))

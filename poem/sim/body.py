@@ -47,6 +47,11 @@ Top view of the body-fixed ant (hips on the torso's equator, legs on the diagona
                              torso               → +x
         front_hip_m (−3π/4) ↙       ↘  rear_hip_m (−π/4)
 
+The names are the genotype's (its edges "front hip" and "rear hip"); they do not follow the
+match's heading: each ant starts with its torso's +x axis pointing at the opponent
+(:func:`poem.sim.rules.sample_start`), so the ``rear_*`` legs (azimuth ±π/4) lead and the
+``front_*`` legs (±3π/4) trail. Read the Shapley attributions of front/rear parameters that way.
+
 A mirrored joint's axis is the mirror image of the original's as a plain vector (both hips turn
 about +z), so one action value turns a leg and its mirror the same way around the world z axis.
 

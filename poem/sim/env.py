@@ -14,7 +14,12 @@ of ``self.data`` (``render`` draws the bodies where they were one physics timest
         {a: env.action_space(a).sample() for a in env.agents})
 
 ``infos[agent]`` holds ``outcome``/``reason`` names, ``unstable`` and every reward term.
-Bodies can be changed per episode with ``reset(options={"genotypes": (g_a, g_b)})``.
+Bodies can be changed per episode with ``reset(options={"genotypes": (g_a, g_b)})``, and the
+shaping weights per side with ``options={"weights": w}``, w of shape (2, T) in the order of
+:data:`poem.sim.arena.SHAPING_TERMS` (as ``MatchBatch.reset(weights=...)``; the training loop
+passes its annealing schedules' values this way). Without it the config's weights hold
+(``RewardConfig.base_weights``); schedules are a function of an agent's frames, which a single
+env does not know.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from pettingzoo import ParallelEnv
 
 from poem.genotype import Genotype, ant_genotype
 from poem.sim import rules
-from poem.sim.arena import ModelCache, SumoConfig
+from poem.sim.arena import SHAPING_TERMS, ModelCache, SumoConfig
 
 AGENTS = ("player_0", "player_1")
 
@@ -54,6 +59,7 @@ class SumoEnv(ParallelEnv):
         self._renderer: Any = None
         self._steps = 0
         self._status: rules.Status | None = None
+        self._weights: np.ndarray | None = None  # (1, 2, T) shaping weights of this episode
 
     def _load(self, genotypes: tuple[Genotype, Genotype]) -> None:
         self.model, self.layout = self._cache.get(*genotypes)
@@ -83,6 +89,14 @@ class SumoEnv(ParallelEnv):
         if options and "genotypes" in options:
             self._genotypes = tuple(options["genotypes"])  # type: ignore[assignment]
             self._load(self._genotypes)
+        self._weights = None
+        if options and options.get("weights") is not None:
+            w = np.asarray(options["weights"], dtype=np.float64)
+            if w.shape != (2, len(SHAPING_TERMS)) or not np.isfinite(w).all():
+                raise ValueError(f"reset: options['weights'] must be finite, of shape "
+                                 f"(2, {len(SHAPING_TERMS)}) (sides × {SHAPING_TERMS}), got "
+                                 f"shape {w.shape}")
+            self._weights = w[None]
         if seed is None:
             seed = int(self._seed_rng.integers(2**31))
         else:
@@ -128,10 +142,10 @@ class SumoEnv(ParallelEnv):
         unstable = np.array([failed or reset]) | rules.frame_unstable(frame,
                                                                      self.config.velocity_limit)
         if unstable[0]:
-            frame = rules.Frame(*(np.zeros_like(np.nan_to_num(x)) for x in frame))
+            frame = frame.map(lambda x: np.zeros_like(np.nan_to_num(x)))
         assert self._status is not None
         self._status, res = rules.judge(self._status, frame, self.layout, self.config,
-                                        np.array([self._steps]), act, unstable)
+                                        np.array([self._steps]), act, unstable, self._weights)
         obs = {a: res.obs[0, i] for i, a in enumerate(self.possible_agents)}
         rew = {a: float(res.reward[0, i]) for i, a in enumerate(self.possible_agents)}
         term = {a: bool(res.terminated[0]) for a in self.possible_agents}

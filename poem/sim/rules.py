@@ -6,14 +6,15 @@ Both env APIs (:class:`poem.sim.env.SumoEnv`, one ``MjData``; :class:`poem.sim.b
 Observation (paper §1, Appendix 6.1), egocentric: every vector is expressed in the observing
 body's torso frame (R_torsoᵀ·v, positions relative to the own torso). See
 :func:`observation_layout` for the named slices; for a body with J hinges and E end effectors
-the size is 22 + 6J + 3E (own) + 9 + 5J + 3E (opponent) + 1 (time left) — 144 for the ant
-(J = 8, E = 4).
+the size is 22 + 6J + 3E (own) + 9 + 6J + 3E (opponent) + 1 (time left) — 152 for the ant
+(J = 8, E = 4). (Before poem 0.2 the opponent's joint accelerations were not observed: 144.)
 """
 
 from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -46,6 +47,12 @@ class Frame(NamedTuple):
     up axes, out/tipped) and all velocities are current; end effectors (``site_xpos``), joint
     positions (``xanchor``), every other body's ``xpos``/``xmat`` and ``qacc`` are one physics
     timestep old. After a reset (a full ``mj_forward``) every field is current.
+
+    ``point_torso_pos``/``point_torso_rot`` keep the torso rows as MuJoCo computed them, at the
+    time of ``site_xpos`` and ``xanchor``: the observation expresses those body points in the
+    observer's torso frame *of the same time*, so that points fixed to a torso (the hips) have
+    fixed egocentric positions (relative to the current pose they wobbled by up to 1.5 cm).
+    None: the same as the torso rows of ``xpos``/``xmat``.
     """
 
     qpos: np.ndarray  # (N, nq)
@@ -55,6 +62,12 @@ class Frame(NamedTuple):
     xmat: np.ndarray  # (N, nbody, 9)
     xanchor: np.ndarray  # (N, njnt, 3)
     site_xpos: np.ndarray  # (N, nsite, 3)
+    point_torso_pos: np.ndarray | None = None  # (N, 2, 3) torsos at the body points' time
+    point_torso_rot: np.ndarray | None = None  # (N, 2, 9)
+
+    def map(self, fn: Callable[[np.ndarray], np.ndarray]) -> Frame:
+        """This frame with ``fn`` applied to every array (None fields stay None)."""
+        return Frame(*(None if x is None else fn(x) for x in self))
 
     @staticmethod
     def torso_pose(qpos: np.ndarray, layout: MatchLayout) -> tuple[np.ndarray, np.ndarray]:
@@ -93,13 +106,16 @@ class Frame(NamedTuple):
 
     def with_exact_torsos(self, layout: MatchLayout) -> Frame:
         """This frame with the torso rows of ``xpos``/``xmat`` from :meth:`torso_pose` (those
-        two arrays copied, the others shared)."""
+        two arrays copied, the others shared); the rows they replace become
+        ``point_torso_pos``/``point_torso_rot``."""
         pos, rot = Frame.torso_pose(self.qpos, layout)
         xpos, xmat = self.xpos.copy(), self.xmat.copy()
         torso = list(layout.torso)
+        old_pos, old_rot = xpos[:, torso], xmat[:, torso]  # fancy indexing: copies
         xpos[:, torso] = pos
         xmat[:, torso] = rot
-        return self._replace(xpos=xpos, xmat=xmat)
+        return self._replace(xpos=xpos, xmat=xmat, point_torso_pos=old_pos,
+                             point_torso_rot=old_rot)
 
 
 def _norm2(ww: np.ndarray, xx: np.ndarray, yy: np.ndarray, zz: np.ndarray) -> np.ndarray:
@@ -194,6 +210,7 @@ def observation_layout(n_joints: int, n_tips: int) -> list[tuple[str, slice]]:
         ("own/corners", 12),
         ("opponent/torso_position", 3), ("opponent/linear_velocity", 3), ("opponent/up", 3),
         ("opponent/joint_angles", n_joints), ("opponent/joint_velocities", n_joints),
+        ("opponent/joint_accelerations", n_joints),
         ("opponent/end_effectors", 3 * n_tips), ("opponent/joint_positions", 3 * n_joints),
         ("time_left", 1),
     ]
@@ -225,7 +242,9 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
 
     Every point (own and opponent end effectors and joints, the platform corners, the opponent's
     torso) and vector (own velocity, velocity relative to the opponent, the opponent's up axis)
-    is expressed in the observer's torso frame by one batched matmul (row vectors: v·R = Rᵀv).
+    is expressed in the observer's torso frame by batched matmuls (row vectors: v·R = Rᵀv): the
+    body points (end effectors, joints; one physics timestep old, see :class:`Frame`) in the
+    observer's torso frame of their time, the rest in its current frame.
     """
     n = frame.qpos.shape[0]
     ix = layout.indices
@@ -243,17 +262,18 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
     if half_size is not None:
         corners = corners * platform_scale(arena, half_size)[:, None, None, :]
     corners = np.broadcast_to(corners, (n, 2, 4, 3))
-    pts = np.concatenate([tips, anchors, corners, p[:, sw, None], tips[:, sw], anchors[:, sw]],
-                         axis=2) - p[:, :, None, :]
-    vecs = np.stack([lin, lin[:, sw] - lin, rot[:, sw][..., 2]], axis=2)
-    local = np.concatenate([pts, vecs], axis=2) @ rot
-    k = pts.shape[2]
-    loc, lv = local[:, :, :k], local[:, :, k:]
+    p0 = p if frame.point_torso_pos is None else frame.point_torso_pos
+    r0 = rot if frame.point_torso_rot is None else frame.point_torso_rot.reshape(n, 2, 3, 3)
+    body = (np.concatenate([tips, anchors, tips[:, sw], anchors[:, sw]], axis=2)
+            - p0[:, :, None, :]) @ r0  # own e tips, j joints, then the opponent's
+    rest = np.concatenate([corners - p[:, :, None, :], (p[:, sw] - p)[:, :, None, :],
+                           np.stack([lin, lin[:, sw] - lin, rot[:, sw][..., 2]], axis=2)],
+                          axis=2) @ rot  # 4 corners, opponent torso, 3 vectors
     pieces = (
-        p[:, :, 2] - arena.height, rot[:, :, 2, :], lv[:, :, 0], frame.qvel[:, ix.angular],
-        hq, hv, qacc, loc[:, :, :e], loc[:, :, e : e + j], loc[:, :, e + j : e + j + 4],
-        loc[:, :, e + j + 4], lv[:, :, 1], lv[:, :, 2], hq[:, sw], hv[:, sw],
-        loc[:, :, e + j + 5 : 2 * e + j + 5], loc[:, :, 2 * e + j + 5 :],
+        p[:, :, 2] - arena.height, rot[:, :, 2, :], rest[:, :, 5], frame.qvel[:, ix.angular],
+        hq, hv, qacc, body[:, :, :e], body[:, :, e : e + j], rest[:, :, :4],
+        rest[:, :, 4], rest[:, :, 6], rest[:, :, 7], hq[:, sw], hv[:, sw], qacc[:, sw],
+        body[:, :, e + j : 2 * e + j], body[:, :, 2 * e + j :],
         np.broadcast_to((1.0 - steps / max_steps)[:, None], (n, 2)),
     )
     out = np.empty((n, 2, observation_size(j, e)), np.float32)

@@ -198,3 +198,18 @@ def test_recipients_act_with_their_inherited_networks_right_after_an_event(tmp_p
     for acted, copy in zip(jax.tree_util.tree_leaves(seen[0]),
                            jax.tree_util.tree_leaves(after_copy), strict=True):
         np.testing.assert_array_equal(acted, copy)
+
+
+def test_a_run_of_the_old_observation_size_is_refused_with_the_reason(tmp_path, capsys):
+    """Runs made before the opponent's joint accelerations were observed (144 values) cannot
+    be resumed by this version: the error says why instead of failing inside the networks."""
+    import yaml
+
+    out = tmp_path / "old"
+    Trainer.create(_smoke(**{"league.total_frames": 600}), out, quiet=True, max_frames=300).run()
+    cfg = yaml.safe_load((out / "config.yaml").read_text())
+    cfg["learner"]["obs_dim"] = experiment.LEGACY_OBS_DIM
+    (out / "config.yaml").write_text(yaml.safe_dump(cfg))
+    assert main(["train", "--resume", str(out)]) != 0
+    err = capsys.readouterr().err
+    assert "learner.obs_dim" in err and "poem < 0.2" in err and "152" in err

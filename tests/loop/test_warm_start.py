@@ -28,7 +28,7 @@ def test_demonstrations_are_the_chargers_clean_actions_in_each_body():
     other = sample_uniform(ant_genotype(), np.random.default_rng(3))
     cfg = WarmStartConfig(teacher="charger", steps=600, matches=4, noise=0.3)
     d = demonstrations(sumo, [ant_genotype(), other], cfg, np.random.default_rng(0))
-    assert d.obs.shape == (2, 600, 144) and d.actions.shape == (2, 600, 8)
+    assert d.obs.shape == (2, 600, 152) and d.actions.shape == (2, 600, 8)
     # labels are the charger's action for the observation, not the noisy executed one
     charger = make_opponent("charger")
     for k in range(2):

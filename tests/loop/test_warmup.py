@@ -48,7 +48,7 @@ def test_scripted_sides_are_not_learner_streams():
     # 2 rows for each agent match, 1 for each scripted one; streams 2·slot + side
     assert exp.stream_ids.tolist() == [0, 1, 2, 4, 6, 7]
     assert exp.agent_ids.tolist() == [0, 1, 1, 0, 1, 0]
-    assert exp.obs.shape == (6, 144) and all(v.shape == (6,) for v in exp.terms.values())
+    assert exp.obs.shape == (6, 152) and all(v.shape == (6,) for v in exp.terms.values())
     # the standing opponent (slot 1) does not act; the charger (slot 2) acts as the charger does
     assert np.all(ex.batch._ctrl[1, ex.batch.layout.actuators[1]] == 0.0)
     assert np.array_equal(ex.batch._ctrl[2, ex.batch.layout.actuators[1]],

@@ -73,14 +73,14 @@ def test_start_poses_opposite_and_facing():
 
 def test_observation_layout_fixed_size_for_any_ant():
     layout = rules.observation_layout(8, 4)
-    assert layout[-1][1].stop == 144 == rules.observation_size(8, 4)
+    assert layout[-1][1].stop == 152 == rules.observation_size(8, 4)
     names = [n for n, _ in layout]
     assert "own/corners" in names and "opponent/torso_position" in names
     g = ant_genotype()
     rng = np.random.default_rng(0)
     env = SumoEnv((sample_uniform(g, rng), sample_uniform(g, rng)))
     obs, _ = env.reset(seed=0)
-    assert obs["player_0"].shape == (144,)
+    assert obs["player_0"].shape == (152,)
 
 
 def test_observations_are_egocentric():

@@ -65,6 +65,34 @@ def test_env_and_match_batch_give_identical_trajectories():
     assert compared > 30
 
 
+def test_env_takes_per_episode_shaping_weights_like_match_batch():
+    from poem.sim.arena import SHAPING_TERMS
+
+    g = ant_genotype()
+    cfg = SumoConfig(max_steps=60)
+    w = np.zeros((2, len(SHAPING_TERMS)))
+    w[0, SHAPING_TERMS.index("approach")] = 3.0  # side a: 3× approach; side b: no shaping
+    env = SumoEnv((g, g), cfg)
+    env.reset(seed=4, options={"weights": w})
+    mb = MatchBatch(1, cfg)
+    mb.reset([0], [g], [g], [4], weights=w[None])
+    rng = np.random.default_rng(0)
+    paid = 0.0
+    for _ in range(20):
+        a = rng.uniform(-1, 1, (1, 2, 8))
+        res = mb.step(a)
+        _, r, te, tr, info = env.step({"player_0": a[0, 0], "player_1": a[0, 1]})
+        assert (r["player_0"], r["player_1"]) == (res.reward[0, 0], res.reward[0, 1])
+        assert info["player_1"]["reward_terms"]["approach"] == 0.0
+        paid += abs(info["player_0"]["reward_terms"]["approach"])
+        if te["player_0"] or tr["player_0"]:
+            break
+    assert paid > 0
+    env.reset(seed=4)  # the next episode without options: the config's weights again
+    with pytest.raises(ValueError, match="weights"):
+        env.reset(seed=4, options={"weights": np.zeros(3)})
+
+
 def test_batch_resets_only_the_given_slots():
     g = ant_genotype()
     mb = MatchBatch(3)

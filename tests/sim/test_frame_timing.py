@@ -52,3 +52,36 @@ def test_batch_frame_torsos_are_current_after_a_step():
         np.testing.assert_allclose(frame.xmat[k, torso], data.xmat[torso], rtol=0, atol=1e-12)
         moved += float(np.abs(frame.site_xpos[k] - data.site_xpos).max())
     assert moved > 0.0  # the end effectors are from the start of the last substep
+
+
+def test_body_points_are_observed_in_the_torso_frame_of_their_time():
+    """The hips are rigid on the torso: their egocentric positions stay what they were at the
+    reset over a whole match of random actions (against the current torso pose instead of the
+    pose at the body points' time they wobbled by up to 1.5 cm)."""
+    from poem.sim.env import SumoEnv
+    from poem.sim.rules import observation_layout
+
+    env = SumoEnv()
+    obs, _ = env.reset(seed=0)
+    sl = dict(env.observation_layout)["own/joint_positions"]
+    hips = [i for i, name in enumerate(env.layout.bodies[0].joints) if "knee" not in name]
+    assert len(hips) == 4
+    ref = {a: obs[a][sl].reshape(-1, 3)[hips] for a in obs}
+    rng = np.random.default_rng(0)
+    steps = 0
+    while env.agents and steps < 120:
+        obs, *_ = env.step({a: rng.uniform(-1, 1, 8) for a in env.agents})
+        steps += 1
+        for a in env.agents:
+            np.testing.assert_allclose(obs[a][sl].reshape(-1, 3)[hips], ref[a], atol=1e-6)
+    assert steps >= 20
+    # the opponent's joint accelerations are its own, seen from the other side
+    lay = dict(observation_layout(8, 4))
+    mb = MatchBatch(1, SumoConfig())
+    g = ant_genotype()
+    mb.reset([0], [g], [g], [1])
+    o = mb.step(rng.uniform(-1, 1, (1, 2, 8))).obs[0]
+    assert np.any(o[0, lay["own/joint_accelerations"]] != 0)
+    for me, other in ((0, 1), (1, 0)):
+        np.testing.assert_array_equal(o[me, lay["opponent/joint_accelerations"]],
+                                      o[other, lay["own/joint_accelerations"]])

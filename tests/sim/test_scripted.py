@@ -64,7 +64,7 @@ def test_charger_strength_zero_and_bounds():
     a = make_opponent("charger").act(obs, steps, rng)
     assert a.shape == (16, 8) and np.abs(a).max() <= 1.0 and np.abs(a).max() > 0.1
     assert not make_opponent("charger", 0.0).act(obs, steps, rng).any()
-    with pytest.raises(ValueError, match="144"):
+    with pytest.raises(ValueError, match="152"):
         make_opponent("charger").act(np.zeros((2, 10), np.float32), np.zeros(2), rng)
 
 

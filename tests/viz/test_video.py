@@ -50,7 +50,7 @@ def test_record_match_writes_a_playable_mp4_with_the_expected_frames(recording):
     frames = _read_mp4(rec.path)
     assert len(frames) == rec.n_frames
     assert frames[0].shape == (H, W, 3)
-    assert calls == [(144,)] * 40  # the policy saw every observation
+    assert calls == [(152,)] * 40  # the policy saw every observation
     assert rec.text == "draw: time limit"
 
 
