@@ -16,9 +16,11 @@ def _train(args: argparse.Namespace) -> int:
     from poem.pbt.loop import Trainer
 
     if args.resume:
-        if args.config or args.set or args.preset or args.backend:
-            print("poem train: --resume takes the run's own config.yaml (backend included); do "
-                  "not combine it with --preset/--config/--set/--backend", file=sys.stderr)
+        if (args.config or args.set or args.preset or args.backend or args.seed is not None
+                or args.out or args.runs != 1):
+            print("poem train: --resume takes the run's own config.yaml (seed and backend "
+                  "included) and directory; do not combine it with --preset/--config/--set/"
+                  "--backend/--seed/--out/--runs", file=sys.stderr)
             return 2
         trainer = Trainer.resume(args.resume, quiet=args.quiet, address=args.address)
     else:

@@ -35,8 +35,10 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -73,6 +75,7 @@ from poem.sim.scripted import SCRIPTED
 from poem.store.checkpoint import (
     keep_last,
     latest_checkpoint,
+    list_checkpoints,
     load_checkpoint,
     rng_from_state,
     save_checkpoint,
@@ -185,6 +188,16 @@ class Trainer:
         config = experiment.from_dict(configtools.load_yaml(run_dir.config_path))
         trainer = cls(config, run_dir, **kw)
         ckpt = latest_checkpoint(run_dir.checkpoints_dir)
+        if ckpt is None and list_checkpoints(run_dir.checkpoints_dir):
+            # never start over (truncating the database) because every checkpoint is damaged
+            trainer.executor.close()
+            trainer.league.close()
+            names = ", ".join(p.name for p in list_checkpoints(run_dir.checkpoints_dir))
+            raise ValueError(
+                f"resume: no checkpoint of {str(run_dir.path)!r} is complete and intact "
+                f"({names}; the warnings above say why); nothing was changed. Restore one "
+                f"from a backup, or move {str(run_dir.checkpoints_dir)!r} away to start the "
+                "run again from the beginning")
         if ckpt is None:
             trainer.league.truncate_after(None, 0)
             trainer._say(f"resume: no complete checkpoint in {run_dir.checkpoints_dir}; "
@@ -243,6 +256,7 @@ class Trainer:
             payload[f"rng_{name}"] = self.rngs[name]
         if self.config.run.save_replay:
             payload["replay"] = self.replay.state_dict()
+        self.league.sync()  # the rows the checkpoint refers to are on disk before it is
         path = save_checkpoint(self.run_dir.checkpoints_dir, c.total_frames, payload,
                                meta={"total_frames": c.total_frames,
                                      "last_match_id": c.next_match_id - 1,
@@ -362,8 +376,11 @@ class Trainer:
             self.league.log_ratings(0, self.population.ids(), self.population.ratings())
         self._fill(np.arange(self.executor.n_matches))
         policy = svg0.policy_params(self.learner)
+        at_boundary = True  # between two steps: the state is whole and can be checkpointed
+        stop = _StopOnInterrupt(self._say)
         try:
-            while c.total_frames < budget:
+            while c.total_frames < budget and not stop.requested:
+                at_boundary = False
                 key = _fold_in(self.key_act, c.step)
                 t0 = time.perf_counter()
                 exp = self.executor.step(policy, key)
@@ -399,15 +416,25 @@ class Trainer:
                     called_at = c.total_frames
                     next_callback = (c.total_frames // callback_every + 1) * callback_every
                 if c.total_frames >= c.next_checkpoint_at:
-                    self._checkpoint()
+                    # the schedule is advanced first: the checkpoint holds the next one due
                     c.next_checkpoint_at += cfg.run.checkpoint_every_frames
+                    self._checkpoint()
                 now = time.perf_counter()
                 if now - t_last_progress >= cfg.run.progress_seconds:
                     t_last_progress = now
                     self._progress(frames_at_start, budget)
+                at_boundary = True
         finally:
-            self._log(frames_at_start)
-            self._checkpoint()
+            stop.restore()
+            if at_boundary:
+                self._log(frames_at_start)
+                self._checkpoint()
+            else:  # an exception inside a step: its state is torn (e.g. rated, not logged)
+                self._say("[poem] stopped inside a step: no final checkpoint; a resume "
+                          "continues from the last periodic one")
+        if stop.requested:
+            self._say(f"[poem] interrupted at {c.total_frames:,} frames and checkpointed; "
+                      f"continue with: poem train --resume {self.run_dir.path}")
         if callback is not None and called_at != c.total_frames:
             callback(self)
         summary = self._summary(time.time() - t_run, frames_at_start,
@@ -620,6 +647,31 @@ class Trainer:
             matches=c.next_match_id, evolution_events=c.n_events, inherited=c.n_inherited,
             best_fixed=bf if bf else (-1, float("nan")),
             best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population)
+
+
+class _StopOnInterrupt:
+    """While a run trains, the first Ctrl-C (SIGINT) asks the loop to stop after the current
+    step (so that the final checkpoint is of a whole step); a second one interrupts at once.
+    Installed only in the main thread (elsewhere Ctrl-C keeps its default behaviour)."""
+
+    def __init__(self, say: Callable[[str], None]):
+        self.requested = False
+        self._say = say
+        self._previous: Any = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            self.restore()
+            raise KeyboardInterrupt
+        self.requested = True
+        self._say("[poem] Ctrl-C: stopping after this step (press again to abort at once)")
+
+    def restore(self) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
 
 
 def _hms(seconds: float) -> str:

@@ -346,6 +346,14 @@ class LeagueLog:
             conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     # ---------------------------------------------------------------- lifecycle
+    def sync(self) -> None:
+        """Make every committed row durable on disk (``PRAGMA wal_checkpoint(FULL)``: the WAL
+        is copied into the database file and synced). With ``synchronous=NORMAL`` a commit
+        survives a killed process but not a power loss until SQLite's next WAL checkpoint; the
+        training loop calls this before each run checkpoint, which must not refer to rows that
+        could be lost."""
+        self._conn.execute("PRAGMA wal_checkpoint(FULL)").fetchall()
+
     def close(self) -> None:
         self._conn.close()
 

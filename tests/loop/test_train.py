@@ -213,3 +213,91 @@ def test_a_run_of_the_old_observation_size_is_refused_with_the_reason(tmp_path, 
     assert main(["train", "--resume", str(out)]) != 0
     err = capsys.readouterr().err
     assert "learner.obs_dim" in err and "poem < 0.2" in err and "152" in err
+
+
+def _last_checkpoint_counters(out):
+    from poem.store.checkpoint import load_checkpoint
+
+    return load_checkpoint(latest_checkpoint(out / "checkpoints")).payload["counters"]
+
+
+def test_an_exception_inside_a_step_writes_no_torn_checkpoint(tmp_path, monkeypatch):
+    """A step that fails half-way (here: after rating its matches, while logging them) must not
+    be checkpointed: the resumed run would skip the match ids that were never written."""
+    from poem.store.league import LeagueLog
+
+    cfg = _smoke(**{"league.total_frames": 3000, "run.checkpoint_every_frames": 1000})
+    out = tmp_path / "r"
+    calls = {"n": 0}
+    real = LeagueLog.log_matches
+
+    def failing(self, rows):
+        calls["n"] += 1
+        if calls["n"] == 4:  # at 2,400 frames, after the checkpoints at 1,000 and 2,000
+            raise KeyboardInterrupt  # e.g. a second Ctrl-C inside the step
+        return real(self, rows)
+
+    monkeypatch.setattr(LeagueLog, "log_matches", failing)
+    with pytest.raises(KeyboardInterrupt):
+        Trainer.create(cfg, out, quiet=True).run()
+    monkeypatch.setattr(LeagueLog, "log_matches", real)
+    c = _last_checkpoint_counters(out)
+    assert c["next_checkpoint_at"] > c["total_frames"]  # the schedule is saved advanced
+    recorded = [r[0] for r in _matches(out)]
+    assert c["next_match_id"] - 1 <= max(recorded)  # every match it counts was written
+    s = Trainer.resume(out, quiet=True).run()
+    ids = [r[0] for r in _matches(out)]
+    assert ids == list(range(s.matches))  # no gap, no duplicate
+
+
+def test_ctrl_c_stops_after_the_step_and_checkpoints(tmp_path):
+    """The first SIGINT asks the loop to stop at the end of the step; the final checkpoint is
+    of that step and the run resumes from it."""
+    cfg = _smoke(**{"league.total_frames": 6000, "run.checkpoint_every_frames": 100000})
+    out = tmp_path / "r"
+
+    def interrupt(trainer):
+        if trainer.counters.total_frames < 6000:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    s = Trainer.create(cfg, out, quiet=True).run(callback=interrupt, callback_every=1500)
+    assert 1500 <= s.total_frames < 3000
+    assert _last_checkpoint_counters(out)["total_frames"] == s.total_frames
+    assert [r[0] for r in _matches(out)] == list(range(s.matches))
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert Trainer.resume(out, quiet=True).run().total_frames >= 6000
+
+
+def test_resume_refuses_when_every_checkpoint_is_damaged(tmp_path):
+    from poem.store.checkpoint import list_checkpoints
+
+    out = tmp_path / "r"
+    Trainer.create(_smoke(**{"league.total_frames": 2000, "run.checkpoint_every_frames": 1000}),
+                   out, quiet=True).run()
+    before = _matches(out)
+    for ck in list_checkpoints(out / "checkpoints"):
+        f = ck / "learner.bin"
+        f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    with pytest.warns(Warning), pytest.raises(ValueError, match="no checkpoint .* intact"):
+        Trainer.resume(out, quiet=True)
+    assert _matches(out) == before  # nothing truncated
+
+
+def test_checkpoints_sync_the_database_first(tmp_path, monkeypatch):
+    from poem.pbt import loop
+    from poem.store.league import LeagueLog
+
+    order = []
+    monkeypatch.setattr(LeagueLog, "sync", lambda self: order.append("sync"))
+    real = loop.save_checkpoint
+    monkeypatch.setattr(loop, "save_checkpoint",
+                        lambda *a, **k: order.append("save") or real(*a, **k))
+    Trainer.create(_smoke(**{"league.total_frames": 1000}), tmp_path / "r", quiet=True).run()
+    assert order and order[0] == "sync" and all(
+        order[i] == "sync" for i in range(0, len(order), 2))
+
+
+def test_resume_rejects_flags_it_would_ignore(smoke_run, capsys):
+    out, _ = smoke_run
+    assert main(["train", "--resume", str(out), "--seed", "3"]) == 2
+    assert "--seed" in capsys.readouterr().err
