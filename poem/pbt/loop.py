@@ -203,12 +203,26 @@ class Trainer:
             trainer._say(f"resume: no complete checkpoint in {run_dir.checkpoints_dir}; "
                          "starting from the beginning")
         else:
-            trainer._restore(ckpt)
+            try:
+                trainer._restore(ckpt)
+            except BaseException:
+                trainer.executor.close()
+                trainer.league.close()
+                raise
         return trainer
 
     def _restore(self, path: Path) -> None:
         ck = load_checkpoint(path)
         p = ck.payload
+        if "config" in p:  # (checkpoints of earlier versions have no copy of the config)
+            changed = [k for k in _changed_keys(p["config"], configtools.to_dict(self.config))
+                       if not k.startswith(RESUME_MAY_CHANGE)]
+            if changed:
+                raise ValueError(
+                    f"resume: {str(self.run_dir.config_path)!r} differs from the config that "
+                    f"{path.name} was trained with in {changed}; a resumed run keeps its config "
+                    f"(only {', '.join(RESUME_MAY_CHANGE)} may change): restore those values "
+                    "or start a new run")
         with tempfile.TemporaryDirectory() as tmp:
             f = Path(tmp) / "learner.npz"
             f.write_bytes(p["learner"])
@@ -251,6 +265,7 @@ class Trainer:
             "key_act": np.asarray(jax.random.key_data(self.key_act)),
             "curriculum": self.curriculum.state_dict(),
             "warm_started": self._warm_started,
+            "config": configtools.to_dict(self.config),  # what the state was trained with
         }
         for name in STREAMS:
             payload[f"rng_{name}"] = self.rngs[name]
@@ -647,6 +662,23 @@ class Trainer:
             matches=c.next_match_id, evolution_events=c.n_events, inherited=c.n_inherited,
             best_fixed=bf if bf else (-1, float("nan")),
             best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population)
+
+
+RESUME_MAY_CHANGE = ("league.total_frames", "run.physics_threads", "run.progress_seconds",
+                     "run.ray_workers", "run.ray_steps_per_call", "run.keep_checkpoints",
+                     "run.checkpoint_every_frames", "run.log_every_frames")
+"""Config keys a resumed run may change (by editing its ``config.yaml``): the budget and
+bookkeeping that do not change what is learned; everything else must match the checkpoint."""
+
+
+def _changed_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
+    """Dotted keys where the nested dicts ``a`` and ``b`` differ."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[str] = []
+        for k in sorted(set(a) | set(b), key=str):
+            out += _changed_keys(a.get(k), b.get(k), f"{prefix}{k}.")
+        return out
+    return [] if a == b else [prefix[:-1]]
 
 
 class _StopOnInterrupt:

@@ -301,3 +301,21 @@ def test_resume_rejects_flags_it_would_ignore(smoke_run, capsys):
     out, _ = smoke_run
     assert main(["train", "--resume", str(out), "--seed", "3"]) == 2
     assert "--seed" in capsys.readouterr().err
+
+
+def test_resume_refuses_an_edited_config_but_takes_a_longer_budget(tmp_path):
+    import yaml
+
+    out = tmp_path / "r"
+    Trainer.create(_smoke(**{"league.total_frames": 1000}), out, quiet=True).run()
+    path = out / "config.yaml"
+    original = yaml.safe_load(path.read_text())
+    edited = yaml.safe_load(path.read_text())
+    edited["league"]["elo_k"] = 99.0
+    edited["league"]["evolution"]["threshold"] = 0.3
+    path.write_text(yaml.safe_dump(edited))
+    with pytest.raises(ValueError, match=r"league\.elo_k.*league\.evolution\.threshold"):
+        Trainer.resume(out, quiet=True)
+    longer = dict(original, league={**original["league"], "total_frames": 2000})
+    path.write_text(yaml.safe_dump(longer))
+    assert Trainer.resume(out, quiet=True).run().total_frames >= 2000
