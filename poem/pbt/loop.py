@@ -81,7 +81,7 @@ from poem.store.checkpoint import (
     save_checkpoint,
 )
 from poem.store.league import LeagueLog, MatchRow
-from poem.store.rundir import RunDir
+from poem.store.rundir import RunDir, RunLock
 
 HPARAM_NAMES = HParams._fields
 _fold_in = jax.jit(jax.random.fold_in)  # un-jitted fold_in costs ~1 ms of dispatch per step
@@ -144,6 +144,7 @@ class Trainer:
         self.quiet = quiet
         self.max_frames = max_frames
         lc = config.league
+        self._lock = RunLock(run_dir.path)  # one training process per run directory
         self.executor = executor or make_executor(config, address=address)
         # children 0..len(STREAMS)-1: the numpy streams; then the JAX key; then the warm start
         seeds = np.random.SeedSequence(config.run.seed).spawn(len(STREAMS) + 2)
@@ -190,8 +191,7 @@ class Trainer:
         ckpt = latest_checkpoint(run_dir.checkpoints_dir)
         if ckpt is None and list_checkpoints(run_dir.checkpoints_dir):
             # never start over (truncating the database) because every checkpoint is damaged
-            trainer.executor.close()
-            trainer.league.close()
+            trainer.close()
             names = ", ".join(p.name for p in list_checkpoints(run_dir.checkpoints_dir))
             raise ValueError(
                 f"resume: no checkpoint of {str(run_dir.path)!r} is complete and intact "
@@ -206,10 +206,15 @@ class Trainer:
             try:
                 trainer._restore(ckpt)
             except BaseException:
-                trainer.executor.close()
-                trainer.league.close()
+                trainer.close()
                 raise
         return trainer
+
+    def close(self) -> None:
+        """Release what a trainer that will not run holds (executor, database, run lock)."""
+        self.executor.close()
+        self.league.close()
+        self._lock.release()
 
     def _restore(self, path: Path) -> None:
         ck = load_checkpoint(path)
@@ -369,7 +374,17 @@ class Trainer:
     def run(self, callback: Callable[[Trainer], None] | None = None,
             callback_every: int | None = None) -> Summary:
         """Train until the budget; ``callback(self)`` runs every ``callback_every`` total frames
-        (and at the end), e.g. for evaluations during training."""
+        (and at the end), e.g. for evaluations during training. The database and the run lock
+        are released when it returns or raises."""
+        try:
+            return self._run(callback, callback_every)
+        except BaseException:
+            self.league.close()
+            self._lock.release()
+            raise
+
+    def _run(self, callback: Callable[[Trainer], None] | None,
+             callback_every: int | None) -> Summary:
         cfg = self.config
         next_callback = (math.inf if callback is None or not callback_every
                          else (self.counters.total_frames // callback_every + 1) * callback_every)
@@ -455,6 +470,7 @@ class Trainer:
         summary = self._summary(time.time() - t_run, frames_at_start,
                                 time.time() - self._t_start)
         self.league.close()
+        self._lock.release()
         return summary
 
     # ------------------------------------------------------------------ pieces

@@ -26,6 +26,7 @@ import numpy as np
 import yaml
 
 CONFIG_NAME = "config.yaml"
+LOCK_NAME = "train.lock"
 LEAGUE_NAME = "league.sqlite"
 CHECKPOINTS_NAME = "checkpoints"
 REPORT_NAME = "report"
@@ -155,3 +156,35 @@ class RunDir:
     @property
     def report_dir(self) -> Path:
         return self.path / REPORT_NAME
+
+
+class RunLock:
+    """An exclusive lock on a run directory for the process that trains it (``train.lock``,
+    ``flock``; released by :meth:`release` or when the process ends, even by ``SIGKILL``), so
+    that two ``poem train --resume`` of one run cannot interleave their writes. Readers
+    (evaluations, reports) do not take it."""
+
+    def __init__(self, run_path: str | os.PathLike[str]):
+        import fcntl
+
+        self.path = Path(run_path) / LOCK_NAME
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise ValueError(f"run directory {str(Path(run_path))!r} is being trained by another "
+                             f"process (pid {holder}); wait for it to finish or stop it "
+                             "first") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self._fd: int | None = fd
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)  # closing the descriptor drops the flock
+            self._fd = None
+
+    def __del__(self) -> None:
+        self.release()

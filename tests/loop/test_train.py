@@ -319,3 +319,16 @@ def test_resume_refuses_an_edited_config_but_takes_a_longer_budget(tmp_path):
     longer = dict(original, league={**original["league"], "total_frames": 2000})
     path.write_text(yaml.safe_dump(longer))
     assert Trainer.resume(out, quiet=True).run().total_frames >= 2000
+
+
+def test_one_training_process_per_run_directory(tmp_path):
+    """A second trainer of the same run is refused while the first holds it (e.g. a second
+    `poem train --resume` of a running run), and admitted once it is done."""
+    out = tmp_path / "r"
+    first = Trainer.create(_smoke(**{"league.total_frames": 600}), out, quiet=True)
+    with pytest.raises(ValueError, match=f"being trained by another process .pid {os.getpid()}"):
+        Trainer.resume(out, quiet=True)
+    first.run()
+    second = Trainer.resume(out, quiet=True)  # the finished run's lock was released
+    second.close()
+    Trainer.resume(out, quiet=True).close()
