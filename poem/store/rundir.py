@@ -7,6 +7,7 @@ Layout::
       league.sqlite     the league log (:class:`poem.store.league.LeagueLog`), WAL mode
       checkpoints/      atomic checkpoints (:mod:`poem.store.checkpoint`)
       report/           plots, videos, the HTML report
+      train.lock        held by the process that trains the run (:class:`RunLock`)
 
 ``RunDir.create`` refuses to reuse a non-empty directory (a run is never silently overwritten);
 ``RunDir.open`` re-opens an existing run (for resume, evaluation, reports).
