@@ -169,6 +169,7 @@ class Trainer:
         self._wall_offset = 0.0
         self._hparams = hparams_arrays(self.population)
         self._pending_policy: svg0.PolicyParams | None = None
+        self._checkpointed_at = -1  # total_frames of this process's last checkpoint
         self._learner_metrics: list[tuple[Any, Any]] = []
         self.curriculum = Curriculum(lc.curriculum, lc.n_agents)
         self._slot_agents = np.full((self.executor.n_matches, 2), -1, dtype=np.int64)
@@ -283,6 +284,7 @@ class Trainer:
                                      "wall_time": self._wall()},
                                overwrite=True)
         keep_last(self.run_dir.checkpoints_dir, self.config.run.keep_checkpoints)
+        self._checkpointed_at = c.total_frames
         self.timings["checkpoint"] += time.perf_counter() - t0
         return path
 
@@ -458,7 +460,8 @@ class Trainer:
             stop.restore()
             if at_boundary:
                 self._log(frames_at_start)
-                self._checkpoint()
+                if self._checkpointed_at != c.total_frames:  # (not again at the same frame)
+                    self._checkpoint()
             else:  # an exception inside a step: its state is torn (e.g. rated, not logged)
                 self._say("[poem] stopped inside a step: no final checkpoint; a resume "
                           "continues from the last periodic one")

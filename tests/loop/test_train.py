@@ -332,3 +332,21 @@ def test_one_training_process_per_run_directory(tmp_path):
     second = Trainer.resume(out, quiet=True)  # the finished run's lock was released
     second.close()
     Trainer.resume(out, quiet=True).close()
+
+
+def test_the_final_checkpoint_is_not_rewritten_at_the_same_frame(tmp_path, monkeypatch):
+    """A budget that ends on a periodic checkpoint does not write (swap in) the same
+    checkpoint again at the end."""
+    from poem.pbt import loop
+
+    frames = []
+    real = loop.save_checkpoint
+
+    def spy(directory, step, *a, **k):
+        frames.append(step)
+        return real(directory, step, *a, **k)
+
+    monkeypatch.setattr(loop, "save_checkpoint", spy)
+    cfg = _smoke(**{"league.total_frames": 2000, "run.checkpoint_every_frames": 1000})
+    s = Trainer.create(cfg, tmp_path / "r", quiet=True).run()
+    assert frames[-1] == s.total_frames and len(frames) == len(set(frames)) >= 2
