@@ -47,7 +47,11 @@ def _train(args: argparse.Namespace) -> int:
     finally:
         trainer.executor.close()
     _print_summary(summary)
-    return 0
+    return INTERRUPTED if summary.interrupted else 0
+
+
+INTERRUPTED = 130
+"""Exit status of a ``poem train`` stopped by Ctrl-C (after its checkpoint), as shells use."""
 
 
 def _train_many(cfg, out: Path, runs: int, quiet: bool, address: str | None = None) -> int:
@@ -62,9 +66,12 @@ def _train_many(cfg, out: Path, runs: int, quiet: bool, address: str | None = No
               file=sys.stderr)
         trainer = Trainer.create(run_cfg, path, quiet=quiet, address=address)
         try:
-            _print_summary(trainer.run())
+            summary = trainer.run()
         finally:
             trainer.executor.close()
+        _print_summary(summary)
+        if summary.interrupted:  # the remaining runs are not started
+            return INTERRUPTED
     return 0
 
 

@@ -467,7 +467,8 @@ def shapley_analysis(game: BodyGame, *, budget: int = 1000, method: str = "antit
                if blocks >= 2 else np.zeros(n))
     se = np.sqrt(res.stderr**2 + seed_se**2)
     # Student-t on the smaller of the two variance estimates' degrees of freedom
-    dof = res.dof if blocks < 2 else min(res.dof, blocks - 1)
+    dof = res.dof if blocks < 2 else blocks - 1 if res.n_samples == 0 else min(res.dof,
+                                                                              blocks - 1)
     q = float(scipy_stats.t.ppf(0.975, dof)) if dof >= 1 else math.inf
     with np.errstate(invalid="ignore"):  # inf · 0 for an exactly known entry
         half = np.where(se == 0.0, 0.0, q * se)

@@ -114,7 +114,8 @@ class EvolutionConfig:
     hparam_upper: Mapping[str, float] = DEFAULT_HPARAM_UPPER
     """Upper bounds (inclusive) applied after mutation, per name; unnamed: unbounded."""
     integer_hparams: tuple[str, ...] = DEFAULT_INTEGER_HPARAMS
-    """Names rounded to the nearest whole number after perturbation (before clipping). A small
+    """Names rounded to the nearest whole number inside their bounds after perturbation and
+    clipping (:func:`mutate_hparams`). A small
     integer may then move by more than its factor, or not at all (1 × U(0.8, 1.2) stays 1)."""
     coin_bias: float = 0.5
     """Probability that a hyperparameter keeps the recipient's own value rather than the donor's
@@ -167,7 +168,7 @@ class EvolutionConfig:
         for key in self.integer_hparams:
             lo = self.hparam_lower.get(key, -math.inf)
             hi = self.hparam_upper.get(key, math.inf)
-            if math.ceil(lo) > hi:
+            if math.isfinite(lo) and math.ceil(lo) > hi:
                 raise ValueError(f"hparam bounds of the whole-number {key!r}: [{lo!r}, {hi!r}] "
                                  "contains no whole number")
         if self.rating_on_inherit not in RATING_ON_INHERIT:

@@ -131,6 +131,8 @@ class Summary:
     best_fixed: tuple[int, float]
     best_improving: tuple[int, float] | None
     population: Population
+    interrupted: bool = False
+    """Stopped early by Ctrl-C (checkpointed; ``poem train --resume`` continues)."""
 
 
 class Trainer:
@@ -170,6 +172,7 @@ class Trainer:
         self._hparams = hparams_arrays(self.population)
         self._pending_policy: svg0.PolicyParams | None = None
         self._checkpointed_at = -1  # total_frames of this process's last checkpoint
+        self._interrupted = False
         self._learner_metrics: list[tuple[Any, Any]] = []
         self.curriculum = Curriculum(lc.curriculum, lc.n_agents)
         self._slot_agents = np.full((self.executor.n_matches, 2), -1, dtype=np.int64)
@@ -221,8 +224,7 @@ class Trainer:
         ck = load_checkpoint(path)
         p = ck.payload
         if "config" in p:  # (checkpoints of earlier versions have no copy of the config)
-            changed = [k for k in _changed_keys(p["config"], configtools.to_dict(self.config))
-                       if not k.startswith(RESUME_MAY_CHANGE)]
+            changed = config_changes(p["config"], self.config)
             if changed:
                 raise ValueError(
                     f"resume: {str(self.run_dir.config_path)!r} differs from the config that "
@@ -250,6 +252,7 @@ class Trainer:
             # the matches running at the checkpoint are abandoned: drop their partial sequences
             self.replay.drop_streams(np.arange(2 * self.executor.n_matches))
         self._wall_offset = float(ck.meta.get("wall_time", 0.0))
+        self._checkpointed_at = self.counters.total_frames  # this state is on disk already
         self._hparams = hparams_arrays(self.population)
         last = self.counters.next_match_id - 1
         dropped = self.league.truncate_after(last if last >= 0 else None,
@@ -409,7 +412,7 @@ class Trainer:
         self._fill(np.arange(self.executor.n_matches))
         policy = svg0.policy_params(self.learner)
         at_boundary = True  # between two steps: the state is whole and can be checkpointed
-        stop = _StopOnInterrupt(self._say)
+        stop = _StopOnInterrupt()
         try:
             while c.total_frames < budget and not stop.requested:
                 at_boundary = False
@@ -436,6 +439,9 @@ class Trainer:
                         # (not with the snapshot taken before the copy, in their new bodies)
                         policy = self._pending_policy = svg0.policy_params(self.learner)
                     c.next_evolution_at += cfg.league.evolution_interval_frames
+                # the step's training state is whole from here on (logging, evaluations and
+                # callbacks only read it): an exception below still gets a final checkpoint
+                at_boundary = True
                 if c.total_frames >= c.next_log_at:
                     self._log(frames_at_start)
                     c.next_log_at += cfg.run.log_every_frames
@@ -458,6 +464,7 @@ class Trainer:
                 at_boundary = True
         finally:
             stop.restore()
+            self._interrupted = stop.requested
             if at_boundary:
                 self._log(frames_at_start)
                 if self._checkpointed_at != c.total_frames:  # (not again at the same frame)
@@ -466,7 +473,7 @@ class Trainer:
                 self._say("[poem] stopped inside a step: no final checkpoint; a resume "
                           "continues from the last periodic one")
         if stop.requested:
-            self._say(f"[poem] interrupted at {c.total_frames:,} frames and checkpointed; "
+            self._say(f"[poem] Ctrl-C: stopped at {c.total_frames:,} frames and checkpointed; "
                       f"continue with: poem train --resume {self.run_dir.path}")
         if callback is not None and called_at != c.total_frames:
             callback(self)
@@ -680,14 +687,38 @@ class Trainer:
             frames_per_second=(c.total_frames - frames_at_start) / max(training, 1e-9),
             matches=c.next_match_id, evolution_events=c.n_events, inherited=c.n_inherited,
             best_fixed=bf if bf else (-1, float("nan")),
-            best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population)
+            best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population,
+            interrupted=self._interrupted)
 
 
 RESUME_MAY_CHANGE = ("league.total_frames", "run.physics_threads", "run.progress_seconds",
-                     "run.ray_workers", "run.ray_steps_per_call", "run.keep_checkpoints",
-                     "run.checkpoint_every_frames", "run.log_every_frames")
-"""Config keys a resumed run may change (by editing its ``config.yaml``): the budget and
-bookkeeping that do not change what is learned; everything else must match the checkpoint."""
+                     "run.keep_checkpoints", "run.checkpoint_every_frames",
+                     "run.log_every_frames", "run.scripted_eval_every_frames",
+                     "run.scripted_eval_matches", "run.ray_workers", "run.ray_steps_per_call")
+"""Config keys a resumed run may change (by editing its ``config.yaml``): the budget,
+bookkeeping and evaluation settings, which do not change what is learned, and the Ray
+backend's worker layout (how experience is gathered; the Ray backend is not bit-reproducible
+anyway). Everything else must match the checkpoint."""
+
+
+def config_changes(saved: dict[str, Any], config: ExperimentConfig) -> list[str]:
+    """Dotted keys in which ``config`` differs from ``saved`` (a checkpoint's config dict),
+    except :data:`RESUME_MAY_CHANGE`. Keys the saved config lacks (added by a later version)
+    take this version's defaults; when it holds keys this version no longer knows, only the
+    keys both have are compared."""
+    now = configtools.to_dict(config)
+    try:
+        then = configtools.to_dict(experiment.from_dict(saved))
+    except (ValueError, TypeError):
+        then, now = _common(saved, now), _common(now, saved)
+    return [k for k in _changed_keys(then, now) if not k.startswith(RESUME_MAY_CHANGE)]
+
+
+def _common(a: Any, b: Any) -> Any:
+    """``a`` restricted to the keys it shares with ``b`` (nested dicts)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return {k: _common(v, b[k]) for k, v in a.items() if k in b}
+    return a
 
 
 def _changed_keys(a: Any, b: Any, prefix: str = "") -> list[str]:
@@ -705,24 +736,28 @@ class _StopOnInterrupt:
     step (so that the final checkpoint is of a whole step); a second one interrupts at once.
     Installed only in the main thread (elsewhere Ctrl-C keeps its default behaviour)."""
 
-    def __init__(self, say: Callable[[str], None]):
+    def __init__(self) -> None:
         self.requested = False
-        self._say = say
         self._previous: Any = None
+        self._installed = False
         if threading.current_thread() is threading.main_thread():
             self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
 
     def _handle(self, signum: int, frame: Any) -> None:
+        # (nothing is printed here: a write to stderr from a signal handler can interrupt
+        # another one and raise; the loop reports the stop)
         if self.requested:
             self.restore()
             raise KeyboardInterrupt
         self.requested = True
-        self._say("[poem] Ctrl-C: stopping after this step (press again to abort at once)")
 
     def restore(self) -> None:
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
+        if self._installed:
+            # (a handler installed from C reads back as None: put Python's default back)
+            previous = signal.default_int_handler if self._previous is None else self._previous
+            signal.signal(signal.SIGINT, previous)
+            self._installed = False
 
 
 def _hms(seconds: float) -> str:

@@ -29,6 +29,7 @@ import math
 import os
 import sqlite3
 import time
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum
@@ -352,7 +353,11 @@ class LeagueLog:
         survives a killed process but not a power loss until SQLite's next WAL checkpoint; the
         training loop calls this before each run checkpoint, which must not refer to rows that
         could be lost."""
-        self._conn.execute("PRAGMA wal_checkpoint(FULL)").fetchall()
+        busy = self._conn.execute("PRAGMA wal_checkpoint(FULL)").fetchone()[0]
+        if busy:  # a reader kept it from completing within the busy timeout
+            warnings.warn(f"{self.path}: the WAL could not be fully synced (a reader held "
+                          "it); rows committed since the last sync survive a killed process "
+                          "but maybe not a power loss", RuntimeWarning, stacklevel=2)
 
     def close(self) -> None:
         self._conn.close()

@@ -168,6 +168,7 @@ class RunLock:
     def __init__(self, run_path: str | os.PathLike[str]):
         import fcntl
 
+        self._fd: int | None = None
         self.path = Path(run_path) / LOCK_NAME
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
@@ -180,7 +181,7 @@ class RunLock:
                              "first") from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
-        self._fd: int | None = fd
+        self._fd = fd
 
     def release(self) -> None:
         if self._fd is not None:

@@ -86,3 +86,22 @@ def test_seed_jackknife_is_zero_without_match_noise():
     np.testing.assert_allclose(se, 0.0, atol=1e-12)
     with pytest.raises(ValueError, match="blocks"):
         bg.seed_jackknife_stderr(scores, 5, 1, budget=50, method="permutation", seed=0)
+
+
+def test_one_changed_parameter_gets_a_finite_interval(no_bodies):
+    """With one player there are no permutations to spread over: the interval comes from the
+    seed jackknife alone (its degrees of freedom, not the estimator's zero)."""
+    game = CRNGame(0, np.full(N, 0.0), np.zeros((N, N)))
+    game.n_changed, game.players, game.names = 1, np.arange(1), ("p0",)
+    game.n_players = 1
+    w = 0.2
+
+    def scores(coalitions):
+        c = np.asarray(coalitions, bool)
+        return [(game.u[:game.endpoint_episodes] < 0.4 + w * r.sum()).astype(float) for r in c]
+
+    game.reduced_scores_fn = scores
+    game.reduced_value_fn = lambda c: np.array([s.mean() for s in scores(c)])
+    an = bg.shapley_analysis(game, budget=10, method="permutation", seed=0)
+    assert np.isfinite(an.ci_low).all() and np.isfinite(an.ci_high).all()
+    assert an.ci_low[0] < w < an.ci_high[0] and an.seed_stderr[0] > 0

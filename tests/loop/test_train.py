@@ -261,7 +261,7 @@ def test_ctrl_c_stops_after_the_step_and_checkpoints(tmp_path):
             os.kill(os.getpid(), signal.SIGINT)
 
     s = Trainer.create(cfg, out, quiet=True).run(callback=interrupt, callback_every=1500)
-    assert 1500 <= s.total_frames < 3000
+    assert 1500 <= s.total_frames < 3000 and s.interrupted
     assert _last_checkpoint_counters(out)["total_frames"] == s.total_frames
     assert [r[0] for r in _matches(out)] == list(range(s.matches))
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
@@ -350,3 +350,18 @@ def test_the_final_checkpoint_is_not_rewritten_at_the_same_frame(tmp_path, monke
     cfg = _smoke(**{"league.total_frames": 2000, "run.checkpoint_every_frames": 1000})
     s = Trainer.create(cfg, tmp_path / "r", quiet=True).run()
     assert frames[-1] == s.total_frames and len(frames) == len(set(frames)) >= 2
+
+
+def test_config_changes_ignores_version_differences_and_the_allowed_keys():
+    from poem import configtools
+    from poem.pbt.loop import config_changes
+
+    cfg = _smoke()
+    saved = configtools.to_dict(cfg)
+    assert config_changes(saved, cfg) == []
+    older = {**saved, "league": {k: v for k, v in saved["league"].items() if k != "elo_k"}}
+    assert config_changes(older, cfg) == []  # a key added since: its default
+    newer = {**saved, "run": {**saved["run"], "some_future_option": 3}}
+    assert config_changes(newer, cfg) == []  # a key this version does not know: skipped
+    other = {**saved, "league": {**saved["league"], "elo_k": 99.0, "total_frames": 1}}
+    assert config_changes(other, cfg) == ["league.elo_k"]  # the budget may change

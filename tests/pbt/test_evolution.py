@@ -200,6 +200,8 @@ def test_whole_number_hparams_stay_whole_inside_fractional_bounds():
             assert v.is_integer() and 1.5 <= v <= 3.5, v
             seen.add(v)
     assert seen == {2.0, 3.0}
+    # a whole-number hyperparameter without a lower bound is fine
+    EvolutionConfig(hparam_lower={"discount": 0.0})
     with pytest.raises(ValueError, match="target_update_period.*no whole number"):
         EvolutionConfig(hparam_lower={"target_update_period": 1.2},
                         hparam_upper={"target_update_period": 1.8})

@@ -88,7 +88,15 @@ def test_env_takes_per_episode_shaping_weights_like_match_batch():
         if te["player_0"] or tr["player_0"]:
             break
     assert paid > 0
-    env.reset(seed=4)  # the next episode without options: the config's weights again
+    # the next episode without options: the config's weights again (as a MatchBatch's)
+    env.reset(seed=4)
+    plain = MatchBatch(1, cfg)
+    plain.reset([0], [g], [g], [4])
+    a = rng.uniform(-1, 1, (1, 2, 8))
+    res = plain.step(a)
+    _, r, *_ = env.step({"player_0": a[0, 0], "player_1": a[0, 1]})
+    assert (r["player_0"], r["player_1"]) == (res.reward[0, 0], res.reward[0, 1])
+    assert res.terms["approach"][0, 1] != 0.0  # side b is shaped again
     with pytest.raises(ValueError, match="weights"):
         env.reset(seed=4, options={"weights": np.zeros(3)})
 
