@@ -292,23 +292,23 @@ class BodyGame:
                                            self.baseline.genotype, body, s))
                 owner.append((k, j % 2 == 0, j))
         todo = {k: self.episodes_of(r) for k, r in missing.items()}
-        acc: dict[str, list[Any]] = {k: [0, 0, 0, {}] for k in missing}
+        reasons: dict[str, dict[str, int]] = {k: {} for k in missing}
         scores2 = {k: np.zeros(todo[k], np.int64) for k in missing}  # 2 · score per match
 
         def on_result(i: int, outcome: int, reason: int, length: int) -> None:
             k, side_a, j = owner[i]
-            a = acc[k]
             won = outcome == (rules.A_WINS if side_a else rules.B_WINS)
             lost = outcome == (rules.B_WINS if side_a else rules.A_WINS)
-            a[0 if won else 2 if lost else 1] += 1
             scores2[k][j] = 2 if won else 0 if lost else 1
             name = rules.REASON_NAMES[reason]
-            a[3][name] = a[3].get(name, 0) + 1
+            reasons[k][name] = reasons[k].get(name, 0) + 1
             self.matches_simulated += 1
             todo[k] -= 1
             if todo[k] == 0:
-                res = CoalitionResult(a[0], a[1], a[2], dict(sorted(a[3].items())),
-                                      tuple(float(x) / 2 for x in scores2[k]))
+                s2 = scores2[k]  # the counts are those of the per-match scores
+                res = CoalitionResult(int((s2 == 2).sum()), int((s2 == 1).sum()),
+                                      int((s2 == 0).sum()), dict(sorted(reasons[k].items())),
+                                      tuple(float(x) / 2 for x in s2))
                 self._memory[k] = res
                 self.coalitions_simulated += 1
                 if self.cache is not None:

@@ -383,10 +383,9 @@ class Trainer:
         are released when it returns or raises."""
         try:
             return self._run(callback, callback_every)
-        except BaseException:
+        finally:
             self.league.close()
             self._lock.release()
-            raise
 
     def _run(self, callback: Callable[[Trainer], None] | None,
              callback_every: int | None) -> Summary:
@@ -461,7 +460,6 @@ class Trainer:
                 if now - t_last_progress >= cfg.run.progress_seconds:
                     t_last_progress = now
                     self._progress(frames_at_start, budget)
-                at_boundary = True
         finally:
             stop.restore()
             self._interrupted = stop.requested
@@ -479,8 +477,6 @@ class Trainer:
             callback(self)
         summary = self._summary(time.time() - t_run, frames_at_start,
                                 time.time() - self._t_start)
-        self.league.close()
-        self._lock.release()
         return summary
 
     # ------------------------------------------------------------------ pieces

@@ -104,7 +104,6 @@ class SerialExecutor:
     def __init__(self, n_matches: int, config: SumoConfig, nthread: int = 0):
         self.n_matches = n_matches
         self.batch = MatchBatch(n_matches, config, nthread=nthread)
-        self._control_dt = config.physics.control_dt  # the scripted charger's gait clock
         self.agents = np.full((n_matches, 2), -1, dtype=np.int64)
         self.obs = np.zeros((n_matches, 2, self.batch.obs_size), np.float32)
         self.returns = np.zeros((n_matches, 2), np.float64)
@@ -139,7 +138,7 @@ class SerialExecutor:
             kind = int(scripted[i])
             self.opponents[slot] = (None if kind < 0
                                     else make_opponent(SCRIPTED[kind], float(strength[i]),
-                                                       control_dt=self._control_dt))
+                                                       control_dt=self.batch.config.physics.control_dt))
             if kind >= 0:
                 self._script_rng[slot] = np.random.default_rng([int(seeds[i]), 1])
 

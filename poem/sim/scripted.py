@@ -182,6 +182,5 @@ def make_opponent(kind: str, strength: float = 1.0, *,
     """The scripted opponent ``kind`` (one of :data:`SCRIPTED`) at ``strength`` in [0, 1];
     ``control_dt`` (s per control step, the game's ``PhysicsConfig.control_dt``) sets the
     charger's gait clock (default: the default physics' 0.025 s)."""
-    if control_dt is None:
-        return ScriptedOpponent(kind, strength)
-    return ScriptedOpponent(kind, strength, control_dt=float(control_dt))
+    clock = {} if control_dt is None else {"control_dt": float(control_dt)}
+    return ScriptedOpponent(kind, strength, **clock)
