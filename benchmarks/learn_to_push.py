@@ -14,8 +14,10 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   velocity     + RoboSumo's velocity-towards-the-opponent term (4 ≙ 0.1 per m/s)
   push         + pushing the opponent out (10 per metre it moves away from the centre)
   contact      + torsos within 0.8 m (0.05 per step)
+  upright      + staying upright (0.02 per step × the torso's up-axis z component)
   curriculum   start distance 1.0 → 2.0 m over the first half of the steps
-  all          velocity + push + contact + curriculum, shaping annealed to 0 at the end
+  all          velocity + push + contact + upright + curriculum, shaping annealed to 0 at
+               the end
   strong       as "all" with the shaping ×10 (velocity 40, push 30, contact 0.2)
   x100_standing  shaping ×100 (velocity 400, push 100, contact 1), not annealed, curriculum,
                trained against the standing opponent only
@@ -30,6 +32,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
     python benchmarks/learn_to_push.py --merge a.json b.json # one JSON + PNG from several runs
+    python benchmarks/learn_to_push.py --keep DIR --json J   # checkpointed: if killed, the same
+    python benchmarks/learn_to_push.py --keep DIR --json J --resume   # command + --resume goes on
     python benchmarks/learn_to_push.py --quick               # within 60 s
 
 Writes ``--json`` (curves) and a PNG next to it; the last line of output is one JSON object
@@ -66,11 +70,13 @@ ARMS: dict[str, dict[str, Any]] = {
     "velocity": {"sumo.rewards.velocity_toward": 4.0},
     "push": {"sumo.rewards.push_out": 10.0},
     "contact": {"sumo.rewards.contact": 0.05},
+    "upright": {"sumo.rewards.upright": 0.02},
     "curriculum": {"league.curriculum.mode": "frames",
                    "league.curriculum.start_distance": [1.0, 2.0]},
     "all": {"sumo.rewards.velocity_toward": 4.0, "sumo.rewards.push_out": 10.0,
-            "sumo.rewards.contact": 0.05, "league.curriculum.mode": "frames",
-            "league.curriculum.start_distance": [1.0, 2.0], "anneal": True},
+            "sumo.rewards.contact": 0.05, "sumo.rewards.upright": 0.02,
+            "league.curriculum.mode": "frames", "league.curriculum.start_distance": [1.0, 2.0],
+            "anneal": True},
 }
 ARMS["strong"] = {"sumo.rewards.velocity_toward": 40.0, "sumo.rewards.push_out": 30.0,
                   "sumo.rewards.contact": 0.2, "league.curriculum.mode": "frames",
@@ -95,13 +101,15 @@ ARMS["clone_no_anchor"] = {**NO_ANCHOR, **STANDING}
 ARMS["clone_no_anchor_delay2000"] = {**NO_ANCHOR, **STANDING, "learner.actor_delay": 2000}
 ARMS["clone_no_anchor_recipe"] = {**NO_ANCHOR, **RECIPE, **STANDING}
 ARMS["clone_no_anchor_recipe_mix"] = {**NO_ANCHOR, **RECIPE}
-TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact")
+TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 
 
 def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
-               extra: dict[str, Any] | None = None) -> ExperimentConfig:
+               extra: dict[str, Any] | None = None,
+               checkpoint_every: int | None = None) -> ExperimentConfig:
     """The base config (``laptop`` learner, body-fixed agents, scripted opponents, no
-    evolution) with the arm's overrides."""
+    evolution) with the arm's overrides; with ``checkpoint_every`` (steps per agent) the run
+    checkpoints its whole state, replay included, that often, so that it can be resumed."""
     # the laptop preset's learner from scratch (no warm start, no anchor, no critic-only
     # phase) with the plain game's shaping (approach only) and the presets' entropy cost: the
     # arms below add their levers to this, whatever the preset's recipe is
@@ -119,7 +127,9 @@ def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
         "league.warmup.probability": 1.0,
         "league.warmup.kinds": list(SCRIPTED),
         "league.curriculum.frames_to_final": max(1, steps // 2),
-        "run.checkpoint_every_frames": 10 * steps * seeds, "run.progress_seconds": 30.0,
+        "run.checkpoint_every_frames": (checkpoint_every or 10 * steps) * seeds,
+        "run.save_replay": checkpoint_every is not None, "run.keep_checkpoints": 2,
+        "run.progress_seconds": 30.0,
         "run.log_every_frames": max(1, steps * seeds // 50),
     }
     spec = dict(ARMS[arm])
@@ -141,10 +151,15 @@ def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
 
 
 def run_arm(arm: str, args: argparse.Namespace,
-            save: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Train one arm; ``save(partial)`` is called after every evaluation."""
-    cfg = arm_config(arm, args.seeds, args.steps, args.matches, args.extra)
+            save: Callable[[dict[str, Any]], None] | None = None,
+            previous: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Train one arm; ``save(partial)`` is called after every evaluation. With ``--keep`` the
+    arm's run checkpoints at every evaluation; with ``--resume`` it continues from its last
+    checkpoint, and ``previous`` (the arm's partial result) gives the curve up to there."""
+    cfg = arm_config(arm, args.seeds, args.steps, args.matches, args.extra,
+                     checkpoint_every=args.eval_every if args.keep else None)
     curve: list[dict[str, Any]] = []
+    resumed: list[int] = []
     t_start = time.time()
 
     def evaluate(trainer: Trainer) -> None:
@@ -159,6 +174,7 @@ def run_arm(arm: str, args: argparse.Namespace,
         curve.append(point)
         if save is not None:
             save({"arm": arm + args.label, "curve": curve, "partial": True,
+                  **({"resumed_at": resumed} if resumed else {}),
                   "overrides": {**ARMS[arm], **args.extra}, "frames_per_second": 0.0})
         mean = {k: float(np.mean([rates[a][k]["win"] for a in rates])) for k in SCRIPTED}
         print(f"[{arm}] {steps_done:>9,} steps  win standing {mean['standing']:.2f}  "
@@ -167,13 +183,33 @@ def run_arm(arm: str, args: argparse.Namespace,
 
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(args.keep) if args.keep else Path(tmp)
-        trainer = Trainer.create(cfg, where / (arm + args.label), quiet=args.quiet)
-        if cfg.league.warm_start.enabled:
-            trainer.warm_start()  # so that the first evaluation is of the cloned actors
-        evaluate(trainer)
+        run_path = where / (arm + args.label)
+        if args.resume and run_path.exists():
+            trainer = Trainer.resume(run_path, quiet=args.quiet)
+            if trainer.config != cfg:
+                trainer.close()
+                raise SystemExit(f"--resume: {run_path} was made with other settings than "
+                                 "this command's (--steps, --seeds, --set, ...); give the same")
+            done = trainer.counters.total_frames // args.seeds
+            # points evaluated after the checkpoint are evaluated again
+            curve.extend(p for p in (previous or {}).get("curve", []) if p["steps"] <= done)
+            # a resumed run continues with fresh matches (those in play at the checkpoint are
+            # not saved): statistically the same run, not bit-identical to an unbroken one
+            resumed.extend([*(previous or {}).get("resumed_at", []), done])
+            t_start -= curve[-1]["wall"] if curve else 0.0
+            print(f"[{arm}] resumed at {done:,} steps from {run_path}", file=sys.stderr,
+                  flush=True)
+            if not curve:
+                evaluate(trainer)
+        else:
+            trainer = Trainer.create(cfg, run_path, quiet=args.quiet)
+            if cfg.league.warm_start.enabled:
+                trainer.warm_start()  # so that the first evaluation is of the cloned actors
+            evaluate(trainer)
         summary = trainer.run(callback=evaluate, callback_every=args.eval_every * args.seeds)
     return {"arm": arm + args.label, "overrides": {**ARMS[arm], **args.extra},
             "curve": curve, "wall_seconds": round(time.time() - t_start, 1),
+            **({"resumed_at": resumed} if resumed else {}),
             "frames_per_second": round(summary.frames_per_second, 1)}
 
 
@@ -252,6 +288,9 @@ def main() -> dict[str, Any]:
                          "hparams.entropy_cost=1e-3")
     ap.add_argument("--keep", metavar="DIR", help="keep the arms' run directories here")
     ap.add_argument("--label", default="", help="suffix of the arm names in the results")
+    ap.add_argument("--resume", action="store_true",
+                    help="with --keep and the same --json: keep the arms that --json holds "
+                         "complete, continue the others from their last checkpoint")
     args = ap.parse_args()
     args.extra = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
     if args.quick:
@@ -277,13 +316,23 @@ def main() -> dict[str, Any]:
                 "eval_matches": args.eval_matches, "matches": args.matches,
                 "base": "laptop preset learner; body-fixed agents; no evolution; scripted "
                         "opponents standing/random/charger uniformly (selfplay: none)"}
+        if args.resume and not args.keep:
+            ap.error("--resume needs --keep DIR (where the arms' checkpoints are)")
+        before = {}
+        if args.resume and out_path.exists():
+            before = {a["arm"]: a for a in json.loads(out_path.read_text())["arms"]}
         arms = []
         for name in names:
+            prev = before.get(name + args.label)
+            if prev is not None and not prev.get("partial"):
+                arms.append(prev)  # finished before
+                continue
+
             def save(partial: dict[str, Any], done: list = arms) -> None:
                 out_path.write_text(json.dumps({"meta": meta, "arms": [*done, partial]},
                                                indent=1))
 
-            arms.append(run_arm(name, args, save))
+            arms.append(run_arm(name, args, save, previous=prev))
             out_path.write_text(json.dumps({"meta": meta, "arms": arms}, indent=1))
     out_path.write_text(json.dumps({"meta": meta, "arms": arms}, indent=1))
     plot(arms, out_path.with_suffix(".png"))
