@@ -150,6 +150,15 @@ def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
     return configtools.from_dict(ExperimentConfig, base)
 
 
+def _comparable(cfg: ExperimentConfig) -> dict[str, Any]:
+    """The config as a dict, without ``sumo.physics.mirror``: every agent here is body-fixed,
+    and the body-fixed ant is the same body under both mirror modes (tests/sim/test_body.py), so
+    arms started by poem 0.2 (which load as ``mirror: edge``) can be resumed."""
+    d = configtools.to_dict(cfg)
+    d["sumo"]["physics"].pop("mirror", None)
+    return d
+
+
 def run_arm(arm: str, args: argparse.Namespace,
             save: Callable[[dict[str, Any]], None] | None = None,
             previous: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -186,7 +195,7 @@ def run_arm(arm: str, args: argparse.Namespace,
         run_path = where / (arm + args.label)
         if args.resume and run_path.exists():
             trainer = Trainer.resume(run_path, quiet=args.quiet)
-            if trainer.config != cfg:
+            if _comparable(trainer.config) != _comparable(cfg):
                 trainer.close()
                 raise SystemExit(f"--resume: {run_path} was made with other settings than "
                                  "this command's (--steps, --seeds, --set, ...); give the same")

@@ -327,11 +327,17 @@ def from_dict(data: dict) -> ExperimentConfig:
     """The config of a nested dict (a preset's, or a run's saved ``config.yaml``).
 
     Saved configs from before ``learner.max_scale`` existed had an unbounded policy scale; they
-    load as ``max_scale: null``, so that old runs resume and replay exactly as they trained.
+    load as ``max_scale: null``, and those from before ``sumo.physics.mirror`` (poem ≤ 0.2)
+    expressed reflected edges with ``mirror: edge`` (:mod:`poem.sim.body`), as which they load:
+    old runs resume and replay exactly as they trained.
     """
     learner = data.get("learner") if isinstance(data, dict) else None
     if isinstance(learner, dict) and "max_scale" not in learner:
         data = {**data, "learner": {**learner, "max_scale": None}}
+    sumo = data.get("sumo") if isinstance(data, dict) else None
+    physics = sumo.get("physics") if isinstance(sumo, dict) else None
+    if isinstance(physics, dict) and "mirror" not in physics:
+        data = {**data, "sumo": {**sumo, "physics": {**physics, "mirror": "edge"}}}
     return configtools.from_dict(ExperimentConfig, data)
 
 

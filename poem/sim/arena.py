@@ -228,7 +228,7 @@ def build_match_spec(
     for i, g in enumerate((genotype_a, genotype_b)):
         layouts.append(
             add_body(spec, g, prefix=PREFIXES[i], physics=phys,
-                     pos=(0.0, 0.0, ar.height + standing_height(g)),
+                     pos=(0.0, 0.0, ar.height + standing_height(g, phys.mirror)),
                      contype=_CONTYPE[i], conaffinity=_CONAFFINITY[i], rgba=_COLOURS[i])
         )
     return spec, (layouts[0], layouts[1])

@@ -36,10 +36,25 @@ An edge places its child in an **attachment frame** on the parent, then rotates 
   **knee** bending the lower leg up and down.
 * ``scale`` multiplies the child's radius and length (not its descendants').
 * ``reflection``: the child (with its whole subtree) is expressed twice, once as specified and
-  once mirrored across the parent's x–z plane (y → −y): position M·p, orientation M·R·M with
-  M = diag(1, −1, 1). For the ant, front legs at azimuth ±3π/4 and rear legs at ±π/4: the four
-  diagonals. (The paper says the "Z-Y plane", which would map 3π/4 onto π/4 and stack front and
-  rear legs; DESIGN.md notes this inconsistency — we mirror left/right.)
+  once mirrored across the parent's x–z plane (y → −y, M = diag(1, −1, 1)): every point of the
+  mirrored subtree is the mirror image M·x of the corresponding point of the original, whatever
+  the edge values below the reflected edge are. For the ant, front legs at azimuth ±3π/4 and
+  rear legs at ±π/4: the four diagonals. (The paper says the "Z-Y plane", which would map 3π/4
+  onto π/4 and stack front and rear legs; DESIGN.md notes this inconsistency — we mirror
+  left/right.)
+
+  MuJoCo frames are rotations, so a mirrored part's frame is its mirror image composed with a
+  local reflection that leaves its shape alone (capsules lie along local z): y → −y for the
+  part at the reflected edge (frame M·R·M relative to the parent, position M·p), x → −x for
+  every part below it. Hence the joints: the reflected edge's own hinge (the hips) turns about
+  the mirror image of the original's axis as a plain vector — one action value turns a leg and
+  its mirror the same way around the world z axis — while every hinge below it (the knees)
+  moves as the mirror image of the original's motion: one action value bends both knees down.
+  ``PhysicsConfig.mirror = "edge"`` is poem ≤ 0.2's expression, kept so that runs made by it
+  resume and replay as they trained: only the part at the reflected edge was mirrored and the
+  parts below it kept their unmirrored local frames, which for the body-fixed ant is the same
+  body but once a knee's ``parent_rotation`` or ``y_rotation``/``z_rotation`` leaves its
+  body-fixed value turns the mirrored lower legs the other way round (a pinwheel, not a mirror).
 
 Top view of the body-fixed ant (hips on the torso's equator, legs on the diagonals)::
 
@@ -51,9 +66,6 @@ The names are the genotype's (its edges "front hip" and "rear hip"); they do not
 match's heading: each ant starts with its torso's +x axis pointing at the opponent
 (:func:`poem.sim.rules.sample_start`), so the ``rear_*`` legs (azimuth ±π/4) lead and the
 ``front_*`` legs (±3π/4) trail. Read the Shapley attributions of front/rear parameters that way.
-
-A mirrored joint's axis is the mirror image of the original's as a plain vector (both hips turn
-about +z), so one action value turns a leg and its mirror the same way around the world z axis.
 
 Bodies are named ``<prefix><path>`` where the path joins edge instances with ``.``, and a
 mirrored instance carries the suffix ``_m``: ``a/front_hip``, ``a/front_hip_m.knee``. Each hinge
@@ -72,6 +84,8 @@ import numpy as np
 from poem.genotype.schema import Edge, Genotype, Node
 
 MIRROR = np.diag([1.0, -1.0, 1.0])
+MIRROR_X = np.diag([-1.0, 1.0, 1.0])  # the local reflection of parts below a reflected edge
+MIRROR_MODES = ("subtree", "edge")
 
 
 @dataclass(frozen=True)
@@ -99,12 +113,21 @@ class PhysicsConfig:
     """Physics steps per control step (control period = timestep·frame_skip = 25 ms)."""
     integrator: str = "implicitfast"
     """MuJoCo integrator: euler, implicit, implicitfast or RK4."""
+    mirror: str = "subtree"
+    """How a reflected edge is expressed: ``subtree`` (the whole subtree mirrored) or ``edge``
+    (poem ≤ 0.2, whose saved runs load with it; see the module docstring)."""
 
     def __post_init__(self) -> None:
         for name in ("density", "gear", "timestep", "friction"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"PhysicsConfig.{name} must be > 0, got {v!r}")
+        for name in ("joint_damping", "joint_armature"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"PhysicsConfig.{name} must be finite and >= 0, got {v!r}")
+        if self.mirror not in MIRROR_MODES:
+            raise ValueError(f"PhysicsConfig.mirror {self.mirror!r} is not one of {MIRROR_MODES}")
         if self.frame_skip < 1:
             raise ValueError(f"PhysicsConfig.frame_skip must be >= 1, got {self.frame_skip!r}")
         if self.integrator not in INTEGRATORS:
@@ -181,8 +204,17 @@ def attachment_frame(parent: Node, parent_scale: float,
     return np.array([0.0, 0.0, edge.parent_position * length]), _rz(edge.parent_rotation)
 
 
-def expand(genotype: Genotype) -> tuple[PartInstance, ...]:
-    """Expand the genotype graph into part instances (depth first, mirrored copies after)."""
+def expand(genotype: Genotype, mirror: str = "subtree") -> tuple[PartInstance, ...]:
+    """Expand the genotype graph into part instances (depth first, mirrored copies after).
+
+    ``mirror``: ``PhysicsConfig.mirror`` (see the module docstring). With ``subtree`` a part's
+    geometry is a proper or improper map A of its canonical shape; its frame is A·L with the
+    local reflection L = I (A proper), M (A improper, the part at a reflected edge) or M_x (A
+    improper, below it); relative to its parent (reflection L_p) it sits at L_p·q with rotation
+    L_p·S·L, where (q, S) is the edge's placement, (M·q, M·S) for a reflected copy.
+    """
+    if mirror not in MIRROR_MODES:
+        raise ValueError(f"expand: mirror {mirror!r} is not one of {MIRROR_MODES}")
     parts: list[PartInstance] = []
     root = genotype.root
     parts.append(
@@ -190,15 +222,25 @@ def expand(genotype: Genotype) -> tuple[PartInstance, ...]:
                      np.zeros(3), np.eye(3), root.radius, root.length, None, False)
     )
 
-    def grow(parent_path: str, parent: Node, parent_scale: float) -> None:
+    # parent_l: the parent's local reflection (None: I, its geometry is not mirrored)
+    def grow(parent_path: str, parent: Node, parent_scale: float,
+             parent_l: np.ndarray | None) -> None:
         for edge in genotype.out_edges(parent.name):
             child = genotype.node(edge.child)
             origin, r_att = attachment_frame(parent, parent_scale, edge)
             rot = r_att @ _rx(edge.x_rotation) @ _ry(edge.y_rotation) @ _rz(edge.z_rotation)
-            copies = [(origin, rot, "")]
-            if edge.reflection:
-                copies.append((MIRROR @ origin, MIRROR @ rot @ MIRROR, "_m"))
-            for pos, r, suffix in copies:
+            copies: list[tuple[np.ndarray, np.ndarray, str, np.ndarray | None]] = []
+            if mirror == "edge" or parent_l is None:
+                copies.append((origin, rot, "", None))
+                if edge.reflection:
+                    copies.append((MIRROR @ origin, MIRROR @ rot @ MIRROR, "_m",
+                                   None if mirror == "edge" else MIRROR))
+            else:  # inside a mirrored subtree: a plain copy stays mirrored, a reflected one not
+                copies.append((parent_l @ origin, parent_l @ rot @ MIRROR_X, "", MIRROR_X))
+                if edge.reflection:
+                    copies.append((parent_l @ MIRROR @ origin, parent_l @ MIRROR @ rot, "_m",
+                                   None))
+            for pos, r, suffix, child_l in copies:
                 name = edge.name + suffix
                 path = name if parent_path == parts[0].path else f"{parent_path}.{name}"
                 parts.append(
@@ -207,9 +249,9 @@ def expand(genotype: Genotype) -> tuple[PartInstance, ...]:
                                  None if child.length is None else child.length * edge.scale,
                                  child.joint_limit, bool(suffix))
                 )
-                grow(path, child, edge.scale)
+                grow(path, child, edge.scale, child_l)
 
-    grow(parts[0].path, root, 1.0)
+    grow(parts[0].path, root, 1.0, None)
     return tuple(parts)
 
 
@@ -229,7 +271,7 @@ def add_body(
     Adds one hinge joint and one motor (``gear`` N·m per unit control, control in [−1, 1]) per
     non-root part. Returns the names (without ``prefix``) of the root, joints and end effectors.
     """
-    parts = expand(genotype)
+    parts = expand(genotype, physics.mirror)
     bodies: dict[str, mujoco.MjsBody] = {}
     joints: list[str] = []
     tips: list[str] = []
@@ -295,7 +337,8 @@ def body_model(genotype: Genotype, physics: PhysicsConfig = PhysicsConfig(),
     if floor:
         spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 0.1],
                                 friction=[physics.friction, 0.005, 0.0001])
-    add_body(spec, genotype, physics=physics, pos=(0.0, 0.0, standing_height(genotype)))
+    add_body(spec, genotype, physics=physics,
+             pos=(0.0, 0.0, standing_height(genotype, physics.mirror)))
     return spec.compile()
 
 
@@ -311,11 +354,11 @@ def new_spec(physics: PhysicsConfig) -> mujoco.MjSpec:
     return spec
 
 
-def standing_height(genotype: Genotype) -> float:
+def standing_height(genotype: Genotype, mirror: str = "subtree") -> float:
     """Height of the root above the ground at which the body's lowest point just touches it."""
     zmin = 0.0
     world: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for p in expand(genotype):
+    for p in expand(genotype, mirror):
         if p.parent_path is None:
             world[p.path] = (np.zeros(3), np.eye(3))
             zmin = min(zmin, -p.radius)

@@ -94,8 +94,8 @@ def picture_model(
                              diffuse=[0.55, 0.55, 0.55], specular=[0.2, 0.2, 0.2])
     spec.worldbody.add_light(pos=[-2.0, 2.0, 3.0], dir=[0.5, -0.5, -1.0], castshadow=False,
                              diffuse=[0.2, 0.2, 0.2], specular=[0.0, 0.0, 0.0])
-    add_body(spec, genotype, physics=physics, pos=(0.0, 0.0, standing_height(genotype)),
-             rgba=rgba)
+    add_body(spec, genotype, physics=physics,
+             pos=(0.0, 0.0, standing_height(genotype, physics.mirror)), rgba=rgba)
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
     spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from poem.genotype import ant_genotype, bug_genotype, sample_uniform
+from poem.genotype.schema import Edge, Genotype, Node
 from poem.sim.arena import SumoConfig, build_match
 from poem.sim.body import PhysicsConfig, body_model, body_summary, expand
 
@@ -149,3 +150,114 @@ def test_sampled_bodies_compile_with_the_same_layout():
     for _ in range(3):
         m, _ = build_match(sample_uniform(g, rng), sample_uniform(g, rng))
         assert (m.nq, m.nv, m.nbody, m.ngeom, m.nu) == (m0.nq, m0.nv, m0.nbody, m0.ngeom, m0.nu)
+
+
+def _nested_reflection_genotype():
+    """Four levels, reflections at the first and the third, no angle at a symmetric value."""
+    nodes = (
+        Node("torso", "sphere", radius=0.25),
+        Node("thigh", "capsule", radius=0.06, length=0.2, joint_limit=0.5),
+        Node("shin", "capsule", radius=0.05, length=0.3, joint_limit=0.4),
+        Node("toe", "capsule", radius=0.04, length=0.1, joint_limit=0.3),
+    )
+    edges = (
+        Edge("hip", "torso", "thigh", 1.4, 0.2, 1.7, 1.0, 0.45, 2.2, True),
+        Edge("knee", "thigh", "shin", 0.7, 0.3, -0.4, 0.9, 0.9, -1.3, False),
+        Edge("ankle", "shin", "toe", 0.5, -0.6, 0.8, 1.1, 0.8, 0.9, True),
+    )
+    return Genotype.create(nodes, edges)
+
+
+def _world_parts(m, d):
+    """name → (body position, capsule axis or None) of every body but the world."""
+    out = {}
+    for b in range(1, m.nbody):
+        g = m.body_geomadr[b]
+        axis = d.geom_xmat[g].reshape(3, 3)[:, 2] if m.geom_type[g] == 3 else None
+        out[m.body(b).name] = (d.xpos[b].copy(), None if axis is None else axis.copy())
+    return out
+
+
+@pytest.mark.parametrize("which", ["ant", "bug", "nested"])
+def test_a_reflected_edge_mirrors_its_whole_subtree(which):
+    """Every part below a reflected edge of the torso is the mirror image (y → −y) of its
+    counterpart, for bodies away from the body-fixed values too (poem ≤ 0.2 twisted them)."""
+    rng = np.random.default_rng(3)
+    if which == "nested":
+        genotypes = [_nested_reflection_genotype()]
+    else:
+        base = ant_genotype() if which == "ant" else bug_genotype()
+        genotypes = [sample_uniform(base, rng) for _ in range(5)]
+    mirror = np.array([1.0, -1.0, 1.0])
+    for g in genotypes:
+        m = body_model(g, floor=False)
+        d = _forward(m)
+        parts = _world_parts(m, d)
+        torso = parts["torso"][0]
+        pairs = 0
+        for name, (pos, axis) in parts.items():
+            top, _, rest = name.partition(".")
+            if not top.endswith("_m"):
+                continue
+            orig = top[:-2] + ("." + rest if rest else "")
+            opos, oaxis = parts[orig]
+            assert np.allclose((opos - torso) * mirror, pos - torso, atol=1e-12), name
+            if axis is not None:
+                assert np.allclose(oaxis * mirror, axis, atol=1e-12), name
+            pairs += 1
+        assert pairs == (len(parts) - 1) // 2
+        sites = {m.site(i).name: d.site_xpos[i] - torso for i in range(m.nsite)}
+        for s, x in sites.items():
+            top, _, rest = s.partition(".")
+            if top.endswith("_m"):
+                assert np.allclose(sites[top[:-2] + "." + rest] * mirror, x, atol=1e-12), s
+
+
+def test_mirrored_joints_move_as_documented():
+    """Below a reflected edge a hinge moves as the mirror image of its original under the same
+    action (knees bend down together); the reflected edge's own hinge (a hip) turns the same way
+    around the world z axis, so the mirror image of its motion takes the opposite action."""
+    g = sample_uniform(ant_genotype(), np.random.default_rng(5))
+    m = body_model(g, floor=False)
+    mirror = np.array([1.0, -1.0, 1.0])
+
+    def tips(q):
+        d = mujoco.MjData(m)
+        d.qpos[7:] = q
+        mujoco.mj_kinematics(m, d)
+        return {m.site(i).name: d.site_xpos[i] - d.xpos[1] for i in range(m.nsite)}
+
+    names = [m.joint(j).name for j in range(1, m.njnt)]
+    rest = tips(np.zeros(m.nq - 7))
+    for leg in ("front_hip", "rear_hip"):
+        for joint, sign in ((leg + ".knee", 1.0), (leg, -1.0)):
+            q = np.zeros(m.nq - 7)
+            q[names.index(joint)] = 0.3
+            q[names.index(joint.replace("_hip", "_hip_m"))] = 0.3 * sign
+            moved = tips(q)
+            tip, mtip = leg + ".knee.tip", leg + "_m.knee.tip"
+            assert np.linalg.norm(moved[tip] - rest[tip]) > 0.01
+            assert np.allclose((moved[tip] - rest[tip]) * mirror, moved[mtip] - rest[mtip],
+                               atol=1e-12), joint
+
+
+def test_poem_02_bodies_load_with_the_edge_mirror_and_agree_at_the_body_fixed_values():
+    from poem import configtools
+    from poem.experiment import from_dict, preset
+
+    saved = configtools.to_dict(preset("smoke"))
+    del saved["sumo"]["physics"]["mirror"]  # as poem 0.2 wrote it
+    assert from_dict(saved).sumo.physics.mirror == "edge"
+    assert preset("smoke").sumo.physics.mirror == "subtree"
+    # the body-fixed ant is the same body either way; a perturbed knee is not
+    g = ant_genotype()
+    a = _world_parts(*(lambda m: (m, _forward(m)))(body_model(g, PhysicsConfig(mirror="edge"))))
+    b = _world_parts(*(lambda m: (m, _forward(m)))(body_model(g)))
+    for name in a:
+        assert np.allclose(a[name][0], b[name][0], atol=1e-12)
+    gk = g.replace(**{"knee.parent_rotation": g.get("knee.parent_rotation") * 1.1})
+    a = _world_parts(*(lambda m: (m, _forward(m)))(body_model(gk, PhysicsConfig(mirror="edge"))))
+    b = _world_parts(*(lambda m: (m, _forward(m)))(body_model(gk)))
+    assert not np.allclose(a["front_hip_m.knee"][1], b["front_hip_m.knee"][1], atol=1e-3)
+    with pytest.raises(ValueError, match="mirror"):
+        PhysicsConfig(mirror="left")
