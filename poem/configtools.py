@@ -8,6 +8,7 @@ of an unknown field or a value of the wrong type.
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -21,6 +22,35 @@ T = TypeVar("T")
 
 class ConfigError(ValueError):
     """A malformed config: names the dotted key and what was expected."""
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML as a config author means it (YAML 1.2's scalars): only true/false are booleans
+    (``off``, ``on``, ``yes``, ``no`` stay strings, e.g. ``league.warm_start.teacher: off``) and
+    numbers in exponent form without a dot (``1e-4``, ``8e6``) are numbers."""
+
+
+_BOOL, _FLOAT = "tag:yaml.org,2002:bool", "tag:yaml.org,2002:float"
+_Loader.yaml_implicit_resolvers = {
+    ch: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL, _FLOAT)]
+    for ch, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+_Loader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
+                              list("tTfF"))
+_Loader.add_implicit_resolver(
+    _FLOAT,
+    re.compile(r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
+                  |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."),
+)
+
+
+def parse_yaml(text: str) -> Any:
+    """``yaml.safe_load`` with the config scalars of :class:`_Loader`."""
+    return yaml.load(text, Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
 
 
 def to_dict(cfg: Any) -> Any:
@@ -126,23 +156,41 @@ def merge(base: dict, update: Mapping) -> dict:
     return out
 
 
-def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
-    """Apply ``a.b.c=value`` strings (values parsed as YAML: numbers, bools, lists)."""
+def _field_type(cls: Any, name: str) -> Any:
+    """The type of field ``name`` of the dataclass ``cls`` (None: not a dataclass field)."""
+    if not (dataclasses.is_dataclass(cls) and isinstance(cls, type)):
+        return None
+    return typing.get_type_hints(cls).get(name)
+
+
+def _is_mapping_type(tp: Any) -> bool:
+    return typing.get_origin(tp) in (dict, Mapping) or tp is dict
+
+
+def apply_overrides(data: dict, overrides: Sequence[str], cls: Any = None) -> dict:
+    """Apply ``a.b.c=value`` strings (values parsed as YAML: numbers, bools, lists).
+
+    With ``cls`` (the dataclass ``data`` describes) a key may also name an entry of a
+    mapping-valued field that is not there yet, e.g.
+    ``league.evolution.hparam_perturb.actor_lr=0.1``."""
     out = merge(data, {})
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like key.path=value")
         key, raw = item.split("=", 1)
         parts = key.strip().split(".")
-        node = out
+        node, tp = out, cls
         for i, p in enumerate(parts[:-1]):
             if not isinstance(node.get(p), dict):
                 raise ConfigError(f"unknown config key {'.'.join(parts[: i + 1])!r} in {item!r}")
             node[p] = dict(node[p])
-            node = node[p]
-        if parts[-1] not in node:
+            node, tp = node[p], _field_type(tp, p)
+        if parts[-1] not in node and not _is_mapping_type(tp):
             raise ConfigError(f"unknown config key {key.strip()!r} in override {item!r}")
-        node[parts[-1]] = yaml.safe_load(raw)
+        try:
+            node[parts[-1]] = parse_yaml(raw)
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"override {item!r}: the value is not valid YAML: {exc}") from None
     return out
 
 
@@ -151,7 +199,7 @@ def load_yaml(path: str | Path) -> dict:
     if not p.exists():
         raise ConfigError(f"config file {str(p)!r} does not exist")
     try:
-        data = yaml.safe_load(p.read_text())
+        data = parse_yaml(p.read_text())
     except yaml.YAMLError as exc:
         raise ConfigError(f"config file {str(p)!r} is not valid YAML: {exc}") from None
     if data is None:

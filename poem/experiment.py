@@ -52,7 +52,20 @@ class HParamsConfig:
     retrace_lambda: float = 0.95
     """Retrace λ."""
     target_update_period: float = 100
-    """Updates between copies of the online networks into the target networks."""
+    """Updates between copies of the online networks into the target networks (a whole number
+    ≥ 1; PBT perturbs it multiplicatively and rounds it)."""
+
+    def __post_init__(self) -> None:
+        ranges = {"actor_lr": (0.0, math.inf), "critic_lr": (0.0, math.inf),
+                  "entropy_cost": (0.0, math.inf), "discount": (0.0, 1.0),
+                  "retrace_lambda": (0.0, 1.0)}
+        for name, (lo, hi) in ranges.items():
+            v = getattr(self, name)
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise ValueError(f"hparams.{name} must be finite and in [{lo}, {hi}], got {v!r}")
+        t = self.target_update_period
+        if not (math.isfinite(t) and t >= 1 and float(t).is_integer()):
+            raise ValueError(f"hparams.target_update_period must be a whole number >= 1, got {t!r}")
 
 
 @dataclass(frozen=True)
@@ -142,6 +155,13 @@ class RunConfig:
     """Executor: "serial" (in-process, deterministic; the default) or "ray" (optional extra)."""
 
     def __post_init__(self) -> None:
+        if self.seed < 0:
+            raise ValueError(f"run.seed must be an integer >= 0, got {self.seed}")
+        if self.physics_threads < 0:
+            raise ValueError(f"run.physics_threads must be >= 0 (0: all CPUs), got "
+                             f"{self.physics_threads}")
+        if not (math.isfinite(self.progress_seconds) and self.progress_seconds > 0):
+            raise ValueError(f"run.progress_seconds must be > 0, got {self.progress_seconds!r}")
         if self.backend not in ("serial", "ray"):
             raise ValueError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
         if self.ray_workers < 0 or self.ray_steps_per_call < 1:
@@ -317,7 +337,7 @@ def resolve(preset_name: str = "laptop", config_file: str | None = None,
     data = configtools.to_dict(preset(preset_name))
     if config_file is not None:
         data = configtools.merge(data, configtools.load_yaml(config_file))
-    data = configtools.apply_overrides(data, list(overrides))
+    data = configtools.apply_overrides(data, list(overrides), ExperimentConfig)
     if seed is not None:
         data["run"]["seed"] = int(seed)
     return from_dict(data)

@@ -58,6 +58,7 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 
 from poem.genotype import body_id, inherit, mutate
+from poem.learner.config import HParams
 from poem.pbt.elo import expected_score
 from poem.pbt.population import SUBPOPULATIONS, Agent, FrozenMap, Population, SubPopulation
 
@@ -165,6 +166,12 @@ class EvolutionConfig:
                 f"integer_hparams must be a sequence of names, got {self.integer_hparams!r}"
             )
         object.__setattr__(self, "integer_hparams", tuple(self.integer_hparams))
+        known = HParams._fields
+        for name in ("hparam_perturb", "hparam_lower", "hparam_upper", "integer_hparams"):
+            unknown = sorted(set(getattr(self, name)) - set(known))
+            if unknown:
+                raise ValueError(f"{name}: unknown hyperparameter {unknown[0]!r}; the learner's "
+                                 f"are {', '.join(known)}")
         for key in self.integer_hparams:
             lo = self.hparam_lower.get(key, -math.inf)
             hi = self.hparam_upper.get(key, math.inf)

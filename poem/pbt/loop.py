@@ -184,7 +184,11 @@ class Trainer:
     @classmethod
     def create(cls, config: ExperimentConfig, out: str | os.PathLike, **kw: Any) -> Trainer:
         run_dir = RunDir.create(out, configtools.to_dict(config))
-        return cls(config, run_dir, **kw)
+        try:
+            return cls(config, run_dir, **kw)
+        except BaseException:
+            run_dir.discard_unstarted()  # (nothing trained yet: the same --out works again)
+            raise
 
     @classmethod
     def resume(cls, path: str | os.PathLike, **kw: Any) -> Trainer:

@@ -272,12 +272,14 @@ class RayExecutor:
       worker_env: extra environment variables of the worker processes (set by default: JAX on
         CPU, ``OMP_NUM_THREADS``, and with one thread per worker a single-threaded XLA, so that
         workers do not oversubscribe their CPUs).
+      ready_timeout_s: how long to wait for the workers to start (a cluster whose CPUs other
+        jobs hold would otherwise keep the run waiting without a word).
     """
 
     def __init__(self, n_matches: int, sumo_config: SumoConfig, n_workers: int,
                  address: str | None = None, threads_per_worker: int = 1, *,
                  steps_per_call: int = 1, max_restarts: int = 10,
-                 worker_env: dict[str, str] | None = None):
+                 worker_env: dict[str, str] | None = None, ready_timeout_s: float = 300.0):
         ray = _ray()
         if threads_per_worker < 1:
             raise ValueError(f"RayExecutor: threads_per_worker must be >= 1, got "
@@ -307,7 +309,20 @@ class RayExecutor:
         self.restarts = np.zeros(self.n_workers, dtype=np.int64)
         self.workers = [self._spawn(w) for w in range(self.n_workers)]
         # wait for the actors once, so that the first step is not charged with their start-up
-        self.worker_pids = ray.get([a.ready.remote() for a in self.workers])
+        try:
+            self.worker_pids = ray.get([a.ready.remote() for a in self.workers],
+                                       timeout=ready_timeout_s)
+        except ray.exceptions.GetTimeoutError:
+            for a in self.workers:
+                ray.kill(a, no_restart=True)
+            resources = (ray.cluster_resources(), ray.available_resources())
+            if self._owns_ray:
+                ray.shutdown()
+            raise RuntimeError(
+                f"Ray did not start {self.n_workers} rollout workers of "
+                f"{self.threads_per_worker} CPU(s) each within {ready_timeout_s:g} s (cluster "
+                f"resources {resources[0]}, available {resources[1]}): other jobs may hold the "
+                "CPUs, or the cluster has fewer than the workers need") from None
         self._policy_obj: Any = None
         self._policy_ref: Any = None
         self._version = -1
@@ -519,6 +534,15 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     ray = _ray()
     owns = init_ray(address)
     threads = max(1, int(rc.physics_threads))
+    biggest = max((float(n.get("Resources", {}).get("CPU", 0.0)) for n in ray.nodes()
+                   if n.get("Alive")), default=0.0)
+    if threads > biggest:
+        if owns:
+            ray.shutdown()
+        raise ValueError(
+            f"run.physics_threads={rc.physics_threads}: every Ray rollout worker takes that many "
+            f"CPUs on one node, and the largest node of this Ray has {biggest:g} (it would "
+            "wait for ever); choose at most that")
     if n_workers is None:
         n_workers = int(getattr(rc, "ray_workers", 0) or 0)
     if n_workers <= 0:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import os
+import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -119,6 +120,15 @@ class RunDir:
         (p / REPORT_NAME).mkdir()
         write_text_atomic(p / CONFIG_NAME, text)
         return cls(p, data)
+
+    def discard_unstarted(self) -> bool:
+        """Remove this run directory if it holds no checkpoint and no report yet (a run whose
+        setup failed right after :meth:`create`, so that the same ``--out`` can be used again);
+        returns whether it was removed."""
+        if any(self.checkpoints_dir.iterdir()) or any((self.path / REPORT_NAME).iterdir()):
+            return False
+        shutil.rmtree(self.path, ignore_errors=True)
+        return True
 
     @classmethod
     def open(cls, path: str | os.PathLike[str]) -> RunDir:

@@ -130,6 +130,12 @@ def trainer_budget(out):
     (["--set", "league.n_body_fixed=1", "--set", "league.n_body_improving=0"], "at least 2"),
     (["--set", "league.evolution.threshold=1.5"], "threshold"),
     (["--set", "nonsense"], "key.path=value"),
+    (["--set", "run.seed=-1"], "run.seed"),
+    (["--set", "hparams.discount=1.5"], "hparams.discount"),
+    (["--set", "hparams.target_update_period=150.7"], "hparams.target_update_period"),
+    (["--set", "run.physics_threads=-4"], "run.physics_threads"),
+    (["--set", "league.evolution.hparam_perturb.actr_lr=0.1"], "'actr_lr'"),
+    (["--set", "sumo.physics.joint_damping=-1"], "joint_damping"),
 ])
 def test_bad_config_fails_before_any_work(tmp_path, capsys, args, message):
     out = tmp_path / "never"
@@ -365,3 +371,27 @@ def test_config_changes_ignores_version_differences_and_the_allowed_keys():
     assert config_changes(newer, cfg) == []  # a key this version does not know: skipped
     other = {**saved, "league": {**saved["league"], "elo_k": 99.0, "total_frames": 1}}
     assert config_changes(other, cfg) == ["league.elo_k"]  # the budget may change
+
+
+def test_a_run_whose_setup_fails_leaves_no_directory_behind(tmp_path, monkeypatch):
+    """Setup failing after the run directory was made (here: the executor) removes it again,
+    so that the same --out can be used at once; a run with a checkpoint is never removed."""
+    import poem.pbt.loop as loop_mod
+
+    def broken(*a, **k):
+        raise RuntimeError("no executor today")
+
+    monkeypatch.setattr(loop_mod, "make_executor", broken)
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="no executor today"):
+        loop_mod.Trainer.create(experiment.resolve("smoke"), out)
+    assert not out.exists()
+    monkeypatch.undo()
+    loop_mod.Trainer.create(experiment.resolve("smoke"), out).close()
+    assert (out / "config.yaml").exists()
+    # the check itself keeps a directory that holds a checkpoint
+    from poem.store.rundir import RunDir
+
+    rd = RunDir.open(out)
+    (rd.checkpoints_dir / "ckpt-000000000001").mkdir()
+    assert rd.discard_unstarted() is False and out.exists()

@@ -205,6 +205,36 @@ def test_smoke_run_has_the_serial_run_semantics(cluster, tmp_path):
     assert 1 < ex.counters["policy_versions"] < ex.counters["steps"]
 
 
+def test_two_ray_runs_with_the_same_workers_are_identical(cluster, tmp_path):
+    """Fixed n_workers and steps_per_call: every random choice is keyed, so two runs agree
+    match for match (they differ from a serial run of the same seed: other acting noise)."""
+    cfg = _smoke(**{"run.physics_threads": 1, "league.total_frames": 2_000})
+    rows = []
+    for name in ("a", "b"):
+        ex = RayExecutor(cfg.league.n_matches, cfg.sumo, n_workers=2, steps_per_call=2)
+        try:
+            Trainer.create(cfg, tmp_path / name, quiet=True, executor=ex).run()
+        finally:
+            ex.close()
+        rows.append(_matches(tmp_path / name))
+    assert len(rows[0]) > 5 and rows[0] == rows[1]
+
+
+def test_more_threads_per_worker_than_a_node_has_fails_at_once(cluster):
+    cfg = _smoke(**{"run.backend": "ray", "run.physics_threads": 4})
+    t0 = time.time()
+    with pytest.raises(ValueError, match="run.physics_threads=4"):
+        make_executor(cfg)
+    assert time.time() - t0 < 30
+    assert ray.is_initialized()  # the test's Ray stays up
+
+
+def test_workers_that_cannot_be_placed_time_out_with_a_message(cluster):
+    cfg = _smoke()
+    with pytest.raises(RuntimeError, match="did not start 3 rollout workers"):
+        RayExecutor(cfg.league.n_matches, cfg.sumo, n_workers=3, ready_timeout_s=5)
+
+
 class _KillOnce(RayExecutor):
     kill_at = 150
 

@@ -1,0 +1,36 @@
+"""Config parsing: YAML scalars as a config author means them, overrides of mapping entries."""
+
+import pytest
+
+from poem.configtools import ConfigError, parse_yaml
+from poem.experiment import resolve
+
+
+def test_yaml_scalars_are_yaml_1_2s():
+    data = parse_yaml("a: off\nb: 1e-4\nc: 8e6\nd: true\ne: 3\nf: on\ng: -2.5E3\nh: no\n"
+                      "i: False\nj: 1.0e-3\nk: '1e-4'\n")
+    assert data == {"a": "off", "b": 1e-4, "c": 8e6, "d": True, "e": 3, "f": "on", "g": -2500.0,
+                    "h": "no", "i": False, "j": 1e-3, "k": "1e-4"}
+    assert isinstance(data["e"], int) and isinstance(data["c"], float)
+
+
+def test_off_and_exponents_on_the_command_line_and_in_files(tmp_path):
+    cfg = resolve("laptop", overrides=["league.warm_start.teacher=off",
+                                       "learner.anchor_weight=0", "hparams.actor_lr=1e-4",
+                                       "league.total_frames=2e6"])
+    assert cfg.league.warm_start.teacher == "off"
+    assert cfg.hparams.actor_lr == 1e-4
+    assert cfg.league.total_frames == 2_000_000 and isinstance(cfg.league.total_frames, int)
+    f = tmp_path / "c.yaml"
+    f.write_text("league:\n  curriculum:\n    mode: off\nhparams:\n  entropy_cost: 1e-3\n")
+    cfg = resolve("smoke", config_file=f)
+    assert cfg.league.curriculum.mode == "off" and cfg.hparams.entropy_cost == 1e-3
+
+
+def test_an_entry_of_a_mapping_field_can_be_set_by_its_dotted_key():
+    cfg = resolve("smoke", overrides=["league.evolution.hparam_perturb.actor_lr=0.1"])
+    assert dict(cfg.league.evolution.hparam_perturb) == {"actor_lr": 0.1}
+    with pytest.raises(ConfigError, match="unknown config key 'league.evolution.bogus'"):
+        resolve("smoke", overrides=["league.evolution.bogus=0.1"])
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        resolve("smoke", overrides=["league.n_matches=["])
