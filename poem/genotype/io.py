@@ -32,8 +32,48 @@ def to_dict(g: Genotype) -> dict[str, Any]:
     }
 
 
+_TOP_FIELDS = {"schema_version", "cap", "nodes", "edges", "reference"}
+_NODE_FIELDS = {"name", "shape", "radius", "length", "joint_limit"}
+_EDGE_ALL = {"name", "parent", "child", "reflection", *EDGE_FIELDS}
+
+
+def _fields(obj: Any, known: set[str], where: str) -> dict[str, Any]:
+    if not isinstance(obj, dict):
+        raise ValueError(f"{where}: expected a JSON object, got {type(obj).__name__}")
+    unknown = sorted(set(obj) - known)
+    if unknown:
+        raise ValueError(f"{where}: unknown field {unknown[0]!r} "
+                         f"(known: {', '.join(sorted(known))})")
+    missing = sorted(known - set(obj) - {"length", "joint_limit"})
+    if missing:
+        raise ValueError(f"{where}: missing field {missing[0]!r}")
+    return obj
+
+
+def _number(x: Any, where: str, optional: bool = False) -> float | None:
+    if x is None and optional:
+        return None
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        raise ValueError(f"{where}: expected a number, got {x!r}")
+    return float(x)
+
+
+def _string(x: Any, where: str) -> str:
+    if not isinstance(x, str):
+        raise ValueError(f"{where}: expected a string, got {x!r}")
+    return x
+
+
+def _list(x: Any, where: str) -> list:
+    if not isinstance(x, list):
+        raise ValueError(f"{where}: expected a JSON list, got {type(x).__name__}")
+    return x
+
+
 def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
-    """Inverse of :func:`to_dict`; every malformed field raises ``ValueError`` naming it."""
+    """Inverse of :func:`to_dict`; every malformed field (missing, unknown, of the wrong JSON
+    type: a string for a number, anything but true/false for ``reflection``) raises
+    ``ValueError`` naming it."""
     if not isinstance(d, dict):
         raise ValueError(f"{source}: expected a JSON object, got {type(d).__name__}")
     version = d.get("schema_version")
@@ -41,25 +81,33 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
         raise ValueError(
             f"{source}: schema_version {version!r} is not supported (expected {SCHEMA_VERSION})"
         )
+    _fields(d, _TOP_FIELDS, source)
+    nodes = []
+    for i, n in enumerate(_list(d["nodes"], f"{source}.nodes")):
+        w = f"{source}.nodes[{i}]"
+        _fields(n, _NODE_FIELDS, w)
+        nodes.append(Node(_string(n["name"], f"{w}.name"), _string(n["shape"], f"{w}.shape"),
+                          _number(n["radius"], f"{w}.radius"),  # type: ignore[arg-type]
+                          _number(n.get("length"), f"{w}.length", optional=True),
+                          _number(n.get("joint_limit"), f"{w}.joint_limit", optional=True)))
+    edges = []
+    for i, e in enumerate(_list(d["edges"], f"{source}.edges")):
+        w = f"{source}.edges[{i}]"
+        _fields(e, _EDGE_ALL, w)
+        if not isinstance(e["reflection"], bool):
+            raise ValueError(f"{w}.reflection: expected true or false, got {e['reflection']!r}")
+        edges.append(Edge(name=_string(e["name"], f"{w}.name"),
+                          parent=_string(e["parent"], f"{w}.parent"),
+                          child=_string(e["child"], f"{w}.child"), reflection=e["reflection"],
+                          **{f: _number(e[f], f"{w}.{f}") for f in EDGE_FIELDS}))
+    reference = np.asarray([_number(x, f"{source}.reference[{i}]")
+                            for i, x in enumerate(_list(d["reference"], f"{source}.reference"))],
+                           dtype=np.float64)
+    cap = _number(d["cap"], f"{source}.cap")
     try:
-        nodes = [
-            Node(str(n["name"]), n["shape"], float(n["radius"]),
-                 None if n.get("length") is None else float(n["length"]),
-                 None if n.get("joint_limit") is None else float(n["joint_limit"]))
-            for n in d["nodes"]
-        ]
-        edges = [
-            Edge(name=str(e["name"]), parent=str(e["parent"]), child=str(e["child"]),
-                 reflection=bool(e["reflection"]), **{f: float(e[f]) for f in EDGE_FIELDS})
-            for e in d["edges"]
-        ]
-        reference = np.asarray([float(x) for x in d["reference"]])
-        cap = float(d.get("cap", 0.1))
-    except KeyError as exc:
-        raise ValueError(f"{source}: missing field {exc.args[0]!r}") from None
+        return Genotype.create(nodes, edges, reference=reference, cap=cap)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{source}: malformed value ({exc})") from None
-    return Genotype.create(nodes, edges, reference=reference, cap=cap)
+        raise ValueError(f"{source}: {exc}") from None
 
 
 def dumps(g: Genotype) -> str:
@@ -88,13 +136,14 @@ def load(path: str | Path) -> Genotype:
 def body_id(g: Genotype) -> str:
     """A content hash of the genotype (graph, values, bounds): equal bodies share an id.
 
-    Values are rounded to 12 significant digits so that a JSON round trip keeps the id.
+    Values are rounded to 12 significant digits so that a JSON round trip keeps the id (two
+    genotypes closer than that share it), and −0.0 counts as 0.0 (they compare equal).
     """
     d = to_dict(g)
 
     def canon(x: Any) -> Any:
         if isinstance(x, float):
-            return float(f"{x:.12g}")
+            return float(f"{x:.12g}") + 0.0  # (−0.0 + 0.0 is 0.0)
         if isinstance(x, list):
             return [canon(y) for y in x]
         if isinstance(x, dict):

@@ -174,6 +174,29 @@ def test_malformed_json_is_a_clear_value_error(text, match):
         loads(text)
 
 
+@pytest.mark.parametrize("edit, match", [
+    (lambda d: d["edges"][0].__setitem__("reflection", "false"), r"edges\[0\].reflection"),
+    (lambda d: d["nodes"][1].__setitem__("radius", "0.08"), r"nodes\[1\].radius: expected"),
+    (lambda d: d["nodes"][1].__setitem__("radius", True), r"nodes\[1\].radius"),
+    (lambda d: d["edges"][1].__setitem__("sclae", 1.0), "unknown field 'sclae'"),
+    (lambda d: d.pop("cap"), "missing field 'cap'"),
+    (lambda d: d.__setitem__("reference", "1,2"), "reference: expected a JSON list"),
+])
+def test_json_fields_of_the_wrong_type_or_unknown_are_named(edit, match):
+    d = json.loads(dumps(ant_genotype()))
+    edit(d)
+    with pytest.raises(ValueError, match=match):
+        loads(json.dumps(d))
+
+
+def test_negative_zero_has_the_body_id_of_zero():
+    d = json.loads(dumps(ant_genotype()))
+    zero = next(i for i, e in enumerate(d["edges"]) if e["y_rotation"] == 0.0)
+    d["edges"][zero]["y_rotation"] = -0.0
+    g = loads(json.dumps(d))
+    assert g == ant_genotype() and body_id(g) == body_id(ant_genotype())
+
+
 def test_json_with_out_of_bounds_value_rejected():
     d = json.loads(dumps(ant_genotype()))
     d["nodes"][0]["radius"] = 0.5
