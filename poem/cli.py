@@ -1,4 +1,5 @@
-"""``poem``: thin command-line front end (train, evaluate, shapley, study, report, render, watch).
+"""``poem``: the command line — train, evaluate, scripted, study, shapley, ablation, report,
+render, watch (``poem COMMAND --help`` for each).
 
 Every command validates its input before any work starts and names what is wrong.
 """
@@ -24,6 +25,13 @@ def _train(args: argparse.Namespace) -> int:
             return 2
         trainer = Trainer.resume(args.resume, quiet=args.quiet, address=args.address)
     else:
+        if args.runs < 1:
+            print(f"poem train: --runs must be >= 1, got {args.runs}", file=sys.stderr)
+            return 2
+        if args.backend == "serial" and args.address:
+            print("poem train: --address joins a Ray cluster; with --backend serial it would be "
+                  "ignored (drop one of them)", file=sys.stderr)
+            return 2
         overrides = list(args.set or [])
         if args.backend or args.address:
             overrides.append(f"run.backend={args.backend or 'ray'}")
@@ -36,9 +44,8 @@ def _train(args: argparse.Namespace) -> int:
                       "pip install 'poem[ray]'", file=sys.stderr)
                 return 2
         out = Path(args.out) if args.out else _default_out(args.preset or "laptop", cfg.run.seed)
-        runs = max(1, args.runs)
-        if runs > 1:
-            return _train_many(cfg, out, runs, args.quiet, args.address)
+        if args.runs > 1:
+            return _train_many(cfg, out, args.runs, args.quiet, args.address)
         trainer = Trainer.create(cfg, out, quiet=args.quiet, address=args.address)
         print(f"poem train: preset {args.preset or 'laptop'}, run directory {out}",
               file=sys.stderr)
@@ -100,9 +107,17 @@ def _print_summary(s) -> None:
     if s.best_improving is not None and s.best_fixed[0] >= 0:
         d = s.best_improving[1] - s.best_fixed[1]
         gap = f", Elo gap best improving − best fixed = {d:+.0f}"
-    c.print(f"{s.total_frames:,} frames in {s.wall_time:.0f} s ({s.frames_per_second:,.0f} "
-            f"frames/s), {s.matches:,} matches, {s.evolution_events} evolution events "
-            f"({s.inherited} inherited){gap}")
+    done = s.total_frames - s.frames_at_start
+    if s.frames_at_start and not done:
+        c.print(f"the run was already at {s.total_frames:,} frames of its budget of "
+                f"{s.budget:,}: nothing to do (raise league.total_frames in its config.yaml to "
+                "train it further)")
+        return
+    this = (f" ({done:,} of them in this session, resumed at {s.frames_at_start:,})"
+            if s.frames_at_start else "")
+    c.print(f"{s.total_frames:,} frames{this}; {done:,} frames in {s.wall_time:.0f} s "
+            f"({s.frames_per_second:,.0f} frames/s), {s.matches:,} matches, "
+            f"{s.evolution_events} evolution events ({s.inherited} inherited){gap}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -134,10 +149,44 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _mujoco_loads() -> str | None:
+    """None if MuJoCo imports; else what is wrong (``MUJOCO_GL`` naming a GL backend that cannot
+    load makes the import itself fail)."""
+    import os
+
+    try:
+        import mujoco  # noqa: F401
+    except Exception as exc:  # noqa: BLE001 (any failure of the GL backend's loader)
+        gl = os.environ.get("MUJOCO_GL")
+        if gl is None:
+            return f"MuJoCo cannot be imported: {type(exc).__name__}: {exc}"
+        return (f"MuJoCo cannot load the GL backend MUJOCO_GL={gl!r} ({type(exc).__name__}: "
+                f"{exc}); for MUJOCO_GL=egl install libegl1 (Debian: apt install libegl1), or "
+                "unset MUJOCO_GL (only rendering needs it)")
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    problem = _mujoco_loads()
+    if problem is not None:
+        print(f"poem: error: {problem}", file=sys.stderr)
+        return 2
+    import warnings
+
+    from poem.analysis.runs import RunConfigWarning
     from poem.configtools import ConfigError
+    from poem.store.checkpoint import CheckpointWarning
+
+    shown = warnings.showwarning
+
+    def plain(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
+        if issubclass(category, CheckpointWarning | RunConfigWarning):
+            print(f"poem: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
 
     args = build_parser().parse_args(argv)
+    warnings.showwarning = plain
     try:
         return int(args.func(args))
     except (ConfigError, ValueError, NotImplementedError, FileExistsError, FileNotFoundError,
@@ -147,6 +196,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"poem {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = shown
 
 
 if __name__ == "__main__":

@@ -277,7 +277,7 @@ def _ablation(args: argparse.Namespace) -> int:
 def _scripted(args: argparse.Namespace) -> int:
     from rich.table import Table
 
-    from poem.analysis.evaluate import write_json
+    from poem.analysis.evaluate import progress_bar, write_json
     from poem.analysis.runs import load_run
     from poem.analysis.vs_scripted import vs_scripted
 
@@ -285,11 +285,13 @@ def _scripted(args: argparse.Namespace) -> int:
     ids = args.agents if args.agents else [a.id for a in run.population]
     for i in ids:
         run.agent(i)
-    rates = vs_scripted(run.policy, ids, run.config.sumo, kinds=args.kinds,
-                        n_matches=args.matches, seed=args.seed,
-                        bodies={i: run.agent(i).genotype for i in ids},
-                        deterministic=not args.sample, batch_size=args.batch,
-                        nthread=run.config.run.physics_threads)
+    with progress_bar(len(ids) * len(args.kinds) * args.matches, "poem scripted",
+                      quiet=args.quiet) as advance:
+        rates = vs_scripted(run.policy, ids, run.config.sumo, kinds=args.kinds,
+                            n_matches=args.matches, seed=args.seed,
+                            bodies={i: run.agent(i).genotype for i in ids},
+                            deterministic=not args.sample, batch_size=args.batch,
+                            nthread=run.config.run.physics_threads, progress=advance)
     data = {"checkpoint": run.checkpoint.name, "total_frames": run.total_frames,
             "matches": args.matches, "seed": args.seed, "sampled": bool(args.sample),
             "agents": {str(a): r for a, r in rates.items()}}

@@ -20,6 +20,7 @@ from __future__ import annotations
 import functools
 import os
 import tempfile
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +35,7 @@ from poem.genotype import Genotype
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.pbt.population import Agent, Population, SubPopulation, population_from_dict
-from poem.store.checkpoint import latest_checkpoint, load_checkpoint
+from poem.store.checkpoint import latest_checkpoint, list_checkpoints, load_checkpoint
 from poem.store.rundir import RunDir
 
 
@@ -169,6 +170,10 @@ def _row_noise(seeds, steps, act_dim: int):
     return jax.vmap(one)(seeds, steps)
 
 
+class RunConfigWarning(UserWarning):
+    """A run's ``config.yaml`` was edited after its checkpoint was written."""
+
+
 def check_run(path: str | os.PathLike[str]) -> tuple[RunDir, ExperimentConfig, Path]:
     """Cheap validation of a run: (run directory, config, latest complete checkpoint).
 
@@ -178,6 +183,11 @@ def check_run(path: str | os.PathLike[str]) -> tuple[RunDir, ExperimentConfig, P
     run_dir = RunDir.open(path)
     config = experiment.from_dict(dict(run_dir.config))
     ckpt = latest_checkpoint(run_dir.checkpoints_dir)
+    if ckpt is None and list_checkpoints(run_dir.checkpoints_dir):
+        names = ", ".join(p.name for p in list_checkpoints(run_dir.checkpoints_dir))
+        raise ValueError(
+            f"run {str(run_dir.path)!r}: no checkpoint is complete and intact ({names}; the "
+            "warnings above say why); restore one from a backup")
     if ckpt is None:
         raise ValueError(
             f"run {str(run_dir.path)!r} has no complete checkpoint in "
@@ -199,6 +209,16 @@ def load_run(path: str | os.PathLike[str]) -> RunAgents:
     for entry in ("learner", "population"):
         if entry not in ck.payload:
             raise ValueError(f"checkpoint {str(ckpt)!r} has no {entry!r} entry")
+    if "config" in ck.payload:  # what the agents trained with wins over an edited config.yaml
+        from poem.pbt.loop import config_changes
+
+        changed = config_changes(ck.payload["config"], config)
+        if changed:
+            warnings.warn(
+                f"{str(run_dir.config_path)!r} differs from the config its checkpoint "
+                f"{ckpt.name} was trained with in {', '.join(changed)}; using the "
+                "checkpoint's", RunConfigWarning, stacklevel=2)
+            config = experiment.from_dict(ck.payload["config"])
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "learner.npz"
         f.write_bytes(ck.payload["learner"])

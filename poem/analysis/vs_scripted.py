@@ -13,7 +13,7 @@ agents are compared on the same start poses) and the policy means by default.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import jax
@@ -32,9 +32,11 @@ def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: Sum
                 kinds: Sequence[str] = SCRIPTED, n_matches: int = 32, seed: int = 0,
                 bodies: Mapping[int, Genotype] | None = None, strength: float = 1.0,
                 deterministic: bool = True, batch_size: int = 64,
-                nthread: int = 0) -> dict[int, dict[str, dict[str, Any]]]:
+                nthread: int = 0, progress: Callable[[int], None] | None = None,
+                ) -> dict[int, dict[str, dict[str, Any]]]:
     """``{agent: {kind: {"win", "draw", "loss": shares, "n", "reasons": {reason: count},
-    "mean_length"}}}`` of every agent on side a against every scripted kind."""
+    "mean_length"}}}`` of every agent on side a against every scripted kind;
+    ``progress(k)`` is called with the number of matches that just finished."""
     if n_matches < 1:
         raise ValueError(f"vs_scripted: n_matches must be >= 1, got {n_matches}")
     bad = [k for k in kinds if k not in SCRIPTED]
@@ -74,6 +76,8 @@ def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: Sum
         for slot, res, why, length in zip(exp.finished_slots, exp.outcome, exp.reason,
                                           exp.length, strict=True):
             results[slot_spec[slot]] = (int(res), int(why), int(length))
+        if progress is not None and len(exp.finished_slots):
+            progress(len(exp.finished_slots))
         fill(exp.finished_slots)
     out: dict[int, dict[str, dict[str, Any]]] = {}
     for (a, k, _), r in zip(specs, results, strict=True):

@@ -133,6 +133,11 @@ class Summary:
     population: Population
     interrupted: bool = False
     """Stopped early by Ctrl-C (checkpointed; ``poem train --resume`` continues)."""
+    frames_at_start: int = 0
+    """Frames the run had when this call started (> 0 after a resume); ``frames_per_second``
+    counts the frames of this call only."""
+    budget: int = 0
+    """The run's frame budget (``league.total_frames``)."""
 
 
 class Trainer:
@@ -688,7 +693,8 @@ class Trainer:
             matches=c.next_match_id, evolution_events=c.n_events, inherited=c.n_inherited,
             best_fixed=bf if bf else (-1, float("nan")),
             best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population,
-            interrupted=self._interrupted)
+            interrupted=self._interrupted, frames_at_start=frames_at_start,
+            budget=self.config.league.total_frames)
 
 
 RESUME_MAY_CHANGE = ("league.total_frames", "run.physics_threads", "run.progress_seconds",

@@ -122,6 +122,32 @@ def test_missing_run_and_run_without_checkpoint(tmp_path):
         load_run(tmp_path / "empty")
 
 
+def test_every_checkpoint_damaged_is_named_not_train_it_first(run_copy, poem_main, capsys):
+    for ck in (run_copy / "checkpoints").iterdir():
+        (ck / "MANIFEST.json").write_text("{ torn")
+    with pytest.warns(Warning), pytest.raises(ValueError, match="no checkpoint is complete"):
+        load_run(run_copy)
+    assert poem_main(["evaluate", str(run_copy), "--matches", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "no checkpoint is complete and intact" in err and "poem: warning:" in err
+    assert "Traceback" not in err and "train it first" not in err
+
+
+def test_an_edited_config_yaml_is_named_and_the_checkpoints_config_used(run_copy):
+    import yaml
+
+    from poem.analysis.runs import RunConfigWarning
+
+    path = run_copy / "config.yaml"
+    cfg = yaml.safe_load(path.read_text())
+    trained = cfg["sumo"]["max_steps"]
+    cfg["sumo"]["max_steps"] = trained // 2
+    path.write_text(yaml.safe_dump(cfg))
+    with pytest.warns(RunConfigWarning, match="sumo.max_steps"):
+        run = load_run(run_copy)
+    assert run.config.sumo.max_steps == trained
+
+
 # ---------------------------------------------------------------------------------- CLI
 def test_cli_evaluate_writes_json(poem_main, run_copy, capsys):
     rc = poem_main(["evaluate", str(run_copy), "--matches", "6", "--sample", "--all-fixed",

@@ -28,3 +28,14 @@ def test_poem_scripted_writes_rates_for_the_chosen_agents(smoke_run, tmp_path, c
             assert e["n"] == 2 and abs(e["win"] + e["draw"] + e["loss"] - 1) < 1e-9
     assert poem_main(["scripted", str(run), "--agents", "99", "--quiet"]) == 2
     assert "99" in capsys.readouterr().err
+
+
+def test_vs_scripted_reports_progress_match_by_match(smoke_run):
+    from poem.analysis.runs import load_run
+    from poem.analysis.vs_scripted import vs_scripted
+
+    run = load_run(smoke_run)
+    seen: list[int] = []
+    vs_scripted(run.policy, [0, 1], run.config.sumo, kinds=["standing"], n_matches=3,
+                batch_size=4, progress=seen.append)
+    assert sum(seen) == 6 and all(k >= 1 for k in seen)

@@ -309,6 +309,42 @@ def test_resume_rejects_flags_it_would_ignore(smoke_run, capsys):
     assert "--seed" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--runs", "0"], "--runs must be >= 1"),
+    (["--backend", "serial", "--address", "auto"], "--address joins a Ray cluster"),
+])
+def test_train_flags_that_would_be_ignored_are_refused(tmp_path, capsys, args, message):
+    out = tmp_path / "never"
+    assert main(["train", "--preset", "smoke", "--out", str(out), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_gl_backend_that_cannot_load_is_named_not_a_traceback():
+    env = {**os.environ, "MUJOCO_GL": "bogus"}
+    r = subprocess.run([sys.executable, "-m", "poem.cli", "--help"], env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert "MUJOCO_GL='bogus'" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_the_summary_of_a_resumed_run_counts_this_session(tmp_path, capsys):
+    out = tmp_path / "r"
+    Trainer.create(_smoke(**{"league.total_frames": 1000}), out, quiet=True).run()
+    capsys.readouterr()
+    assert main(["train", "--resume", str(out), "--quiet"]) == 0
+    assert "nothing to do" in capsys.readouterr().out
+    import yaml
+
+    path = out / "config.yaml"
+    cfg = yaml.safe_load(path.read_text())
+    cfg["league"]["total_frames"] = 2000
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["train", "--resume", str(out), "--quiet"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "of them in this session, resumed at 1,0" in text
+
+
 def test_resume_refuses_an_edited_config_but_takes_a_longer_budget(tmp_path):
     import yaml
 
