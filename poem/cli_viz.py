@@ -3,15 +3,25 @@
     poem report RUN [--out DIR] [--no-render] [--quiet]
         RUN/report/index.html plus one PNG per figure (:mod:`poem.viz.report`), built from the
         run directory's files only; works on a running or a smoke run.
-    poem render RUN [--agents A B] [--out match.mp4] [--seed N] [--gif] [--width W --height H]
+    poem render RUN [--agents A B] [--out match.mp4] [--seed N] [--sample] [--gif]
+                    [--width W --height H] [--every K]
         one match between agents A and B of the run (their bodies, their learned controllers,
-        deterministic mean actions) recorded to MP4 (:func:`poem.viz.video.record_match`);
-        prints the outcome. Default agents: the top-Elo body-improving agent (red, side a) vs
-        the top-Elo body-fixed agent (blue); default file RUN/report/match-A-vs-B-seedN.mp4.
+        deterministic mean actions, or with --sample actions drawn from the policies as
+        ``poem evaluate --sample`` does) recorded to MP4 or GIF
+        (:func:`poem.viz.video.record_match`); prints the outcome. Default agents: the top-Elo
+        body-improving agent (side a) vs the top-Elo body-fixed agent (side b); the bodies are
+        painted in the figures' sub-population colours (body-improving blue, body-fixed red;
+        side b a lighter shade when both are of one sub-population) and a legend on every
+        frame names them. Default file RUN/report/match-A-vs-B-seedN.mp4. MP4 needs the
+        ``video`` extra (``pip install 'poem[video]'``); a GIF does not.
     poem render --genotype FILE [--image body.png] [--width W --height H] [--top]
         a still picture of any genotype JSON file (:func:`poem.genotype.load`).
-    poem watch RUN [--agents A B] [--seed N] [--matches K] [--realtime X]
+    poem watch RUN [--agents A B] [--seed N] [--sample] [--matches K] [--realtime X]
         the same match in MuJoCo's interactive viewer, where a display exists.
+
+With ``--sample`` side a acts with the noise that ``poem evaluate --sample`` gives side a of a
+match of episode seed N (``RunAgents.act``'s per-row noise at steps 2t and 2t + 1), side b with
+side b's; ``watch``'s later matches continue the noise stream of the first.
 
 The agents' controllers come from the run's latest complete checkpoint
 (:func:`poem.analysis.runs.load_run`), so a run must have written one (``poem train`` does
@@ -20,7 +30,9 @@ at the end and every ``run.checkpoint_every_frames``).
 Exit codes: 0 done; 2 bad input, each message naming it (a missing run directory, an unknown
 agent id, a corrupt genotype file, odd MP4 sizes), and also where the machine cannot do it: no
 OpenGL backend for offscreen rendering (the message names ``libegl1`` and ``MUJOCO_GL=egl``) or
-no display for ``watch`` (the message suggests ``poem render``). Progress of ``render`` is a
+no display for ``watch`` (unset, or set but unusable; the message suggests ``poem
+render``), or an MP4 without the ``video`` extra (the message says ``pip install
+'poem[video]'``). Progress of ``render`` is a
 rich progress bar on stderr, shown only when stderr is a terminal and ``--quiet`` is not given.
 
 Wire into ``poem.cli.build_parser`` with ``add_subcommands(sub)``; ``python -m poem.cli_viz``
@@ -55,21 +67,31 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
 
     v = subparsers.add_parser(
         "render", help="record a match of two agents of a run to MP4, or picture a genotype",
-        description="poem render RUN --agents A B: an MP4 of one match (deterministic "
-                    "actions of the learned controllers). poem render --genotype FILE --image "
-                    "body.png: a still picture of a genotype JSON file.")
+        description="poem render RUN --agents A B: an MP4 (or GIF) of one match of the "
+                    "learned controllers (mean actions; --sample draws them from the "
+                    "policies). poem render --genotype FILE --image body.png: a still picture "
+                    "of a genotype JSON file.")
     v.add_argument("run", metavar="RUN", nargs="?", help="run directory (for a match video)")
     v.add_argument("--agents", type=int, nargs=2, metavar=("A", "B"),
-                   help="agent ids of side a (red) and side b (blue); default: the top "
+                   help="agent ids of side a and side b (painted in their sub-population's "
+                        "colour: body-improving blue, body-fixed red); default: the top "
                         "body-improving vs the top body-fixed agent")
     v.add_argument("--out", metavar="FILE",
                    help="video file, .mp4 or .gif (default RUN/report/match-A-vs-B-seedN.mp4)")
-    v.add_argument("--seed", type=int, default=0, help="episode seed of the match (default 0)")
+    v.add_argument("--seed", type=int, default=0,
+                   help="episode seed of the match (start pose; with --sample also the "
+                        "action noise) (default 0)")
+    v.add_argument("--sample", action="store_true",
+                   help="sample actions from the policies (as poem evaluate --sample) instead "
+                        "of the mean actions")
     v.add_argument("--gif", action="store_true", help="also write a GIF next to the MP4")
-    v.add_argument("--width", type=int, default=None, help="pixels (default 480; even for MP4)")
-    v.add_argument("--height", type=int, default=None, help="pixels (default 360; even for MP4)")
+    v.add_argument("--width", type=int, default=None,
+                   help="pixels (default 480 for a video, 640 with --genotype; even for MP4)")
+    v.add_argument("--height", type=int, default=None,
+                   help="pixels (default 360 for a video, 480 with --genotype; even for MP4)")
     v.add_argument("--every", type=int, default=1, metavar="K",
-                   help="render every K-th control step (default 1: real time)")
+                   help="render every K-th control step; the frame rate is scaled so that the "
+                        "video still plays in real time (default 1: every step)")
     v.add_argument("--genotype", metavar="FILE", help="picture this genotype JSON instead")
     v.add_argument("--image", metavar="PNG",
                    help="with --genotype: the PNG to write (default FILE with .png)")
@@ -84,6 +106,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     w.add_argument("--agents", type=int, nargs=2, metavar=("A", "B"),
                    help="agent ids (default: top body-improving vs top body-fixed)")
     w.add_argument("--seed", type=int, default=0, help="episode seed of the first match")
+    w.add_argument("--sample", action="store_true",
+                   help="sample actions from the policies (as poem evaluate --sample) instead "
+                        "of the mean actions")
     w.add_argument("--matches", type=int, default=1, help="matches to play (seeds seed, "
                                                           "seed+1, ...)")
     w.add_argument("--realtime", type=float, default=1.0,
@@ -118,6 +143,25 @@ def _label(run, agent_id: int, colour: str) -> str:
     a = run.agent(agent_id)
     kind = "body-improving" if a.subpop.value == "body_improving" else "body-fixed"
     return f"#{a.id} {kind} ({colour})"
+
+
+def _policies(run, a: int, b: int, *, sample: bool, seed: int) -> tuple[Callable, Callable]:
+    """The controllers of sides a and b: mean actions, or sampled as ``poem evaluate --sample``
+    samples a match of episode seed ``seed`` (side s acts at control step t with the noise of
+    step 2t + s: each side's controller is called twice per step, one action kept)."""
+    if not sample:
+        return run.controller(a), run.controller(b)
+
+    def side(agent: int, s: int) -> Callable:
+        inner = run.controller(agent, deterministic=False, seed=seed)
+
+        def policy(obs):
+            actions = (inner(obs), inner(obs))  # noise steps 2t, 2t + 1
+            return actions[s]
+
+        return policy
+
+    return side(a, 0), side(b, 1)
 
 
 @contextlib.contextmanager
@@ -167,6 +211,8 @@ def cmd_report(args: argparse.Namespace) -> int:
             print(f"poem report: not included: {key}: {why}", file=sys.stderr)
         for note in rep.notes:
             print(f"poem report: note: {note}", file=sys.stderr)
+        for warning in rep.warnings:
+            print(f"poem report: warning: {warning}", file=sys.stderr)
     print(rep.index)
     return 0
 
@@ -190,9 +236,21 @@ def cmd_render(args: argparse.Namespace) -> int:
     out = None if args.out is None else Path(args.out)
     if out is not None and out.suffix.lower() not in (".mp4", ".gif"):
         return _err("render", f"--out {str(out)!r} must end in .mp4 or .gif")
-    if (out is None or out.suffix.lower() == ".mp4") and (width % 2 or height % 2):
+    mp4 = out is None or out.suffix.lower() == ".mp4"
+    if mp4 and (width % 2 or height % 2):
         return _err("render", f"MP4 (H.264) needs an even width and height, got "
                               f"{width}x{height}")
+    if mp4:  # before the slow loading of the run: the MP4 writer is an optional extra
+        from poem.viz.extras import missing_video_extra
+
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError as exc:
+            hint = missing_video_extra(exc)
+            if hint is None:
+                raise
+            return _err("render", f"an MP4 video {hint}; a GIF needs no extra: --out "
+                                  f"{(out or Path('match.mp4')).with_suffix('.gif')}")
 
     from poem.analysis.runs import load_run
     from poem.store.rundir import RunDir
@@ -202,10 +260,14 @@ def cmd_render(args: argparse.Namespace) -> int:
     a, b = _pick_agents(run, args.agents)
     if out is None:
         out = run.path / "report" / f"match-{a}-vs-{b}-seed{args.seed}.mp4"
+    from poem.viz.extras import missing_video_extra
     from poem.viz.gl import RenderingUnavailable
-    from poem.viz.video import record_match
+    from poem.viz.video import record_match, subpop_colours
 
-    labels = (_label(run, a, "red"), _label(run, b, "blue"))
+    (rgba_a, name_a), (rgba_b, name_b) = subpop_colours(run.agent(a).subpop.value,
+                                                        run.agent(b).subpop.value)
+    labels = (_label(run, a, name_a), _label(run, b, name_b))
+    policy_a, policy_b = _policies(run, a, b, sample=args.sample, seed=args.seed)
     max_steps = int(run.config.sumo.max_steps)
     with _progress(max_steps, f"poem render #{a} vs #{b}", args.quiet) as tick, \
             warnings.catch_warnings():
@@ -215,16 +277,24 @@ def cmd_render(args: argparse.Namespace) -> int:
         try:
             rec = record_match(
                 run.agent(a).genotype, run.agent(b).genotype,
-                _counting(run.controller(a), tick), run.controller(b),
+                _counting(policy_a, tick), policy_b,
                 config=run.config.sumo, seed=args.seed, path=out, width=width, height=height,
-                gif=args.gif, every=args.every, labels=labels)
+                gif=args.gif, every=args.every, labels=labels, colours=(rgba_a, rgba_b))
         except RenderingUnavailable as exc:
             return _err("render", exc)
+        except ImportError as exc:
+            hint = missing_video_extra(exc)
+            if hint is None:
+                raise
+            return _err("render", f"writing {out.name} {hint}")
     seconds = rec.n_steps * run.config.sumo.physics.control_dt
     print(f"{rec.text} after {rec.n_steps} steps ({seconds:.2f} s); outcome {rec.outcome} "
-          f"({rec.reason}), returns a {rec.returns[0]:+.1f} / b {rec.returns[1]:+.1f}")
-    print(f"wrote {rec.path} ({rec.n_frames} frames at {rec.fps:g} fps)"
-          + (f" and {rec.gif_path}" if rec.gif_path is not None else ""))
+          f"({rec.reason}), returns a {rec.returns[0]:+.1f} / b {rec.returns[1]:+.1f}"
+          + ("; sampled actions" if args.sample else ""))
+    gif = ""
+    if rec.gif_path is not None:
+        gif = f" and {rec.gif_path} ({rec.gif_frames} frames at {rec.gif_fps:.3g} fps)"
+    print(f"wrote {rec.path} ({rec.n_frames} frames at {rec.fps:.3g} fps){gif}")
     return 0
 
 
@@ -271,16 +341,23 @@ def cmd_watch(args: argparse.Namespace) -> int:
     except DisplayUnavailable as exc:
         return _err("watch", f"{exc} For example: poem render {args.run}"
                              + (f" --agents {args.agents[0]} {args.agents[1]}"
-                                if args.agents else "") + f" --seed {args.seed}")
+                                if args.agents else "") + f" --seed {args.seed}"
+                             + (" --sample" if args.sample else ""))
     from poem.analysis.runs import load_run
-    from poem.viz.video import watch_match
+    from poem.viz.video import subpop_colours, watch_match
 
     run = load_run(args.run)
     a, b = _pick_agents(run, args.agents)
+    policy_a, policy_b = _policies(run, a, b, sample=args.sample, seed=args.seed)
+    (rgba_a, name_a), (rgba_b, name_b) = subpop_colours(run.agent(a).subpop.value,
+                                                        run.agent(b).subpop.value)
+    print(f"side a: {_label(run, a, name_a)}; side b: {_label(run, b, name_b)}"
+          + ("; sampled actions" if args.sample else ""))
     try:
-        results = watch_match(run.agent(a).genotype, run.agent(b).genotype, run.controller(a),
-                              run.controller(b), config=run.config.sumo, seed=args.seed,
-                              realtime=args.realtime, n_matches=args.matches)
+        results = watch_match(run.agent(a).genotype, run.agent(b).genotype, policy_a,
+                              policy_b, config=run.config.sumo, seed=args.seed,
+                              realtime=args.realtime, n_matches=args.matches,
+                              colours=(rgba_a, rgba_b))
     except (DisplayUnavailable, RenderingUnavailable) as exc:
         return _err("watch", exc)
     for k, (outcome, reason) in enumerate(results):

@@ -5,6 +5,7 @@
 * :mod:`poem.viz.bodies` — still pictures of genotypes from one fixed camera (sizes compare).
 * :mod:`poem.viz.video`  — record a match to MP4/GIF with a tracking camera; interactive viewer.
 * :mod:`poem.viz.gl`     — headless OpenGL (EGL) for MuJoCo's offscreen renderer.
+* :mod:`poem.viz.extras` — which ImportError means "install the optional video extra" (MP4).
 
 Names are imported lazily, so ``import poem.viz.gl`` (used by ``SumoEnv.render``) does not pull
 in matplotlib or the video writer.

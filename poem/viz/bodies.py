@@ -124,12 +124,12 @@ def render_body(
 
 
 def save_png(image: np.ndarray, path: str | Path) -> Path:
-    """Write an (H, W, 3) uint8 image as PNG; returns the path."""
-    import imageio.v3 as iio
+    """Write an (H, W, 3) uint8 image as PNG (with Pillow, no optional extra); returns the path."""
+    from PIL import Image
 
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    iio.imwrite(p, np.asarray(image, dtype=np.uint8), extension=".png")
+    Image.fromarray(np.ascontiguousarray(image, dtype=np.uint8)).save(p, format="PNG")
     return p
 
 

@@ -99,11 +99,55 @@ def make_renderer(model, width: int = 480, height: int = 360, *, shadow_size: in
         raise _unavailable(backend, exc) from exc
 
 
+_RECORD_INSTEAD = ("Record the match to a video file instead: `poem render` (or "
+                   "poem.viz.video.record_match).")
+
+
+def _glfw_error() -> str | None:
+    """None when GLFW (the viewer's window library) initialises, else why it does not.
+
+    MuJoCo's viewer prints "could not initialize GLFW" and exits the process where DISPLAY is
+    set but unusable (no X server, no permission); trying first turns that into an exception.
+    """
+    import warnings
+
+    try:
+        import glfw
+    except Exception as exc:  # ImportError, or OSError from a missing libglfw
+        return f"the GLFW library could not be loaded ({exc})"
+    errors: list[str] = []
+    previous = glfw.set_error_callback(lambda code, text: errors.append(
+        text.decode(errors="replace") if isinstance(text, bytes) else str(text)))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ok = bool(glfw.init())
+    except Exception as exc:  # glfw.ERROR_REPORTING = "raise"
+        ok = False
+        errors.append(str(exc))
+    finally:
+        glfw.set_error_callback(previous)
+    if not ok:
+        return "GLFW could not be initialised" + (f" ({'; '.join(errors)})" if errors else "")
+    glfw.terminate()  # the viewer initialises its own
+    return None
+
+
 def require_display(what: str = "the interactive viewer") -> None:
-    """Raise :class:`DisplayUnavailable` (suggesting ``poem render``) where no window can open."""
+    """Raise :class:`DisplayUnavailable` (suggesting ``poem render``) where no window can open:
+    no display set, or (Linux) one set that GLFW cannot open."""
     if not has_display():
         raise DisplayUnavailable(
             f"{what} needs a display, but neither DISPLAY nor WAYLAND_DISPLAY is set. "
-            "Record the match to a video file instead: `poem render` (or "
-            "poem.viz.video.record_match)."
+            + _RECORD_INSTEAD
+        )
+    if sys.platform != "linux":
+        return  # macOS/Windows: GLFW must start on the main thread of the viewer (mjpython)
+    why = _glfw_error()
+    if why is not None:
+        shown = ", ".join(f"{k}={os.environ[k]}" for k in ("DISPLAY", "WAYLAND_DISPLAY")
+                          if os.environ.get(k))
+        raise DisplayUnavailable(
+            f"{what} needs a display, but the one set ({shown}) cannot be opened: {why}. "
+            + _RECORD_INSTEAD
         )

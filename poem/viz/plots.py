@@ -18,9 +18,11 @@ function                 shows                                                  
 ``plot_win_rates``       win/draw/loss shares of evaluation match-ups with CIs       §3.1
 =======================  ==========================================================  =========
 
-Units: training time is in environment steps ("frames", the paper's x axis), Elo in rating
-points, relative changes are fractions on input and shown in percent, win rates are
-probabilities in [0, 1].
+Units: training time is in training steps per agent (the paper's x axis: the environment
+frames of the whole population divided by its number of agents; ``poem report`` does the
+division, :func:`steps_label` names it), Elo in rating points, relative changes are fractions
+on input and shown in percent, win rates are probabilities in [0, 1]. A curve of a single
+logged point (a run with one snapshot) is drawn as a marker on an axis around that point.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.ticker import EngFormatter, PercentFormatter
+from matplotlib.ticker import EngFormatter, MaxNLocator, PercentFormatter
 
 SUBPOPULATIONS = ("body_fixed", "body_improving")
 """Sub-population names, in drawing order."""
@@ -41,6 +43,17 @@ SUBPOP_COLOURS = {"body_fixed": "#d62728", "body_improving": "#1f77b4"}
 SUBPOP_LABELS = {"body_fixed": "body-fixed", "body_improving": "body-improving"}
 
 _POSITIVE, _NEGATIVE = "#2a9d8f", "#e76f51"
+_UNCHANGED = "#9e9e9e"
+
+STEPS_LABEL = "training steps per agent"
+"""Default x label of the training-time axes (the caller passes per-agent steps)."""
+
+
+def steps_label(n_agents: int | None) -> str:
+    """The x label of training time in per-agent steps, saying how they were obtained."""
+    if n_agents is None or n_agents <= 1:
+        return STEPS_LABEL + " (environment frames)"
+    return f"{STEPS_LABEL} (environment frames of all {n_agents} agents ÷ {n_agents})"
 
 
 # ---------------------------------------------------------------------------------- helpers
@@ -51,9 +64,31 @@ def _axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Axes]:
     return fig, fig.add_subplot()
 
 
-def _steps_axis(ax: Axes, label: str = "training steps (environment frames)") -> None:
+def _steps_axis(ax: Axes, label: str | None = STEPS_LABEL) -> None:
     ax.xaxis.set_major_formatter(EngFormatter(sep=""))
-    ax.set_xlabel(label)
+    if label:
+        ax.set_xlabel(label)
+
+
+def _point_range(x0: float) -> tuple[float, float]:
+    """An x range around a single time point (matplotlib's default, ±5% or ±0.05 at 0, reads
+    "−40m..20m" with the engineering formatter)."""
+    pad = max(0.1 * abs(x0), 1.0)
+    return x0 - pad, x0 + pad
+
+
+def _fit_single_point(ax: Axes, xs: Sequence[np.ndarray]) -> bool:
+    """Give ``ax`` a sensible x range when all of ``xs`` is one time point; True if it did."""
+    finite = [np.asarray(x, np.float64)[np.isfinite(x)] for x in xs]
+    finite = [x for x in finite if x.size]
+    if not finite:
+        return False
+    allx = np.concatenate(finite)
+    if float(allx.max() - allx.min()) > 0.0:
+        return False
+    ax.set_xlim(*_point_range(float(allx[0])))
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=5, integer=True))
+    return True
 
 
 def _check_subpop(ids: Sequence[str], subpop: Mapping[str, str], where: str) -> None:
@@ -115,19 +150,22 @@ def plot_elo(
     *,
     mean: bool = True,
     title: str = "Elo ratings during training",
+    xlabel: str = STEPS_LABEL,
 ) -> Figure:
     """Elo of every agent over training, coloured by sub-population (paper Fig. 5a).
 
     Args:
       frames: agent id → (steps (T_i,), ratings (T_i,)): the agent's Elo after each of its
-        rating updates, steps in environment frames (increasing). Agents may have different
-        time grids (e.g. agents created by inheritance start later).
+        rating updates, steps increasing (training steps per agent, as labelled by ``xlabel``).
+        Agents may have different time grids (e.g. agents created by inheritance start later).
       subpop: agent id → "body_fixed" | "body_improving".
       mean: also draw each sub-population's mean rating (bold). The mean is taken on a common
         grid, each agent interpolated linearly from its first rating on and held constant
         after its last one.
+      xlabel: the x axis label (say what the steps are).
 
-    Draws one thin line per agent plus one bold line per sub-population present.
+    Draws one thin line per agent plus one bold line per sub-population present; a curve of a
+    single point gets a marker (a line through one point is invisible).
     """
     if not frames:
         raise ValueError("plot_elo: frames is empty; expected at least one agent's curve")
@@ -146,11 +184,14 @@ def plot_elo(
                 continue
             curves.append((t, y))
             ax.plot(t, y, color=colour, lw=0.8, alpha=0.35,
+                    marker="o" if t.size == 1 else None, ms=4,
                     label=f"{SUBPOP_LABELS[group]} agents (n={len(ids)})" if k == 0 else None)
         if mean and curves:
             grid, m = _mean_curve(curves)
-            ax.plot(grid, m, color=colour, lw=2.8, label=f"{SUBPOP_LABELS[group]} mean")
-    _steps_axis(ax)
+            ax.plot(grid, m, color=colour, lw=2.8, marker="o" if grid.size == 1 else None,
+                    ms=8, label=f"{SUBPOP_LABELS[group]} mean")
+    _steps_axis(ax, xlabel)
+    _fit_single_point(ax, [frames[a][0] for a in frames])
     ax.set_ylabel("Elo rating (points)")
     ax.set_title(title)
     ax.grid(alpha=0.3)
@@ -215,11 +256,12 @@ def plot_body_parameters(
     ncols: int = 5,
     kind: str = "panels",
     title: str = "Body parameters of the body-improving population",
+    xlabel: str = STEPS_LABEL,
 ) -> Figure:
     """Body parameters over training relative to their body-fixed values (paper Fig. 5c).
 
     Args:
-      frames: (T,) training steps (environment frames) of the snapshots.
+      frames: (T,) training steps of the snapshots (per agent, as labelled by ``xlabel``).
       rel_change: (T, n_agents, P) (value − body-fixed value) / |body-fixed value| of each
         agent's parameters at each snapshot (``poem.genotype.relative_change``); NaN where an
         agent has no body at that time.
@@ -229,6 +271,10 @@ def plot_body_parameters(
       kind: "panels" — small multiples, one panel per parameter with the population mean and
         the band (the paper's view); "heatmap" — one image, the mean change per parameter
         (rows) over time (columns), on a diverging scale.
+      xlabel: the x axis label.
+
+    With a single snapshot (T = 1) the panels show the mean as a marker and the band as a
+    short box around it.
     """
     where = "plot_body_parameters"
     t = _vector(frames, where, "frames")
@@ -258,7 +304,8 @@ def plot_body_parameters(
                              vmin=-limit, vmax=limit, shading="flat")
         ax.set_yticks(np.arange(p), labels, fontsize=9)
         ax.invert_yaxis()
-        _steps_axis(ax)
+        _steps_axis(ax, xlabel)
+        _fit_single_point(ax, [t])
         cbar = fig.colorbar(mesh, ax=ax, pad=0.01)
         cbar.set_label("mean change relative to body-fixed value (%)")
         ax.set_title(title)
@@ -268,14 +315,20 @@ def plot_body_parameters(
     if fig is None:
         fig = Figure(figsize=(2.5 * ncols + 0.6, 1.9 * nrows + 0.9), layout="constrained")
     axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)
+    single = t.size == 1
+    if single:  # one snapshot: the band as a short box around the point
+        x0, x1 = _point_range(float(t[0]))
+        box = np.array([t[0] - (x1 - x0) / 8, t[0] + (x1 - x0) / 8])
     for i, ax in enumerate(axes.flat):
         if i >= p:
             ax.set_axis_off()
             continue
-        ax.fill_between(t, lo[:, i], hi[:, i], color=SUBPOP_COLOURS["body_improving"],
-                        alpha=0.25, lw=0,
+        xs, y0, y1 = ((box, np.repeat(lo[:, i], 2), np.repeat(hi[:, i], 2)) if single else
+                      (t, lo[:, i], hi[:, i]))
+        ax.fill_between(xs, y0, y1, color=SUBPOP_COLOURS["body_improving"], alpha=0.25, lw=0,
                         label=f"{100 * band[0]:.0f}–{100 * band[1]:.0f}% of agents")
-        ax.plot(t, mean[:, i], color=SUBPOP_COLOURS["body_improving"], lw=1.8, label="mean")
+        ax.plot(t, mean[:, i], color=SUBPOP_COLOURS["body_improving"], lw=1.8,
+                marker="o" if single else None, ms=5, label="mean")
         ax.axhline(0.0, color="black", lw=0.6)
         if cap:
             for s in (-1, 1):
@@ -286,10 +339,11 @@ def plot_body_parameters(
         ax.xaxis.set_major_formatter(EngFormatter(sep=""))
         ax.yaxis.set_major_formatter(PercentFormatter(decimals=0))
         ax.grid(alpha=0.25)
+    _fit_single_point(axes.flat[0], [t])  # shared x: one call sets every panel
     handles, hlabels = axes.flat[0].get_legend_handles_labels()
     # the bottom row's middle panel carries the x label (a figure-level supxlabel would collide
     # with the legend below the panels)
-    axes[-1, (ncols - 1) // 2].set_xlabel("training steps (environment frames)", fontsize=11)
+    axes[-1, (ncols - 1) // 2].set_xlabel(xlabel, fontsize=11)
     fig.legend(handles, hlabels, loc="outside lower center", ncols=3, frameon=False, fontsize=10)
     fig.suptitle(title, fontsize=13)
     fig.supylabel("change relative to body-fixed value", fontsize=11)
@@ -298,7 +352,8 @@ def plot_body_parameters(
 
 def _cell_edges(t: np.ndarray) -> np.ndarray:
     if t.size == 1:
-        return np.array([t[0] - 0.5, t[0] + 0.5])
+        x0, x1 = _point_range(float(t[0]))
+        return np.array([t[0] - (x1 - x0) / 4, t[0] + (x1 - x0) / 4])
     mid = (t[1:] + t[:-1]) / 2
     return np.concatenate([[t[0] - (mid[0] - t[0])], mid, [t[-1] + (t[-1] - mid[-1])]])
 
@@ -351,33 +406,77 @@ def plot_shapley(
     ax: Axes | None = None,
     *,
     z: float = 1.96,
+    ci_low: np.ndarray | None = None,
+    ci_high: np.ndarray | None = None,
+    unchanged: np.ndarray | None = None,
     title: str = "Shapley values of the evolved body changes",
 ) -> Figure:
-    """Shapley value of each body change, sorted descending, with ±z·stderr bars (Fig. 6a).
+    """Shapley value of each body change, sorted descending, with 95% error bars (Fig. 6a).
 
-    ``values`` (P,) are contributions to the win probability (they sum to v(all) − v(∅));
-    ``stderr`` (P,) the estimators' standard errors (None: no error bars); the default z = 1.96
-    draws 95% normal confidence intervals. The largest value is on top; one bar per parameter.
+    ``values`` (P,) are contributions to the win probability (they sum to v(all) − v(∅)).
+    Error bars: the intervals ``ci_low``/``ci_high`` (P,) where given and finite (e.g. the
+    Student-t 95% intervals of ``shapley.json``, the numbers ``poem shapley`` prints), else
+    ±z·``stderr`` (P,) (the default z = 1.96: normal 95% intervals); None for neither: no bars.
+    ``unchanged`` (P,) bool marks parameters whose evolved value equals the original one
+    (their Shapley value is exactly 0): they are listed below the changed ones, greyed out and
+    labelled "(unchanged)", without a bar or error bar. The largest value is on top; one bar
+    patch per parameter.
     """
     where = "plot_shapley"
     v = _vector(values, where, "values")
-    labels = _names(names, v.shape[0], where)
-    se = None if stderr is None else _vector(stderr, where, "stderr", v.shape[0])
+    n = v.shape[0]
+    labels = _names(names, n, where)
+    se = None if stderr is None else _vector(stderr, where, "stderr", n)
     if se is not None and np.any(se < 0):
         raise ValueError(f"{where}: stderr must be >= 0")
-    order = np.argsort(-v, kind="stable")
-    fig, ax = _axes(ax, (8, 0.27 * v.shape[0] + 1.6))
-    y = np.arange(v.shape[0])
-    vals = v[order]
-    ax.barh(y, vals, color=[_POSITIVE if x >= 0 else _NEGATIVE for x in vals], height=0.7,
-            xerr=None if se is None else z * se[order],
-            error_kw=dict(ecolor="black", elinewidth=1.0, capsize=2.5))
-    ax.set_yticks(y, [labels[i] for i in order], fontsize=9)
+    if (ci_low is None) != (ci_high is None):
+        raise ValueError(f"{where}: give both ci_low and ci_high, or neither")
+    lo = None if ci_low is None else _vector(ci_low, where, "ci_low", n)
+    hi = None if ci_high is None else _vector(ci_high, where, "ci_high", n)
+    same = (np.zeros(n, bool) if unchanged is None else
+            np.asarray(unchanged, dtype=bool).reshape(-1))
+    if same.shape != (n,):
+        raise ValueError(f"{where}: unchanged has shape {same.shape}, expected ({n},)")
+    # per parameter: [below, above] the value; NaN: no bar
+    err = np.full((2, n), np.nan)
+    if se is not None:
+        err[:] = z * se
+    from_ci = np.zeros(n, bool)
+    if lo is not None and hi is not None:
+        from_ci = np.isfinite(lo) & np.isfinite(hi)
+        err[0, from_ci] = np.maximum(v - lo, 0.0)[from_ci]
+        err[1, from_ci] = np.maximum(hi - v, 0.0)[from_ci]
+    err[:, same] = np.nan
+    # changed parameters by descending value, then the unchanged ones (in genotype order)
+    order = np.concatenate([np.flatnonzero(~same)[np.argsort(-v[~same], kind="stable")],
+                            np.flatnonzero(same)])
+    fig, ax = _axes(ax, (8, 0.27 * n + 1.6))
+    y = np.arange(n)
+    vals = np.where(same, 0.0, v)[order]
+    colours = [_UNCHANGED if same[i] else (_POSITIVE if v[i] >= 0 else _NEGATIVE) for i in order]
+    has_err = np.isfinite(err[:, order]).all(axis=0)
+    ax.barh(y, vals, color=colours, height=0.7)
+    if has_err.any():
+        ax.errorbar(vals[has_err], y[has_err], xerr=err[:, order][:, has_err], fmt="none",
+                    ecolor="black", elinewidth=1.0, capsize=2.5)
+    ax.set_yticks(y, [labels[i] + (" (unchanged)" if same[i] else "") for i in order],
+                  fontsize=9)
+    for tick, i in zip(ax.get_yticklabels(), order, strict=True):
+        if same[i]:
+            tick.set_color(_UNCHANGED)
     ax.invert_yaxis()
     ax.axvline(0.0, color="black", lw=0.8)
     xlabel = "Shapley value (contribution to win probability)"
-    if se is not None:
-        xlabel += f"\nerror bars: ±{z:g} standard errors"
+    shown = has_err & ~same[order]
+    if shown.any():
+        if from_ci[order][shown].all():
+            xlabel += "\nerror bars: 95% intervals"
+        elif not from_ci[order][shown].any():
+            xlabel += f"\nerror bars: ±{z:g} standard errors"
+        else:
+            xlabel += f"\nerror bars: 95% intervals (±{z:g} standard errors where none)"
+    if same.any():
+        xlabel += f"\ngrey: {int(same.sum())} unchanged parameter(s), value 0 by definition"
     ax.set_xlabel(xlabel)
     ax.set_title(title)
     ax.grid(axis="x", alpha=0.3)
@@ -391,6 +490,7 @@ def plot_ablation(
     *,
     reference: float | None = None,
     reference_label: str = "reference",
+    draw_value: float | None = None,
     title: str = "Applying evolved body changes in order",
 ) -> Figure:
     """Win rate as evolved parameter values are applied one by one in an order (Fig. 6b).
@@ -400,6 +500,8 @@ def plot_ablation(
         hi (K,)): after applying the first n_changes parameters of the ordering, the win rate
         against the fixed baseline agent and its confidence interval.
       reference: an optional horizontal line (e.g. the body-fixed agent's win rate).
+      draw_value: how much of a win a draw counts in the win rates (``poem ablation``: ½),
+        said in the y label; None: not said.
 
     Draws one line (with a shaded interval) per curve, plus the reference line if given.
     """
@@ -421,13 +523,21 @@ def plot_ablation(
     if reference is not None:
         ax.axhline(reference, color="grey", ls="--", lw=1.0, label=reference_label)
     ax.set_xlabel("number of evolved parameter values applied")
-    ax.set_ylabel("win rate against the baseline agent")
+    ylabel = "win rate against the baseline agent"
+    if draw_value is not None:
+        ylabel += f"\n(draws count {fraction_text(draw_value)})"
+    ax.set_ylabel(ylabel)
     ax.set_ylim(0.0, 1.0)
     ax.xaxis.get_major_locator().set_params(integer=True)
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", frameon=False)
     return fig
+
+
+def fraction_text(x: float) -> str:
+    """½, ¼, ... for the simple fractions of a draw's credit, else the number."""
+    return {0.0: "0", 0.5: "½", 1.0: "1", 0.25: "¼", 0.75: "¾"}.get(float(x), f"{x:g}")
 
 
 # ---------------------------------------------------------------------------------- §3.1

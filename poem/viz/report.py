@@ -27,8 +27,15 @@ Figures (file names in ``RUN/report/``):
 
 Where a figure cannot be made the page says which and why (no body-improving agents, no
 ``shapley.json`` yet, no OpenGL backend for the body pictures: :class:`RenderingUnavailable`
-leaves every non-rendered figure in place). Figures of a previous report that were not made
-this time are deleted, so the folder never shows stale results.
+leaves every non-rendered figure in place; a module of the optional ``video`` extra missing:
+"needs pip install 'poem[video]'"). Figures of a previous report that were not made this time
+are deleted, so the folder never shows stale results. An analysis file computed on another
+checkpoint than the run's latest is shown with a note naming both checkpoints
+(:attr:`Report.warnings`).
+
+Training time on the x axes is in training steps per agent, as in the paper: the environment
+frames of the whole population divided by its number of agents (``league.n_body_fixed +
+league.n_body_improving`` of the run's config); the axis label says so.
 
 "Top" agents are those with the highest final Elo of their sub-population in the latest
 population snapshot of the league log (ties: the lowest id), the same choice as
@@ -47,8 +54,10 @@ reported as unreadable, not fatal):
     ``evolved`` (``width``, ``height``, ``mass``) and ``relative`` (their fractional changes).
 ``shapley.json`` (``poem shapley``, :data:`poem.analysis.body_game.SHAPLEY_KEYS`)
     ``names``: P parameter names; ``values``: P Shapley values; ``stderr``: P standard errors
-    (error bars at ±1.96·stderr; ``null`` entries — an infinite stderr — get no bar);
-    ``ci_low``/``ci_high``: P-long 95% intervals for the table (else ±1.96·stderr); optional
+    (``null`` entries — an infinite stderr — give no bar); ``ci_low``/``ci_high``: P-long 95%
+    intervals, drawn as the error bars and printed in the table (where missing or ``null``:
+    ±1.96·stderr); ``players``: the changed parameters (the others are drawn greyed out as
+    "unchanged"; without it, parameters whose ``relative_change`` is 0); ``checkpoint``; optional
     scalars ``evaluations`` (or ``n_evaluations``), ``n_samples``, ``v_empty``/``v_full`` (or
     ``value_empty``/``value_full``), ``noise_std``, and ``settings.method``, ``settings.agent``,
     ``settings.baseline``, ``settings.episodes``. Also accepted: these keys nested under
@@ -60,8 +69,9 @@ reported as unreadable, not fatal):
     itself), optionally ``n_changes`` (or ``n``/``x``; default 0..K−1) and ``order``
     (parameter names in the order applied). The orders of :mod:`poem.analysis.ablation` get
     readable labels (:data:`ABLATION_LABELS`). Optional ``settings.agent``,
-    ``settings.baseline``, ``settings.matches`` (in the caption), ``reference`` (a win rate
-    drawn as a dashed line) and ``reference_label``.
+    ``settings.baseline``, ``settings.matches`` (in the caption), ``settings.draw_value`` (the
+    credit of a draw, in the y label; else inferred from a curve's ``wins``/``draws``/``losses``),
+    ``checkpoint``, ``reference`` (a win rate drawn as a dashed line) and ``reference_label``.
 """
 
 from __future__ import annotations
@@ -81,6 +91,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter
 
 from poem.viz import plots
+from poem.viz.extras import missing_video_extra
 from poem.viz.gl import RenderingUnavailable
 
 REPORT_INDEX = "index.html"
@@ -126,6 +137,9 @@ class Report:
     """Figure key → why it was not made."""
     notes: tuple[str, ...] = ()
     """Other problems met (unreadable files, ...), also shown on the page."""
+    warnings: tuple[str, ...] = ()
+    """Results shown with a caveat (an analysis file of an older checkpoint), also on the
+    page, beside them."""
 
 
 # ------------------------------------------------------------------------------ run data
@@ -164,6 +178,23 @@ class _RunData:
         if not members:
             return None
         return max(members, key=lambda a: (a.rating, -a.id))
+
+    def n_agents(self) -> int | None:
+        """Agents in the population: the config's sub-population sizes (else the snapshot's)."""
+        league = self.config.get("league") if isinstance(self.config, Mapping) else None
+        if isinstance(league, Mapping):
+            try:
+                n = int(league["n_body_fixed"]) + int(league["n_body_improving"])
+            except (KeyError, TypeError, ValueError):
+                n = 0
+            if n > 0:
+                return n
+        if self.population is not None and len(self.population) > 0:
+            return len(self.population)
+        return None
+
+    def latest_checkpoint(self) -> str | None:
+        return self.checkpoints[-1].name if self.checkpoints else None
 
     def original(self):
         """The body-fixed (reference) genotype of the run's bodies."""
@@ -243,8 +274,16 @@ class _Builder:
         self.missing: dict[str, str] = {}
         self.captions: dict[str, str] = {}
         self.render_error: str | None = None if render else "body pictures were switched off"
+        self.n_agents = data.n_agents()
+        self.steps_label = plots.steps_label(self.n_agents)
+        self.stale: dict[str, str] = {}  # analysis file → note (another checkpoint)
 
     # -- helpers
+    def per_agent(self, total_frames: np.ndarray) -> np.ndarray:
+        """The population's environment frames → training steps per agent (the x axes)."""
+        t = np.asarray(total_frames, dtype=np.float64)
+        return t / self.n_agents if self.n_agents else t
+
     def save(self, key: str, fig: Figure, caption: str) -> None:
         path = plots.save_figure(fig, self.out / FIGURE_FILES[key], dpi=self.dpi)
         self.figures[key] = path
@@ -259,12 +298,18 @@ class _Builder:
         self.missing[key] = why
 
     def attempt(self, key: str, make: Callable[[], None]) -> None:
-        """Run one figure's maker; rendering failures and unreadable inputs become 'missing'."""
+        """Run one figure's maker; rendering failures, a missing optional extra and unreadable
+        inputs become 'missing'."""
         if key in RENDERED and self.render_error is not None:
             self.skip(key, self.render_error)
             return
         try:
             make()
+        except ImportError as exc:
+            hint = missing_video_extra(exc)
+            if hint is None:
+                raise
+            self.skip(key, hint)
         except RenderingUnavailable as exc:
             self.render_error = f"rendering unavailable: {exc}"
             self.skip(key, self.render_error)
@@ -288,7 +333,7 @@ class _Builder:
             if not ok.any():
                 continue
             name = f"#{int(agent)}"
-            frames[name] = (h.total_frames[ok].astype(np.float64), y[ok])
+            frames[name] = (self.per_agent(h.total_frames[ok]), y[ok])
             subpop[name] = sub[int(agent)]
         return frames, subpop
 
@@ -299,7 +344,7 @@ class _Builder:
             self.skip("elo_histogram", "no Elo ratings logged yet")
             return
         n = {g: sum(1 for v in subpop.values() if v == g) for g in plots.SUBPOPULATIONS}
-        self.save("elo", plots.plot_elo(frames, subpop),
+        self.save("elo", plots.plot_elo(frames, subpop, xlabel=self.steps_label),
                   f"Elo of every agent after each logged rating ({n['body_fixed']} body-fixed, "
                   f"{n['body_improving']} body-improving agents); bold: sub-population means "
                   "(paper Fig. 5a).")
@@ -333,7 +378,8 @@ class _Builder:
         cap = float(improving[0].genotype.cap)
         sub = "" if chosen.size == snaps.size else f" ({chosen.size} of {snaps.size} snapshots)"
         self.save("body_parameters",
-                  plots.plot_body_parameters(chosen.astype(np.float64), rel, names, cap=cap),
+                  plots.plot_body_parameters(self.per_agent(chosen), rel, names, cap=cap,
+                                             xlabel=self.steps_label),
                   f"Body parameters of the {len(ids)} body-improving agents over training, "
                   f"relative to the body-fixed values: mean and 10–90% band{sub}; dashed: the "
                   f"±{100 * cap:.0f}% bounds (paper Fig. 5c).")
@@ -442,7 +488,8 @@ class _Builder:
         if s.get("agent") is not None:
             title += f" (agent #{s['agent']}"
             title += f" vs #{s['baseline']})" if s.get("baseline") is not None else ")"
-        fig = plots.plot_shapley(s["values"], s["stderr"], s["names"], title=title)
+        fig = plots.plot_shapley(s["values"], s["stderr"], s["names"], ci_low=s["ci_low"],
+                                 ci_high=s["ci_high"], unchanged=s["unchanged"], title=title)
         extra = []
         if s.get("value_empty") is not None and s.get("value_full") is not None:
             extra.append(f"win rate of the original body {float(s['value_empty']):.3f}, of "
@@ -452,11 +499,15 @@ class _Builder:
         if s.get("n_evaluations") is not None:
             extra.append(f"{int(s['n_evaluations']):,} coalition evaluations")
         if s["unknown_stderr"]:
-            extra.append(f"{s['unknown_stderr']} parameter(s) without a standard error (no "
-                         "error bar)")
+            extra.append(f"{s['unknown_stderr']} parameter(s) without a standard error"
+                         + (f" ({s['no_bar']} without an error bar)" if s["no_bar"] else ""))
+        if s["unchanged"] is not None and s["unchanged"].any():
+            extra.append(f"grey: {int(s['unchanged'].sum())} unchanged parameter(s) (value 0)")
+        bars = ("95% intervals of shapley.json" if s["ci_low"] is not None else
+                "±1.96 standard errors")
         self.save("shapley", fig,
                   "Shapley value of each evolved body change: its contribution to the win "
-                  "probability of the evolved body (paper Fig. 6a)"
+                  f"probability of the evolved body (paper Fig. 6a); error bars: {bars}"
                   + (f"; {', '.join(extra)}" if extra else "") + ".")
 
     def fig_ablation(self, ab: Mapping[str, Any] | None) -> None:
@@ -468,15 +519,21 @@ class _Builder:
         if not curves:
             self.skip("ablation", "ablation.json holds no curves")
             return
-        kw = {} if reference is None else {"reference": reference, "reference_label": ref_label}
+        kw: dict[str, Any] = ({} if reference is None else
+                              {"reference": reference, "reference_label": ref_label})
         st = ab.get("settings") if isinstance(ab.get("settings"), Mapping) else {}
+        draw_value = _draw_value(ab)
+        if draw_value is not None:
+            kw["draw_value"] = draw_value
         who = ""
         if st.get("agent") is not None and st.get("baseline") is not None:
             who = f" (agent #{st['agent']}'s controller vs baseline #{st['baseline']}"
             who += f", {int(st['matches'])} matches per body)" if _num(st.get("matches")) else ")"
+        draws = ("" if draw_value is None else
+                 f"; a draw counts {plots.fraction_text(draw_value)} of a win")
         self.save("ablation", plots.plot_ablation(curves, **kw),
                   "Win rate against the baseline agent as the evolved parameter values are "
-                  f"applied one by one in each order{who}, with 95% confidence bands "
+                  f"applied one by one in each order{who}, with 95% confidence bands{draws} "
                   "(paper Fig. 6b).")
 
     # -- training
@@ -490,10 +547,11 @@ class _Builder:
         fig = Figure(figsize=(11, 4.2), layout="constrained")
         ax1, ax2 = fig.subplots(1, 2, width_ratios=(1.6, 1))
         if fps is not None and fps.value.size:
-            ax1.plot(fps.total_frames, fps.value, color="#264653", lw=1.8, marker=".")
+            ax1.plot(self.per_agent(fps.total_frames), fps.value, color="#264653", lw=1.8,
+                     marker=".")
             ax1.set_ylim(bottom=0)
         ax1.xaxis.set_major_formatter(EngFormatter(sep=""))
-        ax1.set_xlabel("training steps (environment frames)")
+        ax1.set_xlabel(self.steps_label)
         ax1.set_ylabel("frames per second (since start or resume)")
         ax1.set_title("Training throughput")
         ax1.grid(alpha=0.3)
@@ -532,7 +590,7 @@ class _Builder:
         axes = fig.subplots(nrows, ncols, squeeze=False)
         for ax, name in zip(axes.flat, names, strict=False):
             m = self.d.metrics[name]
-            ax.plot(m.total_frames, m.value, lw=1.4,
+            ax.plot(self.per_agent(m.total_frames), m.value, lw=1.4,
                     color="#1f77b4" if name.startswith("learner") else "#e76f51")
             ax.set_title(name, fontsize=10)
             ax.tick_params(labelsize=8)
@@ -540,7 +598,7 @@ class _Builder:
             ax.grid(alpha=0.3)
         for ax in list(axes.flat)[len(names):]:
             ax.set_axis_off()
-        fig.supxlabel("training steps (environment frames)", fontsize=10)
+        fig.supxlabel(self.steps_label, fontsize=10)
         fig.suptitle("Learner and reward metrics (means over each logging interval)")
         self.save("metrics", fig,
                   "Learner losses, entropy and Q statistics (a diverging critic shows here) and "
@@ -665,6 +723,7 @@ def _shapley(sh: Mapping[str, Any]) -> dict[str, Any]:
                          f"{'no' if stderr is None else len(stderr)} standard errors; "
                          "expected one of each per parameter")
     unknown_se = 0
+    bad = np.ones(len(values), bool)
     if stderr is not None:
         # an infinite stderr (one sample only; written as null) cannot be drawn as a bar
         bad = ~np.isfinite(stderr)
@@ -672,10 +731,23 @@ def _shapley(sh: Mapping[str, Any]) -> dict[str, Any]:
         stderr = None if bad.all() else np.where(bad, 0.0, stderr)
     out: dict[str, Any] = {"names": names, "values": np.nan_to_num(values, nan=0.0),
                            "stderr": stderr, "unknown_stderr": unknown_se,
-                           "ci_low": None, "ci_high": None}
+                           "ci_low": None, "ci_high": None, "unchanged": None}
     lo, hi = d.get("ci_low"), d.get("ci_high")
+    ci_ok = np.zeros(len(values), bool)
     if isinstance(lo, list) and isinstance(hi, list) and len(lo) == len(hi) == len(values):
         out["ci_low"], out["ci_high"] = _floats_or_nan(lo), _floats_or_nan(hi)
+        ci_ok = np.isfinite(out["ci_low"]) & np.isfinite(out["ci_high"])
+    # the changed parameters ("players" of the body game); the others are unchanged
+    players, rel = d.get("players"), d.get("relative_change")
+    if isinstance(players, list) and all(isinstance(p, str) for p in players):
+        out["unchanged"] = np.array([n not in set(players) for n in names], bool)
+    elif isinstance(rel, list) and len(rel) == len(values):
+        r = _floats_or_nan(rel)
+        out["unchanged"] = np.isfinite(r) & (r == 0.0)
+    no_bar = bad & ~ci_ok
+    if out["unchanged"] is not None:
+        no_bar &= ~out["unchanged"]
+    out["no_bar"] = int(no_bar.sum())
     settings = d.get("settings") if isinstance(d.get("settings"), Mapping) else {}
     aliases = {"method": ("method",), "n_evaluations": ("n_evaluations", "evaluations"),
                "n_samples": ("n_samples",), "value_empty": ("value_empty", "v_empty"),
@@ -711,6 +783,48 @@ def _ablation(ab: Mapping[str, Any]):
         curves[label] = (n, w, lo, hi)
     ref = _num(ab.get("reference"))
     return curves, ref, str(ab.get("reference_label") or "reference")
+
+
+def _draw_value(ab: Mapping[str, Any]) -> float | None:
+    """The credit of a draw in ablation.json's win rates: ``settings.draw_value``, else inferred
+    from a curve's counts ((win_rate · n − wins) / draws); None when unknown."""
+    st = ab.get("settings")
+    v = _num(st.get("draw_value")) if isinstance(st, Mapping) else None
+    if v is not None:
+        return v
+    curves = ab.get("curves")
+    items = curves.values() if isinstance(curves, Mapping) else (
+        curves if isinstance(curves, list) else [])
+    for c in items:
+        if not isinstance(c, Mapping):
+            continue
+        try:
+            w, d, lo, rate = (np.asarray(c[k], np.float64)
+                              for k in ("wins", "draws", "losses", "win_rate"))
+        except (KeyError, TypeError, ValueError):
+            continue
+        if not w.shape == d.shape == lo.shape == rate.shape:
+            continue
+        has = d > 0
+        if has.any():
+            k = int(np.flatnonzero(has)[0])
+            return round(float((rate[k] * (w[k] + d[k] + lo[k]) - w[k]) / d[k]), 6)
+    return None
+
+
+def _stale(analysis: Mapping[str, Mapping[str, Any] | None], latest: str | None) -> dict[str, str]:
+    """Analysis file → note, for files computed at another checkpoint than the run's latest."""
+    if latest is None:
+        return {}
+    out = {}
+    for name, doc in analysis.items():
+        ck = doc.get("checkpoint") if isinstance(doc, Mapping) else None
+        if isinstance(ck, str) and ck and ck != latest:
+            command = {"evaluation.json": "evaluate"}.get(name, name.split(".")[0])
+            out[name] = (f"{name} was computed at checkpoint {ck}, but the run's latest "
+                         f"checkpoint is {latest}: its results describe the agents of "
+                         f"{ck} (rerun `poem {command} RUN` for the latest)")
+    return out
 
 
 def _ablation_orders(ab: Mapping[str, Any]) -> list[tuple[str, list[str]]]:
@@ -753,6 +867,8 @@ td.num{text-align:right;font-variant-numeric:tabular-nums}
 .missing{background:#fff7e6;border:1px solid #f3d19c;border-radius:6px;padding:8px 14px;
 margin:12px 0;font-size:.92em}
 .missing li{margin:2px 0}
+.stale{background:#fdecea;border:1px solid #f1a9a0;border-radius:6px;padding:6px 12px;
+font-size:.92em}
 pre{background:#f3f5f7;border:1px solid #e0e4e9;padding:10px;overflow:auto;font-size:.82em;
 max-height:520px}
 .note{color:#6b7785;font-size:.88em}
@@ -827,6 +943,11 @@ class _Page:
             return ""
         return (f'<p class="note">Figure <code>{_e(FIGURE_FILES[key])}</code> not made: '
                 f"{_e(why)}</p>")
+
+    def stale(self, *names: str) -> str:
+        """The notes of analysis files computed at another checkpoint than the latest."""
+        return "".join(f'<p class="stale"><strong>Older checkpoint:</strong> '
+                       f"{_e(self.b.stale[n])}.</p>" for n in names if n in self.b.stale)
 
     # -- sections
     def overview(self) -> str:
@@ -976,7 +1097,8 @@ class _Page:
 
     def evaluation(self) -> str:
         ev = self.analysis.get("evaluation.json")
-        head = '<section id="evaluation"><h2>Evaluation (§3.1)</h2>'
+        head = '<section id="evaluation"><h2>Evaluation (§3.1)</h2>' + self.stale(
+            "evaluation.json")
         if ev is not None:
             try:
                 return head + self._evaluation(ev) + "</section>"
@@ -1027,11 +1149,17 @@ class _Page:
         return "".join(parts)
 
     def shapley(self) -> str:
-        parts = ['<section id="shapley"><h2>Shapley analysis (§3.2)</h2>', self.fig("shapley")]
+        parts = ['<section id="shapley"><h2>Shapley analysis (§3.2)</h2>',
+                 self.stale("shapley.json", "ablation.json"), self.fig("shapley")]
         sh = self.analysis.get("shapley.json")
         if sh is not None and "shapley" in self.b.figures:
             s = _shapley(sh)
-            order = np.argsort(-s["values"], kind="stable")
+            same = (s["unchanged"] if s["unchanged"] is not None else
+                    np.zeros(len(s["values"]), bool))
+            # as in the figure: changed parameters by descending value, then the unchanged
+            order = np.concatenate([
+                np.flatnonzero(~same)[np.argsort(-s["values"][~same], kind="stable")],
+                np.flatnonzero(same)])
             se = s["stderr"]
             rows = []
             for i in order:
@@ -1043,7 +1171,10 @@ class _Page:
                     ci = f"[{v - 1.96 * se[i]:+.4f}, {v + 1.96 * se[i]:+.4f}]"
                 else:
                     ci = "–"
-                rows.append((s["names"][i], f"{v:+.4f}",
+                name = s["names"][i]
+                if s["unchanged"] is not None and s["unchanged"][i]:
+                    name += " (unchanged)"
+                rows.append((name, f"{v:+.4f}",
                              "–" if se is None else f"{float(se[i]):.4f}", ci))
             scal = [(k, s[k]) for k in ("agent", "baseline", "method", "n_evaluations",
                                         "n_samples", "episodes", "value_empty", "value_full",
@@ -1165,6 +1296,7 @@ def build_report(
         analysis = {name: _read_json(data.path / name, notes) for name in ANALYSIS_FILES}
         b = _Builder(data, target, log, render=render, max_snapshots=max_snapshots,
                      max_grid=max_grid, dpi=dpi)
+        b.stale = _stale(analysis, data.latest_checkpoint())
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # tight layouts of tiny smoke runs
             b.attempt("elo", b.fig_elo)
@@ -1188,6 +1320,6 @@ def build_report(
         tmp.replace(index)
         log(f"poem report: wrote {index}")
         return Report(index=index, figures=dict(b.figures), missing=dict(b.missing),
-                      notes=tuple(notes))
+                      notes=tuple(notes), warnings=tuple(b.stale.values()))
     finally:
         data.league.close()

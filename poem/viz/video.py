@@ -7,14 +7,17 @@ A policy is any callable ``policy(obs) -> action``: ``obs`` is the player's egoc
 observation (D,) float32 (:func:`poem.sim.rules.observe`), ``action`` (J,) in [−1, 1] (J = 8 for
 the ant); returning None means zero action. The caller wraps learned policies (normalisation,
 network, deterministic mean) into such callables. Body a is red, body b blue (the arena's
-colours); ``labels`` names them in the outcome text.
+colours) unless ``colours`` paints them otherwise (``poem render`` uses the figures' colours of
+the agents' sub-populations: :func:`subpop_colours`); ``labels`` names them in a legend drawn on
+every frame (a colour swatch per body) and in the outcome text.
 
 Frames: one picture after the reset, then one every ``every`` control steps and always the
 final state, so ``1 + ceil(n_steps / every)`` frames of play; the outcome text is drawn on the
 last ``text_seconds`` of them (at most the last half of a short match) and on ``hold_seconds``
 of repeated final frames appended at the end (so the result stays readable even when a match
-ends abruptly). The default frame rate is
-real time (``1 / (control_dt · every)``: 40 fps for the default 25 ms control step).
+ends abruptly) — at least one frame each, even at frame rates below 1 fps. The default frame
+rate is real time (``1 / (control_dt · every)``: 40 fps for the default 25 ms control step, so
+a video of every K-th step still plays in real time).
 
 The camera tracks the match (:class:`TrackingCamera`): a free camera whose look-at point is the
 midpoint of the two torsos, whose distance grows with their separation so that both bodies stay
@@ -22,7 +25,8 @@ in view, and whose azimuth turns slowly to look across the line between them; al
 smoothed so the picture does not shake.
 
 MP4 is written with imageio-ffmpeg (H.264, yuv420p: plays in browsers and common players; width
-and height must be even); a GIF (pillow, at most 20 fps) optionally. Raises
+and height must be even; the optional ``video`` extra, ``pip install 'poem[video]'``); a GIF
+(Pillow, a core dependency; at most 20 fps) optionally or instead. Raises
 :class:`poem.viz.gl.RenderingUnavailable` (naming ``libegl1``) where no OpenGL backend loads.
 :func:`watch_match` opens MuJoCo's interactive viewer instead, where a display exists.
 """
@@ -55,6 +59,10 @@ _SIDE_RGB = ((217, 89, 64), (64, 115, 217))  # the arena's body colours, as bann
 _DRAW_RGB = (90, 90, 90)
 _GIF_MAX_FPS = 20.0
 
+RGBA = tuple[float, float, float, float]
+SECOND_SHADE = {"body_fixed": ("#ff9896", "light red"), "body_improving": ("#aec7e8", "light blue")}
+"""The colour of side b when both agents are of one sub-population (side a has the figures')."""
+
 
 @dataclass(frozen=True)
 class MatchRecording:
@@ -69,15 +77,19 @@ class MatchRecording:
     n_steps: int
     """Control steps played."""
     n_frames: int
-    """Frames in the video (play frames plus the held final frames)."""
+    """Frames in the video ``path`` (play frames plus the held final frames)."""
     fps: float
-    """Frame rate of the MP4 (the GIF's may be lower, see ``gif_path``)."""
+    """Frame rate of the video ``path`` (a GIF alongside an MP4 may be slower: ``gif_fps``)."""
     returns: tuple[float, float]
     """Undiscounted sum of rewards of player a and player b."""
     text: str
     """The outcome text drawn on the last frames."""
     gif_path: Path | None = None
     """The GIF written alongside the MP4, if requested."""
+    gif_frames: int | None = None
+    """Frames in the GIF (``path`` when it is a .gif, else ``gif_path``); None without one."""
+    gif_fps: float | None = None
+    """Frame rate of that GIF (at most 20 fps: every k-th frame of the MP4's)."""
 
 
 @dataclass(frozen=True)
@@ -143,14 +155,55 @@ class _CameraState:
 
 
 def outcome_text(outcome: str, reason: str, labels: tuple[str, str] = DEFAULT_LABELS) -> str:
-    """A readable sentence for an outcome, e.g. "A (red) wins: B (blue) pushed off"."""
+    """A readable sentence for an outcome naming both players, e.g. "A (red) wins: B (blue)
+    pushed off" or "draw: time limit (A (red) vs B (blue))"."""
     if outcome in ("a_wins", "b_wins"):
         w, l = (0, 1) if outcome == "a_wins" else (1, 0)
         how = {"pushed_off": "pushed off", "tipped_over": "tipped over"}.get(reason, reason)
         return f"{labels[w]} wins: {labels[l]} {how}"
     why = {"timeout": "time limit", "double": "both lost at once",
            "unstable": "physics blow-up"}.get(reason, reason)
-    return f"draw: {why}"
+    return f"draw: {why} ({labels[0]} vs {labels[1]})"
+
+
+def _rgba(colour) -> RGBA:
+    from matplotlib.colors import to_rgba
+
+    r, g, b, a = to_rgba(colour)
+    return (float(r), float(g), float(b), float(a))
+
+
+def subpop_colours(subpop_a: str, subpop_b: str) -> tuple[tuple[RGBA, str], tuple[RGBA, str]]:
+    """((rgba, colour name) of side a, of side b) in the figures' sub-population colours
+    (:data:`poem.viz.plots.SUBPOP_COLOURS`: body-fixed red, body-improving blue); when both
+    sides are of one sub-population, side b gets a lighter shade (:data:`SECOND_SHADE`)."""
+    from poem.viz.plots import SUBPOP_COLOURS
+
+    names = {"body_fixed": "red", "body_improving": "blue"}
+    for sp in (subpop_a, subpop_b):
+        if sp not in SUBPOP_COLOURS:
+            raise ValueError(f"subpop_colours: unknown sub-population {sp!r}; expected one of "
+                             f"{tuple(SUBPOP_COLOURS)}")
+    a = (_rgba(SUBPOP_COLOURS[subpop_a]), names[subpop_a])
+    if subpop_b == subpop_a:
+        hex_b, name_b = SECOND_SHADE[subpop_b]
+        return a, (_rgba(hex_b), name_b)
+    return a, (_rgba(SUBPOP_COLOURS[subpop_b]), names[subpop_b])
+
+
+def paint_bodies(model: mujoco.MjModel, torsos: tuple[int, int],
+                 colours: tuple[RGBA, RGBA]) -> None:
+    """Colour every geom of each body (the kinematic tree under torso ``torsos[i]``) with
+    ``colours[i]``, in the compiled ``model`` (``model.geom_rgba``; the arena is unchanged)."""
+    root = model.body_rootid[model.geom_bodyid]
+    for torso, rgba in zip(torsos, colours, strict=True):
+        if len(rgba) != 4:
+            raise ValueError(f"paint_bodies: a colour must be (r, g, b, a), got {rgba!r}")
+        model.geom_rgba[root == int(torso)] = np.asarray(rgba, dtype=np.float32)
+
+
+def _rgb255(rgba) -> tuple[int, int, int]:
+    return tuple(int(round(255 * float(c))) for c in rgba[:3])  # type: ignore[return-value]
 
 
 def _font(size: int):
@@ -180,6 +233,31 @@ def draw_banner(frame: np.ndarray, text: str, rgb: tuple[int, int, int] = _DRAW_
         font = _font(size)
     draw.text((w / 2, h - band / 2), text, fill=(255, 255, 255, 255), font=font, anchor="mm")
     return np.asarray(Image.alpha_composite(img, overlay).convert("RGB"))
+
+
+def draw_legend(frame: np.ndarray, labels: tuple[str, str],
+                rgbs: tuple[tuple[int, int, int], tuple[int, int, int]]) -> np.ndarray:
+    """``frame`` with a legend in its top-right corner: a colour swatch and a label per body."""
+    from PIL import Image, ImageDraw
+
+    h, w = frame.shape[:2]
+    img = Image.fromarray(np.ascontiguousarray(frame))
+    draw = ImageDraw.Draw(img)
+    size = max(8, int(round(0.045 * h)))
+    font = _font(size)
+    while size > 8 and max(draw.textlength(t, font=font) for t in labels) + 2 * size > 0.6 * w:
+        size -= 1
+        font = _font(size)
+    pad = max(2, size // 3)
+    for k, (label, rgb) in enumerate(zip(labels, rgbs, strict=True)):
+        y = pad + k * (size + pad)
+        right = w - pad
+        tw = draw.textlength(label, font=font)
+        draw.text((right, y), label, fill=(255, 255, 255), font=font, anchor="ra",
+                  stroke_width=max(1, size // 8), stroke_fill=(0, 0, 0))
+        x1 = right - tw - pad
+        draw.rectangle([x1 - size, y, x1, y + size], fill=tuple(rgb), outline=(0, 0, 0))
+    return np.asarray(img)
 
 
 def draw_clock(frame: np.ndarray, seconds: float) -> np.ndarray:
@@ -227,11 +305,16 @@ class _Sink:
             self._writer.close()
             self._writer = None
         if self.gif is not None and self.gif_frames:
-            import imageio.v3 as iio
+            from PIL import Image
 
             self.gif.parent.mkdir(parents=True, exist_ok=True)
-            iio.imwrite(self.gif, np.stack(self.gif_frames), extension=".gif",
-                        duration=1000.0 * self.gif_stride / self.fps, loop=0)
+            images = [Image.fromarray(np.ascontiguousarray(f)) for f in self.gif_frames]
+            images[0].save(self.gif, format="GIF", save_all=True, append_images=images[1:],
+                           duration=1000.0 * self.gif_stride / self.fps, loop=0)
+
+    @property
+    def gif_fps(self) -> float:
+        return self.fps / self.gif_stride
 
 
 def _act(policy: Policy, obs: np.ndarray, n_joints: int, name: str) -> np.ndarray:
@@ -263,24 +346,31 @@ def record_match(
     hold_seconds: float = 1.0,
     clock: bool = True,
     camera: TrackingCamera = TrackingCamera(),
+    colours: tuple[RGBA, RGBA] | None = None,
+    legend: bool = True,
 ) -> MatchRecording:
     """Play one match (start drawn from ``seed``) and write it as a video; see the module doc.
 
     Args:
-      genotype_a, genotype_b: the two bodies (a red, b blue).
+      genotype_a, genotype_b: the two bodies (a red, b blue unless ``colours``).
       policy_a, policy_b: obs (D,) → action (J,) (or None for zeros).
       config: rules, arena and physics of the match (``max_steps`` bounds its length).
       seed: episode seed of :meth:`SumoEnv.reset` (start angle and noise).
       path: output file; ``.mp4`` (H.264) or ``.gif`` (GIF only).
-      fps: frame rate; default real time, 1 / (control_dt · every).
+      fps: frame rate; default real time, 1 / (control_dt · every) (below 1 fps for
+        ``every`` > 40 at the default 25 ms step).
       width, height: pixels (even for MP4).
       gif: also write a GIF next to the MP4 (same name, ``.gif``).
       every: render every ``every``-th control step (and always the final one).
-      labels: names of body a and body b in the outcome text.
+      labels: names of body a and body b in the legend and the outcome text.
       text_seconds: the outcome text is drawn on this many seconds of final play frames...
-      hold_seconds: ...and on this many seconds of the final frame repeated at the end.
+      hold_seconds: ...and on this many seconds of the final frame repeated at the end (each
+        at least one frame when > 0).
       clock: draw the match time in the top-left corner.
       camera: the tracking camera's settings.
+      colours: (rgba of body a, of body b), each in [0, 1]; default the arena's red and blue.
+        The winner's banner is tinted with its body's colour.
+      legend: draw the legend (a swatch of each body's colour and its label) on every frame.
     """
     out = Path(path)
     suffix = out.suffix.lower()
@@ -304,13 +394,17 @@ def record_match(
 
     env = SumoEnv(genotypes=(genotype_a, genotype_b), config=config)
     obs, _ = env.reset(seed=seed)
-    # the env's model is its own (compiled for this env): brighten its headlight for video,
-    # which changes nothing but the pictures
+    # the env's model is its own (compiled for this env): brighten its headlight for video
+    # and paint the bodies, which changes nothing but the pictures
     env.model.vis.headlight.ambient = [0.35, 0.35, 0.35]
     env.model.vis.headlight.diffuse = [0.45, 0.45, 0.45]
+    torso = env.layout.torso
+    side_rgb = _SIDE_RGB
+    if colours is not None:
+        paint_bodies(env.model, (int(torso[0]), int(torso[1])), colours)
+        side_rgb = (_rgb255(colours[0]), _rgb255(colours[1]))
     renderer = make_renderer(env.model, width, height, shadow_size=1024)
     cam = _CameraState(camera, float(env.model.vis.global_.fovy), width / height)
-    torso = env.layout.torso
     sink = _Sink(out if suffix == ".mp4" else None,
                  out.with_suffix(".gif") if (gif or suffix == ".gif") else None,
                  (width, height), fps)
@@ -322,6 +416,8 @@ def record_match(
         frame = renderer.render().copy()
         if clock:
             frame = draw_clock(frame, step * dt)
+        if legend:
+            frame = draw_legend(frame, labels, side_rgb)
         if len(tail) == tail.maxlen:
             sink.write(tail[0])
         tail.append(frame)
@@ -348,32 +444,43 @@ def record_match(
                 snapshot(steps, (steps - last_rendered) * dt)
                 last_rendered = steps
         text = outcome_text(outcome, reason, labels)
-        rgb = {"a_wins": _SIDE_RGB[0], "b_wins": _SIDE_RGB[1]}.get(outcome, _DRAW_RGB)
+        rgb = {"a_wins": side_rgb[0], "b_wins": side_rgb[1]}.get(outcome, _DRAW_RGB)
         final = list(tail)
         # never more than half of a short match, so the text does not announce the result
-        # long before it happens
+        # long before it happens; at least the final frame (below 1 fps a second rounds to 0)
         n_play = 1 + math.ceil(steps / every)
-        n_text = min(int(round(text_seconds * fps)), max(1, n_play // 2))
+        n_text = min(_at_least_one(text_seconds, fps), max(1, n_play // 2))
         for i, frame in enumerate(final):
             sink.write(draw_banner(frame, text, rgb) if i >= len(final) - n_text else frame)
         held = draw_banner(final[-1], text, rgb)
-        for _ in range(int(round(hold_seconds * fps))):
+        for _ in range(_at_least_one(hold_seconds, fps)):
             sink.write(held)
     finally:
         sink.close()
         renderer.close()
         env.close()
+    gif_frames = len(sink.gif_frames) if sink.gif is not None else None
+    gif_fps = sink.gif_fps if sink.gif is not None else None
+    gif_only = suffix == ".gif"
     return MatchRecording(
-        path=out, outcome=outcome, reason=reason, n_steps=steps, n_frames=sink.count, fps=fps,
+        path=out, outcome=outcome, reason=reason, n_steps=steps,
+        n_frames=gif_frames if gif_only else sink.count,  # type: ignore[arg-type]
+        fps=gif_fps if gif_only else fps,  # type: ignore[arg-type]
         returns=(float(returns[0]), float(returns[1])), text=text,
-        gif_path=sink.gif if suffix == ".mp4" else None,
+        gif_path=None if gif_only else sink.gif, gif_frames=gif_frames, gif_fps=gif_fps,
     )
+
+
+def _at_least_one(seconds: float, fps: float) -> int:
+    """Frames of ``seconds`` at ``fps``: 0 for 0 s, else at least 1 (even below 1 fps)."""
+    return 0 if seconds <= 0 else max(1, int(round(seconds * fps)))
 
 
 def expected_frames(n_steps: int, every: int = 1, fps: float = 40.0,
                     hold_seconds: float = 1.0) -> int:
-    """Frames :func:`record_match` writes for a match of ``n_steps`` control steps."""
-    return 1 + math.ceil(n_steps / every) + int(round(hold_seconds * fps))
+    """Frames :func:`record_match` writes (to an MP4, at ``fps``) for a match of ``n_steps``
+    control steps."""
+    return 1 + math.ceil(n_steps / every) + _at_least_one(hold_seconds, fps)
 
 
 def watch_match(
@@ -387,11 +494,13 @@ def watch_match(
     realtime: float = 1.0,
     n_matches: int = 1,
     camera: TrackingCamera = TrackingCamera(),
+    colours: tuple[RGBA, RGBA] | None = None,
 ) -> list[tuple[str, str]]:
     """Play matches in MuJoCo's interactive viewer (``mujoco.viewer.launch_passive``).
 
     Seeds ``seed, seed+1, ...``; ``realtime`` scales the playback speed (1.0: real time). The
     viewer's free camera tracks the match (pick a fixed camera in the viewer to stop that).
+    ``colours`` paints the bodies as in :func:`record_match`.
     Returns the (outcome, reason) of each match played (fewer if the window is closed early). Raises
     :class:`poem.viz.gl.DisplayUnavailable` without a display (record with ``poem render`` /
     :func:`record_match` instead). On macOS run it under ``mjpython``.
@@ -405,6 +514,8 @@ def watch_match(
     dt = config.physics.control_dt
     results: list[tuple[str, str]] = []
     obs, _ = env.reset(seed=seed)
+    if colours is not None:
+        paint_bodies(env.model, (int(env.layout.torso[0]), int(env.layout.torso[1])), colours)
     with mujoco.viewer.launch_passive(env.model, env.data) as viewer:
         tracker = _CameraState(camera, float(env.model.vis.global_.fovy), 4 / 3, viewer.cam)
         torso = env.layout.torso

@@ -10,9 +10,23 @@ from poem.genotype import ant_genotype
 from poem.viz import bodies
 from poem.viz.plots import save_figure
 
-pytestmark = pytest.mark.usefixtures("rendering")
-
 W, H = 160, 120
+
+
+def test_save_png_needs_no_optional_extra(tmp_path, monkeypatch):
+    # without the video extra (imageio) PNGs are still written (Pillow, a core dependency)
+    import sys
+
+    from PIL import Image
+
+    monkeypatch.setitem(sys.modules, "imageio", None)
+    monkeypatch.setitem(sys.modules, "imageio.v3", None)
+    img = np.zeros((12, 20, 3), np.uint8)
+    img[:, :10] = (200, 30, 10)
+    path = bodies.save_png(img, tmp_path / "sub" / "x.png")
+    with Image.open(path) as png:
+        assert png.format == "PNG"
+        np.testing.assert_array_equal(np.asarray(png.convert("RGB")), img)
 
 
 def _bigger(g):
@@ -27,6 +41,7 @@ def _body_pixels(img: np.ndarray) -> int:
     return int(np.sum(r - b > 60))
 
 
+@pytest.mark.usefixtures("rendering")
 def test_render_body_shape_and_content():
     img = bodies.render_body(ant_genotype(), W, H)
     assert img.shape == (H, W, 3) and img.dtype == np.uint8
@@ -34,6 +49,7 @@ def test_render_body_shape_and_content():
     assert _body_pixels(img) > 0.03 * W * H  # the body is in the frame
 
 
+@pytest.mark.usefixtures("rendering")
 def test_render_body_is_deterministic_and_bodies_differ():
     g = ant_genotype()
     a = bodies.render_body(g, W, H).astype(int)
@@ -43,6 +59,7 @@ def test_render_body_is_deterministic_and_bodies_differ():
     assert np.abs(a - c).mean() > 2.0
 
 
+@pytest.mark.usefixtures("rendering")
 def test_same_camera_so_a_bigger_body_looks_bigger():
     g = ant_genotype()
     small = _body_pixels(bodies.render_body(g, W, H))
@@ -54,12 +71,14 @@ def test_same_camera_so_a_bigger_body_looks_bigger():
     assert _body_pixels(border[None]) == 0
 
 
+@pytest.mark.usefixtures("rendering")
 def test_save_body_png(tmp_path):
     path = bodies.save_body_png(ant_genotype(), tmp_path / "ant.png", W, H)
     img = imread(path)
     assert img.shape[:2] == (H, W) and path.stat().st_size > 1000
 
 
+@pytest.mark.usefixtures("rendering")
 def test_body_grid(tmp_path):
     g = ant_genotype()
     gens = [g, _bigger(g), g, _bigger(g), g]
@@ -78,6 +97,7 @@ def test_body_grid(tmp_path):
         bodies.body_grid([])
 
 
+@pytest.mark.usefixtures("rendering")
 def test_compare_bodies_side_by_side(tmp_path):
     g = ant_genotype()
     fig = bodies.compare_bodies(g, _bigger(g), width=W, height=H)

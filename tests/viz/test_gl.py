@@ -65,3 +65,21 @@ def test_unloadable_egl_raises_rendering_unavailable():
                          timeout=120)
     assert "UNAVAILABLE" in out.stdout, out.stdout + out.stderr
     assert "libegl1" in out.stdout
+
+
+def test_a_display_that_cannot_be_opened_raises_display_unavailable(monkeypatch):
+    # DISPLAY set but unusable: MuJoCo's viewer would print "could not initialize GLFW" and
+    # exit the process; require_display tries GLFW first and raises instead
+    import glfw
+
+    monkeypatch.setattr(gl.sys, "platform", "linux")
+    monkeypatch.setenv("DISPLAY", ":987")
+    monkeypatch.setattr(glfw, "init", lambda: False)
+    with pytest.raises(gl.DisplayUnavailable, match=r"DISPLAY=:987\) cannot be opened.*poem "
+                                                    r"render"):
+        gl.require_display("poem watch")
+    calls = []
+    monkeypatch.setattr(glfw, "init", lambda: calls.append("init") or True)
+    monkeypatch.setattr(glfw, "terminate", lambda: calls.append("terminate"))
+    gl.require_display("poem watch")  # a usable display: no error, GLFW left terminated
+    assert calls == ["init", "terminate"]

@@ -206,3 +206,80 @@ def test_save_figure_adds_png_suffix(tmp_path):
     frames, subpop = _elo_data()
     path = plots.save_figure(plots.plot_elo(frames, subpop), tmp_path / "sub" / "elo")
     assert path == tmp_path / "sub" / "elo.png" and path.exists()
+
+
+def _ticks_in_view(ax) -> np.ndarray:
+    lo, hi = ax.get_xlim()
+    t = np.asarray(ax.get_xticks())
+    return t[(t >= lo - 1e-9) & (t <= hi + 1e-9)]
+
+
+@pytest.mark.parametrize("x0", [0.0, 1500.0])
+def test_one_logged_snapshot_draws_markers_on_a_sensible_axis(x0):
+    # a run with one snapshot: lines through one point are invisible, and matplotlib's default
+    # range around a single x (±0.05 at 0) reads "-40m..20m" with the engineering formatter
+    frames = {"x": (np.array([x0]), np.array([1200.0])),
+              "y": (np.array([x0]), np.array([1210.0]))}
+    ax = plots.plot_elo(frames, {"x": "body_fixed", "y": "body_improving"}).axes[0]
+    assert all(ln.get_marker() == "o" for ln in ax.lines)  # agents and both means
+    lo, hi = ax.get_xlim()
+    assert lo < x0 < hi and hi - lo >= 2.0
+    ticks = _ticks_in_view(ax)
+    assert ticks.size >= 2 and np.all(ticks == np.round(ticks))  # whole steps, no "m" ticks
+    rel = np.random.default_rng(0).uniform(-0.1, 0.1, (1, 3, 25))
+    fig = plots.plot_body_parameters(np.array([x0]), rel, NAMES)
+    panel = fig.axes[0]
+    assert panel.lines[0].get_marker() == "o"  # the mean
+    band = next(c for c in panel.collections if isinstance(c, PolyCollection))
+    xy = band.get_paths()[0].vertices
+    assert np.ptp(xy[:, 0]) > 0 and np.ptp(xy[:, 1]) > 0  # the band is a visible box
+    lo, hi = panel.get_xlim()
+    assert lo < x0 < hi and hi - lo >= 2.0
+    heat = plots.plot_body_parameters(np.array([x0]), rel, NAMES, kind="heatmap").axes[0]
+    lo, hi = heat.get_xlim()
+    assert lo < x0 < hi and np.all(_ticks_in_view(heat) == np.round(_ticks_in_view(heat)))
+
+
+def test_training_time_axes_say_steps_per_agent():
+    frames, subpop = _elo_data()
+    assert "per agent" in plots.plot_elo(frames, subpop).axes[0].get_xlabel()
+    label = plots.steps_label(16)
+    assert "per agent" in label and "16 agents" in label
+    t, rel = _body_parameter_data()
+    fig = plots.plot_body_parameters(t, rel, NAMES, xlabel=label)
+    assert label in [ax.get_xlabel() for ax in fig.axes]
+
+
+def test_plot_shapley_draws_the_given_intervals_and_greys_unchanged_parameters():
+    values = np.array([0.05, -0.02, 0.0, 0.01])
+    stderr = np.array([0.01, 0.01, 0.0, 0.01])
+    names = ["p0", "p1", "p2", "p3"]
+    # Student-t intervals, wider than ±1.96·stderr and asymmetric about nothing in particular
+    lo = np.array([0.01, -0.07, 0.0, np.nan])  # p3: no interval, falls back to ±1.96·stderr
+    hi = np.array([0.10, 0.03, 0.0, np.nan])
+    fig = plots.plot_shapley(values, stderr, names, ci_low=lo, ci_high=hi,
+                             unchanged=np.array([False, False, True, False]))
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    assert labels == ["p0", "p3", "p1", "p2 (unchanged)"]  # unchanged below the changed ones
+    assert ax.get_yticklabels()[-1].get_color() != ax.get_yticklabels()[0].get_color()
+    bars = [p for p in ax.patches if isinstance(p, Rectangle)]
+    assert len(bars) == 4
+    assert bars[-1].get_facecolor() != bars[0].get_facecolor()  # greyed out
+    segments = ax.collections[0].get_segments()
+    assert len(segments) == 3  # no error bar on the unchanged parameter
+    spans = sorted((round(float(s[0][0]), 6), round(float(s[1][0]), 6)) for s in segments)
+    assert spans == sorted([(0.01, 0.10), (-0.07, 0.03),
+                            (round(0.01 - 1.96 * 0.01, 6), round(0.01 + 1.96 * 0.01, 6))])
+    assert "95% intervals" in ax.get_xlabel() and "unchanged" in ax.get_xlabel()
+    with pytest.raises(ValueError, match="both ci_low and ci_high"):
+        plots.plot_shapley(values, stderr, names, ci_low=lo)
+
+
+def test_plot_ablation_says_how_draws_count():
+    k = np.arange(3.0)
+    w = np.array([0.5, 0.6, 0.7])
+    ax = plots.plot_ablation({"c": (k, w, w - 0.1, w + 0.1)}, draw_value=0.5).axes[0]
+    assert "draws count ½" in ax.get_ylabel()
+    ax = plots.plot_ablation({"c": (k, w, w - 0.1, w + 0.1)}).axes[0]
+    assert "draws" not in ax.get_ylabel()

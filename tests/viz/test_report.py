@@ -209,3 +209,131 @@ def test_shapley_json_with_infinite_stderr_draws_no_error_bars():
     assert s["stderr"] is None
     with pytest.raises(KeyError):
         rep._shapley({"names": ["a"]})
+
+
+def _latest_checkpoint(run: Path) -> str:
+    from poem.store.checkpoint import list_checkpoints
+
+    return list_checkpoints(run / "checkpoints")[-1].name
+
+
+def test_without_the_video_extra_the_report_is_still_written(run_copy, monkeypatch):
+    import sys
+
+    # imageio / imageio-ffmpeg not installed (the optional `video` extra)
+    for name in ("imageio", "imageio.v2", "imageio.v3", "imageio_ffmpeg"):
+        monkeypatch.setitem(sys.modules, name, None)
+
+    def needs_ffmpeg(self):
+        import imageio_ffmpeg  # noqa: F401
+
+    monkeypatch.setattr(rep._Builder, "fig_throughput", needs_ffmpeg)
+    out = run_copy / "report"
+    out.mkdir()
+    (out / "index.html").write_text("old page")
+    (out / "throughput.png").write_bytes(b"old figure")
+    r = rep.build_report(run_copy)
+    assert r.index.read_text(encoding="utf-8") != "old page"
+    # a figure that needs the extra is skipped with the hint; its stale PNG is gone
+    assert "needs pip install 'poem[video]'" in r.missing["throughput"]
+    assert "imageio_ffmpeg" in r.missing["throughput"]
+    assert not (out / "throughput.png").exists()
+    assert "needs pip install &#x27;poem[video]&#x27;" in r.index.read_text(encoding="utf-8")
+    # body pictures need no extra (PNG through Pillow): made wherever OpenGL works
+    for key in rep.RENDERED:
+        assert key in r.figures or r.missing[key].startswith("rendering unavailable")
+    check_html(r.index)
+
+    def broken(self):  # any other ImportError is a bug and is not hidden
+        import poem_no_such_module  # noqa: F401
+
+    monkeypatch.setattr(rep._Builder, "fig_metrics", broken)
+    with pytest.raises(ImportError, match="poem_no_such_module"):
+        rep.build_report(run_copy, render=False)
+
+
+def _spy(monkeypatch, name: str) -> list[tuple[tuple, dict]]:
+    calls: list[tuple[tuple, dict]] = []
+    real = getattr(rep.plots, name)
+
+    def wrapper(*args, **kwargs):
+        calls.append((args, kwargs))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(rep.plots, name, wrapper)
+    return calls
+
+
+def test_shapley_bars_are_the_jsons_intervals_and_unchanged_parameters_are_marked(
+        run_copy, monkeypatch):
+    _fake_analysis(run_copy)
+    sh = json.loads((run_copy / "shapley.json").read_text())
+    names = sh["names"]
+    sh["players"] = names[:20]  # the last 5 parameters did not change
+    for i in range(20, 25):
+        sh["values"][i], sh["stderr"][i], sh["ci_low"][i], sh["ci_high"][i] = 0.0, 0.0, 0.0, 0.0
+    # Student-t intervals: wider than ±1.96·stderr
+    sh["ci_low"][:20] = [v - 0.05 for v in sh["values"][:20]]
+    sh["ci_high"][:20] = [v + 0.04 for v in sh["values"][:20]]
+    (run_copy / "shapley.json").write_text(json.dumps(sh))
+    ab = json.loads((run_copy / "ablation.json").read_text())
+    ab["settings"]["draw_value"] = 0.5  # as poem ablation writes it
+    (run_copy / "ablation.json").write_text(json.dumps(ab))
+    shapley, ablation = _spy(monkeypatch, "plot_shapley"), _spy(monkeypatch, "plot_ablation")
+    r = rep.build_report(run_copy, render=False)
+    assert "shapley" in r.figures and "ablation" in r.figures
+    (_, kw), = shapley
+    np.testing.assert_allclose(kw["ci_low"], sh["ci_low"])
+    np.testing.assert_allclose(kw["ci_high"], sh["ci_high"])
+    np.testing.assert_array_equal(kw["unchanged"], [False] * 20 + [True] * 5)
+    (_, kw), = ablation
+    assert kw["draw_value"] == 0.5
+    page = r.index.read_text(encoding="utf-8")
+    assert f"{names[-1]} (unchanged)" in page
+    assert "error bars: 95% intervals of shapley.json" in page
+    assert "a draw counts ½ of a win" in page
+    # without draw_value in the settings it is inferred from a curve's counts
+    del ab["settings"]["draw_value"]
+    ab["curves"]["magnitude"] = dict(ab["curves"]["shapley_descending"],
+                                     wins=[1] * 26, draws=[2] * 26, losses=[1] * 26,
+                                     win_rate=[0.5] * 26)
+    assert rep._draw_value(ab) == 0.5
+
+
+def test_training_time_is_in_steps_per_agent(run_copy, monkeypatch):
+    elo = _spy(monkeypatch, "plot_elo")
+    body = _spy(monkeypatch, "plot_body_parameters")
+    r = rep.build_report(run_copy, render=False)
+    data = rep._load(run_copy)
+    try:
+        total = float(data.ratings.total_frames.max())
+        snaps = data.snapshot_frames.astype(float)
+    finally:
+        data.league.close()
+    n_agents = 4  # the smoke preset: 2 body-fixed + 2 body-improving
+    (args, kw), = elo
+    assert max(float(t.max()) for t, _ in args[0].values()) == pytest.approx(total / n_agents)
+    assert "per agent" in kw["xlabel"] and f"{n_agents} agents" in kw["xlabel"]
+    (args, kw), = body
+    np.testing.assert_allclose(args[0], snaps / n_agents)
+    assert "per agent" in kw["xlabel"]
+    assert {"elo", "body_parameters", "throughput", "metrics"} <= set(r.figures)
+
+
+def test_analysis_of_an_older_checkpoint_is_flagged(run_copy):
+    _fake_analysis(run_copy)  # computed at ckpt-000000002000
+    latest = _latest_checkpoint(run_copy)
+    assert latest != "ckpt-000000002000"
+    r = rep.build_report(run_copy, render=False)
+    assert len(r.warnings) == 3
+    page = r.index.read_text(encoding="utf-8")
+    for name in ("shapley.json", "ablation.json", "evaluation.json"):
+        assert f"{name} was computed at checkpoint ckpt-000000002000, but the run&#x27;s latest " \
+               f"checkpoint is {latest}" in page, name
+    assert page.count('class="stale"') == 3
+    for name in ("shapley.json", "ablation.json", "evaluation.json"):  # up to date: no note
+        doc = json.loads((run_copy / name).read_text())
+        doc["checkpoint"] = latest
+        (run_copy / name).write_text(json.dumps(doc))
+    r = rep.build_report(run_copy, render=False)
+    assert r.warnings == () and 'class="stale"' not in r.index.read_text(encoding="utf-8")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import imageio.v2 as iio2
 import imageio.v3 as iio
 import numpy as np
@@ -51,7 +53,7 @@ def test_record_match_writes_a_playable_mp4_with_the_expected_frames(recording):
     assert len(frames) == rec.n_frames
     assert frames[0].shape == (H, W, 3)
     assert calls == [(152,)] * 40  # the policy saw every observation
-    assert rec.text == "draw: time limit"
+    assert rec.text == "draw: time limit (A (red) vs B (blue))"
 
 
 def test_outcome_text_is_drawn_on_the_last_second(recording):
@@ -134,7 +136,8 @@ def test_tracking_camera_frames_both_torsos():
 def test_outcome_text():
     assert video.outcome_text("a_wins", "pushed_off") == "A (red) wins: B (blue) pushed off"
     assert video.outcome_text("b_wins", "tipped_over", ("x", "y")) == "y wins: x tipped over"
-    assert video.outcome_text("draw", "timeout") == "draw: time limit"
+    # a draw names both players too (before, only a win did)
+    assert video.outcome_text("draw", "timeout", ("x", "y")) == "draw: time limit (x vs y)"
 
 
 def test_watch_match_without_display_suggests_poem_render(monkeypatch):
@@ -144,3 +147,86 @@ def test_watch_match_without_display_suggests_poem_render(monkeypatch):
     g = ant_genotype()
     with pytest.raises(gl.DisplayUnavailable, match="poem render"):
         video.watch_match(g, g, zeros, zeros, CONFIG)
+
+
+def _gif_frames(path) -> list[np.ndarray]:
+    with Image.open(path) as img:
+        out = []
+        for k in range(img.n_frames):
+            img.seek(k)
+            out.append(np.asarray(img.convert("RGB")).astype(int))
+    return out
+
+
+def test_below_one_fps_the_outcome_banner_and_a_held_frame_remain(tmp_path, rendering,
+                                                                   monkeypatch):
+    # every=100 at a 25 ms step: 0.4 fps, where round(1 s · fps) = 0 frames of banner and hold;
+    # GIFs need no optional extra (Pillow), so block imageio as on a machine without it
+    monkeypatch.setitem(sys.modules, "imageio", None)
+    monkeypatch.setitem(sys.modules, "imageio.v3", None)
+    rec = video.record_match(ant_genotype(), ant_genotype(), zeros, zeros,
+                             SumoConfig(max_steps=9), path=tmp_path / "slow.gif", width=W,
+                             height=H, every=100)
+    assert rec.fps == pytest.approx(0.4)
+    # the reset, the final step (banner) and one held final frame (banner)
+    assert rec.n_frames == 3 == video.expected_frames(9, every=100, fps=0.4)
+    frames = _gif_frames(rec.path)  # pillow merges the identical last two frames
+    band = slice(int(0.88 * H), H)
+    assert np.abs(frames[-1][band] - frames[0][band]).mean() > 15
+    assert _gif_seconds(rec.path) == pytest.approx(3 / 0.4, abs=0.05)
+
+
+def test_gif_only_recording_reports_the_gifs_frames_and_fps(tmp_path, rendering):
+    rec = video.record_match(ant_genotype(), ant_genotype(), zeros, zeros,
+                             SumoConfig(max_steps=9), path=tmp_path / "m.gif", width=W,
+                             height=H)
+    # 1 + 9 play frames + 40 held at 40 fps, every 2nd of them in the GIF (<= 20 fps)
+    assert (rec.fps, rec.n_frames) == (pytest.approx(20.0), 25)
+    assert (rec.gif_fps, rec.gif_frames) == (rec.fps, rec.n_frames)
+    assert _gif_seconds(rec.path) == pytest.approx(25 / 20, abs=0.05)
+
+
+def test_paint_bodies_colours_each_side_and_nothing_else():
+    from poem.sim.arena import build_match
+
+    model, layout = build_match(ant_genotype(), ant_genotype())
+    before = model.geom_rgba.copy()
+    blue, red = (0.1, 0.4, 0.7, 1.0), (0.8, 0.2, 0.2, 1.0)
+    video.paint_bodies(model, layout.torso, (blue, red))
+    root = model.body_rootid[model.geom_bodyid]
+    side_a, side_b = root == layout.torso[0], root == layout.torso[1]
+    assert side_a.sum() > 5 and side_b.sum() > 5
+    np.testing.assert_allclose(model.geom_rgba[side_a], np.tile(blue, (side_a.sum(), 1)),
+                               atol=1e-6)
+    np.testing.assert_allclose(model.geom_rgba[side_b], np.tile(red, (side_b.sum(), 1)),
+                               atol=1e-6)
+    rest = ~(side_a | side_b)
+    np.testing.assert_array_equal(model.geom_rgba[rest], before[rest])  # floor, platform
+
+
+def test_subpop_colours_follow_the_figures():
+    from matplotlib.colors import to_rgba
+
+    from poem.viz.plots import SUBPOP_COLOURS
+
+    (a, name_a), (b, name_b) = video.subpop_colours("body_improving", "body_fixed")
+    assert a == pytest.approx(to_rgba(SUBPOP_COLOURS["body_improving"])) and name_a == "blue"
+    assert b == pytest.approx(to_rgba(SUBPOP_COLOURS["body_fixed"])) and name_b == "red"
+    (a, name_a), (b, name_b) = video.subpop_colours("body_fixed", "body_fixed")
+    assert a != b and name_a != name_b  # one sub-population: still two colours
+    with pytest.raises(ValueError, match="unknown sub-population"):
+        video.subpop_colours("fixed", "body_fixed")
+
+
+def test_every_frame_has_a_legend_in_the_bodies_colours(tmp_path, rendering):
+    blue, red = (0.12, 0.47, 0.71, 1.0), (0.84, 0.15, 0.16, 1.0)
+    rec = video.record_match(ant_genotype(), ant_genotype(), zeros, zeros,
+                             SumoConfig(max_steps=4), path=tmp_path / "m.gif", width=W,
+                             height=H, every=2, colours=(blue, red),
+                             labels=("#3 body-improving (blue)", "#0 body-fixed (red)"))
+    corner = (slice(0, H // 4), slice(W // 3, W))  # the legend, top right
+    for frame in _gif_frames(rec.path):
+        px = frame[corner].reshape(-1, 3)
+        for rgb in (blue, red):
+            target = np.array([255 * c for c in rgb[:3]])
+            assert (np.abs(px - target).max(axis=1) < 30).sum() >= 4, rgb
