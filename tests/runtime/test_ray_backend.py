@@ -183,11 +183,18 @@ def test_smoke_run_has_the_serial_run_semantics(cluster, tmp_path):
     finally:
         ex.close()
     # identical: the frame clock (every slot is refilled at once: 8 frames per step), hence the
-    # frames at which evolution events and checkpoints happen, and the agent set
+    # frames at which evolution rounds and checkpoints happen, and the agent set
     assert s_ray.total_frames == s_serial.total_frames
     assert [(a.id, a.subpop) for a in s_ray.population] == [
         (a.id, a.subpop) for a in s_serial.population]
-    assert _event_frames(tmp_path / "ray") == _event_frames(tmp_path / "serial")
+    # events happen only in the scheduled rounds; whether a round finds an eligible pair
+    # depends on each agent's frame count, which differs (below), so a round may be empty in one
+    ev = cfg.league.evolution
+    rounds = set(range(ev.warmup_frames, s_serial.total_frames + 1,
+                       cfg.league.evolution_interval_frames))
+    ray_frames, serial_frames = (set(_event_frames(tmp_path / r)) for r in ("ray", "serial"))
+    assert ray_frames <= rounds and serial_frames <= rounds
+    assert len(ray_frames ^ serial_frames) <= 1 and len(ray_frames & serial_frames) >= 2
     assert (latest_checkpoint(tmp_path / "ray" / "checkpoints").name
             == latest_checkpoint(tmp_path / "serial" / "checkpoints").name)
     # within tolerance (acting noise differs, so match lengths and outcomes do, and with them
