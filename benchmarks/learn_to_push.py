@@ -216,6 +216,10 @@ def run_arm(arm: str, args: argparse.Namespace,
                 trainer.warm_start()  # so that the first evaluation is of the cloned actors
             evaluate(trainer)
         summary = trainer.run(callback=evaluate, callback_every=args.eval_every * args.seeds)
+    if summary.interrupted:  # Ctrl-C: checkpointed and saved as partial, not finished
+        print(f"[{arm}] interrupted at {summary.total_frames // args.seeds:,} steps; the same "
+              "command with --resume continues it", file=sys.stderr, flush=True)
+        raise SystemExit(130)
     return {"arm": arm + args.label, "overrides": {**ARMS[arm], **args.extra},
             "curve": curve, "wall_seconds": round(time.time() - t_start, 1),
             **({"resumed_at": resumed} if resumed else {}),
