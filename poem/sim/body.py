@@ -77,6 +77,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -204,54 +205,68 @@ def attachment_frame(parent: Node, parent_scale: float,
     return np.array([0.0, 0.0, edge.parent_position * length]), _rz(edge.parent_rotation)
 
 
+class _Placement(NamedTuple):
+    """An edge instance relative to its parent part, with the placements below it."""
+
+    name: str
+    pos: np.ndarray
+    rot: np.ndarray
+    child: Node
+    edge: Edge
+    below: tuple[_Placement, ...]
+    reflected: bool = False  # the mirrored copy made by a reflected edge
+
+
+def _mirrored(items: tuple[_Placement, ...], parent_l: np.ndarray) -> tuple[_Placement, ...]:
+    """The placements below a reflected copy: every (q, S) becomes (L_p·q, L_p·S·M_x), with the
+    parent's local reflection L_p = M right below the copy and M_x deeper."""
+    return tuple(p._replace(pos=parent_l @ p.pos, rot=parent_l @ p.rot @ MIRROR_X,
+                            below=_mirrored(p.below, MIRROR_X)) for p in items)
+
+
 def expand(genotype: Genotype, mirror: str = "subtree") -> tuple[PartInstance, ...]:
     """Expand the genotype graph into part instances (depth first, mirrored copies after).
 
-    ``mirror``: ``PhysicsConfig.mirror`` (see the module docstring). With ``subtree`` a part's
-    geometry is a proper or improper map A of its canonical shape; its frame is A·L with the
-    local reflection L = I (A proper), M (A improper, the part at a reflected edge) or M_x (A
-    improper, below it); relative to its parent (reflection L_p) it sits at L_p·q with rotation
-    L_p·S·L, where (q, S) is the edge's placement, (M·q, M·S) for a reflected copy.
+    ``mirror``: ``PhysicsConfig.mirror`` (see the module docstring). A reflected edge's copy
+    is its counterpart's whole expansion conjugated by the mirror: the copy itself sits at
+    (M·q, M·S·M) for the edge's placement (q, S), and with ``subtree`` every placement below it,
+    nested reflections included, becomes (L_p·q, L_p·S·M_x) with L_p = M right below the copy
+    and M_x deeper (frames are rotations: M_x is the local reflection that leaves a capsule
+    along z alone, and makes a hinge about local x move as the mirror image of its
+    counterpart's). With ``edge`` the placements below the copy stay as they are.
     """
     if mirror not in MIRROR_MODES:
         raise ValueError(f"expand: mirror {mirror!r} is not one of {MIRROR_MODES}")
-    parts: list[PartInstance] = []
     root = genotype.root
-    parts.append(
-        PartInstance("torso" if root.name == "torso" else root.name, root.name, None,
-                     np.zeros(3), np.eye(3), root.radius, root.length, None, False)
-    )
+    parts = [PartInstance("torso" if root.name == "torso" else root.name, root.name, None,
+                          np.zeros(3), np.eye(3), root.radius, root.length, None, False)]
 
-    # parent_l: the parent's local reflection (None: I, its geometry is not mirrored)
-    def grow(parent_path: str, parent: Node, parent_scale: float,
-             parent_l: np.ndarray | None) -> None:
+    def placements(parent: Node, parent_scale: float) -> tuple[_Placement, ...]:
+        out: list[_Placement] = []
         for edge in genotype.out_edges(parent.name):
             child = genotype.node(edge.child)
             origin, r_att = attachment_frame(parent, parent_scale, edge)
             rot = r_att @ _rx(edge.x_rotation) @ _ry(edge.y_rotation) @ _rz(edge.z_rotation)
-            copies: list[tuple[np.ndarray, np.ndarray, str, np.ndarray | None]] = []
-            if mirror == "edge" or parent_l is None:
-                copies.append((origin, rot, "", None))
-                if edge.reflection:
-                    copies.append((MIRROR @ origin, MIRROR @ rot @ MIRROR, "_m",
-                                   None if mirror == "edge" else MIRROR))
-            else:  # inside a mirrored subtree: a plain copy stays mirrored, a reflected one not
-                copies.append((parent_l @ origin, parent_l @ rot @ MIRROR_X, "", MIRROR_X))
-                if edge.reflection:
-                    copies.append((parent_l @ MIRROR @ origin, parent_l @ MIRROR @ rot, "_m",
-                                   None))
-            for pos, r, suffix, child_l in copies:
-                name = edge.name + suffix
-                path = name if parent_path == parts[0].path else f"{parent_path}.{name}"
-                parts.append(
-                    PartInstance(path, child.name, parent_path, pos, r,
-                                 child.radius * edge.scale,
-                                 None if child.length is None else child.length * edge.scale,
-                                 child.joint_limit, bool(suffix))
-                )
-                grow(path, child, edge.scale, child_l)
+            below = placements(child, edge.scale)
+            out.append(_Placement(edge.name, origin, rot, child, edge, below))
+            if edge.reflection:
+                out.append(_Placement(edge.name + "_m", MIRROR @ origin, MIRROR @ rot @ MIRROR,
+                                      child, edge,
+                                      below if mirror == "edge" else _mirrored(below, MIRROR),
+                                      reflected=True))
+        return tuple(out)
 
-    grow(parts[0].path, root, 1.0, None)
+    def emit(parent_path: str, items: tuple[_Placement, ...]) -> None:
+        for p in items:
+            path = p.name if parent_path == parts[0].path else f"{parent_path}.{p.name}"
+            length = p.child.length
+            parts.append(PartInstance(path, p.child.name, parent_path, p.pos, p.rot,
+                                      p.child.radius * p.edge.scale,
+                                      None if length is None else length * p.edge.scale,
+                                      p.child.joint_limit, p.reflected))
+            emit(path, p.below)
+
+    emit(parts[0].path, placements(root, 1.0))
     return tuple(parts)
 
 

@@ -152,8 +152,9 @@ def test_sampled_bodies_compile_with_the_same_layout():
         assert (m.nq, m.nv, m.nbody, m.ngeom, m.nu) == (m0.nq, m0.nv, m0.nbody, m0.ngeom, m0.nu)
 
 
-def _nested_reflection_genotype():
-    """Four levels, reflections at the first and the third, no angle at a symmetric value."""
+def _nested_reflection_genotype(reflections=(True, False, True)):
+    """Four levels, reflections where given (default the first and the third), no angle at a
+    symmetric value."""
     nodes = (
         Node("torso", "sphere", radius=0.25),
         Node("thigh", "capsule", radius=0.06, length=0.2, joint_limit=0.5),
@@ -161,9 +162,9 @@ def _nested_reflection_genotype():
         Node("toe", "capsule", radius=0.04, length=0.1, joint_limit=0.3),
     )
     edges = (
-        Edge("hip", "torso", "thigh", 1.4, 0.2, 1.7, 1.0, 0.45, 2.2, True),
-        Edge("knee", "thigh", "shin", 0.7, 0.3, -0.4, 0.9, 0.9, -1.3, False),
-        Edge("ankle", "shin", "toe", 0.5, -0.6, 0.8, 1.1, 0.8, 0.9, True),
+        Edge("hip", "torso", "thigh", 1.4, 0.2, 1.7, 1.0, 0.45, 2.2, reflections[0]),
+        Edge("knee", "thigh", "shin", 0.7, 0.3, -0.4, 0.9, 0.9, -1.3, reflections[1]),
+        Edge("ankle", "shin", "toe", 0.5, -0.6, 0.8, 1.1, 0.8, 0.9, reflections[2]),
     )
     return Genotype.create(nodes, edges)
 
@@ -241,6 +242,63 @@ def test_mirrored_joints_move_as_documented():
                                atol=1e-12), joint
 
 
+def _points(m, q):
+    """body name → (origin, a point on its local z axis), and body name → (origin, frame)."""
+    d = mujoco.MjData(m)
+    d.qpos[7:] = q
+    mujoco.mj_kinematics(m, d)
+    pts, frames = {}, {}
+    for b in range(1, m.nbody):
+        rot = d.xmat[b].reshape(3, 3)
+        pts[m.body(b).name] = (d.xpos[b].copy(), d.xpos[b] + 0.1 * rot[:, 2])
+        frames[m.body(b).name] = (d.xpos[b].copy(), rot.copy())
+    return pts, frames
+
+
+@pytest.mark.parametrize("which", ["ant", "bug", "TFT", "FTT", "TTT"])
+def test_every_mirrored_hinge_moves_as_the_mirror_image_of_its_counterpart(which):
+    """For every reflected copy, at any depth: its own hinge moves as the mirror image (across
+    the parent's x–z plane) of its counterpart's under the opposite action, every hinge below it
+    under the same action — nested reflections included."""
+    if which in ("ant", "bug"):
+        base = ant_genotype() if which == "ant" else bug_genotype()
+        g = sample_uniform(base, np.random.default_rng(11))
+    else:
+        g = _nested_reflection_genotype(tuple(c == "T" for c in which))
+    m = body_model(g, floor=False)
+    names = [m.joint(j).name for j in range(1, m.njnt)]
+    n = m.nq - 7
+    rest, frames = _points(m, np.zeros(n))
+    checked = 0
+    for joint in names:
+        segs = joint.split(".")
+        for i, seg in enumerate(segs):
+            if not seg.endswith("_m"):
+                continue
+            counterpart = ".".join(segs[:i] + [seg[:-2]] + segs[i + 1:])
+            top, top_c = ".".join(segs[: i + 1]), ".".join(segs[:i] + [seg[:-2]])
+            origin, frame = frames[".".join(segs[:i]) or "torso"]
+            plane = frame @ np.diag([1.0, -1.0, 1.0]) @ frame.T
+
+            def mirrored(pts, top=top, top_c=top_c, origin=origin, plane=plane):
+                sub = [b for b in pts if b == top or b.startswith(top + ".")]
+                return all(np.allclose(origin + plane @ (a - origin), b, atol=1e-10)
+                           for name in sub
+                           for a, b in zip(pts[name.replace(top, top_c, 1)], pts[name],
+                                           strict=True))
+
+            assert mirrored(rest), joint
+            sign = -1.0 if i == len(segs) - 1 else 1.0  # own hinge / below the reflected edge
+            q = np.zeros(n)
+            q[names.index(counterpart)] = 0.3
+            q[names.index(joint)] = 0.3 * sign
+            assert mirrored(_points(m, q)[0]), (joint, counterpart)
+            q[names.index(joint)] = -0.3 * sign
+            assert not mirrored(_points(m, q)[0]), (joint, counterpart)
+            checked += 1
+    assert checked >= (8 if which == "TTT" else 2)
+
+
 def test_poem_02_bodies_load_with_the_edge_mirror_and_agree_at_the_body_fixed_values():
     from poem import configtools
     from poem.experiment import from_dict, preset
@@ -249,12 +307,28 @@ def test_poem_02_bodies_load_with_the_edge_mirror_and_agree_at_the_body_fixed_va
     del saved["sumo"]["physics"]["mirror"]  # as poem 0.2 wrote it
     assert from_dict(saved).sumo.physics.mirror == "edge"
     assert preset("smoke").sumo.physics.mirror == "subtree"
-    # the body-fixed ant is the same body either way; a perturbed knee is not
+    # the body-fixed ant (and bug) is the same body either way, in any pose: every body's
+    # position and frame axes, hinge axes and end effectors agree; a perturbed knee does not
+    rng = np.random.default_rng(2)
+    for g in (ant_genotype(), bug_genotype()):
+        ma, mb = body_model(g, PhysicsConfig(mirror="edge")), body_model(g)
+        assert ma.nq == mb.nq and np.allclose(ma.body_mass, mb.body_mass)
+        for _ in range(5):
+            q = np.concatenate([ma.qpos0[:7], rng.uniform(-0.4, 0.4, ma.nq - 7)])
+            da, db = mujoco.MjData(ma), mujoco.MjData(mb)
+            da.qpos[:], db.qpos[:] = q, q
+            mujoco.mj_kinematics(ma, da)
+            mujoco.mj_kinematics(mb, db)
+            mujoco.mj_comPos(ma, da)
+            mujoco.mj_comPos(mb, db)
+            assert np.allclose(da.xpos, db.xpos, atol=1e-12)
+            assert np.allclose(da.site_xpos, db.site_xpos, atol=1e-12)
+            assert np.allclose(da.xaxis, db.xaxis, atol=1e-12)
+            # capsules are symmetric about their axis: compare the axis, not the whole frame
+            za = da.xmat.reshape(-1, 3, 3)[:, :, 2]
+            zb = db.xmat.reshape(-1, 3, 3)[:, :, 2]
+            assert np.allclose(za, zb, atol=1e-12)
     g = ant_genotype()
-    a = _world_parts(*(lambda m: (m, _forward(m)))(body_model(g, PhysicsConfig(mirror="edge"))))
-    b = _world_parts(*(lambda m: (m, _forward(m)))(body_model(g)))
-    for name in a:
-        assert np.allclose(a[name][0], b[name][0], atol=1e-12)
     gk = g.replace(**{"knee.parent_rotation": g.get("knee.parent_rotation") * 1.1})
     a = _world_parts(*(lambda m: (m, _forward(m)))(body_model(gk, PhysicsConfig(mirror="edge"))))
     b = _world_parts(*(lambda m: (m, _forward(m)))(body_model(gk)))
