@@ -275,12 +275,7 @@ def plot(arms: list[dict[str, Any]], path: Path) -> None:
 
 
 def _value(text: str) -> Any:
-    import yaml
-
-    try:
-        return float(text) if "." in text or "e" in text.lower() else int(text)
-    except ValueError:
-        return yaml.safe_load(text)
+    return configtools.parse_yaml(text)  # as poem train --set reads it
 
 
 def main() -> dict[str, Any]:

@@ -96,6 +96,9 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("--image", metavar="PNG",
                    help="with --genotype: the PNG to write (default FILE with .png)")
     v.add_argument("--top", action="store_true", help="with --genotype: view from above")
+    v.add_argument("--mirror", choices=("subtree", "edge"), default="subtree",
+                   help="with --genotype: how reflected edges are expressed (default subtree; "
+                        "edge: as poem <= 0.2 built them, for genotypes of its runs)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_render)
 
@@ -312,15 +315,17 @@ def _render_genotype(args: argparse.Namespace) -> int:
     image = Path(args.image) if args.image else Path(args.genotype).with_suffix(".png")
     if image.suffix.lower() != ".png":
         return _err("render", f"--image {str(image)!r} must end in .png")
-    from poem.sim.body import body_summary
+    from poem.sim.body import PhysicsConfig, body_summary
     from poem.viz.bodies import TOP_VIEW, BodyCamera, save_body_png
     from poem.viz.gl import RenderingUnavailable
 
+    physics = PhysicsConfig(mirror=args.mirror)
     try:
-        save_body_png(g, image, width, height, camera=TOP_VIEW if args.top else BodyCamera())
+        save_body_png(g, image, width, height, camera=TOP_VIEW if args.top else BodyCamera(),
+                      physics=physics)
     except RenderingUnavailable as exc:
         return _err("render", exc)
-    s = body_summary(g)
+    s = body_summary(g, physics)
     print(f"wrote {image} ({width}x{height}): mass {s['mass']:.2f} kg, width {s['width']:.2f} m, "
           f"height {s['height']:.2f} m")
     return 0

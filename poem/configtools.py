@@ -25,9 +25,10 @@ class ConfigError(ValueError):
 
 
 class _Loader(yaml.SafeLoader):
-    """YAML as a config author means it (YAML 1.2's scalars): only true/false are booleans
-    (``off``, ``on``, ``yes``, ``no`` stay strings, e.g. ``league.warm_start.teacher: off``) and
-    numbers in exponent form without a dot (``1e-4``, ``8e6``) are numbers."""
+    """YAML as a config author means it: YAML 1.2's booleans and floats — only true/false are
+    booleans (``off``, ``on``, ``yes``, ``no`` stay strings, e.g.
+    ``league.warm_start.teacher: off``) and numbers in exponent form without a dot (``1e-4``,
+    ``8e6``) are numbers; integers as PyYAML reads them (``1_000``)."""
 
 
 _BOOL, _FLOAT = "tag:yaml.org,2002:bool", "tag:yaml.org,2002:float"
@@ -41,11 +42,20 @@ _Loader.add_implicit_resolver(
     _FLOAT,
     re.compile(r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                   |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
-                  |[-+]?\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
                   |[-+]?\.(?:inf|Inf|INF)
                   |\.(?:nan|NaN|NAN))$""", re.X),
     list("-+0123456789."),
 )
+
+
+class _Dumper(yaml.SafeDumper):
+    """Quotes every string that :class:`_Loader` or PyYAML's safe loader would read as
+    something else (``'1e-4'``, ``'off'``)."""
+
+
+_Dumper.add_implicit_resolver(_FLOAT, _Loader.yaml_implicit_resolvers["1"][-1][1],
+                              list("-+0123456789."))
 
 
 def parse_yaml(text: str) -> Any:
@@ -209,5 +219,6 @@ def load_yaml(path: str | Path) -> dict:
     return data
 
 
-def dump_yaml(cfg: Any) -> str:
-    return yaml.safe_dump(to_dict(cfg), sort_keys=False)
+def dump_yaml(cfg: Any, **kw: Any) -> str:
+    """YAML of a config (or plain data) that :func:`parse_yaml` reads back as it was."""
+    return yaml.dump(to_dict(cfg), Dumper=_Dumper, sort_keys=False, **kw)

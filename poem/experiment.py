@@ -153,6 +153,9 @@ class RunConfig:
     the call overhead at up to K − 1 steps of extra policy staleness)."""
     backend: str = "serial"
     """Executor: "serial" (in-process, deterministic; the default) or "ray" (optional extra)."""
+    ray_ready_timeout_s: float = 300.0
+    """Seconds to wait for the Ray rollout workers to start (an autoscaling cluster may need
+    minutes to add nodes) before the run fails with what the cluster has."""
 
     def __post_init__(self) -> None:
         if self.seed < 0:
@@ -160,8 +163,12 @@ class RunConfig:
         if self.physics_threads < 0:
             raise ValueError(f"run.physics_threads must be >= 0 (0: all CPUs), got "
                              f"{self.physics_threads}")
-        if not (math.isfinite(self.progress_seconds) and self.progress_seconds > 0):
-            raise ValueError(f"run.progress_seconds must be > 0, got {self.progress_seconds!r}")
+        if not (math.isfinite(self.progress_seconds) and self.progress_seconds >= 0):
+            raise ValueError(f"run.progress_seconds must be >= 0 (0: every step), got "
+                             f"{self.progress_seconds!r}")
+        if not self.ray_ready_timeout_s > 0:
+            raise ValueError(f"run.ray_ready_timeout_s must be > 0, got "
+                             f"{self.ray_ready_timeout_s!r}")
         if self.backend not in ("serial", "ray"):
             raise ValueError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
         if self.ray_workers < 0 or self.ray_steps_per_call < 1:
@@ -356,7 +363,9 @@ def from_dict(data: dict) -> ExperimentConfig:
         data = {**data, "learner": {**learner, "max_scale": None}}
     sumo = data.get("sumo") if isinstance(data, dict) else None
     physics = sumo.get("physics") if isinstance(sumo, dict) else None
-    if isinstance(physics, dict) and "mirror" not in physics:
+    before_mirror = {f.name for f in dataclasses.fields(PhysicsConfig)} - {"mirror"}
+    # (a complete physics section without the key is a saved 0.2 config; a partial one is not)
+    if isinstance(physics, dict) and "mirror" not in physics and before_mirror <= set(physics):
         data = {**data, "sumo": {**sumo, "physics": {**physics, "mirror": "edge"}}}
     return configtools.from_dict(ExperimentConfig, data)
 

@@ -34,3 +34,11 @@ def test_an_entry_of_a_mapping_field_can_be_set_by_its_dotted_key():
         resolve("smoke", overrides=["league.evolution.bogus=0.1"])
     with pytest.raises(ConfigError, match="not valid YAML"):
         resolve("smoke", overrides=["league.n_matches=["])
+
+
+def test_dumped_configs_read_back_as_they_were():
+    from poem.configtools import dump_yaml
+
+    data = {"a": "1e-4", "b": "off", "c": 1e-4, "d": "._", "e": True, "f": [1, "yes"]}
+    assert parse_yaml(dump_yaml(data)) == data
+    assert parse_yaml("x: ._\ny: .5\n") == {"x": "._", "y": 0.5}

@@ -24,6 +24,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -35,7 +36,12 @@ from poem.genotype import Genotype
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.pbt.population import Agent, Population, SubPopulation, population_from_dict
-from poem.store.checkpoint import latest_checkpoint, list_checkpoints, load_checkpoint
+from poem.store.checkpoint import (
+    latest_checkpoint,
+    list_checkpoints,
+    load_checkpoint,
+    read_entry,
+)
 from poem.store.rundir import RunDir
 
 
@@ -174,6 +180,40 @@ class RunConfigWarning(UserWarning):
     """A run's ``config.yaml`` was edited after its checkpoint was written."""
 
 
+def trained_config(run_dir: RunDir, ckpt: Path, config: ExperimentConfig | None = None,
+                   saved: dict[str, Any] | None = None) -> ExperimentConfig:
+    """The config the agents of checkpoint ``ckpt`` were trained with: its own copy, with the
+    keys a run may change on resume (``RESUME_MAY_CHANGE``: budget, bookkeeping) taken from
+    ``config.yaml``; warns (:class:`RunConfigWarning`) naming the keys ``config.yaml`` changed
+    otherwise. ``config``/``saved``: the resolved ``config.yaml`` and the checkpoint's copy, if
+    already at hand. Checkpoints of versions that kept no copy: ``config.yaml``'s."""
+    from poem import configtools
+    from poem.pbt.loop import RESUME_MAY_CHANGE, config_changes
+
+    if config is None:
+        config = experiment.from_dict(dict(run_dir.config))
+    if saved is None:
+        try:
+            saved = read_entry(ckpt, "config")
+        except KeyError:
+            return config
+    changed = config_changes(saved, config)
+    if not changed:
+        return config
+    warnings.warn(f"{str(run_dir.config_path)!r} differs from the config its checkpoint "
+                  f"{ckpt.name} was trained with in {', '.join(changed)}; using the "
+                  "checkpoint's", RunConfigWarning, stacklevel=3)
+    merged = configtools.to_dict(experiment.from_dict(saved))
+    edited = configtools.to_dict(config)
+    for key in RESUME_MAY_CHANGE:
+        *parents, leaf = key.split(".")
+        src, dst = edited, merged
+        for k in parents:
+            src, dst = src[k], dst[k]
+        dst[leaf] = src[leaf]
+    return experiment.from_dict(merged)
+
+
 def check_run(path: str | os.PathLike[str]) -> tuple[RunDir, ExperimentConfig, Path]:
     """Cheap validation of a run: (run directory, config, latest complete checkpoint).
 
@@ -209,16 +249,8 @@ def load_run(path: str | os.PathLike[str]) -> RunAgents:
     for entry in ("learner", "population"):
         if entry not in ck.payload:
             raise ValueError(f"checkpoint {str(ckpt)!r} has no {entry!r} entry")
-    if "config" in ck.payload:  # what the agents trained with wins over an edited config.yaml
-        from poem.pbt.loop import config_changes
-
-        changed = config_changes(ck.payload["config"], config)
-        if changed:
-            warnings.warn(
-                f"{str(run_dir.config_path)!r} differs from the config its checkpoint "
-                f"{ckpt.name} was trained with in {', '.join(changed)}; using the "
-                "checkpoint's", RunConfigWarning, stacklevel=2)
-            config = experiment.from_dict(ck.payload["config"])
+    if "config" in ck.payload:
+        config = trained_config(run_dir, ckpt, config, ck.payload["config"])
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "learner.npz"
         f.write_bytes(ck.payload["learner"])

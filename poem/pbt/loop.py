@@ -700,11 +700,12 @@ class Trainer:
 RESUME_MAY_CHANGE = ("league.total_frames", "run.physics_threads", "run.progress_seconds",
                      "run.keep_checkpoints", "run.checkpoint_every_frames",
                      "run.log_every_frames", "run.scripted_eval_every_frames",
-                     "run.scripted_eval_matches", "run.ray_workers", "run.ray_steps_per_call")
+                     "run.scripted_eval_matches", "run.ray_workers", "run.ray_steps_per_call",
+                     "run.ray_ready_timeout_s")
 """Config keys a resumed run may change (by editing its ``config.yaml``): the budget,
 bookkeeping and evaluation settings, which do not change what is learned, and the Ray
-backend's worker layout (how experience is gathered; the Ray backend is not bit-reproducible
-anyway). Everything else must match the checkpoint."""
+backend's worker layout (how experience is gathered; a Ray run is reproducible only for a fixed
+layout, and not bit-identical to a serial one). Everything else must match the checkpoint."""
 
 
 def config_changes(saved: dict[str, Any], config: ExperimentConfig) -> list[str]:

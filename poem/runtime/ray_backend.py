@@ -537,12 +537,16 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     biggest = max((float(n.get("Resources", {}).get("CPU", 0.0)) for n in ray.nodes()
                    if n.get("Alive")), default=0.0)
     if threads > biggest:
-        if owns:
+        local = owns and not (address or os.environ.get("RAY_ADDRESS"))
+        if local:  # a Ray started here cannot grow: it would wait for ever
             ray.shutdown()
-        raise ValueError(
-            f"run.physics_threads={rc.physics_threads}: every Ray rollout worker takes that many "
-            f"CPUs on one node, and the largest node of this Ray has {biggest:g} (it would "
-            "wait for ever); choose at most that")
+            raise ValueError(
+                f"run.physics_threads={rc.physics_threads}: every Ray rollout worker takes that "
+                f"many CPUs on one node, and this machine's Ray has {biggest:g}; choose at most "
+                "that")
+        log.warning("run.physics_threads=%d: no node of the Ray cluster has that many CPUs yet "
+                    "(largest %g); waiting up to run.ray_ready_timeout_s=%g s for an autoscaler",
+                    threads, biggest, getattr(rc, "ray_ready_timeout_s", 300.0))
     if n_workers is None:
         n_workers = int(getattr(rc, "ray_workers", 0) or 0)
     if n_workers <= 0:
@@ -554,7 +558,8 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     if steps_per_call is None:
         steps_per_call = int(getattr(rc, "ray_steps_per_call", 1) or 1)
     ex = RayExecutor(lc.n_matches, config.sumo, n_workers=n_workers, address=address,
-                     threads_per_worker=threads, steps_per_call=steps_per_call)
+                     threads_per_worker=threads, steps_per_call=steps_per_call,
+                     ready_timeout_s=float(getattr(rc, "ray_ready_timeout_s", 300.0)))
     ex._owns_ray = ex._owns_ray or owns  # close() shuts down the Ray this call started
     log.info("Ray backend: %d rollout workers × %d thread(s), %d match slots, "
              "steps_per_call=%d", n_workers, threads, lc.n_matches, steps_per_call)

@@ -364,6 +364,19 @@ def verify_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     return manifest
 
 
+def read_entry(path: str | os.PathLike[str], key: str) -> Any:
+    """One entry of checkpoint ``path`` (its file's SHA-256 verified), without loading the
+    others; a missing entry raises ``KeyError``, a corrupt one ``ValueError``."""
+    p = Path(path)
+    manifest = read_manifest(p)
+    e = manifest["entries"][key]
+    fpath = p / e["file"]
+    if not fpath.is_file() or _sha256(fpath) != e["sha256"]:
+        raise ValueError(f"{str(fpath)!r} (entry {key!r}) of checkpoint {str(p)!r} is missing "
+                         "or corrupt")
+    return _read(fpath, e["kind"])
+
+
 def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
     """Verify and load checkpoint ``path``; corruption raises ``ValueError`` naming the file."""
     p = Path(path)

@@ -27,6 +27,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from poem.configtools import dump_yaml, parse_yaml
+
 CONFIG_NAME = "config.yaml"
 LOCK_NAME = "train.lock"
 LEAGUE_NAME = "league.sqlite"
@@ -93,6 +95,8 @@ class RunDir:
 
     path: Path
     config: Mapping[str, Any]
+    created_dir: bool = False
+    """:meth:`create` made the directory itself (it did not exist before)."""
 
     @classmethod
     def create(cls, path: str | os.PathLike[str], config: Mapping[str, Any] | Any) -> RunDir:
@@ -114,12 +118,13 @@ class RunDir:
             raise ValueError(
                 f"config must be a mapping or a dataclass, got {type(config).__name__}"
             )
-        text = yaml.safe_dump(data, sort_keys=False, default_flow_style=False)
+        text = dump_yaml(data, default_flow_style=False)
+        created = not p.exists()
         p.mkdir(parents=True, exist_ok=True)
         (p / CHECKPOINTS_NAME).mkdir()
         (p / REPORT_NAME).mkdir()
         write_text_atomic(p / CONFIG_NAME, text)
-        return cls(p, data)
+        return cls(p, data, created_dir=created)
 
     def discard_unstarted(self) -> bool:
         """Remove this run directory if it holds no checkpoint and no report yet (a run whose
@@ -127,7 +132,14 @@ class RunDir:
         returns whether it was removed."""
         if any(self.checkpoints_dir.iterdir()) or any((self.path / REPORT_NAME).iterdir()):
             return False
-        shutil.rmtree(self.path, ignore_errors=True)
+        if self.created_dir:
+            shutil.rmtree(self.path, ignore_errors=True)
+        else:  # the user's empty directory (create allows one): empty it again, keep it
+            for child in self.path.iterdir():
+                if child.is_dir():
+                    shutil.rmtree(child, ignore_errors=True)
+                else:
+                    child.unlink(missing_ok=True)
         return True
 
     @classmethod
@@ -143,7 +155,7 @@ class RunDir:
                 f"{str(cfg_path)!r} is missing: {str(p)!r} is not a poem run directory"
             )
         try:
-            data = yaml.safe_load(cfg_path.read_text(encoding="utf-8"))
+            data = parse_yaml(cfg_path.read_text(encoding="utf-8"))  # as --config reads it
         except (yaml.YAMLError, UnicodeDecodeError) as exc:
             raise ValueError(f"{str(cfg_path)!r} is not valid YAML ({exc})") from None
         if not isinstance(data, dict):

@@ -215,7 +215,7 @@ def _load(path: Path) -> _RunData:
             f"{str(rd.league_path)!r} is missing: run {str(rd.path)!r} has no league log yet"
         )
     notes: list[str] = []
-    physics = _physics(rd.config, notes)
+    physics = _physics(rd, notes)
     league = LeagueLog(rd.league_path, readonly=True)
     snaps = league.snapshot_frames()
     population = league.agents_at() if snaps.size else None
@@ -245,18 +245,33 @@ def _sql(league, query: str) -> list:
     return [tuple(r) for r in league.connection.execute(query).fetchall()]
 
 
-def _physics(config: Mapping[str, Any], notes: list[str]):
-    """The run's physical constants (body pictures and masses use them)."""
+def _physics(rd, notes: list[str]):
+    """The physical constants the run's bodies were trained with (body pictures and masses use
+    them): the latest checkpoint's config, as the analysis commands resolve it."""
     from poem.sim.body import PhysicsConfig
 
     try:
-        from poem import experiment
+        import warnings
 
-        return experiment.from_dict(dict(config)).sumo.physics
+        from poem import experiment
+        from poem.analysis.runs import RunConfigWarning, trained_config
+        from poem.store.checkpoint import latest_checkpoint
+
+        ckpt = latest_checkpoint(rd.checkpoints_dir)
+        if ckpt is None:
+            return experiment.from_dict(dict(rd.config)).sumo.physics
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RunConfigWarning)
+            physics = trained_config(rd, ckpt).sumo.physics
+        notes.extend(str(w.message) for w in caught if issubclass(w.category, RunConfigWarning))
+        return physics
     except Exception as exc:  # an older or hand-edited config: pictures still work
+        raw = (rd.config.get("sumo") or {}).get("physics") or {}
+        mirror = raw.get("mirror", "edge") if isinstance(raw, dict) else "edge"
+        mirror = mirror if mirror in ("subtree", "edge") else "subtree"
         notes.append(f"config.yaml could not be resolved ({exc}); body pictures and masses use "
-                     "the default physical constants")
-        return PhysicsConfig()
+                     f"the default physical constants (mirror: {mirror})")
+        return PhysicsConfig(mirror=mirror)
 
 
 # ------------------------------------------------------------------------------ the builder

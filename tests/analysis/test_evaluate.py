@@ -142,10 +142,14 @@ def test_an_edited_config_yaml_is_named_and_the_checkpoints_config_used(run_copy
     cfg = yaml.safe_load(path.read_text())
     trained = cfg["sumo"]["max_steps"]
     cfg["sumo"]["max_steps"] = trained // 2
-    path.write_text(yaml.safe_dump(cfg))
-    with pytest.warns(RunConfigWarning, match="sumo.max_steps"):
+    cfg["run"]["physics_threads"] = 1  # keys a resumed run may change are the edited file's
+    path.write_text(yaml.safe_dump(cfg).replace(
+        f"total_frames: {cfg['league']['total_frames']}", "total_frames: 9e3"))
+    with pytest.warns(RunConfigWarning, match="sumo.max_steps") as caught:
         run = load_run(run_copy)
+    assert "physics_threads" not in str(caught[0].message)
     assert run.config.sumo.max_steps == trained
+    assert run.config.run.physics_threads == 1 and run.config.league.total_frames == 9000
 
 
 # ---------------------------------------------------------------------------------- CLI

@@ -422,6 +422,11 @@ def test_a_run_whose_setup_fails_leaves_no_directory_behind(tmp_path, monkeypatc
     with pytest.raises(RuntimeError, match="no executor today"):
         loop_mod.Trainer.create(experiment.resolve("smoke"), out)
     assert not out.exists()
+    mine = tmp_path / "mine"  # an empty directory the user made is kept (and left empty)
+    mine.mkdir()
+    with pytest.raises(RuntimeError, match="no executor today"):
+        loop_mod.Trainer.create(experiment.resolve("smoke"), mine)
+    assert mine.is_dir() and not any(mine.iterdir())
     monkeypatch.undo()
     loop_mod.Trainer.create(experiment.resolve("smoke"), out).close()
     assert (out / "config.yaml").exists()

@@ -227,13 +227,31 @@ def test_two_ray_runs_with_the_same_workers_are_identical(cluster, tmp_path):
     assert len(rows[0]) > 5 and rows[0] == rows[1]
 
 
-def test_more_threads_per_worker_than_a_node_has_fails_at_once(cluster):
-    cfg = _smoke(**{"run.backend": "ray", "run.physics_threads": 4})
+def test_more_threads_per_worker_than_a_node_has_waits_only_the_timeout(cluster):
+    """A joined cluster may autoscale: warned, then the run fails after
+    run.ray_ready_timeout_s naming what the cluster has (a Ray this process started itself
+    fails at once: it cannot grow)."""
+    cfg = _smoke(**{"run.backend": "ray", "run.physics_threads": 4,
+                    "run.ray_ready_timeout_s": 4})
     t0 = time.time()
-    with pytest.raises(ValueError, match="run.physics_threads=4"):
+    with pytest.raises(RuntimeError, match="did not start 1 rollout workers of 4 CPU"):
         make_executor(cfg)
-    assert time.time() - t0 < 30
+    assert time.time() - t0 < 60
     assert ray.is_initialized()  # the test's Ray stays up
+
+
+def test_a_ray_started_here_with_too_few_cpus_fails_at_once(monkeypatch):
+    import poem.runtime.ray_backend as rb
+
+    shut = []
+    monkeypatch.setattr(rb, "init_ray", lambda address=None: True)  # "this call started it"
+    monkeypatch.setattr(ray, "nodes", lambda: [{"Alive": True, "Resources": {"CPU": 2.0}}])
+    monkeypatch.setattr(ray, "shutdown", lambda: shut.append(True))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    cfg = _smoke(**{"run.backend": "ray", "run.physics_threads": 4})
+    with pytest.raises(ValueError, match=r"run.physics_threads=4.*has 2"):
+        rb.make_executor(cfg)
+    assert shut == [True]
 
 
 def test_workers_that_cannot_be_placed_time_out_with_a_message(cluster):

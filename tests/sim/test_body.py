@@ -306,6 +306,7 @@ def test_poem_02_bodies_load_with_the_edge_mirror_and_agree_at_the_body_fixed_va
     saved = configtools.to_dict(preset("smoke"))
     del saved["sumo"]["physics"]["mirror"]  # as poem 0.2 wrote it
     assert from_dict(saved).sumo.physics.mirror == "edge"
+    assert from_dict({"sumo": {"physics": {"gear": 100.0}}}).sumo.physics.mirror == "subtree"
     assert preset("smoke").sumo.physics.mirror == "subtree"
     # the body-fixed ant (and bug) is the same body either way, in any pose: every body's
     # position and frame axes, hinge axes and end effectors agree; a perturbed knee does not

@@ -70,6 +70,25 @@ def test_render_genotype_writes_a_png(tmp_path, capsys, rendering):
     assert "mass 1.54 kg" in capsys.readouterr().out
 
 
+def test_render_genotype_builds_the_chosen_mirror(tmp_path, capsys, rendering, monkeypatch):
+    """--mirror edge pictures a poem 0.2 run's genotype as it was built."""
+    import numpy as np
+
+    from poem.genotype import sample_uniform
+    from poem.viz import bodies
+
+    seen = []
+    real = bodies.picture_model
+    monkeypatch.setattr(bodies, "picture_model", lambda g, physics, rgba: (
+        seen.append(physics.mirror) or real(g, physics, rgba)))
+    g = tmp_path / "evolved.json"
+    save(sample_uniform(ant_genotype(), np.random.default_rng(0)), g)
+    for mirror in ("edge", "subtree"):
+        assert cli_viz.main(["render", "--genotype", str(g), "--image", str(tmp_path / "b.png"),
+                             "--width", "40", "--height", "30", "--mirror", mirror]) == 0
+    assert seen == ["edge", "subtree"]
+
+
 def _bad_genotype(tmp_path: Path) -> str:
     p = tmp_path / "bad.json"
     p.write_text('{"schema_version": 1, "nodes": []')
