@@ -449,7 +449,8 @@ class _Builder:
                         suptitle="Initial body-improving bodies")
         frame0 = int(self.d.snapshot_frames[0])
         self.save("initial_bodies", fig,
-                  f"The body-improving agents' bodies at the first snapshot (frame {frame0:,})"
+                  f"The body-improving agents' bodies at the first snapshot (population frame "
+                  f"{frame0:,}, {float(self.per_agent(np.asarray(frame0))):,.0f} steps per agent)"
                   f"{more}, sampled within the ±10% bounds (paper Fig. 4 / 7); same camera for "
                   "all, so sizes compare.")
 
@@ -1077,7 +1078,8 @@ class _Page:
                 f'<p class="note">The top {limit} agents of each sub-population.</p>')
         frame = int(d.snapshot_frames[-1])
         return ('<section id="agents"><h2>Best agents per sub-population</h2>'
-                f'<p class="note">Latest population snapshot (frame {frame:,}); body size as '
+                f'<p class="note">Latest population snapshot (population frame {frame:,}); '
+                "body size as "
                 "mass · width · height of the rest pose (change relative to the body-fixed "
                 "ant).</p>"
                 + _table(("sub-population", "rank", "agent", "Elo", "generation", "frames",
