@@ -64,10 +64,13 @@ def main() -> dict:
     from poem import experiment
     from poem.pbt.loop import Trainer
 
-    warm = 30_000 if args.quick else 60_000
-    frames = args.frames or (20_000 if args.quick else 150_000)
+    warm = 20_000 if args.quick else 60_000
+    frames = args.frames or (10_000 if args.quick else 150_000)
     # the replay travels with the checkpoint, so the measured part learns from its first step
-    cfg = experiment.resolve(args.preset, None, ["run.save_replay=true"])
+    over = ["run.save_replay=true"]
+    if args.quick:  # a shorter warm start (unmeasured; the measured loop is the same)
+        over += ["league.warm_start.steps=2000", "league.warm_start.updates=200"]
+    cfg = experiment.resolve(args.preset, None, over)
     tmp = tempfile.mkdtemp(prefix="poem-bench-")
     try:
         t = Trainer.create(cfg, os.path.join(tmp, "run"), quiet=True, max_frames=warm)
