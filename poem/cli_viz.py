@@ -51,6 +51,8 @@ from pathlib import Path
 
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``report``, ``render`` and ``watch`` on ``poem``'s sub-command parser."""
+    from poem.sim.body import MIRROR_MODES
+
     r = subparsers.add_parser(
         "report", help="HTML report of a run (figures of Elo, bodies, Shapley, ...)",
         description="Write RUN/report/index.html and one PNG per figure, from the run "
@@ -96,7 +98,7 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("--image", metavar="PNG",
                    help="with --genotype: the PNG to write (default FILE with .png)")
     v.add_argument("--top", action="store_true", help="with --genotype: view from above")
-    v.add_argument("--mirror", choices=("subtree", "edge"), default="subtree",
+    v.add_argument("--mirror", choices=MIRROR_MODES, default="subtree",
                    help="with --genotype: how reflected edges are expressed (default subtree; "
                         "edge: as poem <= 0.2 built them, for genotypes of its runs)")
     v.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -349,19 +349,24 @@ def verify_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     p = Path(path)
     manifest = read_manifest(p)
-    for key, e in manifest["entries"].items():
-        fpath = p / e["file"]
-        if not fpath.is_file():
-            raise ValueError(
-                f"{str(fpath)!r} (entry {key!r}) is missing from checkpoint {str(p)!r}"
-            )
-        digest = _sha256(fpath)
-        if digest != e["sha256"]:
-            raise ValueError(
-                f"{str(fpath)!r} (entry {key!r}) is corrupt: sha256 {digest} does not match the "
-                f"manifest's {e['sha256']}"
-            )
+    for key in manifest["entries"]:
+        _verified_entry(p, manifest, key)
     return manifest
+
+
+def _verified_entry(p: Path, manifest: dict[str, Any], key: str) -> Path:
+    """The file of entry ``key`` of checkpoint ``p``, after checking it against the manifest."""
+    e = manifest["entries"][key]
+    fpath = p / e["file"]
+    if not fpath.is_file():
+        raise ValueError(f"{str(fpath)!r} (entry {key!r}) is missing from checkpoint {str(p)!r}")
+    digest = _sha256(fpath)
+    if digest != e["sha256"]:
+        raise ValueError(
+            f"{str(fpath)!r} (entry {key!r}) is corrupt: sha256 {digest} does not match the "
+            f"manifest's {e['sha256']}"
+        )
+    return fpath
 
 
 def read_entry(path: str | os.PathLike[str], key: str) -> Any:
@@ -369,12 +374,8 @@ def read_entry(path: str | os.PathLike[str], key: str) -> Any:
     others; a missing entry raises ``KeyError``, a corrupt one ``ValueError``."""
     p = Path(path)
     manifest = read_manifest(p)
-    e = manifest["entries"][key]
-    fpath = p / e["file"]
-    if not fpath.is_file() or _sha256(fpath) != e["sha256"]:
-        raise ValueError(f"{str(fpath)!r} (entry {key!r}) of checkpoint {str(p)!r} is missing "
-                         "or corrupt")
-    return _read(fpath, e["kind"])
+    fpath = _verified_entry(p, manifest, key)  # (KeyError for an entry it does not have)
+    return _read(fpath, manifest["entries"][key]["kind"])
 
 
 def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:

@@ -77,6 +77,13 @@ def _point_range(x0: float) -> tuple[float, float]:
     return x0 - pad, x0 + pad
 
 
+def _point_box(x0: float, fraction: float) -> np.ndarray:
+    """[x0 − h, x0 + h] with h = ``fraction`` of :func:`_point_range`'s width around ``x0``."""
+    lo, hi = _point_range(x0)
+    h = (hi - lo) * fraction
+    return np.array([x0 - h, x0 + h])
+
+
 def _fit_single_point(ax: Axes, xs: Sequence[np.ndarray]) -> bool:
     """Give ``ax`` a sensible x range when all of ``xs`` is one time point; True if it did."""
     finite = [np.asarray(x, np.float64)[np.isfinite(x)] for x in xs]
@@ -317,8 +324,7 @@ def plot_body_parameters(
     axes = fig.subplots(nrows, ncols, sharex=True, sharey=True, squeeze=False)
     single = t.size == 1
     if single:  # one snapshot: the band as a short box around the point
-        x0, x1 = _point_range(float(t[0]))
-        box = np.array([t[0] - (x1 - x0) / 8, t[0] + (x1 - x0) / 8])
+        box = _point_box(float(t[0]), 1 / 8)
     for i, ax in enumerate(axes.flat):
         if i >= p:
             ax.set_axis_off()
@@ -352,8 +358,7 @@ def plot_body_parameters(
 
 def _cell_edges(t: np.ndarray) -> np.ndarray:
     if t.size == 1:
-        x0, x1 = _point_range(float(t[0]))
-        return np.array([t[0] - (x1 - x0) / 4, t[0] + (x1 - x0) / 4])
+        return _point_box(float(t[0]), 1 / 4)
     mid = (t[1:] + t[:-1]) / 2
     return np.concatenate([[t[0] - (mid[0] - t[0])], mid, [t[-1] + (t[-1] - mid[-1])]])
 

@@ -248,7 +248,7 @@ def _sql(league, query: str) -> list:
 def _physics(rd, notes: list[str]):
     """The physical constants the run's bodies were trained with (body pictures and masses use
     them): the latest checkpoint's config, as the analysis commands resolve it."""
-    from poem.sim.body import PhysicsConfig
+    from poem.sim.body import MIRROR_MODES, PhysicsConfig
 
     try:
         import warnings
@@ -268,7 +268,7 @@ def _physics(rd, notes: list[str]):
     except Exception as exc:  # an older or hand-edited config: pictures still work
         raw = (rd.config.get("sumo") or {}).get("physics") or {}
         mirror = raw.get("mirror", "edge") if isinstance(raw, dict) else "edge"
-        mirror = mirror if mirror in ("subtree", "edge") else "subtree"
+        mirror = mirror if mirror in MIRROR_MODES else "subtree"
         notes.append(f"config.yaml could not be resolved ({exc}); body pictures and masses use "
                      f"the default physical constants (mirror: {mirror})")
         return PhysicsConfig(mirror=mirror)
