@@ -86,7 +86,8 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
     for i, n in enumerate(_list(d["nodes"], f"{source}.nodes")):
         w = f"{source}.nodes[{i}]"
         _fields(n, _NODE_FIELDS, w)
-        nodes.append(Node(_string(n["name"], f"{w}.name"), _string(n["shape"], f"{w}.shape"),
+        nodes.append(Node(_string(n["name"], f"{w}.name"),
+                          _string(n["shape"], f"{w}.shape"),  # type: ignore[arg-type]
                           _number(n["radius"], f"{w}.radius"),  # type: ignore[arg-type]
                           _number(n.get("length"), f"{w}.length", optional=True),
                           _number(n.get("joint_limit"), f"{w}.joint_limit", optional=True)))
@@ -99,7 +100,8 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
         edges.append(Edge(name=_string(e["name"], f"{w}.name"),
                           parent=_string(e["parent"], f"{w}.parent"),
                           child=_string(e["child"], f"{w}.child"), reflection=e["reflection"],
-                          **{f: _number(e[f], f"{w}.{f}") for f in EDGE_FIELDS}))
+                          **{f: _number(e[f], f"{w}.{f}")  # type: ignore[arg-type]
+                             for f in EDGE_FIELDS}))
     reference = np.asarray([_number(x, f"{source}.reference[{i}]")
                             for i, x in enumerate(_list(d["reference"], f"{source}.reference"))],
                            dtype=np.float64)

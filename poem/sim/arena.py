@@ -12,7 +12,6 @@ import functools
 import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -167,12 +166,6 @@ class SumoConfig:
             raise ValueError(f"SumoConfig.tip_cos must be in [-1, 1), got {self.tip_cos!r}")
 
 
-class _Indices(NamedTuple):
-    torso: np.ndarray  # (2,) body ids
-    linear: np.ndarray  # (2, 3) dof addresses of the free joints' linear velocities (world)
-    angular: np.ndarray  # (2, 3) ... angular velocities (local frame)
-
-
 @dataclass(frozen=True)
 class MatchLayout:
     """Addresses in a match model, identical for every model compiled from one topology."""
@@ -188,11 +181,12 @@ class MatchLayout:
     bodies: tuple[BodyLayout, BodyLayout]
 
     @functools.cached_property
-    def indices(self) -> _Indices:
-        """Index arrays over both sides used by the rules (computed once per layout)."""
-        fv = np.array(self.free_qvel)
-        return _Indices(np.array(self.torso), fv[:, None] + np.arange(3),
-                        fv[:, None] + 3 + np.arange(3))
+    def kernel_arrays(self) -> tuple[np.ndarray, ...]:
+        """(torso, free_qpos, free_qvel, hinge_qpos, hinge_qvel, hinge_ids, tips) as
+        C-contiguous int64 arrays, the addresses :mod:`poem.sim._kernels` takes."""
+        return tuple(np.ascontiguousarray(a, dtype=np.int64) for a in (
+            self.torso, self.free_qpos, self.free_qvel, self.hinge_qpos, self.hinge_qvel,
+            self.hinge_ids, self.tips))
 
     @property
     def n_joints(self) -> int:

@@ -79,27 +79,21 @@ class MatchBatch:
 
     # ------------------------------------------------------------------ state
     def frame(self, *, copy: bool = True) -> rules.Frame:
-        """The simulator arrays of all matches, torso rows current (see the module docstring).
+        """The simulator arrays of all matches (see :class:`poem.sim.rules.Frame` for their
+        timing; the rules take the torso poses from qpos).
 
-        ``copy=False`` leaves qpos, qvel, qacc, xanchor and site_xpos views of the batch's
-        arrays (changed by the next step); xpos and xmat are always copies. By default qpos,
-        qvel and qacc are copies, xanchor and site_xpos views.
+        By default copies; ``copy=False`` gives views of the batch's arrays (changed by the
+        next step).
         """
         d, n = self._derived, self.n
-        qpos, qvel, qacc = self._qpos, self._qvel, d["qacc"]
-        if copy:
-            qpos, qvel, qacc = qpos.copy(), qvel.copy(), qacc.copy()
-        return rules.Frame(qpos, qvel, qacc, d["xpos"].reshape(n, -1, 3),
-                           d["xmat"].reshape(n, -1, 9), d["xanchor"].reshape(n, -1, 3),
-                           d["site_xpos"].reshape(n, -1, 3)).with_exact_torsos(self.layout)
+        f = rules.Frame(self._qpos, self._qvel, d["qacc"], d["xpos"].reshape(n, -1, 3),
+                        d["xmat"].reshape(n, -1, 9), d["xanchor"].reshape(n, -1, 3),
+                        d["site_xpos"].reshape(n, -1, 3))
+        return f.map(np.copy) if copy else f
 
     def _frame_rows(self, rows: np.ndarray) -> rules.Frame:
         """:meth:`frame` of the matches ``rows`` only (copies), the same values row by row."""
-        d, k = self._derived, len(rows)
-        return rules.Frame(self._qpos[rows], self._qvel[rows], d["qacc"][rows],
-                           d["xpos"][rows].reshape(k, -1, 3), d["xmat"][rows].reshape(k, -1, 9),
-                           d["xanchor"][rows].reshape(k, -1, 3),
-                           d["site_xpos"][rows].reshape(k, -1, 3)).with_exact_torsos(self.layout)
+        return self.frame(copy=False).map(lambda x: x[rows])
 
     def observe(self) -> np.ndarray:
         return rules.observe(self.frame(), self.layout, self.config.arena, self.steps,

@@ -81,9 +81,8 @@ class SumoEnv(ParallelEnv):
 
     def _frame(self) -> rules.Frame:
         d = self.data
-        return rules.Frame(d.qpos[None].copy(), d.qvel[None].copy(), d.qacc[None].copy(),
-                           d.xpos[None], d.xmat[None], d.xanchor[None].copy(),
-                           d.site_xpos[None].copy()).with_exact_torsos(self.layout)
+        return rules.Frame(d.qpos[None], d.qvel[None], d.qacc[None], d.xpos[None],
+                           d.xmat[None], d.xanchor[None], d.site_xpos[None]).map(np.copy)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if options and "genotypes" in options:

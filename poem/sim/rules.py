@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from poem.sim import _kernels
 from poem.sim.arena import SHAPING_TERMS, ArenaConfig, MatchLayout, RewardConfig, SumoConfig
 
 # Outcome codes of a match (per step; ONGOING until it ends).
@@ -34,25 +35,24 @@ QACC_SCALE = 0.01
 
 
 class Frame(NamedTuple):
-    """Simulator arrays of N matches after a control step.
+    """Simulator arrays of N matches after a control step, as MuJoCo left them.
 
     Timing convention (both env APIs step with plain ``mj_step`` substeps and compute no
     forward stage afterwards, which would cost a collision detection per control step): as
     after any ``mj_step``, ``qpos`` and ``qvel`` are the current state, while MuJoCo's derived
-    fields describe the state at the start of the last physics substep, one physics timestep
-    (``PhysicsConfig.timestep``) old, and ``qacc`` is that substep's acceleration. The rules
-    need the torsos exactly, so :meth:`with_exact_torsos` recomputes the torso rows of ``xpos``
-    and ``xmat`` (body ids ``layout.torso``) from the free joints' ``qpos`` (a torso's body
-    frame is its free joint's frame): torso positions, orientations (the observer's frame, the
-    up axes, out/tipped) and all velocities are current; end effectors (``site_xpos``), joint
-    positions (``xanchor``), every other body's ``xpos``/``xmat`` and ``qacc`` are one physics
-    timestep old. After a reset (a full ``mj_forward``) every field is current.
+    fields (``xpos``, ``xmat``, ``xanchor``, ``site_xpos``) describe the state at the start of
+    the last physics substep, one physics timestep (``PhysicsConfig.timestep``) old, and
+    ``qacc`` is that substep's acceleration. After a reset (a full ``mj_forward``) every field
+    is current.
 
-    ``point_torso_pos``/``point_torso_rot`` keep the torso rows as MuJoCo computed them, at the
-    time of ``site_xpos`` and ``xanchor``: the observation expresses those body points in the
-    observer's torso frame *of the same time*, so that points fixed to a torso (the hips) have
-    fixed egocentric positions (relative to the current pose they wobbled by up to 1.5 cm).
-    None: the same as the torso rows of ``xpos``/``xmat``.
+    The rules need the torsos exactly, so they take the torsos' positions and orientations
+    from the free joints' ``qpos`` (:meth:`torso_pose`; a torso's body frame is its free
+    joint's frame): torso poses (the observer's frame, the up axes, out/tipped) and all
+    velocities are current; end effectors, joint positions and ``qacc`` are one physics
+    timestep old. The observation expresses those body points in the observer's torso frame
+    *of the same time* (the torso rows of ``xpos``/``xmat``), so that points fixed to a torso
+    (the hips) have fixed egocentric positions (relative to the current pose they wobbled by up
+    to 1.5 cm).
     """
 
     qpos: np.ndarray  # (N, nq)
@@ -62,12 +62,10 @@ class Frame(NamedTuple):
     xmat: np.ndarray  # (N, nbody, 9)
     xanchor: np.ndarray  # (N, njnt, 3)
     site_xpos: np.ndarray  # (N, nsite, 3)
-    point_torso_pos: np.ndarray | None = None  # (N, 2, 3) torsos at the body points' time
-    point_torso_rot: np.ndarray | None = None  # (N, 2, 9)
 
     def map(self, fn: Callable[[np.ndarray], np.ndarray]) -> Frame:
-        """This frame with ``fn`` applied to every array (None fields stay None)."""
-        return Frame(*(None if x is None else fn(x) for x in self))
+        """This frame with ``fn`` applied to every array."""
+        return Frame(*(fn(x) for x in self))
 
     @staticmethod
     def torso_pose(qpos: np.ndarray, layout: MatchLayout) -> tuple[np.ndarray, np.ndarray]:
@@ -76,85 +74,18 @@ class Frame(NamedTuple):
 
         The closed form of the rotation of a quaternion (w, x, y, z), not necessarily of unit
         norm: every entry is a signed sum of four products q_i·q_j divided by |q|² (agrees with
-        MuJoCo's ``xmat`` to rounding), computed elementwise (no BLAS, no reductions), so that
-        the result does not depend on N.
+        MuJoCo's ``xmat`` to rounding; a zero quaternion gives a zero matrix), the same
+        operations for every match, so that the result does not depend on N.
         """
         n = qpos.shape[0]
-        pos_ids, quat_ids = _torso_qpos_ids(layout)
-        q = qpos[:, quat_ids].reshape(-1, 4).T  # (4, 2N), component-major
-        qq = (q[:, None, :] * q[None, :, :]).reshape(16, -1)
-        t = qq[_QUAT_MAT_PRODUCTS]  # (9, 4, 2N)
-        t *= _QUAT_MAT_SIGNS[:, :, None]
-        rot = t[:, 0] + t[:, 1]
-        rot += t[:, 2]
-        rot += t[:, 3]
-        rot /= _norm2(qq[0], qq[5], qq[10], qq[15])
-        return qpos[:, pos_ids], rot.T.reshape(n, 2, 9)
-
-    @staticmethod
-    def torso_up_z(qpos: np.ndarray, layout: MatchLayout) -> np.ndarray:
-        """(N, 2) world-z component of both torsos' up axes: ``torso_pose(...)[1][..., 8]``,
-        bit for bit, without the other eight entries."""
-        n = qpos.shape[0]
-        q = qpos[:, _torso_qpos_ids(layout)[1]].reshape(-1, 4).T
-        qq = q * q
-        up = qq[0] - qq[1]
-        up -= qq[2]
-        up += qq[3]
-        up /= _norm2(qq[0], qq[1], qq[2], qq[3])
-        return up.reshape(n, 2)
-
-    def with_exact_torsos(self, layout: MatchLayout) -> Frame:
-        """This frame with the torso rows of ``xpos``/``xmat`` from :meth:`torso_pose` (those
-        two arrays copied, the others shared); the rows they replace become
-        ``point_torso_pos``/``point_torso_rot``."""
-        pos, rot = Frame.torso_pose(self.qpos, layout)
-        xpos, xmat = self.xpos.copy(), self.xmat.copy()
-        torso = list(layout.torso)
-        old_pos, old_rot = xpos[:, torso], xmat[:, torso]  # fancy indexing: copies
-        xpos[:, torso] = pos
-        xmat[:, torso] = rot
-        return self._replace(xpos=xpos, xmat=xmat, point_torso_pos=old_pos,
-                             point_torso_rot=old_rot)
+        pos, rot = np.empty((n, 2, 3)), np.empty((n, 2, 9))
+        _kernels.torso_pose(_f64(qpos), layout.kernel_arrays[1], pos, rot)
+        return pos, rot
 
 
-def _norm2(ww: np.ndarray, xx: np.ndarray, yy: np.ndarray, zz: np.ndarray) -> np.ndarray:
-    """|q|² from the squares; a zero quaternion (a zeroed, blown-up frame) gives 1e-300, so
-    that its matrix is zero, as a zeroed xmat would be."""
-    out = ww + xx
-    out += yy
-    out += zz
-    return np.maximum(out, 1e-300, out=out)
-
-
-_TORSO_QPOS_IDS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _torso_qpos_ids(layout: MatchLayout) -> tuple[np.ndarray, np.ndarray]:
-    """qpos addresses (2, 3) of the torso positions and (2, 4) of their quaternions."""
-    ids = _TORSO_QPOS_IDS.get(layout.free_qpos)
-    if ids is None:
-        fq = np.asarray(layout.free_qpos)[:, None]
-        ids = _TORSO_QPOS_IDS[layout.free_qpos] = (fq + np.arange(3), fq + 3 + np.arange(4))
-    return ids
-
-
-# quaternion (w, x, y, z) → row-major rotation matrix · |q|²: entry k is the sum over i of
-# SIGNS[k, i] · q_a·q_b with PRODUCTS[k, i] = 4a + b (the flattened outer product q qᵀ)
-_W, _X, _Y, _Z = 0, 1, 2, 3
-_QUAT_MAT_TERMS = (
-    ((_W, _W, 1), (_X, _X, 1), (_Y, _Y, -1), (_Z, _Z, -1)),  # R00 = w² + x² − y² − z²
-    ((_X, _Y, 1), (_Y, _X, 1), (_W, _Z, -1), (_Z, _W, -1)),  # R01 = 2(xy − wz)
-    ((_X, _Z, 1), (_Z, _X, 1), (_W, _Y, 1), (_Y, _W, 1)),  # R02 = 2(xz + wy)
-    ((_X, _Y, 1), (_Y, _X, 1), (_W, _Z, 1), (_Z, _W, 1)),  # R10 = 2(xy + wz)
-    ((_W, _W, 1), (_X, _X, -1), (_Y, _Y, 1), (_Z, _Z, -1)),  # R11 = w² − x² + y² − z²
-    ((_Y, _Z, 1), (_Z, _Y, 1), (_W, _X, -1), (_X, _W, -1)),  # R12 = 2(yz − wx)
-    ((_X, _Z, 1), (_Z, _X, 1), (_W, _Y, -1), (_Y, _W, -1)),  # R20 = 2(xz − wy)
-    ((_Y, _Z, 1), (_Z, _Y, 1), (_W, _X, 1), (_X, _W, 1)),  # R21 = 2(yz + wx)
-    ((_W, _W, 1), (_X, _X, -1), (_Y, _Y, -1), (_Z, _Z, 1)),  # R22 = w² − x² − y² + z²
-)
-_QUAT_MAT_PRODUCTS = np.array([[4 * a + b for a, b, _ in row] for row in _QUAT_MAT_TERMS])
-_QUAT_MAT_SIGNS = np.array([[float(s) for _, _, s in row] for row in _QUAT_MAT_TERMS])
+def _f64(x: np.ndarray) -> np.ndarray:
+    """``x`` as a C-contiguous float64 array (the kernels' input type; no copy if it is one)."""
+    return np.ascontiguousarray(x, dtype=np.float64)
 
 
 class Start(NamedTuple):
@@ -237,51 +168,24 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
             max_steps: int, half_size: np.ndarray | None = None) -> np.ndarray:
     """Observations (N, 2, D) of both sides; ``steps`` (N,) control steps taken so far.
 
-    ``half_size`` (N,) is each match's platform half size if a curriculum shrinks it
-    (:func:`platform_scale`); the observed corners are then those of that platform.
+    ``half_size`` (N,) is each match's platform half size if a curriculum shrinks it; the
+    observed corners are then those of that platform (the arena's scaled in x and y).
 
     Every point (own and opponent end effectors and joints, the platform corners, the opponent's
     torso) and vector (own velocity, velocity relative to the opponent, the opponent's up axis)
-    is expressed in the observer's torso frame by batched matmuls (row vectors: v·R = Rᵀv): the
-    body points (end effectors, joints; one physics timestep old, see :class:`Frame`) in the
-    observer's torso frame of their time, the rest in its current frame.
+    is expressed in the observer's torso frame (row vectors: v·R = Rᵀv): the body points (end
+    effectors, joints; one physics timestep old, see :class:`Frame`) in the observer's torso
+    frame of their time, the rest in its current frame (from ``qpos``).
     """
     n = frame.qpos.shape[0]
-    ix = layout.indices
-    j, e = layout.n_joints, layout.n_tips
-    sw = [1, 0]  # the opponent of each side
-    rot = frame.xmat[:, ix.torso].reshape(n, 2, 3, 3)
-    p = frame.xpos[:, ix.torso]
-    lin = frame.qvel[:, ix.linear]
-    tips = frame.site_xpos[:, layout.tips]
-    anchors = frame.xanchor[:, layout.hinge_ids]
-    hq = frame.qpos[:, layout.hinge_qpos]
-    hv = frame.qvel[:, layout.hinge_qvel]
-    qacc = np.clip(frame.qacc[:, layout.hinge_qvel] * QACC_SCALE, -10.0, 10.0)
-    corners = _corners(arena)
-    if half_size is not None:
-        corners = corners * platform_scale(arena, half_size)[:, None, None, :]
-    corners = np.broadcast_to(corners, (n, 2, 4, 3))
-    p0 = p if frame.point_torso_pos is None else frame.point_torso_pos
-    r0 = rot if frame.point_torso_rot is None else frame.point_torso_rot.reshape(n, 2, 3, 3)
-    body = (np.concatenate([tips, anchors, tips[:, sw], anchors[:, sw]], axis=2)
-            - p0[:, :, None, :]) @ r0  # own e tips, j joints, then the opponent's
-    rest = np.concatenate([corners - p[:, :, None, :], (p[:, sw] - p)[:, :, None, :],
-                           np.stack([lin, lin[:, sw] - lin, rot[:, sw][..., 2]], axis=2)],
-                          axis=2) @ rot  # 4 corners, opponent torso, 3 vectors
-    pieces = (
-        p[:, :, 2] - arena.height, rot[:, :, 2, :], rest[:, :, 5], frame.qvel[:, ix.angular],
-        hq, hv, qacc, body[:, :, :e], body[:, :, e : e + j], rest[:, :, :4],
-        rest[:, :, 4], rest[:, :, 6], rest[:, :, 7], hq[:, sw], hv[:, sw], qacc[:, sw],
-        body[:, :, e + j : 2 * e + j], body[:, :, 2 * e + j :],
-        np.broadcast_to((1.0 - steps / max_steps)[:, None], (n, 2)),
-    )
-    out = np.empty((n, 2, observation_size(j, e)), np.float32)
-    i = 0
-    for x in pieces:
-        x = x.reshape(n, 2, -1)
-        out[:, :, i : i + x.shape[2]] = x
-        i += x.shape[2]
+    torso, fq, fv, hq, hv, hids, tips = layout.kernel_arrays
+    scale = np.ones(n) if half_size is None else _f64(half_size).reshape(n) / arena.half_size
+    time_left = 1.0 - _f64(steps).reshape(n) / max_steps
+    out = np.empty((n, 2, observation_size(layout.n_joints, layout.n_tips)), np.float32)
+    _kernels.observe(_f64(frame.qpos), _f64(frame.qvel), _f64(frame.qacc), _f64(frame.xpos),
+                     _f64(frame.xmat), _f64(frame.xanchor), _f64(frame.site_xpos), torso, fq, fv,
+                     hq, hv, hids, tips, arena.height, _corners(arena), scale, time_left,
+                     QACC_SCALE, out)
     return out
 
 
@@ -295,12 +199,6 @@ class Status(NamedTuple):
     up: np.ndarray  # (N, 2) z component of the torso's up axis (1 upright, < 0 upside down)
 
 
-def platform_scale(arena: ArenaConfig, half_size: np.ndarray) -> np.ndarray:
-    """(N, 3) factors taking the arena's corners to those of platforms of ``half_size`` (N,)."""
-    r = np.asarray(half_size, dtype=np.float64) / arena.half_size
-    return np.stack([r, r, np.ones_like(r)], axis=-1)
-
-
 def status(frame: Frame, layout: MatchLayout, config: SumoConfig,
            half_size: np.ndarray | None = None) -> Status:
     """Status of both sides; the torso poses come from ``qpos`` (:meth:`Frame.torso_pose`), so
@@ -309,21 +207,16 @@ def status(frame: Frame, layout: MatchLayout, config: SumoConfig,
     ``half_size`` (N,): each match's platform half size (a platform-size curriculum); a torso is
     then out when its centre is farther than ``half_size − out_margin`` from the centre. None:
     the arena's."""
-    pos = frame.qpos[:, _torso_qpos_ids(layout)[0]]  # (N, 2, 3)
-    up_z = Frame.torso_up_z(frame.qpos, layout)
+    n = frame.qpos.shape[0]
     ar = config.arena
-    centre = centre_distance(pos[..., :2], ar)
-    limit = ar.limit if half_size is None else (np.asarray(half_size) - ar.out_margin)[:, None]
-    out = (centre > limit) | (pos[..., 2] < ar.height)
-    vel = np.stack([frame.qvel[:, a : a + 2] for a in layout.free_qvel], axis=1)
-    return Status(out, up_z < config.tip_cos, pos[..., :2], vel, up_z)
-
-
-def centre_distance(xy: np.ndarray, arena: ArenaConfig) -> np.ndarray:
-    """Distance from the platform centre in the arena's metric (Chebyshev for the square)."""
-    if arena.shape == "square":
-        return np.max(np.abs(xy), axis=-1)
-    return np.linalg.norm(xy, axis=-1)
+    limit = (np.full(n, ar.limit) if half_size is None
+             else _f64(half_size).reshape(n) - ar.out_margin)
+    out, tipped = np.empty((n, 2), bool), np.empty((n, 2), bool)
+    xy, vel, up = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty((n, 2))
+    fq, fv = layout.kernel_arrays[1:3]
+    _kernels.status(_f64(frame.qpos), _f64(frame.qvel), fq, fv, ar.height, limit,
+                    ar.shape == "square", config.tip_cos, out, tipped, xy, vel, up)
+    return Status(out, tipped, xy, vel, up)
 
 
 def outcome(st: Status, steps: np.ndarray, max_steps: int,
@@ -368,29 +261,16 @@ def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
       control_cost    −mean(action²), in [−1, 0]
     """
     n = st.xy.shape[0]
-    d_prev = np.linalg.norm(prev.xy[:, 0] - prev.xy[:, 1], axis=-1)
-    d_now = np.linalg.norm(st.xy[:, 0] - st.xy[:, 1], axis=-1)
-    approach = np.repeat((d_prev - d_now)[:, None], 2, axis=1)
-    to_opp = st.xy[:, ::-1] - st.xy  # (N, 2, 2) own → opponent
-    unit = to_opp / np.maximum(np.linalg.norm(to_opp, axis=-1, keepdims=True), 1e-6)
-    toward = np.maximum(0.0, np.sum(st.velocity * unit, axis=-1)) * control_dt
-    c_prev = centre_distance(prev.xy, arena)
-    c_now = centre_distance(st.xy, arena)
-    push = (c_now - c_prev)[:, ::-1]  # the opponent's
-    contact = np.repeat((d_now < config.contact_distance)[:, None], 2, axis=1).astype(np.float64)
-    ctrl = -np.mean(np.square(actions), axis=-1)
-    raw = {"approach": approach, "velocity_toward": toward, "push_out": push,
-           "contact": contact, "upright": st.up, "control_cost": ctrl}
     w = weights
     if w is None:
         w = np.broadcast_to(config.base_weights(), (n, 2, len(SHAPING_TERMS)))
-    terms = {t: w[..., i] * raw[t] for i, t in enumerate(SHAPING_TERMS)}
-    game = np.zeros((n, 2))
-    game[res == A_WINS] = [config.win, -config.win]
-    game[res == B_WINS] = [-config.win, config.win]
-    terms = {"game": game, **terms}
-    total = sum(terms.values())
-    return np.asarray(total), terms
+    terms = np.empty((1 + len(SHAPING_TERMS), n, 2))
+    total = np.empty((n, 2))
+    _kernels.rewards(_f64(prev.xy), _f64(st.xy), _f64(st.velocity), _f64(st.up), _f64(actions),
+                     np.ascontiguousarray(res, dtype=np.int8), _f64(w), config.win,
+                     config.contact_distance, control_dt, arena.shape == "square", A_WINS,
+                     B_WINS, terms, total)
+    return total, dict(zip(("game", *SHAPING_TERMS), terms, strict=True))
 
 
 class StepResult(NamedTuple):
@@ -430,6 +310,6 @@ def judge(prev: Status, frame: Frame, layout: MatchLayout, config: SumoConfig,
 
 def frame_unstable(frame: Frame, velocity_limit: float) -> np.ndarray:
     """(N,) True where the state is non-finite or a velocity exceeds ``velocity_limit``."""
-    # NaN compares False, so "not (|v| <= limit)" also catches non-finite velocities
-    return ~np.isfinite(frame.qpos).all(axis=1) | ~(np.abs(frame.qvel) <= velocity_limit).all(
-        axis=1)
+    out = np.zeros(frame.qpos.shape[0], dtype=bool)
+    _kernels.unstable(_f64(frame.qpos), _f64(frame.qvel), velocity_limit, out)
+    return out

@@ -103,8 +103,21 @@ def test_circular_ring_arena():
     cfg = SumoConfig(arena=ArenaConfig(shape="circle", half_size=2.0))
     m, _ = build_match(ant_genotype(), ant_genotype(), cfg)
     assert m.geom("platform").type == 5  # cylinder
-    st = _status([[1.5, 1.5], [0, 0]])
-    assert rules.centre_distance(st.xy, cfg.arena)[0, 0] == pytest.approx(np.hypot(1.5, 1.5))
+    # (1.3, 1.3): 1.84 m from the centre, beyond the ring's limit 1.8, inside the square's
+    for shape, out in (("circle", True), ("square", False)):
+        c = SumoConfig(arena=ArenaConfig(shape=shape, half_size=2.0))
+        m, layout = build_match(ant_genotype(), ant_genotype(), c)
+        qpos = m.qpos0.copy()
+        qpos[layout.free_qpos[0] : layout.free_qpos[0] + 2] = [1.3, 1.3]
+        zeros = np.zeros((1, 1, 3))
+        frame = rules.Frame(qpos[None], np.zeros((1, m.nv)), np.zeros((1, m.nv)), zeros,
+                            np.zeros((1, 1, 9)), zeros, zeros)
+        assert rules.status(frame, layout, c).out[0].tolist() == [out, False]
+    # push_out measures the opponent's distance from the centre in the ring's metric
+    _, terms = rules.rewards(_status([[0, 0], [1.0, 0]]), _status([[0, 0], [0.9, 0.9]]),
+                             np.zeros((1, 2, 8)), np.array([rules.ONGOING]),
+                             RewardConfig(approach=0.0, push_out=1.0), 0.025, cfg.arena)
+    assert terms["push_out"][0, 0] == pytest.approx(np.hypot(0.9, 0.9) - 1.0)
 
 
 def test_bad_arena_config():

@@ -18,7 +18,6 @@ def test_torso_pose_is_mujocos_kinematics_and_independent_of_n():
         qpos[:, a : a + 3] = rng.normal(size=(40, 3))
         qpos[:, a + 3 : a + 7] = rng.normal(size=(40, 4))  # not unit: MuJoCo normalises
     pos, rot = Frame.torso_pose(qpos, layout)
-    assert np.array_equal(Frame.torso_up_z(qpos, layout), rot[..., 8])
     torso = list(layout.torso)
     for i in range(40):
         data.qpos[:] = qpos[i]
@@ -32,8 +31,9 @@ def test_torso_pose_is_mujocos_kinematics_and_independent_of_n():
 
 
 def test_batch_frame_torsos_are_current_after_a_step():
-    """After a control step (no forward stage), the frame's torso rows equal a full forward of
-    the new state; the end effectors are not recomputed (one physics timestep old)."""
+    """After a control step (no forward stage), the torso poses the rules take from qpos equal
+    a full forward of the new state; MuJoCo's derived fields (torso rows and end effectors) are
+    not recomputed (one physics timestep old)."""
     g = ant_genotype()
     rng = np.random.default_rng(1)
     bodies = [(sample_uniform(g, rng), sample_uniform(g, rng)) for _ in range(2)]
@@ -42,16 +42,18 @@ def test_batch_frame_torsos_are_current_after_a_step():
     for _ in range(3):
         mb.step(rng.uniform(-1, 1, (2, 2, 8)))
     frame = mb.frame()
+    pos, rot = Frame.torso_pose(frame.qpos, mb.layout)
     torso = list(mb.layout.torso)
-    moved = 0.0
+    moved = stale = 0.0
     for k in range(2):
         data = mujoco.MjData(mb.models[k])
         data.qpos[:], data.qvel[:] = frame.qpos[k], frame.qvel[k]
         mujoco.mj_forward(mb.models[k], data)
-        np.testing.assert_array_equal(frame.xpos[k, torso], data.xpos[torso])
-        np.testing.assert_allclose(frame.xmat[k, torso], data.xmat[torso], rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(pos[k], data.xpos[torso])
+        np.testing.assert_allclose(rot[k], data.xmat[torso], rtol=0, atol=1e-12)
         moved += float(np.abs(frame.site_xpos[k] - data.site_xpos).max())
-    assert moved > 0.0  # the end effectors are from the start of the last substep
+        stale += float(np.abs(frame.xpos[k, torso] - data.xpos[torso]).max())
+    assert moved > 0.0 and stale > 0.0  # derived fields: from the start of the last substep
 
 
 def test_body_points_are_observed_in_the_torso_frame_of_their_time():

@@ -6,7 +6,7 @@ import pytest
 from poem.genotype import ant_genotype
 from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
-from poem.sim.rules import ONGOING, observation_layout, observation_size
+from poem.sim.rules import ONGOING, Frame, observation_layout, observation_size
 from poem.sim.scripted import SCRIPTED, ScriptedOpponent, make_opponent
 
 D = observation_size(8, 4)
@@ -28,7 +28,7 @@ def _play(opponents, seeds, n_steps):
         obs = res.obs
         running = outcome == ONGOING
         outcome[running] = res.outcome[running]
-        xy.append(mb.frame().xpos[:, list(mb.layout.torso), :2].copy())
+        xy.append(Frame.torso_pose(mb.frame().qpos, mb.layout)[0][..., :2])
         up.append(obs[:, :, UP_Z].copy())
     return np.array(xy), np.array(up), outcome  # (T, N, 2, 2), (T, N, 2), (N,)
 
