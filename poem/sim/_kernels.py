@@ -4,7 +4,10 @@
 holds the loops behind it. They exist for speed: the rules of N matches are small (a few hundred
 floating-point operations per side), so written as numpy expressions over the match axis they
 cost one interpreter round trip per expression (≈150 per batch step) and dominated MatchBatch's
-time outside the physics. Each kernel here is one call.
+time outside the physics (≈550 µs per 64-match step; these kernels take ≈55 µs). Each kernel
+here is one call. They replace poem 0.3's numpy expressions and compute the same numbers:
+status, observations and every reward term bit for bit, except the control cost, whose mean
+sums the squared actions in another order (a difference in the last bit).
 
 Conventions: every kernel loops over matches ``i`` and sides ``s`` (the opponent ``o = 1 − s``)
 with the operations in a fixed order and no fast-math, so that a match's numbers do not depend
