@@ -5,9 +5,11 @@ holds the loops behind it. They exist for speed: the rules of N matches are smal
 floating-point operations per side), so written as numpy expressions over the match axis they
 cost one interpreter round trip per expression (≈150 per batch step) and dominated MatchBatch's
 time outside the physics (≈550 µs per 64-match step; these kernels take ≈55 µs). Each kernel
-here is one call. They replace poem 0.3's numpy expressions and compute the same numbers:
-status, observations and every reward term bit for bit, except the control cost, whose mean
-sums the squared actions in another order (a difference in the last bit).
+here is one call. They replace the numpy expressions of poem 0.3.0 and earlier and, for
+finite inputs (the env APIs never pass others: a non-finite state is an UNSTABLE draw and
+zeroed first), compute the same numbers: status, observations and every reward term bit for
+bit, except the control cost, whose mean sums the squared actions in another order (a
+difference in the last bit).
 
 Conventions: every kernel loops over matches ``i`` and sides ``s`` (the opponent ``o = 1 − s``)
 with the operations in a fixed order and no fast-math, so that a match's numbers do not depend
@@ -23,7 +25,17 @@ import math
 import numba
 import numpy as np
 
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+SHAPING_ORDER = ("approach", "velocity_toward", "push_out", "contact", "upright", "control_cost")
+"""The shaping terms in the order :func:`rewards` computes them (``SHAPING_TERMS`` must agree)."""
+
+
+def _jit(fn):  # type: ignore[no-untyped-def]
+    """``numba.njit``, cached on disk where numba finds a writable place (``NUMBA_CACHE_DIR``,
+    the package's ``__pycache__`` or the user's cache directory), else compiled per process."""
+    try:
+        return numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        return numba.njit(nogil=True, error_model="numpy")(fn)
 
 
 @_jit

@@ -188,6 +188,14 @@ class MatchLayout:
             self.torso, self.free_qpos, self.free_qvel, self.hinge_qpos, self.hinge_qvel,
             self.hinge_ids, self.tips))
 
+    @functools.cached_property
+    def frame_minimum(self) -> tuple[int, int, int, int, int]:
+        """The least (nq, nv, nbody, njnt, nsite) of a model with these addresses: the sizes a
+        frame's arrays must have for the rules to read them."""
+        return (max(max(self.free_qpos) + 7, int(np.max(self.hinge_qpos)) + 1),
+                max(max(self.free_qvel) + 6, int(np.max(self.hinge_qvel)) + 1),
+                max(self.torso) + 1, int(np.max(self.hinge_ids)) + 1, int(np.max(self.tips)) + 1)
+
     @property
     def n_joints(self) -> int:
         return int(self.hinge_qpos.shape[1])

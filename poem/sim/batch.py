@@ -2,8 +2,9 @@
 
 ``MatchBatch`` runs every match on its own compiled model (``Batch.set_models``; models of one
 topology share MjData's layout), steps all running matches in one GIL-free, multi-threaded call
-per control step and computes observations, outcomes and rewards with numpy over the match axis
-(:mod:`poem.sim.rules`, shared with :class:`poem.sim.env.SumoEnv`). Finished matches stay
+per control step and computes observations, outcomes and rewards for all matches at once
+(:mod:`poem.sim.rules`, compiled loops over the match axis, shared with
+:class:`poem.sim.env.SumoEnv`). Finished matches stay
 finished (they are not stepped) until the caller resets their slots with new bodies; the others
 are untouched.
 

@@ -22,6 +22,10 @@ import numpy as np
 from poem.sim import _kernels
 from poem.sim.arena import SHAPING_TERMS, ArenaConfig, MatchLayout, RewardConfig, SumoConfig
 
+if SHAPING_TERMS != _kernels.SHAPING_ORDER:  # the kernel computes the terms in its own order
+    raise RuntimeError(f"poem.sim: SHAPING_TERMS {SHAPING_TERMS} and the rewards kernel's "
+                       f"order {_kernels.SHAPING_ORDER} differ; update poem/sim/_kernels.py")
+
 # Outcome codes of a match (per step; ONGOING until it ends).
 ONGOING, A_WINS, B_WINS, DRAW = 0, 1, 2, 3
 OUTCOME_NAMES = {ONGOING: "ongoing", A_WINS: "a_wins", B_WINS: "b_wins", DRAW: "draw"}
@@ -86,6 +90,32 @@ class Frame(NamedTuple):
 def _f64(x: np.ndarray) -> np.ndarray:
     """``x`` as a C-contiguous float64 array (the kernels' input type; no copy if it is one)."""
     return np.ascontiguousarray(x, dtype=np.float64)
+
+
+def _shaped(x: object, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``x`` broadcast to ``shape`` as a C-contiguous float64 array, or a ValueError naming it."""
+    if isinstance(x, np.ndarray) and x.shape == shape:
+        return _f64(x)
+    try:
+        return _f64(np.broadcast_to(np.asarray(x, dtype=np.float64), shape))
+    except ValueError:
+        raise ValueError(f"{what} has shape {np.shape(x)}, expected one that broadcasts to "
+                         f"{shape}") from None
+
+
+def _check_frame(frame: Frame, layout: MatchLayout, fields: int = 7) -> int:
+    """N, after checking that the first ``fields`` arrays of ``frame`` have N rows and hold
+    every address of ``layout`` (the kernels do not check bounds)."""
+    n = frame.qpos.shape[0]
+    lows = layout.frame_minimum
+    wants = ((lows[0],), (lows[1],), (lows[1],), (lows[2], 3), (lows[2], 9), (lows[3], 3),
+             (lows[4], 3))
+    for name, x, want in zip(Frame._fields[:fields], frame, wants, strict=False):
+        if (x.ndim != 1 + len(want) or x.shape[0] != n or x.shape[1] < want[0]
+                or x.shape[2:] != want[1:]):
+            raise ValueError(f"frame.{name} has shape {x.shape}: expected ({n}, ≥{want[0]}"
+                             f"{''.join(f', {k}' for k in want[1:])}) for this match layout")
+    return n
 
 
 class Start(NamedTuple):
@@ -177,14 +207,15 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
     effectors, joints; one physics timestep old, see :class:`Frame`) in the observer's torso
     frame of their time, the rest in its current frame (from ``qpos``).
     """
-    n = frame.qpos.shape[0]
+    n = _check_frame(frame, layout)
     torso, fq, fv, hq, hv, hids, tips = layout.kernel_arrays
-    scale = np.ones(n) if half_size is None else _f64(half_size).reshape(n) / arena.half_size
-    time_left = 1.0 - _f64(steps).reshape(n) / max_steps
+    scale = (np.ones(n) if half_size is None
+             else _shaped(half_size, (n,), "half_size") / arena.half_size)
+    time_left = 1.0 - _shaped(steps, (n,), "steps") / max_steps
     out = np.empty((n, 2, observation_size(layout.n_joints, layout.n_tips)), np.float32)
     _kernels.observe(_f64(frame.qpos), _f64(frame.qvel), _f64(frame.qacc), _f64(frame.xpos),
                      _f64(frame.xmat), _f64(frame.xanchor), _f64(frame.site_xpos), torso, fq, fv,
-                     hq, hv, hids, tips, arena.height, _corners(arena), scale, time_left,
+                     hq, hv, hids, tips, float(arena.height), _corners(arena), scale, time_left,
                      QACC_SCALE, out)
     return out
 
@@ -207,15 +238,15 @@ def status(frame: Frame, layout: MatchLayout, config: SumoConfig,
     ``half_size`` (N,): each match's platform half size (a platform-size curriculum); a torso is
     then out when its centre is farther than ``half_size − out_margin`` from the centre. None:
     the arena's."""
-    n = frame.qpos.shape[0]
+    n = _check_frame(frame, layout, 2)
     ar = config.arena
-    limit = (np.full(n, ar.limit) if half_size is None
-             else _f64(half_size).reshape(n) - ar.out_margin)
+    limit = (np.full(n, float(ar.limit)) if half_size is None
+             else _shaped(half_size, (n,), "half_size") - ar.out_margin)
     out, tipped = np.empty((n, 2), bool), np.empty((n, 2), bool)
     xy, vel, up = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty((n, 2))
     fq, fv = layout.kernel_arrays[1:3]
-    _kernels.status(_f64(frame.qpos), _f64(frame.qvel), fq, fv, ar.height, limit,
-                    ar.shape == "square", config.tip_cos, out, tipped, xy, vel, up)
+    _kernels.status(_f64(frame.qpos), _f64(frame.qvel), fq, fv, float(ar.height), limit,
+                    ar.shape == "square", float(config.tip_cos), out, tipped, xy, vel, up)
     return Status(out, tipped, xy, vel, up)
 
 
@@ -250,8 +281,9 @@ def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
             weights: np.ndarray | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(total (N, 2), terms name → (N, 2)) for one control step from ``prev`` to ``st``.
 
-    Terms (each already multiplied by its weight; ``weights`` (N, 2, T) optionally overrides
-    the config's per match and side, for annealing schedules), per step and receiving side:
+    Terms (each already multiplied by its weight; ``weights`` (N, 2, T), or any shape that
+    broadcasts to it, optionally overrides the config's per match and side, for annealing
+    schedules), per step and receiving side:
       game            +win / −win at the final step of a decided match, 0 for a draw
       approach        Δ(−distance between torsos), metres closed this step (both sides alike)
       velocity_toward max(0, v_own·û_to_opponent)·dt, metres moved towards the opponent (≥ 0)
@@ -261,15 +293,17 @@ def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
       control_cost    −mean(action²), in [−1, 0]
     """
     n = st.xy.shape[0]
-    w = weights
-    if w is None:
-        w = np.broadcast_to(config.base_weights(), (n, 2, len(SHAPING_TERMS)))
-    terms = np.empty((1 + len(SHAPING_TERMS), n, 2))
-    total = np.empty((n, 2))
-    _kernels.rewards(_f64(prev.xy), _f64(st.xy), _f64(st.velocity), _f64(st.up), _f64(actions),
-                     np.ascontiguousarray(res, dtype=np.int8), _f64(w), config.win,
-                     config.contact_distance, control_dt, arena.shape == "square", A_WINS,
-                     B_WINS, terms, total)
+    w = _shaped(config.base_weights() if weights is None else weights,
+                (n, 2, len(SHAPING_TERMS)), "weights")
+    actions = np.asarray(actions)
+    acts = _shaped(actions, (n, 2, actions.shape[-1] if actions.ndim else 0), "actions")
+    outcomes = np.ascontiguousarray(np.broadcast_to(res, (n,)), dtype=np.int8)
+    terms = np.zeros((1 + len(SHAPING_TERMS), n, 2))
+    total = np.zeros((n, 2))
+    _kernels.rewards(_shaped(prev.xy, (n, 2, 2), "prev.xy"), _shaped(st.xy, (n, 2, 2), "xy"),
+                     _shaped(st.velocity, (n, 2, 2), "velocity"), _shaped(st.up, (n, 2), "up"),
+                     acts, outcomes, w, float(config.win), float(config.contact_distance),
+                     float(control_dt), arena.shape == "square", A_WINS, B_WINS, terms, total)
     return total, dict(zip(("game", *SHAPING_TERMS), terms, strict=True))
 
 
@@ -311,5 +345,5 @@ def judge(prev: Status, frame: Frame, layout: MatchLayout, config: SumoConfig,
 def frame_unstable(frame: Frame, velocity_limit: float) -> np.ndarray:
     """(N,) True where the state is non-finite or a velocity exceeds ``velocity_limit``."""
     out = np.zeros(frame.qpos.shape[0], dtype=bool)
-    _kernels.unstable(_f64(frame.qpos), _f64(frame.qvel), velocity_limit, out)
+    _kernels.unstable(_f64(frame.qpos), _f64(frame.qvel), float(velocity_limit), out)
     return out
