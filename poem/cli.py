@@ -115,7 +115,7 @@ def _print_summary(s) -> None:
         return
     this = (f" ({done:,} of them in this session, resumed at {s.frames_at_start:,})"
             if s.frames_at_start else "")
-    c.print(f"{s.total_frames:,} frames{this}; {done:,} frames in {s.wall_time:.0f} s "
+    c.print(f"{s.total_frames:,} frames{this} in {s.wall_time:.0f} s "
             f"({s.frames_per_second:,.0f} frames/s), {s.matches:,} matches, "
             f"{s.evolution_events} evolution events ({s.inherited} inherited){gap}")
 

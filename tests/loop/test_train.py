@@ -1,6 +1,7 @@
 """End-to-end tests of `poem train` on the smoke preset (tiny budgets)."""
 
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -330,8 +331,12 @@ def test_a_gl_backend_that_cannot_load_is_named_not_a_traceback():
 
 def test_the_summary_of_a_resumed_run_counts_this_session(tmp_path, capsys):
     out = tmp_path / "r"
-    Trainer.create(_smoke(**{"league.total_frames": 1000}), out, quiet=True).run()
-    capsys.readouterr()
+    assert main(["train", "--preset", "smoke", "--set", "league.total_frames=1000", "--out",
+                 str(out), "--quiet"]) == 0
+    first = " ".join(capsys.readouterr().out.split())
+    frames = re.search(r"([\d,]+) frames in \d+ s \(", first)
+    assert frames and int(frames.group(1).replace(",", "")) >= 1000  # said once, not twice
+    assert "this session" not in first
     assert main(["train", "--resume", str(out), "--quiet"]) == 0
     assert "nothing to do" in capsys.readouterr().out
     import yaml
