@@ -267,11 +267,14 @@ def test_ctrl_c_stops_after_the_step_and_checkpoints(tmp_path):
         if trainer.counters.total_frames < 6000:
             os.kill(os.getpid(), signal.SIGINT)
 
+    # (the handler before the run: Python's default, or SIG_IGN in a process started in the
+    # background by a non-interactive shell)
+    before = signal.getsignal(signal.SIGINT)
     s = Trainer.create(cfg, out, quiet=True).run(callback=interrupt, callback_every=1500)
     assert 1500 <= s.total_frames < 3000 and s.interrupted
     assert _last_checkpoint_counters(out)["total_frames"] == s.total_frames
     assert [r[0] for r in _matches(out)] == list(range(s.matches))
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) == before  # restored
     assert Trainer.resume(out, quiet=True).run().total_frames >= 6000
 
 
