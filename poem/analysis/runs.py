@@ -36,6 +36,7 @@ from poem.genotype import Genotype
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.pbt.population import Agent, Population, SubPopulation, population_from_dict
+from poem.runtime.acting import mean_scale_blocks
 from poem.store.checkpoint import (
     latest_checkpoint,
     list_checkpoints,
@@ -131,13 +132,11 @@ class RunAgents:
         if agent_ids.size and (agent_ids.min() < 0 or agent_ids.max() >= self.policy.num_agents):
             bad = agent_ids[(agent_ids < 0) | (agent_ids >= self.policy.num_agents)][0]
             self.agent(int(bad))  # raises, naming the id
-        if deterministic:
-            action, _ = svg0.act(self.policy, jnp.asarray(agent_ids), jnp.asarray(obs),
-                                 jax.random.key(0), deterministic=True)
-            return np.asarray(action)
-        if episode_seeds is None or steps is None:
+        if not deterministic and (episode_seeds is None or steps is None):
             raise ValueError("act: sampling (deterministic=False) needs episode_seeds and steps")
-        mean, scale = svg0.policy_mean_scale(self.policy, agent_ids, obs)
+        mean, scale = mean_scale_blocks(self.policy, agent_ids, np.asarray(obs, np.float32))
+        if deterministic:
+            return mean
         noise = _row_noise(jnp.asarray(np.asarray(episode_seeds, np.uint32)),
                            jnp.asarray(np.asarray(steps, np.uint32)), mean.shape[-1])
         return np.asarray(mean + scale * noise)

@@ -47,3 +47,55 @@ def act_grouped(policy: PolicyParams, agent_ids: np.ndarray, obs: np.ndarray, ke
     action, log_prob = _act_padded(policy, obs_pad, key, deterministic=bool(deterministic))
     action, log_prob = np.asarray(action), np.asarray(log_prob)
     return action[agent_ids, rank], log_prob[agent_ids, rank]
+
+
+ROWS_PER_BLOCK = 16
+"""Rows per block of :func:`mean_scale_blocks`."""
+
+
+@jax.jit
+def _mean_scale_blocks(policy: PolicyParams, block_agent, obs_blocks):
+    head = actor_head(policy.config)
+
+    def one(args):
+        agent, obs = args
+        take = functools.partial(jax.tree.map, lambda x: x[agent])
+        return head(take(policy.actor_params), take(policy.normalizer), obs)
+
+    # one block at a time, every block the same matmul shape: a row's result cannot depend on
+    # how many blocks there are, where its block is, or on the other rows of the call
+    return jax.lax.map(one, (block_agent, obs_blocks))
+
+
+def mean_scale_blocks(policy: PolicyParams, agent_ids: np.ndarray,
+                      obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(mean, scale)``, each f32[B, A]: the Gaussian policy of agent ``agent_ids[n]`` at
+    ``obs[n]`` (``svg0.policy_mean_scale``'s values, to float rounding), for evaluations.
+
+    Each agent's rows are cut into blocks of :data:`ROWS_PER_BLOCK` (the last one padded), and
+    the blocks run one after another, each its agent's actor as one matmul of a fixed shape.
+    So a row's result depends only on its agent and its observation, bit for bit, whatever
+    the batch (tested): evaluations keep their common random numbers across batch layouts.
+    The per-row gather of ``svg0.policy_mean_scale`` has that property too but copies each
+    row's weights: ≈15 ms per 128 rows of 256×256 actors, against ≈0.3 ms here.
+    """
+    agent_ids = np.asarray(agent_ids, dtype=np.int64)
+    if agent_ids.size and (agent_ids.min() < 0 or agent_ids.max() >= policy.num_agents):
+        raise ValueError(f"mean_scale_blocks: agent_ids must lie in [0, {policy.num_agents}), "
+                         f"got {agent_ids}")
+    present, groups = np.unique(agent_ids, return_inverse=True)
+    counts = np.bincount(groups, minlength=len(present))
+    per_agent = -(-counts // ROWS_PER_BLOCK)
+    block_agent = np.repeat(present, per_agent)
+    first = np.concatenate([[0], np.cumsum(per_agent)[:-1]]).astype(np.int64)
+    order = np.argsort(groups, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank = np.empty_like(groups)
+    rank[order] = np.arange(len(groups)) - starts[groups[order]]
+    block, slot = first[groups] + rank // ROWS_PER_BLOCK, rank % ROWS_PER_BLOCK
+    n_blocks = 1 << int(np.ceil(np.log2(max(1, len(block_agent)))))  # few shapes compile
+    block_agent = np.concatenate([block_agent, np.zeros(n_blocks - len(block_agent), np.int64)])
+    obs_blocks = np.zeros((n_blocks, ROWS_PER_BLOCK, np.shape(obs)[-1]), np.float32)
+    obs_blocks[block, slot] = obs
+    mean, scale = _mean_scale_blocks(policy, block_agent, obs_blocks)
+    return np.asarray(mean)[block, slot], np.asarray(scale)[block, slot]
