@@ -29,6 +29,15 @@ def _act_padded(policy: PolicyParams, obs_pad, key, deterministic: bool):
     return action, gaussian_log_prob(mean, scale, action)
 
 
+def _ranks(groups: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Each row's position among the rows of its group (groups int[B], counts int[G])."""
+    order = np.argsort(groups, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank = np.empty_like(groups)
+    rank[order] = np.arange(len(groups)) - starts[groups[order]]
+    return rank
+
+
 def act_grouped(policy: PolicyParams, agent_ids: np.ndarray, obs: np.ndarray, key: jax.Array,
                 deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """``(action f32[B, A], log_prob f32[B])`` for rows acted by ``agent_ids`` (int[B])."""
@@ -38,10 +47,7 @@ def act_grouped(policy: PolicyParams, agent_ids: np.ndarray, obs: np.ndarray, ke
         raise ValueError(f"act_grouped: agent_ids must lie in [0, {p}), got {agent_ids}")
     counts = np.bincount(agent_ids, minlength=p)
     r = 1 << int(np.ceil(np.log2(max(1, counts.max(initial=1)))))
-    order = np.argsort(agent_ids, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    rank = np.empty_like(agent_ids)
-    rank[order] = np.arange(len(agent_ids)) - starts[agent_ids[order]]
+    rank = _ranks(agent_ids, counts)
     obs_pad = np.zeros((p, r, obs.shape[-1]), np.float32)
     obs_pad[agent_ids, rank] = obs
     action, log_prob = _act_padded(policy, obs_pad, key, deterministic=bool(deterministic))
@@ -88,10 +94,7 @@ def mean_scale_blocks(policy: PolicyParams, agent_ids: np.ndarray,
     per_agent = -(-counts // ROWS_PER_BLOCK)
     block_agent = np.repeat(present, per_agent)
     first = np.concatenate([[0], np.cumsum(per_agent)[:-1]]).astype(np.int64)
-    order = np.argsort(groups, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    rank = np.empty_like(groups)
-    rank[order] = np.arange(len(groups)) - starts[groups[order]]
+    rank = _ranks(groups, counts)
     block, slot = first[groups] + rank // ROWS_PER_BLOCK, rank % ROWS_PER_BLOCK
     n_blocks = 1 << int(np.ceil(np.log2(max(1, len(block_agent)))))  # few shapes compile
     block_agent = np.concatenate([block_agent, np.zeros(n_blocks - len(block_agent), np.int64)])
