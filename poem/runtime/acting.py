@@ -38,15 +38,26 @@ def _ranks(groups: np.ndarray, counts: np.ndarray) -> np.ndarray:
     return rank
 
 
+def _check_ids(agent_ids: np.ndarray, p: int, what: str) -> np.ndarray:
+    """``agent_ids`` as int64, after checking that every id is one of the ``p`` agents."""
+    agent_ids = np.asarray(agent_ids, dtype=np.int64)
+    if agent_ids.size and (agent_ids.min() < 0 or agent_ids.max() >= p):
+        raise ValueError(f"{what}: agent_ids must lie in [0, {p}), got {agent_ids}")
+    return agent_ids
+
+
+def _pow2(n: int) -> int:
+    """The least power of two ≥ n (≥ 1): padded sizes, so that few shapes compile."""
+    return 1 << int(np.ceil(np.log2(max(1, n))))
+
+
 def act_grouped(policy: PolicyParams, agent_ids: np.ndarray, obs: np.ndarray, key: jax.Array,
                 deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """``(action f32[B, A], log_prob f32[B])`` for rows acted by ``agent_ids`` (int[B])."""
-    agent_ids = np.asarray(agent_ids, dtype=np.int64)
     p = policy.num_agents
-    if agent_ids.size and (agent_ids.min() < 0 or agent_ids.max() >= p):
-        raise ValueError(f"act_grouped: agent_ids must lie in [0, {p}), got {agent_ids}")
+    agent_ids = _check_ids(agent_ids, p, "act_grouped")
     counts = np.bincount(agent_ids, minlength=p)
-    r = 1 << int(np.ceil(np.log2(max(1, counts.max(initial=1)))))
+    r = _pow2(counts.max(initial=1))
     rank = _ranks(agent_ids, counts)
     obs_pad = np.zeros((p, r, obs.shape[-1]), np.float32)
     obs_pad[agent_ids, rank] = obs
@@ -85,10 +96,7 @@ def mean_scale_blocks(policy: PolicyParams, agent_ids: np.ndarray,
     The per-row gather of ``svg0.policy_mean_scale`` has that property too but copies each
     row's weights: ≈15 ms per 128 rows of 256×256 actors, against ≈0.3 ms here.
     """
-    agent_ids = np.asarray(agent_ids, dtype=np.int64)
-    if agent_ids.size and (agent_ids.min() < 0 or agent_ids.max() >= policy.num_agents):
-        raise ValueError(f"mean_scale_blocks: agent_ids must lie in [0, {policy.num_agents}), "
-                         f"got {agent_ids}")
+    agent_ids = _check_ids(agent_ids, policy.num_agents, "mean_scale_blocks")
     present, groups = np.unique(agent_ids, return_inverse=True)
     counts = np.bincount(groups, minlength=len(present))
     per_agent = -(-counts // ROWS_PER_BLOCK)
@@ -96,7 +104,7 @@ def mean_scale_blocks(policy: PolicyParams, agent_ids: np.ndarray,
     first = np.concatenate([[0], np.cumsum(per_agent)[:-1]]).astype(np.int64)
     rank = _ranks(groups, counts)
     block, slot = first[groups] + rank // ROWS_PER_BLOCK, rank % ROWS_PER_BLOCK
-    n_blocks = 1 << int(np.ceil(np.log2(max(1, len(block_agent)))))  # few shapes compile
+    n_blocks = _pow2(len(block_agent))
     block_agent = np.concatenate([block_agent, np.zeros(n_blocks - len(block_agent), np.int64)])
     obs_blocks = np.zeros((n_blocks, ROWS_PER_BLOCK, np.shape(obs)[-1]), np.float32)
     obs_blocks[block, slot] = obs

@@ -326,6 +326,7 @@ def judge(prev: Status, frame: Frame, layout: MatchLayout, config: SumoConfig,
           ) -> tuple[Status, StepResult]:
     """Apply the rules after a control step: status, outcome, rewards and observations
     (``half_size`` (N,): per-match platform half sizes, see :func:`status`)."""
+    frame = frame.map(_f64)  # once for status and observations (MatchBatch's qpos/qvel are views)
     st = status(frame, layout, config, half_size)
     res, why = outcome(st, steps, config.max_steps, unstable)
     total, terms = rewards(prev, st, actions, res, config.rewards, config.physics.control_dt,
