@@ -34,6 +34,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   potential    as scratch with mostly potential-based shaping (approach 20, push-out 100,
                velocity 40, no contact term) annealed to 0 by half of the steps
   potential_g998  potential with discount 0.998 (the draw penalty visible from the start)
+  dense        as potential with approach 200 and push-out 200 per metre and no velocity term
+  dense_g998   dense with discount 0.998
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -135,6 +137,15 @@ ARMS["potential"] = {**SCRATCH_LEARNER,
 # 0.99^500 · 100 ≈ 0.7 at the first step, so standing still costs almost nothing there while a
 # fall costs 100; at γ = 0.998 (a horizon of the match's length) it is worth ≈ 37
 ARMS["potential_g998"] = {**ARMS["potential"], "hparams.discount": 0.998}
+# "dense": strong potential-based shaping only, so that walking at the opponent and moving it
+# out pay as much as the velocity term did in "scratch" (which learned to walk within 60k
+# steps) but cannot be farmed by hugging or pacing: approach 200 per metre closed (≈ 300 for
+# the 1.5 m to contact), push-out 200 per metre the opponent moves from the centre (≈ 220 to
+# the edge), no velocity or contact term, annealed to 0 by half of the steps; draw penalty 100
+DENSE = {"sumo.rewards.approach": 200.0, "sumo.rewards.push_out": 200.0,
+         "sumo.rewards.velocity_toward": 0.0, "sumo.rewards.contact": 0.0}
+ARMS["dense"] = {**ARMS["potential"], **DENSE}
+ARMS["dense_g998"] = {**ARMS["dense"], "hparams.discount": 0.998}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 
 

@@ -11,6 +11,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from poem.errors import UserError
+
 
 def _train(args: argparse.Namespace) -> int:
     from poem import experiment
@@ -179,7 +181,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     import warnings
 
     from poem.analysis.runs import RunConfigWarning
-    from poem.configtools import ConfigError
     from poem.store.checkpoint import CheckpointWarning
 
     shown = warnings.showwarning
@@ -193,17 +194,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     warnings.showwarning = plain
     try:
+        return run_command(args)
+    finally:
+        warnings.showwarning = shown
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """``args.func(args)``; a :class:`~poem.errors.UserError` (or a missing or existing file
+    named by the user) prints ``poem <command>: error: <message>`` and exits 2, Ctrl-C exits
+    130, and any other exception is a bug and propagates with its traceback."""
+    try:
         return int(args.func(args))
-    except (ConfigError, ValueError, NotImplementedError, FileExistsError, FileNotFoundError,
-            ImportError) as exc:
+    except (UserError, FileExistsError, FileNotFoundError) as exc:
         print(f"poem {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"poem {args.command}: interrupted", file=sys.stderr)
         return 130
-    finally:
-        warnings.showwarning = shown
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -23,6 +23,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from poem.errors import UserError
+
 METHODS: tuple[str, ...] = ("permutation", "antithetic", "kernel")
 """``poem.analysis.shapley.METHODS``, spelled out so that building the parser imports no
 scipy/JAX (tested equal)."""
@@ -148,7 +150,7 @@ def _study(args: argparse.Namespace) -> int:
 
     out_dir = Path(args.out) if args.out else Path.cwd()
     if out_dir.exists() and not out_dir.is_dir():
-        raise ValueError(f"--out {str(out_dir)!r} exists and is not a directory")
+        raise UserError(f"--out {str(out_dir)!r} exists and is not a directory")
     st = study(args.runs, args.matches, seed=args.seed, deterministic=not args.sample,
                population_matches=args.population_matches, batch_size=args.batch,
                quiet=args.quiet)
@@ -206,10 +208,10 @@ def _shapley(args: argparse.Namespace) -> int:
             try:
                 run.agent(value)
             except ValueError as exc:
-                raise ValueError(f"{flag} {value}: {exc}") from None
+                raise UserError(f"{flag} {value}: {exc}") from None
     endpoint = args.endpoint_episodes
     if endpoint is not None and endpoint < args.episodes:
-        raise ValueError(f"--endpoint-episodes ({endpoint}) must be >= --episodes "
+        raise UserError(f"--endpoint-episodes ({endpoint}) must be >= --episodes "
                          f"({args.episodes})")
     c = _console()
     with BodyGame(run, args.agent, args.baseline, episodes=args.episodes,
@@ -268,7 +270,7 @@ def _ablation(args: argparse.Namespace) -> int:
     run = load_run(args.run)
     sh_path = run.path / SHAPLEY_NAME
     if not sh_path.is_file():
-        raise ValueError(f"{str(sh_path)!r} does not exist: the ablation orders parameters by "
+        raise UserError(f"{str(sh_path)!r} does not exist: the ablation orders parameters by "
                          f"their Shapley values; run `poem shapley {args.run}` first")
     sh = read_json(sh_path, "Shapley file")
     try:
@@ -278,9 +280,9 @@ def _ablation(args: argparse.Namespace) -> int:
         # files written before the game's draw credit was recorded counted draws as ½
         draw_value = float(settings.get("draw_value", 0.5))
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{str(sh_path)!r} is malformed ({exc!r})") from None
+        raise UserError(f"{str(sh_path)!r} is malformed ({exc!r})") from None
     if sh.get("checkpoint") != run.checkpoint.name:
-        raise ValueError(f"{str(sh_path)!r} was computed at checkpoint {sh.get('checkpoint')!r} "
+        raise UserError(f"{str(sh_path)!r} was computed at checkpoint {sh.get('checkpoint')!r} "
                          f"but the run's latest is {run.checkpoint.name!r}: rerun poem shapley")
     # other matches than the Shapley game's (ABLATION_STREAM): the curves test its ranking
     with BodyGame(run, agent, baseline, episodes=args.matches, endpoint_episodes=args.matches,
@@ -288,7 +290,7 @@ def _ablation(args: argparse.Namespace) -> int:
                   batch_size=args.batch, draw_value=draw_value,
                   quiet=args.quiet, description="poem ablation: body variants") as game:
         if list(names) != list(game.names):
-            raise ValueError(f"{str(sh_path)!r} names other parameters than agent {agent}'s "
+            raise UserError(f"{str(sh_path)!r} names other parameters than agent {agent}'s "
                              f"body")
         curves = ablation_curves(game, np.asarray([v or 0.0 for v in values], np.float64))
     data: dict[str, Any] = {

@@ -48,6 +48,8 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+from poem.errors import UserError
+
 
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     """Register ``report``, ``render`` and ``watch`` on ``poem``'s sub-command parser."""
@@ -122,11 +124,6 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
 
 
 # ------------------------------------------------------------------------------ helpers
-def _err(command: str, message: object) -> int:
-    print(f"poem {command}: error: {message}", file=sys.stderr)
-    return 2
-
-
 def _pick_agents(run, agents: Sequence[int] | None) -> tuple[int, int]:
     """The two agent ids (validated against the run); default top improving vs top fixed."""
     if agents is not None:
@@ -208,7 +205,7 @@ def cmd_report(args: argparse.Namespace) -> int:
             print(msg, file=sys.stderr, flush=True)
 
     if args.max_snapshots < 2:
-        return _err("report", f"--max-snapshots must be >= 2, got {args.max_snapshots}")
+        raise UserError(f"--max-snapshots must be >= 2, got {args.max_snapshots}")
     rep = build_report(args.run, args.out, render=not args.no_render,
                        max_snapshots=args.max_snapshots, log=log)
     if not args.quiet:
@@ -227,23 +224,23 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.genotype is not None:
         return _render_genotype(args)
     if args.image is not None or args.top:
-        return _err("render", "--image and --top go with --genotype FILE (a still picture); "
+        raise UserError("--image and --top go with --genotype FILE (a still picture); "
                               "a match video is written with --out")
     if args.run is None:
-        return _err("render", "give a run directory (poem render RUN --agents A B) or a "
+        raise UserError("give a run directory (poem render RUN --agents A B) or a "
                               "genotype file (poem render --genotype FILE --image body.png)")
     width = 480 if args.width is None else args.width
     height = 360 if args.height is None else args.height
     if width < 2 or height < 2:
-        return _err("render", f"--width/--height must be >= 2, got {width}x{height}")
+        raise UserError(f"--width/--height must be >= 2, got {width}x{height}")
     if args.every < 1:
-        return _err("render", f"--every must be >= 1, got {args.every}")
+        raise UserError(f"--every must be >= 1, got {args.every}")
     out = None if args.out is None else Path(args.out)
     if out is not None and out.suffix.lower() not in (".mp4", ".gif"):
-        return _err("render", f"--out {str(out)!r} must end in .mp4 or .gif")
+        raise UserError(f"--out {str(out)!r} must end in .mp4 or .gif")
     mp4 = out is None or out.suffix.lower() == ".mp4"
     if mp4 and (width % 2 or height % 2):
-        return _err("render", f"MP4 (H.264) needs an even width and height, got "
+        raise UserError(f"MP4 (H.264) needs an even width and height, got "
                               f"{width}x{height}")
     if mp4:  # before the slow loading of the run: the MP4 writer is an optional extra
         from poem.viz.extras import missing_video_extra
@@ -254,8 +251,8 @@ def cmd_render(args: argparse.Namespace) -> int:
             hint = missing_video_extra(exc)
             if hint is None:
                 raise
-            return _err("render", f"an MP4 video {hint}; a GIF needs no extra: --out "
-                                  f"{(out or Path('match.mp4')).with_suffix('.gif')}")
+            raise UserError(f"an MP4 video {hint}; a GIF needs no extra: --out "
+                            f"{(out or Path('match.mp4')).with_suffix('.gif')}") from None
 
     from poem.analysis.runs import load_run
     from poem.store.rundir import RunDir
@@ -286,12 +283,12 @@ def cmd_render(args: argparse.Namespace) -> int:
                 config=run.config.sumo, seed=args.seed, path=out, width=width, height=height,
                 gif=args.gif, every=args.every, labels=labels, colours=(rgba_a, rgba_b))
         except RenderingUnavailable as exc:
-            return _err("render", exc)
+            raise UserError(str(exc)) from None
         except ImportError as exc:
             hint = missing_video_extra(exc)
             if hint is None:
                 raise
-            return _err("render", f"writing {out.name} {hint}")
+            raise UserError(f"writing {out.name} {hint}") from None
     seconds = rec.n_steps * run.config.sumo.physics.control_dt
     print(f"{rec.text} after {rec.n_steps} steps ({seconds:.2f} s); outcome {rec.outcome} "
           f"({rec.reason}), returns a {rec.returns[0]:+.1f} / b {rec.returns[1]:+.1f}"
@@ -305,7 +302,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _render_genotype(args: argparse.Namespace) -> int:
     if args.run is not None or args.agents is not None:
-        return _err("render", "--genotype FILE pictures one genotype; do not combine it with "
+        raise UserError("--genotype FILE pictures one genotype; do not combine it with "
                               "a run directory or --agents")
     from poem.genotype import load
 
@@ -313,10 +310,10 @@ def _render_genotype(args: argparse.Namespace) -> int:
     width = 640 if args.width is None else args.width
     height = 480 if args.height is None else args.height
     if width < 1 or height < 1:
-        return _err("render", f"--width/--height must be >= 1, got {width}x{height}")
+        raise UserError(f"--width/--height must be >= 1, got {width}x{height}")
     image = Path(args.image) if args.image else Path(args.genotype).with_suffix(".png")
     if image.suffix.lower() != ".png":
-        return _err("render", f"--image {str(image)!r} must end in .png")
+        raise UserError(f"--image {str(image)!r} must end in .png")
     from poem.sim.body import PhysicsConfig, body_summary
     from poem.viz.bodies import TOP_VIEW, BodyCamera, save_body_png
     from poem.viz.gl import RenderingUnavailable
@@ -326,7 +323,7 @@ def _render_genotype(args: argparse.Namespace) -> int:
         save_body_png(g, image, width, height, camera=TOP_VIEW if args.top else BodyCamera(),
                       physics=physics)
     except RenderingUnavailable as exc:
-        return _err("render", exc)
+        raise UserError(str(exc)) from None
     s = body_summary(g, physics)
     print(f"wrote {image} ({width}x{height}): mass {s['mass']:.2f} kg, width {s['width']:.2f} m, "
           f"height {s['height']:.2f} m")
@@ -340,16 +337,16 @@ def cmd_watch(args: argparse.Namespace) -> int:
 
     RunDir.open(args.run)
     if args.matches < 1:
-        return _err("watch", f"--matches must be >= 1, got {args.matches}")
+        raise UserError(f"--matches must be >= 1, got {args.matches}")
     if not args.realtime > 0:
-        return _err("watch", f"--realtime must be > 0, got {args.realtime}")
+        raise UserError(f"--realtime must be > 0, got {args.realtime}")
     try:
         require_display("poem watch (MuJoCo's interactive viewer)")
     except DisplayUnavailable as exc:
-        return _err("watch", f"{exc} For example: poem render {args.run}"
-                             + (f" --agents {args.agents[0]} {args.agents[1]}"
-                                if args.agents else "") + f" --seed {args.seed}"
-                             + (" --sample" if args.sample else ""))
+        raise UserError(f"{exc} For example: poem render {args.run}"
+                        + (f" --agents {args.agents[0]} {args.agents[1]}"
+                           if args.agents else "") + f" --seed {args.seed}"
+                        + (" --sample" if args.sample else "")) from None
     from poem.analysis.runs import load_run
     from poem.viz.video import subpop_colours, watch_match
 
@@ -366,7 +363,7 @@ def cmd_watch(args: argparse.Namespace) -> int:
                               realtime=args.realtime, n_matches=args.matches,
                               colours=(rgba_a, rgba_b))
     except (DisplayUnavailable, RenderingUnavailable) as exc:
-        return _err("watch", exc)
+        raise UserError(str(exc)) from None
     for k, (outcome, reason) in enumerate(results):
         print(f"match {k + 1} (seed {args.seed + k}): {outcome} ({reason})")
     return 0
@@ -382,17 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one of these commands; errors exit 2 as in :func:`poem.cli.main`."""
-    from poem.configtools import ConfigError
+    from poem.cli import run_command
 
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (ConfigError, ValueError, FileExistsError, FileNotFoundError) as exc:
-        return _err(args.command, exc)
-    except KeyboardInterrupt:
-        print(f"poem {args.command}: interrupted", file=sys.stderr)
-        return 130
-
+    return run_command(build_parser().parse_args(argv))
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -17,10 +17,12 @@ from typing import Any, TypeVar
 
 import yaml
 
+from poem.errors import UserError
+
 T = TypeVar("T")
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """A malformed config: names the dotted key and what was expected."""
 
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from poem import configtools
+from poem.errors import UserError
 from poem.learner.config import LearnerConfig
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
@@ -62,10 +63,10 @@ class HParamsConfig:
         for name, (lo, hi) in ranges.items():
             v = getattr(self, name)
             if not (math.isfinite(v) and lo <= v <= hi):
-                raise ValueError(f"hparams.{name} must be finite and in [{lo}, {hi}], got {v!r}")
+                raise UserError(f"hparams.{name} must be finite and in [{lo}, {hi}], got {v!r}")
         t = self.target_update_period
         if not (math.isfinite(t) and t >= 1 and float(t).is_integer()):
-            raise ValueError(f"hparams.target_update_period must be a whole number >= 1, got {t!r}")
+            raise UserError(f"hparams.target_update_period must be a whole number >= 1, got {t!r}")
 
 
 INHERIT_REPLAY = ("copy", "clear", "keep")
@@ -108,23 +109,23 @@ class LeagueConfig:
 
     def __post_init__(self) -> None:
         if self.inherit_replay not in INHERIT_REPLAY:
-            raise ValueError(f"league.inherit_replay must be one of {INHERIT_REPLAY}, got "
+            raise UserError(f"league.inherit_replay must be one of {INHERIT_REPLAY}, got "
                              f"{self.inherit_replay!r}")
         if self.n_body_fixed < 0 or self.n_body_improving < 0:
-            raise ValueError("league.n_body_fixed and league.n_body_improving must be >= 0")
+            raise UserError("league.n_body_fixed and league.n_body_improving must be >= 0")
         if self.n_body_fixed + self.n_body_improving < 2:
-            raise ValueError(
+            raise UserError(
                 "league: the population needs at least 2 agents "
                 f"(n_body_fixed={self.n_body_fixed}, n_body_improving={self.n_body_improving})"
             )
         if self.n_matches < 1:
-            raise ValueError(f"league.n_matches must be >= 1, got {self.n_matches}")
+            raise UserError(f"league.n_matches must be >= 1, got {self.n_matches}")
         if self.total_frames < 1:
-            raise ValueError(f"league.total_frames must be >= 1, got {self.total_frames}")
+            raise UserError(f"league.total_frames must be >= 1, got {self.total_frames}")
         if self.evolution_interval_frames < 1:
-            raise ValueError("league.evolution_interval_frames must be >= 1")
+            raise UserError("league.evolution_interval_frames must be >= 1")
         if not self.elo_k > 0:
-            raise ValueError(f"league.elo_k must be > 0, got {self.elo_k}")
+            raise UserError(f"league.elo_k must be > 0, got {self.elo_k}")
 
     @property
     def n_agents(self) -> int:
@@ -171,26 +172,26 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         if self.seed < 0:
-            raise ValueError(f"run.seed must be an integer >= 0, got {self.seed}")
+            raise UserError(f"run.seed must be an integer >= 0, got {self.seed}")
         if self.physics_threads < 0:
-            raise ValueError(f"run.physics_threads must be >= 0 (0: all CPUs), got "
+            raise UserError(f"run.physics_threads must be >= 0 (0: all CPUs), got "
                              f"{self.physics_threads}")
         if not (math.isfinite(self.progress_seconds) and self.progress_seconds >= 0):
-            raise ValueError(f"run.progress_seconds must be >= 0 (0: every step), got "
+            raise UserError(f"run.progress_seconds must be >= 0 (0: every step), got "
                              f"{self.progress_seconds!r}")
         if not self.ray_ready_timeout_s > 0:
-            raise ValueError(f"run.ray_ready_timeout_s must be > 0, got "
+            raise UserError(f"run.ray_ready_timeout_s must be > 0, got "
                              f"{self.ray_ready_timeout_s!r}")
         if self.backend not in ("serial", "ray"):
-            raise ValueError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
+            raise UserError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
         if self.ray_workers < 0 or self.ray_steps_per_call < 1:
-            raise ValueError("run.ray_workers must be >= 0 and run.ray_steps_per_call >= 1")
+            raise UserError("run.ray_workers must be >= 0 and run.ray_steps_per_call >= 1")
         if self.scripted_eval_every_frames < 0 or self.scripted_eval_matches < 1:
-            raise ValueError("run.scripted_eval_every_frames must be >= 0 and "
+            raise UserError("run.scripted_eval_every_frames must be >= 0 and "
                              "run.scripted_eval_matches >= 1")
         for name in ("checkpoint_every_frames", "log_every_frames", "keep_checkpoints"):
             if getattr(self, name) < 1:
-                raise ValueError(f"run.{name} must be >= 1, got {getattr(self, name)}")
+                raise UserError(f"run.{name} must be >= 1, got {getattr(self, name)}")
 
 
 def _default_learner() -> LearnerConfig:
@@ -212,36 +213,36 @@ class ExperimentConfig:
         if cur.mode != "off":
             lo, hi = 0.5, 2 * arena.limit
             if not all(lo <= d < hi for d in cur.start_distance):
-                raise ValueError(
+                raise UserError(
                     f"league.curriculum.start_distance {list(cur.start_distance)} must lie in "
                     f"[{lo}, {hi}) for sumo.arena (torsos touch at 0.5 m; both must start on the "
                     "platform)")
             if cur.start_distance[1] != arena.start_distance:
-                raise ValueError(
+                raise UserError(
                     f"league.curriculum.start_distance ends at {cur.start_distance[1]}, but the "
                     f"game starts at sumo.arena.start_distance = {arena.start_distance}: the "
                     "final value must be the game's")
             if cur.platform_half_size is not None:
                 sizes = cur.platform_half_size
                 if sizes[1] != arena.half_size or sizes[0] > arena.half_size:
-                    raise ValueError(
+                    raise UserError(
                         f"league.curriculum.platform_half_size {list(sizes)} must end at the "
                         f"game's sumo.arena.half_size = {arena.half_size} and not exceed it")
                 for d, h in zip(cur.start_distance, sizes, strict=True):
                     if not d < 2 * (h - arena.out_margin):
-                        raise ValueError(
+                        raise UserError(
                             f"league.curriculum: start distance {d} does not fit a platform of "
                             f"half size {h} (must be < {2 * (h - arena.out_margin)}, "
                             f"out_margin {arena.out_margin})")
         ws, lrn = self.league.warm_start, self.learner
         if lrn.anchor_weight > 0 and not ws.enabled:
-            raise ValueError(
+            raise UserError(
                 f"learner.anchor_weight {lrn.anchor_weight} needs league.warm_start (the anchor "
                 "is the cloned actor; without a warm start it would pull towards the random "
                 "initial one)")
         hi = math.inf if lrn.max_scale is None else lrn.max_scale
         if ws.enabled and not lrn.min_scale < ws.scale < hi:
-            raise ValueError(
+            raise UserError(
                 f"league.warm_start.scale {ws.scale} must lie strictly between "
                 f"learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})")
         expected = observation_size(8, 4)
@@ -249,7 +250,7 @@ class ExperimentConfig:
             legacy = (" (a run made by poem < 0.2, whose observation had no opponent joint "
                       "accelerations: its networks cannot read this version's observations)"
                       if self.learner.obs_dim == LEGACY_OBS_DIM else "")
-            raise ValueError(
+            raise UserError(
                 f"learner.obs_dim/act_dim must match the ant's observation and action sizes "
                 f"({expected}, 8), got ({self.learner.obs_dim}, {self.learner.act_dim}){legacy}"
             )

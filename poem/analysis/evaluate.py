@@ -50,6 +50,7 @@ import numpy as np
 from poem.analysis.morphology import SUMMARY_KEYS, body_summary
 from poem.analysis.runs import RunAgents
 from poem.analysis.stats import win_rate_summary
+from poem.errors import UserError
 from poem.genotype import Genotype, body_id, relative_change
 from poem.pbt.population import Agent, SubPopulation
 from poem.sim import rules
@@ -106,7 +107,7 @@ def episode_seeds(seed: int, n: int, stream: int = 0) -> np.ndarray:
     whatever else is drawn — which the coalition cache keys rely on.
     """
     if n < 0:
-        raise ValueError(f"number of episode seeds must be >= 0, got {n}")
+        raise UserError(f"number of episode seeds must be >= 0, got {n}")
     ss = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5E7A, int(stream)])
     return np.random.default_rng(ss).integers(0, 2**31 - 1, size=n, dtype=np.int64)
 
@@ -132,7 +133,7 @@ def play_matches(
     """
     n = len(specs)
     if batch_size < 1:
-        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+        raise UserError(f"batch_size must be >= 1, got {batch_size}")
     for s in specs:
         run.agent(s.agent_a)
         run.agent(s.agent_b)
@@ -341,7 +342,7 @@ def head_to_heads(
     if isinstance(n_matches, bool) or not isinstance(n_matches, int | np.integer) or (
         n_matches < 1
     ):
-        raise ValueError(f"number of matches must be an integer >= 1, got {n_matches!r}")
+        raise UserError(f"number of matches must be an integer >= 1, got {n_matches!r}")
     seeds = episode_seeds(seed, int(n_matches))
     specs: list[MatchSpec] = []
     for x, y in matchups:
@@ -512,7 +513,7 @@ def evaluate_run(
     if isinstance(population_matches, bool) or not isinstance(
         population_matches, int | np.integer
     ) or population_matches < 1:
-        raise ValueError(f"population_matches must be an integer >= 1, got "
+        raise UserError(f"population_matches must be an integer >= 1, got "
                          f"{population_matches!r}")
     best_i = run.top(SubPopulation.BODY_IMPROVING)
     best_f = run.top(SubPopulation.BODY_FIXED)
@@ -565,11 +566,11 @@ def read_json(path: str | Path, what: str) -> dict[str, Any]:
     """Read a JSON object; a missing or malformed file raises ``ValueError`` naming it."""
     p = Path(path)
     if not p.is_file():
-        raise ValueError(f"{what} {str(p)!r} does not exist")
+        raise UserError(f"{what} {str(p)!r} does not exist")
     try:
         data = json.loads(p.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{what} {str(p)!r} is not valid JSON ({exc})") from None
+        raise UserError(f"{what} {str(p)!r} is not valid JSON ({exc})") from None
     if not isinstance(data, dict):
-        raise ValueError(f"{what} {str(p)!r} must hold a JSON object")
+        raise UserError(f"{what} {str(p)!r} must hold a JSON object")
     return data

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from poem import experiment
+from poem.errors import UserError
 from poem.experiment import ExperimentConfig
 from poem.genotype import Genotype
 from poem.learner import checkpoint as learner_ckpt
@@ -40,10 +41,13 @@ from poem.runtime.acting import mean_scale_blocks
 from poem.store.checkpoint import (
     latest_checkpoint,
     list_checkpoints,
-    load_checkpoint,
     read_entry,
+    read_manifest,
 )
 from poem.store.rundir import RunDir
+
+ANALYSIS_ENTRIES = ("learner", "population", "config")
+"""The checkpoint entries an analysis reads (and verifies): never the replay buffer."""
 
 
 @dataclass(frozen=True)
@@ -77,7 +81,7 @@ class RunAgents:
         if isinstance(agent_id, bool) or not isinstance(agent_id, int | np.integer) or not (
             0 <= int(agent_id) < n
         ):
-            raise ValueError(
+            raise UserError(
                 f"agent id {agent_id!r} is not in run {str(self.path)!r}: it has agents "
                 f"0..{n - 1} ({self._describe()})"
             )
@@ -97,7 +101,7 @@ class RunAgents:
         sp = SubPopulation(subpop)
         members = self.population.by_subpop(sp)
         if not members:
-            raise ValueError(
+            raise UserError(
                 f"run {str(self.path)!r} has no {sp.value} agent ({self._describe()})"
             )
         return max(members, key=lambda a: (a.rating, -a.id))
@@ -133,7 +137,7 @@ class RunAgents:
             bad = agent_ids[(agent_ids < 0) | (agent_ids >= self.policy.num_agents)][0]
             self.agent(int(bad))  # raises, naming the id
         if not deterministic and (episode_seeds is None or steps is None):
-            raise ValueError("act: sampling (deterministic=False) needs episode_seeds and steps")
+            raise UserError("act: sampling (deterministic=False) needs episode_seeds and steps")
         mean, scale = mean_scale_blocks(self.policy, agent_ids, np.asarray(obs, np.float32))
         if deterministic:
             return mean
@@ -221,14 +225,14 @@ def check_run(path: str | os.PathLike[str]) -> tuple[RunDir, ExperimentConfig, P
     """
     run_dir = RunDir.open(path)
     config = experiment.from_dict(dict(run_dir.config))
-    ckpt = latest_checkpoint(run_dir.checkpoints_dir)
+    ckpt = latest_checkpoint(run_dir.checkpoints_dir, entries=ANALYSIS_ENTRIES)
     if ckpt is None and list_checkpoints(run_dir.checkpoints_dir):
         names = ", ".join(p.name for p in list_checkpoints(run_dir.checkpoints_dir))
-        raise ValueError(
+        raise UserError(
             f"run {str(run_dir.path)!r}: no checkpoint is complete and intact ({names}; the "
             "warnings above say why); restore one from a backup")
     if ckpt is None:
-        raise ValueError(
+        raise UserError(
             f"run {str(run_dir.path)!r} has no complete checkpoint in "
             f"{str(run_dir.checkpoints_dir)!r}: train it first (poem train) or let it reach "
             f"its first checkpoint"
@@ -244,21 +248,24 @@ def load_run(path: str | os.PathLike[str]) -> RunAgents:
         checkpoint is corrupt or lacks the learner/population (each message names the path).
     """
     run_dir, config, ckpt = check_run(path)
-    ck = load_checkpoint(ckpt)
-    for entry in ("learner", "population"):
-        if entry not in ck.payload:
-            raise ValueError(f"checkpoint {str(ckpt)!r} has no {entry!r} entry")
-    if "config" in ck.payload:
-        config = trained_config(run_dir, ckpt, config, ck.payload["config"])
+    manifest = read_manifest(ckpt)
+    entries = {}
+    for entry in ANALYSIS_ENTRIES:
+        if entry in manifest["entries"]:
+            entries[entry] = read_entry(ckpt, entry)
+        elif entry != "config":  # runs of poem <= 0.2 kept no copy of their config
+            raise UserError(f"checkpoint {str(ckpt)!r} has no {entry!r} entry")
+    if "config" in entries:
+        config = trained_config(run_dir, ckpt, config, entries["config"])
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "learner.npz"
-        f.write_bytes(ck.payload["learner"])
+        f.write_bytes(entries["learner"])
         learner = learner_ckpt.load(f, config.learner)
-    population = population_from_dict(ck.payload["population"], source=f"{ckpt}/population")
+    population = population_from_dict(entries["population"], source=f"{ckpt}/population")
     if learner.num_agents != len(population):
-        raise ValueError(
+        raise UserError(
             f"checkpoint {str(ckpt)!r}: the learner holds {learner.num_agents} agents but the "
             f"population {len(population)}"
         )
-    frames = int(ck.meta.get("total_frames", ck.step))
+    frames = int(manifest.get("meta", {}).get("total_frames", manifest.get("step", -1)))
     return RunAgents(run_dir, config, population, svg0.policy_params(learner), ckpt, frames)

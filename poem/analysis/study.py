@@ -46,6 +46,7 @@ from poem.analysis.evaluate import (
 from poem.analysis.morphology import SUMMARY_KEYS
 from poem.analysis.runs import check_run, load_run
 from poem.analysis.stats import binomial_test_p, poisson_binomial_test_p
+from poem.errors import UserError
 
 STUDY_NAME = "study.json"
 STUDY_KEYS: tuple[str, ...] = (
@@ -170,12 +171,12 @@ def study(paths: Sequence[str | Path], n_matches: int = 200, *, seed: int = 0,
     (named).
     """
     if not paths:
-        raise ValueError("study: no run directories given")
+        raise UserError("study: no run directories given")
     resolved = [Path(p).resolve() for p in paths]
     seen: set[Path] = set()
     for res, orig in zip(resolved, paths, strict=True):
         if res in seen:
-            raise ValueError(f"study: run {str(orig)!r} is given twice")
+            raise UserError(f"study: run {str(orig)!r} is given twice")
         seen.add(res)
     for path in paths:  # validate every run before any work; load them one at a time
         check_run(path)

@@ -20,6 +20,7 @@ import jax
 import numpy as np
 
 from poem.analysis.evaluate import episode_seeds
+from poem.errors import UserError
 from poem.genotype import Genotype, ant_genotype
 from poem.learner import svg0
 from poem.runtime.executor import SerialExecutor, StartOptions
@@ -38,10 +39,10 @@ def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: Sum
     "mean_length"}}}`` of every agent on side a against every scripted kind;
     ``progress(k)`` is called with the number of matches that just finished."""
     if n_matches < 1:
-        raise ValueError(f"vs_scripted: n_matches must be >= 1, got {n_matches}")
+        raise UserError(f"vs_scripted: n_matches must be >= 1, got {n_matches}")
     bad = [k for k in kinds if k not in SCRIPTED]
     if bad:
-        raise ValueError(f"vs_scripted: unknown scripted kinds {bad}; expected {SCRIPTED}")
+        raise UserError(f"vs_scripted: unknown scripted kinds {bad}; expected {SCRIPTED}")
     ant = ant_genotype()
     bodies = dict(bodies or {})
     seeds = episode_seeds(seed, n_matches, stream=7)

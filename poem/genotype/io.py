@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from poem.errors import UserError
 from poem.genotype.schema import EDGE_FIELDS, Edge, Genotype, Node
 
 SCHEMA_VERSION = 1
@@ -39,14 +40,14 @@ _EDGE_ALL = {"name", "parent", "child", "reflection", *EDGE_FIELDS}
 
 def _fields(obj: Any, known: set[str], where: str) -> dict[str, Any]:
     if not isinstance(obj, dict):
-        raise ValueError(f"{where}: expected a JSON object, got {type(obj).__name__}")
+        raise UserError(f"{where}: expected a JSON object, got {type(obj).__name__}")
     unknown = sorted(set(obj) - known)
     if unknown:
-        raise ValueError(f"{where}: unknown field {unknown[0]!r} "
+        raise UserError(f"{where}: unknown field {unknown[0]!r} "
                          f"(known: {', '.join(sorted(known))})")
     missing = sorted(known - set(obj) - {"length", "joint_limit"})
     if missing:
-        raise ValueError(f"{where}: missing field {missing[0]!r}")
+        raise UserError(f"{where}: missing field {missing[0]!r}")
     return obj
 
 
@@ -54,19 +55,19 @@ def _number(x: Any, where: str, optional: bool = False) -> float | None:
     if x is None and optional:
         return None
     if isinstance(x, bool) or not isinstance(x, int | float):
-        raise ValueError(f"{where}: expected a number, got {x!r}")
+        raise UserError(f"{where}: expected a number, got {x!r}")
     return float(x)
 
 
 def _string(x: Any, where: str) -> str:
     if not isinstance(x, str):
-        raise ValueError(f"{where}: expected a string, got {x!r}")
+        raise UserError(f"{where}: expected a string, got {x!r}")
     return x
 
 
 def _list(x: Any, where: str) -> list:
     if not isinstance(x, list):
-        raise ValueError(f"{where}: expected a JSON list, got {type(x).__name__}")
+        raise UserError(f"{where}: expected a JSON list, got {type(x).__name__}")
     return x
 
 
@@ -75,10 +76,10 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
     type: a string for a number, anything but true/false for ``reflection``) raises
     ``ValueError`` naming it."""
     if not isinstance(d, dict):
-        raise ValueError(f"{source}: expected a JSON object, got {type(d).__name__}")
+        raise UserError(f"{source}: expected a JSON object, got {type(d).__name__}")
     version = d.get("schema_version")
     if version != SCHEMA_VERSION:
-        raise ValueError(
+        raise UserError(
             f"{source}: schema_version {version!r} is not supported (expected {SCHEMA_VERSION})"
         )
     _fields(d, _TOP_FIELDS, source)
@@ -96,7 +97,7 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
         w = f"{source}.edges[{i}]"
         _fields(e, _EDGE_ALL, w)
         if not isinstance(e["reflection"], bool):
-            raise ValueError(f"{w}.reflection: expected true or false, got {e['reflection']!r}")
+            raise UserError(f"{w}.reflection: expected true or false, got {e['reflection']!r}")
         edges.append(Edge(name=_string(e["name"], f"{w}.name"),
                           parent=_string(e["parent"], f"{w}.parent"),
                           child=_string(e["child"], f"{w}.child"), reflection=e["reflection"],
@@ -109,7 +110,7 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
     try:
         return Genotype.create(nodes, edges, reference=reference, cap=cap)  # type: ignore[arg-type]
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{source}: {exc}") from None
+        raise UserError(f"{source}: {exc}") from None
 
 
 def dumps(g: Genotype) -> str:
@@ -120,7 +121,7 @@ def loads(text: str, *, source: str = "genotype") -> Genotype:
     try:
         d = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{source}: not valid JSON ({exc})") from None
+        raise UserError(f"{source}: not valid JSON ({exc})") from None
     return from_dict(d, source=source)
 
 
@@ -131,7 +132,7 @@ def save(g: Genotype, path: str | Path) -> None:
 def load(path: str | Path) -> Genotype:
     p = Path(path)
     if not p.exists():
-        raise ValueError(f"genotype file {str(p)!r} does not exist")
+        raise UserError(f"genotype file {str(p)!r} does not exist")
     return loads(p.read_text(), source=str(p))
 
 

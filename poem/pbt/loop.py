@@ -51,6 +51,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from poem import configtools, experiment
+from poem.errors import UserError
 from poem.experiment import ExperimentConfig
 from poem.genotype import ant_genotype, body_id
 from poem.learner import checkpoint as learner_ckpt
@@ -207,7 +208,7 @@ class Trainer:
             # never start over (truncating the database) because every checkpoint is damaged
             trainer.close()
             names = ", ".join(p.name for p in list_checkpoints(run_dir.checkpoints_dir))
-            raise ValueError(
+            raise UserError(
                 f"resume: no checkpoint of {str(run_dir.path)!r} is complete and intact "
                 f"({names}; the warnings above say why); nothing was changed. Restore one "
                 f"from a backup, or move {str(run_dir.checkpoints_dir)!r} away to start the "
@@ -236,7 +237,7 @@ class Trainer:
         if "config" in p:  # (checkpoints of earlier versions have no copy of the config)
             changed = config_changes(p["config"], self.config)
             if changed:
-                raise ValueError(
+                raise UserError(
                     f"resume: {str(self.run_dir.config_path)!r} differs from the config that "
                     f"{path.name} was trained with in {changed}; a resumed run keeps its config "
                     f"(only {', '.join(RESUME_MAY_CHANGE)} may change): restore those values "
@@ -351,7 +352,7 @@ class Trainer:
         call it earlier to evaluate the cloned agents first. Runs at most once."""
         ws = self.config.league.warm_start
         if not ws.enabled:
-            raise ValueError("warm_start: league.warm_start.teacher is 'off'")
+            raise UserError("warm_start: league.warm_start.teacher is 'off'")
         if self._warm_started or self.counters.total_frames:
             raise RuntimeError("warm_start: this run has already warm-started or trained")
         t0 = time.perf_counter()

@@ -81,6 +81,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from poem.errors import UserError
 from poem.runtime.executor import Executor, Experience, SerialExecutor, StartOptions
 from poem.sim.arena import SumoConfig
 
@@ -93,7 +94,7 @@ def _ray() -> Any:
     try:
         import ray
     except ImportError as exc:  # pragma: no cover - exercised only without ray
-        raise ImportError(_INSTALL_HINT) from exc
+        raise UserError(_INSTALL_HINT) from exc
     return ray
 
 
@@ -124,7 +125,7 @@ def init_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
 def split_slots(n_matches: int, n_workers: int) -> list[np.ndarray]:
     """Contiguous shares of ``range(n_matches)``, sizes differing by at most one."""
     if not 1 <= n_workers <= n_matches:
-        raise ValueError(f"RayExecutor: n_workers must lie in [1, n_matches={n_matches}], "
+        raise UserError(f"RayExecutor: n_workers must lie in [1, n_matches={n_matches}], "
                          f"got {n_workers}")
     return [s.astype(np.int64) for s in np.array_split(np.arange(n_matches), n_workers)]
 
@@ -282,10 +283,10 @@ class RayExecutor:
                  worker_env: dict[str, str] | None = None, ready_timeout_s: float = 300.0):
         ray = _ray()
         if threads_per_worker < 1:
-            raise ValueError(f"RayExecutor: threads_per_worker must be >= 1, got "
+            raise UserError(f"RayExecutor: threads_per_worker must be >= 1, got "
                              f"{threads_per_worker}")
         if steps_per_call < 1:
-            raise ValueError(f"RayExecutor: steps_per_call must be >= 1, got {steps_per_call}")
+            raise UserError(f"RayExecutor: steps_per_call must be >= 1, got {steps_per_call}")
         self.n_matches = int(n_matches)
         self.n_workers = int(n_workers)
         self.config = sumo_config
@@ -530,7 +531,7 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     if rc.backend == "serial":
         return SerialExecutor(lc.n_matches, config.sumo, nthread=rc.physics_threads)
     if rc.backend != "ray":
-        raise ValueError(f"run.backend must be 'serial' or 'ray', got {rc.backend!r}")
+        raise UserError(f"run.backend must be 'serial' or 'ray', got {rc.backend!r}")
     ray = _ray()
     owns = init_ray(address)
     threads = max(1, int(rc.physics_threads))
@@ -540,7 +541,7 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
         local = owns and not (address or os.environ.get("RAY_ADDRESS"))
         if local:  # a Ray started here cannot grow: it would wait for ever
             ray.shutdown()
-            raise ValueError(
+            raise UserError(
                 f"run.physics_threads={rc.physics_threads}: every Ray rollout worker takes that "
                 f"many CPUs on one node, and this machine's Ray has {biggest:g}; choose at most "
                 "that")

@@ -23,13 +23,14 @@ npz        a non-empty mapping ``str → array`` (e.g. flattened network ``.npz`
            parameters)                                                 ``dict[str, ndarray]``
 json       JSON-native data only: dicts with string keys, lists, str,  ``.json``, equal value
            int, float (NaN/Inf allowed), bool, None
-pickle     anything else (tuples, dataclasses, nested pytrees, ...)    ``.pkl``, equal value
 =========  ==========================================================  =======================
 
-Pickle is the fallback only where no data format fits: prefer flattening learner state into
-``dict[str, ndarray]`` and the population into :func:`poem.pbt.population.population_to_dict`.
-Loading a pickle runs code from the file, so load only checkpoints you wrote. Arrays are saved
-with ``allow_pickle=False`` and loaded the same way.
+Every kind is data: reading a checkpoint never runs code from it. Any other value (a tuple, a
+dataclass, a pytree) is refused by :func:`save_checkpoint` with its entry's name; flatten it
+first (learner state into ``dict[str, ndarray]``, the population with
+:func:`poem.pbt.population.population_to_dict`). A manifest naming another kind (poem ≤ 0.4
+could write ``pickle`` entries; its training loop never did) is refused with the entry's name.
+Arrays are saved and loaded with ``allow_pickle=False``.
 """
 
 from __future__ import annotations
@@ -37,16 +38,17 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import pickle
 import re
 import shutil
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+
+from poem.errors import UserError
 
 FORMAT_VERSION = 1
 MANIFEST_NAME = "MANIFEST.json"
@@ -61,7 +63,6 @@ _EXT = {
     "npy": ".npy",
     "npz": ".npz",
     "json": ".json",
-    "pickle": ".pkl",
 }
 
 
@@ -114,7 +115,7 @@ def rng_from_state(state: Mapping[str, Any] | np.random.Generator) -> np.random.
     name = state.get("bit_generator") if isinstance(state, Mapping) else None
     bit_gen_cls = getattr(np.random, str(name), None)
     if not (isinstance(bit_gen_cls, type) and issubclass(bit_gen_cls, np.random.BitGenerator)):
-        raise ValueError(f"rng state names an unknown bit generator {name!r}")
+        raise UserError(f"rng state names an unknown bit generator {name!r}")
     bit_gen = bit_gen_cls()
     bit_gen.state = dec(dict(state))
     return np.random.Generator(bit_gen)
@@ -146,7 +147,7 @@ def _is_array_like(o: Any) -> bool:
     )
 
 
-def _kind(value: Any) -> str:
+def _kind(value: Any, key: str = "?") -> str:
     if isinstance(value, (bytes, bytearray, memoryview)):
         return "bytes"
     if isinstance(value, np.random.Generator):
@@ -162,7 +163,10 @@ def _kind(value: Any) -> str:
         return "npz"
     if _is_json_native(value):
         return "json"
-    return "pickle"
+    raise UserError(
+        f"payload entry {key!r} is a {type(value).__name__}, which a checkpoint does not store: "
+        "give bytes, a numpy Generator, an array, a mapping str -> array, or JSON-native data "
+        "(dicts with string keys, lists, str, int, float, bool, None)")
 
 
 def _write(path: Path, kind: str, value: Any) -> None:
@@ -176,10 +180,8 @@ def _write(path: Path, kind: str, value: Any) -> None:
         elif kind == "npz":
             arrays: dict[str, Any] = {k: np.asarray(v) for k, v in value.items()}
             np.savez(fh, **arrays)
-        elif kind == "json":
-            fh.write(json.dumps(value).encode())
         else:
-            pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            fh.write(json.dumps(value).encode())
         fh.flush()
         os.fsync(fh.fileno())
 
@@ -196,10 +198,7 @@ def _read(path: Path, kind: str) -> Any:
             return {k: f[k] for k in f.files}
     if kind == "json":
         return json.loads(path.read_text())
-    if kind == "pickle":
-        with open(path, "rb") as fh:
-            return pickle.load(fh)
-    raise ValueError(f"{str(path)!r}: unknown entry kind {kind!r}")
+    raise UserError(f"{str(path)!r}: unknown entry kind {kind!r}")
 
 
 def _sha256(path: Path) -> str:
@@ -226,7 +225,7 @@ def checkpoint_path(directory: str | os.PathLike[str], step: int) -> Path:
 
 def _check_step(step: object) -> int:
     if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:
-        raise ValueError(f"step must be an integer >= 0, got {step!r}")
+        raise UserError(f"step must be an integer >= 0, got {step!r}")
     return int(step)
 
 
@@ -252,22 +251,23 @@ def save_checkpoint(
     step = _check_step(step)
     meta_d = dict(meta or {})
     if not _is_json_native(meta_d):
-        raise ValueError(
+        raise UserError(
             f"meta must be JSON-native data (dicts, lists, numbers, strings), got {meta!r}"
         )
     if not isinstance(payload, Mapping):
-        raise ValueError(f"payload must be a mapping name -> value, got {type(payload).__name__}")
+        raise UserError(f"payload must be a mapping name -> value, got {type(payload).__name__}")
     for key in payload:
         if not isinstance(key, str) or not _KEY_RE.match(key) or key == MANIFEST_NAME:
-            raise ValueError(
+            raise UserError(
                 f"payload key {key!r} is not a valid entry name (letters, digits, '_', '.', '-'; "
                 f"not starting with a symbol; not {MANIFEST_NAME!r})"
             )
+    kinds = {key: _kind(value, key) for key, value in payload.items()}  # refuse before writing
     root = Path(directory)
     root.mkdir(parents=True, exist_ok=True)
     final = checkpoint_path(root, step)
     if final.exists() and not overwrite:
-        raise ValueError(
+        raise UserError(
             f"checkpoint {str(final)!r} already exists (pass overwrite=True to replace it)"
         )
     tmp = final.with_name(final.name + _TMP_SUFFIX)
@@ -276,7 +276,7 @@ def save_checkpoint(
     tmp.mkdir()
     entries: dict[str, dict[str, Any]] = {}
     for key, value in payload.items():
-        kind = _kind(value)
+        kind = kinds[key]
         fname = key + _EXT[kind]
         fpath = tmp / fname
         _write(fpath, kind, value)
@@ -317,17 +317,17 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
     p = Path(path)
     mpath = p / MANIFEST_NAME
     if not p.is_dir():
-        raise ValueError(f"checkpoint {str(p)!r} does not exist")
+        raise UserError(f"checkpoint {str(p)!r} does not exist")
     if not mpath.is_file():
-        raise ValueError(f"{str(mpath)!r} is missing: checkpoint {str(p)!r} is incomplete")
+        raise UserError(f"{str(mpath)!r} is missing: checkpoint {str(p)!r} is incomplete")
     try:
         manifest = json.loads(mpath.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{str(mpath)!r} is not valid JSON ({exc})") from None
+        raise UserError(f"{str(mpath)!r} is not valid JSON ({exc})") from None
     if not isinstance(manifest, dict) or not isinstance(manifest.get("entries"), dict):
-        raise ValueError(f"{str(mpath)!r} is malformed: expected an object with 'entries'")
+        raise UserError(f"{str(mpath)!r} is malformed: expected an object with 'entries'")
     if manifest.get("format_version") != FORMAT_VERSION:
-        raise ValueError(
+        raise UserError(
             f"{str(mpath)!r}: format_version {manifest.get('format_version')!r} is not supported "
             f"(expected {FORMAT_VERSION})"
         )
@@ -335,22 +335,30 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
         if not (
             isinstance(e, dict)
             and {"file", "kind", "sha256"} <= set(e)
-            and e["kind"] in _EXT
             and "/" not in str(e["file"])
         ):
-            raise ValueError(f"{str(mpath)!r}: entry {key!r} is malformed")
+            raise UserError(f"{str(mpath)!r}: entry {key!r} is malformed")
+        if e["kind"] not in _EXT:
+            raise UserError(
+                f"{str(mpath)!r}: entry {key!r} is of kind {e['kind']!r}, which poem does not "
+                f"read (known kinds: {', '.join(_EXT)}); a checkpoint holds data only, and "
+                "loading it never runs code from it")
     return manifest
 
 
-def verify_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Check the manifest and every file's SHA-256; returns the manifest.
+def verify_checkpoint(path: str | os.PathLike[str],
+                      entries: Collection[str] | None = None) -> dict[str, Any]:
+    """Check the manifest and the SHA-256 of every file (or of ``entries`` only, those the
+    checkpoint has: readers that need a few entries need not hash the replay buffer); returns
+    the manifest.
 
     Raises ``ValueError`` naming the missing or corrupt file.
     """
     p = Path(path)
     manifest = read_manifest(p)
     for key in manifest["entries"]:
-        _verified_entry(p, manifest, key)
+        if entries is None or key in entries:
+            _verified_entry(p, manifest, key)
     return manifest
 
 
@@ -359,10 +367,10 @@ def _verified_entry(p: Path, manifest: dict[str, Any], key: str) -> Path:
     e = manifest["entries"][key]
     fpath = p / e["file"]
     if not fpath.is_file():
-        raise ValueError(f"{str(fpath)!r} (entry {key!r}) is missing from checkpoint {str(p)!r}")
+        raise UserError(f"{str(fpath)!r} (entry {key!r}) is missing from checkpoint {str(p)!r}")
     digest = _sha256(fpath)
     if digest != e["sha256"]:
-        raise ValueError(
+        raise UserError(
             f"{str(fpath)!r} (entry {key!r}) is corrupt: sha256 {digest} does not match the "
             f"manifest's {e['sha256']}"
         )
@@ -388,7 +396,7 @@ def load_checkpoint(path: str | os.PathLike[str]) -> Checkpoint:
         try:
             payload[key] = _read(fpath, e["kind"])
         except ValueError as exc:
-            raise ValueError(f"{str(fpath)!r} (entry {key!r}) cannot be read ({exc})") from None
+            raise UserError(f"{str(fpath)!r} (entry {key!r}) cannot be read ({exc})") from None
     step = manifest.get("step")
     return Checkpoint(
         p, int(step) if isinstance(step, int) else -1, payload, dict(manifest.get("meta") or {})
@@ -416,8 +424,10 @@ def list_checkpoints(directory: str | os.PathLike[str]) -> list[Path]:
     return [p for _, p in _scan(Path(directory))[0]]
 
 
-def latest_checkpoint(directory: str | os.PathLike[str]) -> Path | None:
-    """The newest complete, verified checkpoint under ``directory``, or None.
+def latest_checkpoint(directory: str | os.PathLike[str],
+                      entries: Collection[str] | None = None) -> Path | None:
+    """The newest complete, verified checkpoint under ``directory``, or None (``entries``:
+    verify only these entries' files, see :func:`verify_checkpoint`).
 
     Half-written ``.tmp`` directories, checkpoints without a manifest and checkpoints whose
     files do not match their checksums are skipped, each with a :class:`CheckpointWarning`
@@ -432,7 +442,7 @@ def latest_checkpoint(directory: str | os.PathLike[str]) -> Path | None:
         )
     for _, p in reversed(done):
         try:
-            verify_checkpoint(p)
+            verify_checkpoint(p, entries)
         except ValueError as exc:
             warnings.warn(f"skipping checkpoint {str(p)!r}: {exc}", CheckpointWarning, stacklevel=2)
             continue
@@ -449,7 +459,7 @@ def keep_last(directory: str | os.PathLike[str], n: int) -> list[Path]:
     files of the checkpoints it inspects, newest first, until ``n`` verified ones are found.
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be an integer >= 1 (checkpoints to keep), got {n!r}")
+        raise UserError(f"n must be an integer >= 1 (checkpoints to keep), got {n!r}")
     done, tmp = _scan(Path(directory))
     kept: list[int] = []
     for step, p in reversed(done):

@@ -40,6 +40,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from poem.errors import UserError
 from poem.genotype import Genotype, body_id, from_dict, to_dict
 from poem.pbt.evolution import EvolutionEvent
 from poem.pbt.population import Agent, FrozenMap, Population, SubPopulation
@@ -207,13 +208,13 @@ class MatchRow:
 
     def __post_init__(self) -> None:
         if self.outcome not in (-1, 0, 1):
-            raise ValueError(f"match {self.id}: outcome must be -1, 0 or 1, got {self.outcome!r}")
+            raise UserError(f"match {self.id}: outcome must be -1, 0 or 1, got {self.outcome!r}")
         if self.reason not in REASONS:
-            raise ValueError(
+            raise UserError(
                 f"match {self.id}: reason must be one of {REASONS}, got {self.reason!r}"
             )
         if self.agent_a == self.agent_b:
-            raise ValueError(f"match {self.id}: agent_a == agent_b == {self.agent_a}")
+            raise UserError(f"match {self.id}: agent_a == agent_b == {self.agent_a}")
 
     @property
     def winner(self) -> int | None:
@@ -299,7 +300,7 @@ def _json(obj: Any) -> str:
 
 def _frames(name: str, value: object) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-        raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+        raise UserError(f"{name} must be an integer >= 0, got {value!r}")
     return int(value)
 
 
@@ -317,7 +318,7 @@ class LeagueLog:
         self.readonly = readonly
         if readonly:
             if not self.path.is_file():
-                raise ValueError(f"league database {str(self.path)!r} does not exist")
+                raise UserError(f"league database {str(self.path)!r} does not exist")
             self._conn = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True)
         else:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -326,7 +327,7 @@ class LeagueLog:
             self._init_schema()
         except sqlite3.DatabaseError as exc:
             self._conn.close()
-            raise ValueError(
+            raise UserError(
                 f"{str(self.path)!r} is not a usable league database ({exc})"
             ) from None
 
@@ -385,7 +386,7 @@ class LeagueLog:
         rows = list(rows)
         for r in rows:
             if not isinstance(r, MatchRow):
-                raise ValueError(f"log_matches expects MatchRow items, got {type(r).__name__}")
+                raise UserError(f"log_matches expects MatchRow items, got {type(r).__name__}")
         values = [
             (
                 int(r.id),
@@ -428,7 +429,7 @@ class LeagueLog:
                 if ids
                 else []
             )
-            raise ValueError(
+            raise UserError(
                 f"log_matches: match ids already logged {existing[:10]} ({exc}); after a resume "
                 f"call truncate_after() with the checkpoint's last match id"
             ) from None
@@ -442,11 +443,11 @@ class LeagueLog:
         ids = np.asarray(agent_ids)
         r = np.asarray(ratings, dtype=np.float64)
         if r.ndim != 1 or ids.shape != r.shape:
-            raise ValueError(
+            raise UserError(
                 f"agent_ids and ratings must be 1-D of equal length, got {ids.shape}, {r.shape}"
             )
         if ids.size and not np.issubdtype(ids.dtype, np.integer):
-            raise ValueError(f"agent_ids must be integer ids, got dtype {ids.dtype}")
+            raise UserError(f"agent_ids must be integer ids, got dtype {ids.dtype}")
         with self._conn:
             self._conn.executemany(
                 "INSERT OR REPLACE INTO ratings (total_frames, agent_id, rating) VALUES (?,?,?)",
@@ -458,7 +459,7 @@ class LeagueLog:
         values = []
         for e in events:
             if not isinstance(e, EvolutionEvent):
-                raise ValueError(f"log_events expects EvolutionEvent items, got {type(e).__name__}")
+                raise UserError(f"log_events expects EvolutionEvent items, got {type(e).__name__}")
             values.append(
                 (
                     int(e.total_frames),
@@ -547,7 +548,7 @@ class LeagueLog:
         rows = []
         for name, value in metrics.items():
             if not isinstance(name, str) or not name:
-                raise ValueError(f"metric names must be non-empty strings, got {name!r}")
+                raise UserError(f"metric names must be non-empty strings, got {name!r}")
             v = float(value)
             rows.append((tf, wt, name, v if math.isfinite(v) else None))
         with self._conn:
@@ -562,7 +563,7 @@ class LeagueLog:
     ) -> None:
         """Cache (replace) the value of a coalition under ``key``."""
         if not isinstance(key, str) or not key:
-            raise ValueError(f"coalition key must be a non-empty string, got {key!r}")
+            raise UserError(f"coalition key must be a non-empty string, got {key!r}")
         with self._conn:
             self._conn.execute(
                 "INSERT OR REPLACE INTO coalitions (key, value, n, meta) VALUES (?,?,?,?)",
@@ -673,7 +674,7 @@ class LeagueLog:
         """The full genotype stored under body id ``body``; an unknown id raises ``ValueError``."""
         row = self._conn.execute("SELECT json FROM genotypes WHERE body_id = ?", (body,)).fetchone()
         if row is None:
-            raise ValueError(f"no genotype with body id {body!r} in {str(self.path)!r}")
+            raise UserError(f"no genotype with body id {body!r} in {str(self.path)!r}")
         return from_dict(json.loads(row[0]), source=f"genotypes[{body}]")
 
     def snapshot_frames(self) -> np.ndarray:
@@ -695,7 +696,7 @@ class LeagueLog:
                 "SELECT MAX(total_frames) FROM agents WHERE total_frames <= ?", (int(frames),)
             ).fetchone()
         if row[0] is None:
-            raise ValueError(
+            raise UserError(
                 f"no population snapshot at or before frames={frames!r} in {str(self.path)!r}"
             )
         tf = int(row[0])
@@ -758,6 +759,6 @@ class LeagueLog:
         out = {}
         for t in tables:
             if t not in TABLES:
-                raise ValueError(f"unknown table {t!r}; tables: {TABLES}")
+                raise UserError(f"unknown table {t!r}; tables: {TABLES}")
             out[t] = int(self._conn.execute(f"SELECT COUNT(*) FROM {t}").fetchone()[0])
         return out

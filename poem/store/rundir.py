@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from poem.configtools import dump_yaml, parse_yaml
+from poem.errors import UserError
 
 CONFIG_NAME = "config.yaml"
 LOCK_NAME = "train.lock"
@@ -59,12 +60,12 @@ def plain(obj: Any, *, where: str = "config") -> Any:
         out: dict[str, Any] = {}
         for k, v in obj.items():
             if not isinstance(k, str):
-                raise ValueError(f"{where}: keys must be strings, got {k!r}")
+                raise UserError(f"{where}: keys must be strings, got {k!r}")
             out[k] = plain(v, where=f"{where}.{k}")
         return out
     if isinstance(obj, (list, tuple)):
         return [plain(v, where=f"{where}[{i}]") for i, v in enumerate(obj)]
-    raise ValueError(
+    raise UserError(
         f"{where}: cannot store a {type(obj).__name__} in a config; expected numbers, strings, "
         f"booleans, None, lists or mappings"
     )
@@ -107,15 +108,15 @@ class RunDir:
         """
         p = Path(path)
         if p.exists() and not p.is_dir():
-            raise ValueError(f"run directory {str(p)!r} exists and is not a directory")
+            raise UserError(f"run directory {str(p)!r} exists and is not a directory")
         if p.is_dir() and any(p.iterdir()):
-            raise ValueError(
+            raise UserError(
                 f"run directory {str(p)!r} already exists and is not empty; refusing to overwrite "
                 f"a run (open it to resume, or choose a new path)"
             )
         data = plain(config)
         if not isinstance(data, dict):
-            raise ValueError(
+            raise UserError(
                 f"config must be a mapping or a dataclass, got {type(config).__name__}"
             )
         text = dump_yaml(data, default_flow_style=False)
@@ -148,18 +149,18 @@ class RunDir:
         ``ValueError`` naming the path. Missing ``checkpoints/`` or ``report/`` are recreated."""
         p = Path(path)
         if not p.is_dir():
-            raise ValueError(f"run directory {str(p)!r} does not exist")
+            raise UserError(f"run directory {str(p)!r} does not exist")
         cfg_path = p / CONFIG_NAME
         if not cfg_path.is_file():
-            raise ValueError(
+            raise UserError(
                 f"{str(cfg_path)!r} is missing: {str(p)!r} is not a poem run directory"
             )
         try:
             data = parse_yaml(cfg_path.read_text(encoding="utf-8"))  # as --config reads it
         except (yaml.YAMLError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{str(cfg_path)!r} is not valid YAML ({exc})") from None
+            raise UserError(f"{str(cfg_path)!r} is not valid YAML ({exc})") from None
         if not isinstance(data, dict):
-            raise ValueError(f"{str(cfg_path)!r} must hold a mapping, got {type(data).__name__}")
+            raise UserError(f"{str(cfg_path)!r} must hold a mapping, got {type(data).__name__}")
         (p / CHECKPOINTS_NAME).mkdir(exist_ok=True)
         (p / REPORT_NAME).mkdir(exist_ok=True)
         return cls(p, data)
@@ -198,7 +199,7 @@ class RunLock:
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
             os.close(fd)
-            raise ValueError(f"run directory {str(Path(run_path))!r} is being trained by another "
+            raise UserError(f"run directory {str(Path(run_path))!r} is being trained by another "
                              f"process (pid {holder}); wait for it to finish or stop it "
                              "first") from None
         os.ftruncate(fd, 0)

@@ -96,6 +96,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter
 
+from poem.errors import UserError
 from poem.viz import plots
 from poem.viz.extras import missing_video_extra
 from poem.viz.gl import RenderingUnavailable
@@ -218,7 +219,7 @@ def _load(path: Path) -> _RunData:
 
     rd = RunDir.open(path)
     if not rd.league_path.is_file():
-        raise ValueError(
+        raise UserError(
             f"{str(rd.league_path)!r} is missing: run {str(rd.path)!r} has no league log yet"
         )
     notes: list[str] = []

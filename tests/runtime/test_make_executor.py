@@ -5,6 +5,7 @@ import sys
 import pytest
 
 from poem import experiment
+from poem.errors import UserError
 from poem.runtime import ray_backend
 from poem.runtime.executor import SerialExecutor
 
@@ -26,5 +27,5 @@ def test_without_ray_the_module_imports_and_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
     assert not ray_backend.ray_available()
     cfg = experiment.resolve("smoke", None, ["run.backend=ray"])
-    with pytest.raises(ImportError, match=r"poem\[ray\]"):
+    with pytest.raises(UserError, match=r"poem\[ray\]"):
         ray_backend.make_executor(cfg)

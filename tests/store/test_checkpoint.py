@@ -32,7 +32,6 @@ def payload(seed=0):
         "state": {"step": 7, "match_id": 41, "frames": [1, 2], "nan": float("nan"), "x": None},
         "rng": rng,
         "population": population_to_dict(pop),
-        "tuple_thing": (1, "a", (2.0,)),
     }
 
 
@@ -50,7 +49,6 @@ def test_round_trip_of_every_kind(tmp_path):
         "state": "json",
         "rng": "rng",
         "population": "json",
-        "tuple_thing": "pickle",
     }
     assert manifest["step"] == 12 and manifest["format_version"] == 1
     ck = load_checkpoint(path)
@@ -62,7 +60,6 @@ def test_round_trip_of_every_kind(tmp_path):
     assert out["params"]["layer0/w"].dtype == np.float32
     np.testing.assert_array_equal(out["params"]["layer0/b"], np.arange(4))
     assert out["state"]["match_id"] == 41 and np.isnan(out["state"]["nan"])
-    assert out["tuple_thing"] == (1, "a", (2.0,))
     assert population_from_dict(out["population"]) == population_from_dict(p["population"])
     # the restored generator continues exactly where the saved one stopped
     np.testing.assert_array_equal(out["rng"].random(5), p["rng"].random(5))
@@ -118,6 +115,33 @@ def test_missing_file_and_bad_manifest_detected(tmp_path):
         load_checkpoint(path)
     with pytest.raises(ValueError, match="does not exist"):
         load_checkpoint(tmp_path / "ckpt-000000000099")
+
+
+def test_only_data_is_stored_and_read(tmp_path):
+    """No pickle: a value that is not data is refused by name before anything is written, and a
+    manifest naming another kind (such as poem <= 0.4's ``pickle``) is refused by name."""
+    with pytest.raises(ValueError, match=r"entry 'tuple_thing' is a tuple"):
+        save_checkpoint(tmp_path, 1, {"ok": b"1", "tuple_thing": (1, "a")})
+    assert not any(tmp_path.iterdir())  # nothing written
+    path = save_checkpoint(tmp_path, 2, {"ok": b"1", "code": b"x"})
+    manifest = json.loads((path / "MANIFEST.json").read_text())
+    manifest["entries"]["code"]["kind"] = "pickle"
+    (path / "MANIFEST.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match=r"entry 'code' is of kind 'pickle'.*never runs code"):
+        load_checkpoint(path)
+
+
+def test_verify_named_entries_only(tmp_path):
+    """Readers that need a few entries verify those: a damaged replay file does not hide the
+    checkpoint from them, while a full verification still skips it."""
+    path = save_checkpoint(tmp_path, 3, {"learner": b"weights", "replay": np.zeros(100)})
+    f = path / "replay.npy"
+    data = bytearray(f.read_bytes())
+    data[-1] ^= 0xFF
+    f.write_bytes(bytes(data))
+    assert latest_checkpoint(tmp_path, entries=("learner", "population")) == path
+    with pytest.warns(CheckpointWarning, match="replay.npy"):
+        assert latest_checkpoint(tmp_path) is None
 
 
 def test_latest_none_when_empty_or_missing(tmp_path):
