@@ -36,6 +36,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   potential_g998  potential with discount 0.998 (the draw penalty visible from the start)
   dense        as potential with approach 200 and push-out 200 per metre and no velocity term
   dense_g998   dense with discount 0.998
+  arena        a platform growing from 1.2 to 2.3 m half size, velocity 400, push-out 200
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -146,6 +147,15 @@ DENSE = {"sumo.rewards.approach": 200.0, "sumo.rewards.push_out": 200.0,
          "sumo.rewards.velocity_toward": 0.0, "sumo.rewards.contact": 0.0}
 ARMS["dense"] = {**ARMS["potential"], **DENSE}
 ARMS["dense_g998"] = {**ARMS["dense"], "hparams.discount": 0.998}
+# "arena": Bansal et al.'s growing arena. The platform's half size grows from 1.2 m (a torso
+# out 1.0 m from the centre; at the 1.0 m start distance a 0.5 m push wins) to the game's
+# 2.3 m by half of the steps, with the start distance 1 -> 2 m, so that wins against a standing
+# opponent happen early and the game's +-100 is seen; the velocity term that taught "scratch"
+# to walk (400, RoboSumo's x100), push-out 200, approach 20, no contact term, all annealed to
+# 0 by half of the steps; draw penalty 100
+ARMS["arena"] = {**ARMS["potential"], "sumo.rewards.velocity_toward": 400.0,
+                 "sumo.rewards.push_out": 200.0,
+                 "league.curriculum.platform_half_size": [1.2, 2.3]}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 
 

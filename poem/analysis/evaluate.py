@@ -50,13 +50,13 @@ import numpy as np
 from poem.analysis.morphology import SUMMARY_KEYS, body_summary
 from poem.analysis.runs import RunAgents
 from poem.analysis.stats import win_rate_summary
+from poem.atomic import write_text_atomic
 from poem.errors import UserError
 from poem.genotype import Genotype, body_id, relative_change
 from poem.pbt.population import Agent, SubPopulation
 from poem.sim import rules
 from poem.sim.batch import MatchBatch
 from poem.sim.body import PhysicsConfig
-from poem.store.rundir import write_text_atomic
 
 DRAW_VALUE = 0.5
 """Credit of a draw in every win rate of the analysis (half a win)."""

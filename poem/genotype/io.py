@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from poem.atomic import write_text_atomic
 from poem.errors import UserError
 from poem.genotype.schema import EDGE_FIELDS, Edge, Genotype, Node
 
@@ -126,7 +127,7 @@ def loads(text: str, *, source: str = "genotype") -> Genotype:
 
 
 def save(g: Genotype, path: str | Path) -> None:
-    Path(path).write_text(dumps(g))
+    write_text_atomic(path, dumps(g))
 
 
 def load(path: str | Path) -> Genotype:

@@ -22,6 +22,7 @@ from pathlib import Path
 import jax
 import numpy as np
 
+from poem.atomic import atomic_writer
 from poem.learner.config import LearnerConfig
 from poem.learner.svg0 import LearnerState, state_shapes
 
@@ -53,16 +54,8 @@ def save(state: LearnerState, path: str | os.PathLike) -> Path:
     }
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode("utf-8"), np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            np.savez(f, **arrays)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    with atomic_writer(path) as f:
+        np.savez(f, **arrays)
     return path
 
 

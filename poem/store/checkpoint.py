@@ -48,6 +48,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from poem.atomic import fsync_dir
 from poem.errors import UserError
 
 FORMAT_VERSION = 1
@@ -209,14 +210,6 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 # ---------------------------------------------------------------------- API
 def checkpoint_path(directory: str | os.PathLike[str], step: int) -> Path:
     """``<directory>/ckpt-<step:012d>``."""
@@ -297,7 +290,7 @@ def save_checkpoint(
         json.dump(manifest, fh, indent=1)
         fh.flush()
         os.fsync(fh.fileno())
-    _fsync_dir(tmp)
+    fsync_dir(tmp)
     if final.exists():  # overwrite: move the old one aside, swap, then delete it
         old = final.with_name(f"{final.name}.old-{os.getpid()}")
         os.rename(final, old)
@@ -305,7 +298,7 @@ def save_checkpoint(
         shutil.rmtree(old)
     else:
         os.rename(tmp, final)
-    _fsync_dir(root)
+    fsync_dir(root)
     return final
 
 

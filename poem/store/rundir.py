@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from poem.atomic import write_text_atomic
 from poem.configtools import dump_yaml, parse_yaml
 from poem.errors import UserError
 
@@ -69,25 +70,6 @@ def plain(obj: Any, *, where: str = "config") -> Any:
         f"{where}: cannot store a {type(obj).__name__} in a config; expected numbers, strings, "
         f"booleans, None, lists or mappings"
     )
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file, fsync and rename (never half-written)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
 
 
 @dataclass(frozen=True)

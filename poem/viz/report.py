@@ -96,6 +96,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter
 
+from poem.atomic import write_text_atomic
 from poem.errors import UserError
 from poem.viz import plots
 from poem.viz.extras import missing_video_extra
@@ -1387,9 +1388,7 @@ def build_report(
                 (target / name).unlink()
         page = _Page(b, analysis).render(notes)
         index = target / REPORT_INDEX
-        tmp = index.with_name(f".{index.name}.tmp")
-        tmp.write_text(page, encoding="utf-8")
-        tmp.replace(index)
+        write_text_atomic(index, page)
         log(f"poem report: wrote {index}")
         return Report(index=index, figures=dict(b.figures), missing=dict(b.missing),
                       notes=tuple(notes), warnings=tuple(b.stale.values()))
