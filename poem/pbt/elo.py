@@ -94,13 +94,16 @@ def rate_matches(
     s_i: ArrayLike,
     s_j: ArrayLike,
     k: float,
+    rated: ArrayLike | None = None,
 ) -> RatedMatches:
     """Apply M matches in order (Algorithm 3 iterated) and record each match's before/after ratings.
 
     Match m is between agents ``i[m]`` and ``j[m]`` (indices into ``ratings``, ``i[m] != j[m]``)
     with scores ``s_i[m]``, ``s_j[m]``. Matches are applied sequentially, so the result equals a
     Python loop over :func:`update_ratings` (an agent's later matches see its updated rating).
-    The input array is not modified.
+    ``rated`` (M,) bool, optional: a match where it is False is recorded with the ratings of its
+    time but changes none (a physics fault says nothing about skill). The input array is not
+    modified.
     """
     k = _check_k(k)
     r = np.array(ratings, dtype=np.float64, copy=True)
@@ -136,6 +139,13 @@ def rate_matches(
             )
     score = match_score(si, sj) if m > 0 else np.zeros(0)
     score = np.atleast_1d(np.asarray(score, dtype=np.float64))
+    step = np.full(max(m, 0), k)
+    if rated is not None:
+        mask = np.asarray(rated, dtype=bool)
+        if mask.shape != (max(m, 0),):
+            raise ValueError(f"rated must be a 1-D bool array of length M={m}, got shape "
+                             f"{mask.shape}")
+        step[~mask] = 0.0
     before_i = np.empty(max(m, 0))
     before_j = np.empty(max(m, 0))
     after_i = np.empty(max(m, 0))
@@ -144,7 +154,7 @@ def rate_matches(
     for t in range(max(m, 0)):
         a, b = int(ii[t]), int(jj[t])
         ra, rb = r[a], r[b]
-        delta = k * (score[t] - 1.0 / (1.0 + 10.0 ** ((rb - ra) / ELO_SCALE)))
+        delta = step[t] * (score[t] - 1.0 / (1.0 + 10.0 ** ((rb - ra) / ELO_SCALE)))
         before_i[t], before_j[t] = ra, rb
         r[a] = ra + delta
         r[b] = rb - delta

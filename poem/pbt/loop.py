@@ -512,43 +512,44 @@ class Trainer:
         if len(exp.finished_slots) == 0:
             return
         c = self.counters
-        rows = []
-        ratings = self.population.ratings().copy()
+        played = []  # (slot, a, b, code, why, length, returns) of the matches between agents
         for slot, res, why, length, ret in zip(exp.finished_slots, exp.outcome, exp.reason,
                                                exp.length, exp.returns, strict=True):
             a, b = (int(x) for x in self._slot_agents[slot])
             code = {rules.A_WINS: 1, rules.B_WINS: -1}.get(int(res), 0)
             unstable = why == rules.UNSTABLE
+            c.n_unstable += int(unstable)
             if not unstable:  # a physics fault says nothing about skill
                 self.curriculum.record(a, code > 0)
             if b < 0:
                 # a warm-up match against a scripted opponent: metrics only, never rated
                 kind = SCRIPTED[int(self._slot_scripted[slot])]
                 c.n_scripted += 1
-                if unstable:
-                    c.n_unstable += 1
-                    continue
-                for name, hit in (("win", code > 0), ("draw", code == 0), ("loss", code < 0)):
-                    self._metrics_acc.setdefault(f"scripted/{kind}/{name}", []).append(
-                        float(hit))
+                if not unstable:
+                    for name, hit in (("win", code > 0), ("draw", code == 0),
+                                      ("loss", code < 0)):
+                        self._metrics_acc.setdefault(f"scripted/{kind}/{name}", []).append(
+                            float(hit))
                 continue
             if not unstable:
                 self.curriculum.record(b, code < 0)
-            ra, rb = ratings[a], ratings[b]
-            if unstable:
-                c.n_unstable += 1
-                na, nb = ra, rb  # a physics fault says nothing about skill
-            else:
-                na, nb = elo.update_ratings(ra, rb, float(code > 0), float(code < 0),
-                                            self.config.league.elo_k)
-            ratings[a], ratings[b] = na, nb
-            body_a, body_b = self._slot_bodies[int(slot)]
+            played.append((int(slot), a, b, code, int(why), int(length), ret))
+        rated = elo.rate_matches(
+            self.population.ratings(), np.array([p[1] for p in played], dtype=np.int64),
+            np.array([p[2] for p in played], dtype=np.int64),
+            np.array([float(p[3] > 0) for p in played]), np.array([float(p[3] < 0) for p in played]),
+            self.config.league.elo_k, rated=np.array([p[4] != rules.UNSTABLE for p in played]))
+        ratings = rated.ratings
+        rows = []
+        for m, (slot, a, b, code, why, length, ret) in enumerate(played):
+            body_a, body_b = self._slot_bodies[slot]
             rows.append(MatchRow(
                 id=c.next_match_id, step=c.step, total_frames=c.total_frames,
                 wall_time=time.time(), agent_a=a, agent_b=b, body_a=body_a, body_b=body_b,
-                outcome=code, reason=rules.REASON_NAMES[int(why)], length=int(length),
-                return_a=float(ret[0]), return_b=float(ret[1]), rating_a_before=float(ra),
-                rating_a_after=float(na), rating_b_before=float(rb), rating_b_after=float(nb)))
+                outcome=code, reason=rules.REASON_NAMES[why], length=length,
+                return_a=float(ret[0]), return_b=float(ret[1]),
+                rating_a_before=float(rated.before_i[m]), rating_a_after=float(rated.after_i[m]),
+                rating_b_before=float(rated.before_j[m]), rating_b_after=float(rated.after_j[m])))
             c.next_match_id += 1
         self.population = self.population.with_ratings(ratings)
         self.league.log_matches(rows)

@@ -79,6 +79,20 @@ def test_rate_matches_records_before_and_after():
     assert res.ratings.sum() == pytest.approx(3000.0)
 
 
+def test_unrated_matches_are_recorded_and_change_nothing():
+    r = [1000.0, 1000.0, 1000.0]
+    res = rate_matches(r, [0, 1, 0], [1, 2, 2], [1, 1, 0], [0, 0, 1], k=32.0,
+                       rated=[True, False, True])
+    plain = rate_matches(r, [0, 0], [1, 2], [1, 0], [0, 1], k=32.0)
+    np.testing.assert_allclose(res.ratings, plain.ratings)
+    # the unrated match sees the ratings of its time and leaves them
+    assert res.before_i[1] == res.after_i[1] == 984.0
+    assert res.before_j[1] == res.after_j[1] == 1000.0
+    np.testing.assert_allclose(res.after_i[[0, 2]], plain.after_i)
+    with pytest.raises(ValueError, match="rated"):
+        rate_matches(r, [0], [1], [1], [0], k=32.0, rated=[True, False])
+
+
 def test_input_not_modified_and_empty_ok():
     r = np.array([1000.0, 1000.0])
     apply_results(r, [0], [1], [1], [0], 32.0)
