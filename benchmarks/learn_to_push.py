@@ -37,6 +37,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   dense        as potential with approach 200 and push-out 200 per metre and no velocity term
   dense_g998   dense with discount 0.998
   arena        a platform growing from 1.2 to 2.3 m half size, velocity 400, push-out 200
+  arena_g998   arena with discount 0.998
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -156,6 +157,7 @@ ARMS["dense_g998"] = {**ARMS["dense"], "hparams.discount": 0.998}
 ARMS["arena"] = {**ARMS["potential"], "sumo.rewards.velocity_toward": 400.0,
                  "sumo.rewards.push_out": 200.0,
                  "league.curriculum.platform_half_size": [1.2, 2.3]}
+ARMS["arena_g998"] = {**ARMS["arena"], "hparams.discount": 0.998}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 
 

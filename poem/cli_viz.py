@@ -42,13 +42,13 @@ runs these commands alone (same error handling as ``poem``).
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from poem.errors import UserError
+from poem.progress import progress_bar
 
 
 def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
@@ -166,28 +166,6 @@ def _policies(run, a: int, b: int, *, sample: bool, seed: int) -> tuple[Callable
     return side(a, 0), side(b, 1)
 
 
-@contextlib.contextmanager
-def _progress(total: int, description: str, quiet: bool) -> Iterator[Callable[[], None]]:
-    """A rich progress bar of control steps on stderr (silent when quiet or not a TTY)."""
-    if quiet or total <= 0 or not sys.stderr.isatty():
-        yield lambda: None
-        return
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-    )
-
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("control steps"), TimeElapsedColumn(),
-                  console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task(description, total=total)
-        yield lambda: bar.advance(task, 1)
-
-
 def _counting(policy: Callable, tick: Callable[[], None]) -> Callable:
     def wrapped(obs):
         tick()
@@ -271,7 +249,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     labels = (_label(run, a, name_a), _label(run, b, name_b))
     policy_a, policy_b = _policies(run, a, b, sample=args.sample, seed=args.seed)
     max_steps = int(run.config.sumo.max_steps)
-    with _progress(max_steps, f"poem render #{a} vs #{b}", args.quiet) as tick, \
+    with progress_bar(max_steps, f"poem render #{a} vs #{b}", args.quiet,
+                      unit="control steps", transient=True) as advance, \
             warnings.catch_warnings():
         # the video writer starts ffmpeg (fork + exec at once): JAX's fork warning does not apply
         warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
@@ -279,7 +258,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         try:
             rec = record_match(
                 run.agent(a).genotype, run.agent(b).genotype,
-                _counting(policy_a, tick), policy_b,
+                _counting(policy_a, lambda: advance(1)), policy_b,
                 config=run.config.sumo, seed=args.seed, path=out, width=width, height=height,
                 gif=args.gif, every=args.every, labels=labels, colours=(rgba_a, rgba_b))
         except RenderingUnavailable as exc:

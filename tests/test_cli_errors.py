@@ -39,7 +39,8 @@ def test_ctrl_c_exits_130(capsys):
     assert "interrupted" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv", [["evaluate", "{tmp}/no-such-run"], ["report", "{tmp}/no-such-run"],
+@pytest.mark.parametrize("argv", [["evaluate", "{tmp}/no-such-run"],
+                                  ["report", "{tmp}/no-such-run"],
                                   ["render", "{tmp}/no-such-run"]])
 def test_a_missing_run_directory_is_named(tmp_path, capsys, argv):
     argv = [a.format(tmp=tmp_path) for a in argv]
@@ -55,3 +56,23 @@ def test_a_malformed_config_file_is_named(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("poem train: error: ") and "bad.yaml" in err
     assert not (tmp_path / "run").exists()
+
+
+def test_the_progress_bar_counts_and_is_silent_off_a_terminal(monkeypatch, capsys):
+    from poem.progress import progress_bar
+
+    with progress_bar(3, "demo") as advance:  # stderr is not a terminal under pytest
+        advance(2)
+    assert capsys.readouterr().err == ""
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    fake = Tty()
+    monkeypatch.setattr("sys.stderr", fake)
+    with progress_bar(4, "demo", unit="steps") as advance:
+        for _ in range(4):
+            advance(1)
+    assert "4/4" in fake.getvalue() and "steps" in fake.getvalue()

@@ -37,10 +37,8 @@ relative change).
 
 from __future__ import annotations
 
-import contextlib
 import json
-import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -54,6 +52,7 @@ from poem.atomic import write_text_atomic
 from poem.errors import UserError
 from poem.genotype import Genotype, body_id, relative_change
 from poem.pbt.population import Agent, SubPopulation
+from poem.progress import ProgressFn, progress_bar
 from poem.sim import rules
 from poem.sim.batch import MatchBatch
 from poem.sim.body import PhysicsConfig
@@ -72,9 +71,6 @@ EVALUATION_NAME = "evaluation.json"
 
 ResultFn = Callable[[int, int, int, int], None]
 """``on_result(spec_index, outcome, reason, length)``, called as each match finishes."""
-
-ProgressFn = Callable[[int], None]
-"""``advance(k)``: k more matches finished."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -197,30 +193,6 @@ def play_matches(
             progress(len(done))
         fill(done)
     return MatchOutcomes(outcome, reason, length)
-
-
-@contextlib.contextmanager
-def progress_bar(total: int, description: str, quiet: bool = False) -> Iterator[ProgressFn]:
-    """A rich progress bar on stderr counting ``total`` matches; silent when ``quiet`` or when
-    stderr is not a terminal. Yields ``advance(k)``."""
-    if quiet or total <= 0 or not sys.stderr.isatty():
-        yield lambda k: None
-        return
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn("matches"), TimeElapsedColumn(), TimeRemainingColumn(),
-                  console=Console(stderr=True)) as bar:
-        task = bar.add_task(description, total=total)
-        yield lambda k: bar.advance(task, k)
 
 
 # --------------------------------------------------------------------------------------------

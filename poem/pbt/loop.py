@@ -534,11 +534,13 @@ class Trainer:
             if not unstable:
                 self.curriculum.record(b, code < 0)
             played.append((int(slot), a, b, code, int(why), int(length), ret))
+        a_ids = np.array([p[1] for p in played], dtype=np.int64)
+        b_ids = np.array([p[2] for p in played], dtype=np.int64)
+        codes = np.array([p[3] for p in played], dtype=np.int64)
         rated = elo.rate_matches(
-            self.population.ratings(), np.array([p[1] for p in played], dtype=np.int64),
-            np.array([p[2] for p in played], dtype=np.int64),
-            np.array([float(p[3] > 0) for p in played]), np.array([float(p[3] < 0) for p in played]),
-            self.config.league.elo_k, rated=np.array([p[4] != rules.UNSTABLE for p in played]))
+            self.population.ratings(), a_ids, b_ids, (codes > 0).astype(float),
+            (codes < 0).astype(float), self.config.league.elo_k,
+            rated=np.array([p[4] != rules.UNSTABLE for p in played], dtype=bool))
         ratings = rated.ratings
         rows = []
         for m, (slot, a, b, code, why, length, ret) in enumerate(played):
