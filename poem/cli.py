@@ -21,19 +21,16 @@ def _train(args: argparse.Namespace) -> int:
     if args.resume:
         if (args.config or args.set or args.preset or args.backend or args.seed is not None
                 or args.out or args.runs != 1 or args.teacher):
-            print("poem train: --resume takes the run's own config.yaml (seed, backend and "
-                  "teacher included) and directory; do not combine it with --preset/--config/"
-                  "--set/--backend/--seed/--out/--runs/--teacher", file=sys.stderr)
-            return 2
+            raise UserError("--resume takes the run's own config.yaml (seed, backend and "
+                            "teacher included) and directory; do not combine it with "
+                            "--preset/--config/--set/--backend/--seed/--out/--runs/--teacher")
         trainer = Trainer.resume(args.resume, quiet=args.quiet, address=args.address)
     else:
         if args.runs < 1:
-            print(f"poem train: --runs must be >= 1, got {args.runs}", file=sys.stderr)
-            return 2
+            raise UserError(f"--runs must be >= 1, got {args.runs}")
         if args.backend == "serial" and args.address:
-            print("poem train: --address joins a Ray cluster; with --backend serial it would be "
-                  "ignored (drop one of them)", file=sys.stderr)
-            return 2
+            raise UserError("--address joins a Ray cluster; with --backend serial it would be "
+                            "ignored (drop one of them)")
         overrides = list(args.set or [])
         if args.backend or args.address:
             overrides.append(f"run.backend={args.backend or 'ray'}")
@@ -43,9 +40,8 @@ def _train(args: argparse.Namespace) -> int:
             from poem.runtime.ray_backend import ray_available
 
             if not ray_available():
-                print("poem train: the ray backend needs the optional extra: "
-                      "pip install 'poem[ray]'", file=sys.stderr)
-                return 2
+                raise UserError("the ray backend needs the optional extra: "
+                                "pip install 'poem[ray]'")
         out = Path(args.out) if args.out else _default_out(args.preset or "laptop", cfg.run.seed)
         if args.runs > 1:
             return _train_many(cfg, out, args.runs, args.quiet, args.address)
@@ -58,6 +54,23 @@ def _train(args: argparse.Namespace) -> int:
         trainer.executor.close()
     _print_summary(summary)
     return INTERRUPTED if summary.interrupted else 0
+
+
+def _config(args: argparse.Namespace) -> int:
+    from poem import configtools, experiment
+
+    if args.run:
+        if args.preset or args.config or args.set or args.teacher:
+            raise UserError("--run shows that run's config.yaml; do not combine it with "
+                            "--preset/--config/--set/--teacher")
+        from poem.store.rundir import RunDir
+
+        cfg = experiment.from_dict(dict(RunDir.open(args.run).config))
+    else:
+        cfg = experiment.resolve(args.preset or "laptop", args.config, list(args.set or []),
+                                 teacher=args.teacher)
+    print(configtools.describe(cfg, args.key), end="")
+    return 0
 
 
 INTERRUPTED = 130
@@ -151,6 +164,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Ray cluster to join (auto, HOST:6379, ray://HOST:10001); default "
                         "$RAY_ADDRESS, else a local Ray with this machine's CPUs")
     t.set_defaults(func=_train)
+    c = sub.add_parser("config", help="print a resolved config with every field's docstring")
+    c.add_argument("key", nargs="?", help="a section or field, e.g. learner or "
+                                          "sumo.rewards.draw (default: everything)")
+    c.add_argument("--preset", choices=PRESETS, default=None, help="scale preset (default "
+                                                                   "laptop)")
+    c.add_argument("--config", help="YAML file merged over the preset")
+    c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one value")
+    c.add_argument("--teacher", action="store_true", help="with the teacher option")
+    c.add_argument("--run", metavar="RUN_DIR", help="a run's own config.yaml instead")
+    c.set_defaults(func=_config)
     cli_analysis.add_subcommands(sub)
     cli_viz.add_subcommands(sub)
     return p

@@ -7,8 +7,12 @@ of an unknown field or a value of the wrong type.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import functools
+import inspect
 import re
+import textwrap
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -224,3 +228,71 @@ def load_yaml(path: str | Path) -> dict:
 def dump_yaml(cfg: Any, **kw: Any) -> str:
     """YAML of a config (or plain data) that :func:`parse_yaml` reads back as it was."""
     return yaml.dump(to_dict(cfg), Dumper=_Dumper, sort_keys=False, **kw)
+
+
+@functools.cache
+def field_docs(cls: type) -> dict[str, str]:
+    """Field name → docstring of the dataclass ``cls``: the string literal under each field in
+    its source (the attribute docstrings this project writes), "" for a field without one."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):  # fields of base classes first, overridden below
+        if not dataclasses.is_dataclass(klass):
+            continue
+        try:
+            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+        except (OSError, TypeError):
+            continue
+        body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
+        for stmt, after in zip(body, [*body[1:], None], strict=True):
+            if isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name):
+                doc = ""
+                if (isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                        and isinstance(after.value.value, str)):
+                    doc = inspect.cleandoc(after.value.value)
+                docs[stmt.target.id] = doc
+    return {f.name: docs.get(f.name, "") for f in dataclasses.fields(cls)}
+
+
+def describe(cfg: Any, key: str | None = None) -> str:
+    """The config ``cfg`` (a dataclass) as YAML-like text with every field's docstring as a
+    comment above it; ``key`` (dotted) narrows it to one section or field (ConfigError if the
+    config has no such key)."""
+    node, path = cfg, []
+    for part in (key.split(".") if key else []):
+        if not (dataclasses.is_dataclass(node) and part in {f.name for f in
+                                                            dataclasses.fields(node)}):
+            raise ConfigError(f"unknown config key {key!r} (no {'.'.join([*path, part])!r})")
+        doc_owner, node = node, getattr(node, part)
+        path.append(part)
+    lines: list[str] = []
+    if path and not dataclasses.is_dataclass(node):  # one field: its value and whole docstring
+        doc = field_docs(type(doc_owner)).get(path[-1], "")
+        lines += [f"# {line}".rstrip() for line in doc.splitlines()]
+        lines.append(f"{key}: {_flow(node)}")
+        return "\n".join(lines) + "\n"
+
+    def walk(obj: Any, indent: str) -> None:
+        docs = field_docs(type(obj))
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            doc = docs.get(f.name, "")
+            if doc:
+                first = doc.split("\n\n")[0].replace("\n", " ")
+                lines.extend(textwrap.wrap(first, 100, initial_indent=f"{indent}# ",
+                                           subsequent_indent=f"{indent}# "))
+            if dataclasses.is_dataclass(value):
+                lines.append(f"{indent}{f.name}:")
+                walk(value, indent + "  ")
+            else:
+                lines.append(f"{indent}{f.name}: {_flow(value)}")
+
+    if path:
+        lines.append(f"{key}:")
+    walk(node, "  " if path else "")
+    return "\n".join(lines) + "\n"
+
+
+def _flow(value: Any) -> str:
+    """One value as one line of YAML that :func:`parse_yaml` reads back."""
+    text = yaml.dump(to_dict(value), Dumper=_Dumper, default_flow_style=True)
+    return text.strip().removesuffix("...").strip()
