@@ -1,9 +1,10 @@
 """Reliability soak: SIGKILL a small training run at random moments, resume it each time.
 
 One ``poem train --preset smoke`` run (a longer budget, frequent checkpoints) is killed with
-SIGKILL ``--kills`` times, each at a random moment of its process's life (uniform in
-``[--min-delay, --max-delay]`` seconds after it started, startup included), and every time
-continued with ``poem train --resume``; after the last kill it runs to its end. Then:
+SIGKILL ``--kills`` times, each at a random moment of its training loop (uniform in
+``[--min-delay, --max-delay]`` seconds after the process wrote its first match row: startup
+takes seconds to a minute under load), and every time continued with ``poem train --resume``;
+after the last kill it runs to its end. Then:
 
 * **lost** match rows: rows that a checkpoint referred to (ids up to its ``last_match_id``,
   read just after each kill) missing or changed at the end, plus gaps in the final ids;
@@ -102,6 +103,12 @@ def soak(kills: int, min_delay: float, max_delay: float, frames: int, checkpoint
             if proc.returncode != 0:
                 raise SystemExit(f"the final resume failed ({proc.returncode}):\n{err.decode()}")
             break
+        # into the training loop first (startup takes from seconds to a minute under load):
+        # the kill lands at a random moment after this process wrote its first match row
+        rows_at_start = len(_rows(run))
+        deadline = time.time() + 600
+        while proc.poll() is None and len(_rows(run)) <= rows_at_start and time.time() < deadline:
+            time.sleep(0.2)
         delay = float(rng.uniform(min_delay, max_delay))
         try:
             proc.wait(timeout=delay)
@@ -110,7 +117,7 @@ def soak(kills: int, min_delay: float, max_delay: float, frames: int, checkpoint
             proc.send_signal(signal.SIGKILL)
             proc.wait()
             finished = False
-        if finished:  # it ended before the kill: start it over would change nothing
+        if finished:  # it ended before the kill
             err = proc.stderr.read().decode() if proc.stderr else ""
             if proc.returncode != 0 and "nothing to do" not in err:
                 raise SystemExit(f"run {k} failed ({proc.returncode}):\n{err}")
@@ -147,15 +154,16 @@ def main() -> dict[str, Any]:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="2 kills, within 60 s")
     ap.add_argument("--kills", type=int, default=20)
-    ap.add_argument("--min-delay", type=float, default=6.0, help="seconds after the start")
-    ap.add_argument("--max-delay", type=float, default=30.0)
+    ap.add_argument("--min-delay", type=float, default=0.0,
+                    help="seconds after the first match row of the process")
+    ap.add_argument("--max-delay", type=float, default=10.0)
     ap.add_argument("--frames", type=int, default=200_000, help="the run's budget")
     ap.add_argument("--checkpoint-every", type=int, default=2_000, help="frames")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--keep", metavar="DIR", help="keep the run here (default: a temp dir)")
     args = ap.parse_args()
     if args.quick:
-        args.kills, args.min_delay, args.max_delay, args.frames = 2, 5.0, 8.0, 8_000
+        args.kills, args.max_delay, args.frames = 2, 3.0, 8_000
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(args.keep) if args.keep else Path(tmp)
         where.mkdir(parents=True, exist_ok=True)

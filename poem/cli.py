@@ -208,7 +208,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     shown = warnings.showwarning
 
-    def plain(message, category, filename, lineno, file=None, line=None):  # type: ignore[no-untyped-def]
+    def plain(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, CheckpointWarning | RunConfigWarning):
             print(f"poem: warning: {message}", file=sys.stderr)
         else:

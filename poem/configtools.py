@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import functools
 import inspect
 import re
 import textwrap
@@ -101,7 +100,7 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
         if value not in args:
             raise ConfigError(f"{key}: {value!r} is not one of {list(args)}")
         return value
-    if dataclasses.is_dataclass(tp):
+    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         return from_dict(tp, value, prefix=key)
     if origin in (tuple, Sequence) or tp is tuple:
         if not isinstance(value, list | tuple):
@@ -230,8 +229,7 @@ def dump_yaml(cfg: Any, **kw: Any) -> str:
     return yaml.dump(to_dict(cfg), Dumper=_Dumper, sort_keys=False, **kw)
 
 
-@functools.cache
-def field_docs(cls: type) -> dict[str, str]:
+def field_docs(cls: Any) -> dict[str, str]:
     """Field name → docstring of the dataclass ``cls``: the string literal under each field in
     its source (the attribute docstrings this project writes), "" for a field without one."""
     docs: dict[str, str] = {}
@@ -239,7 +237,7 @@ def field_docs(cls: type) -> dict[str, str]:
         if not dataclasses.is_dataclass(klass):
             continue
         try:
-            tree = ast.parse(textwrap.dedent(inspect.getsource(klass)))
+            tree = ast.parse(textwrap.dedent(inspect.getsource(typing.cast(type, klass))))
         except (OSError, TypeError):
             continue
         body = tree.body[0].body if tree.body and isinstance(tree.body[0], ast.ClassDef) else []
@@ -257,7 +255,9 @@ def describe(cfg: Any, key: str | None = None) -> str:
     """The config ``cfg`` (a dataclass) as YAML-like text with every field's docstring as a
     comment above it; ``key`` (dotted) narrows it to one section or field (ConfigError if the
     config has no such key)."""
-    node, path = cfg, []
+    node: Any = cfg
+    path: list[str] = []
+    doc_owner: Any = None
     for part in (key.split(".") if key else []):
         if not (dataclasses.is_dataclass(node) and part in {f.name for f in
                                                             dataclasses.fields(node)}):

@@ -283,7 +283,7 @@ scale ceiling (flailing), at 3e-4 it tips itself over more often than at 1e-4.""
 TEACHER_WARM_START = WarmStartConfig(teacher="charger")
 """The teacher option's warm start: every agent's actor cloned from the charger in its own body
 (:mod:`poem.pbt.warmstart`)."""
-TEACHER_LEARNER = {"actor_delay": 500, "anchor_weight": 10.0}
+TEACHER_LEARNER: dict[str, Any] = {"actor_delay": 500, "anchor_weight": 10.0}
 """The teacher option's learner: the critic learns alone for 500 updates, then the actor is held
 near its cloned self by the anchor (β = 10), which decays to 0 over the first half of the agent's
 updates (:func:`with_teacher`; benchmarks/RESULTS.md, "Learning to push")."""
@@ -314,8 +314,9 @@ RECIPE_DRAW_PENALTY = 100.0
 """The recipe's draw penalty (``sumo.rewards.draw``, constant): a time-out costs as much as a
 loss, so that standing still until the time limit is no longer the safe optimum it was from
 random weights (benchmarks/RESULTS.md, "Learning to push")."""
-RECIPE_LEARNER = {"num_critics": 2, "actor_hidden": (128, 128), "critic_hidden": (128, 128),
-                  "batch_size": 32, "num_value_samples": 2, "samples_per_insert": 32.0}
+RECIPE_LEARNER: dict[str, Any] = {
+    "num_critics": 2, "actor_hidden": (128, 128), "critic_hidden": (128, 128), "batch_size": 32,
+    "num_value_samples": 2, "samples_per_insert": 32.0}
 """The recipe's learner (from random weights): twin critics (clipped double-Q), 128×128
 networks, batch 32 sequences × k = 10 and 2 value samples (≈ 4× the agent-updates/s of
 256×256 × 64 with 4 samples on 2 cores), at replay ratio 32 (benchmarks/RESULTS.md,
@@ -453,7 +454,8 @@ def from_dict(data: dict) -> ExperimentConfig:
     if isinstance(learner, dict) and "max_scale" not in learner:
         data = {**data, "learner": {**learner, "max_scale": None}}
     sumo = data.get("sumo") if isinstance(data, dict) else None
-    physics = sumo.get("physics") if isinstance(sumo, dict) else None
+    sumo = sumo if isinstance(sumo, dict) else {}
+    physics = sumo.get("physics")
     before_mirror = {f.name for f in dataclasses.fields(PhysicsConfig)} - {"mirror"}
     # (a complete physics section without the key is a saved 0.2 config; a partial one is not)
     if isinstance(physics, dict) and "mirror" not in physics and before_mirror <= set(physics):
@@ -461,7 +463,8 @@ def from_dict(data: dict) -> ExperimentConfig:
     # likewise a complete evolution section without hparam_mutation is poem <= 0.3's, whose
     # hyperparameters were multiplied by U(1-f, 1+f) and clipped ("linear")
     league = data.get("league") if isinstance(data, dict) else None
-    evo = league.get("evolution") if isinstance(league, dict) else None
+    league = league if isinstance(league, dict) else {}
+    evo = league.get("evolution")
     before_log = {f.name for f in dataclasses.fields(EvolutionConfig)} - {
         "hparam_mutation", "complement_hparams"}
     if isinstance(evo, dict) and "hparam_mutation" not in evo and before_log <= set(evo):

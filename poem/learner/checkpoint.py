@@ -55,7 +55,7 @@ def save(state: LearnerState, path: str | os.PathLike) -> Path:
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode("utf-8"), np.uint8)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_writer(path) as f:
-        np.savez(f, **arrays)
+        np.savez(f, **arrays)  # type: ignore[arg-type]  # numpy's stub types allow_pickle
     return path
 
 

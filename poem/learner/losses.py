@@ -131,7 +131,7 @@ def critic_loss(
         critic_params, seq.obs[..., :num_steps, :], seq.action[..., :num_steps, :]
     )
     mask = seq.mask[..., :num_steps]
-    loss = sum(critic_regression_loss(q, target_tm1, mask) for q in q_heads)
+    loss = jnp.sum(jnp.stack([critic_regression_loss(q, target_tm1, mask) for q in q_heads]))
     return loss, jnp.mean(q_heads, axis=0)
 
 

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 class NormalizerState(NamedTuple):
     """Running statistics of one agent (a leading ``[P]`` axis when stacked)."""
 
-    count: jnp.ndarray  # f32[] number of observations seen
+    count: jnp.ndarray  # type: ignore[assignment]  # f32[] observations seen (shadows tuple.count)
     mean: jnp.ndarray  # f32[D] running mean
     var: jnp.ndarray  # f32[D] running (population) variance; 1 before any data
 

@@ -313,7 +313,7 @@ class PopulationReplay:
             full[rows] = arr[rows[:, None], idx]
             out[name] = full
         self._rl_sampled[rows] += batch_size * self.config.sequence_length
-        return Batch(**out, ready=ready)
+        return Batch(**out, ready=ready)  # type: ignore[arg-type]  # numpy; jax takes it as is
 
     def updates_due(self) -> np.ndarray:
         """int64[P] updates owed to each agent at ``config.samples_per_insert`` (0 if not ready).

@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+from jax.typing import ArrayLike
 
 from poem.learner import losses
 from poem.learner.config import HParams, LearnerConfig, check_hparams, default_hparams
@@ -501,7 +502,7 @@ def _act(policy: PolicyParams, agent_ids, obs, key, deterministic: bool):
 
 def act(
     policy: LearnerState | PolicyParams,
-    agent_ids: jnp.ndarray,
+    agent_ids: ArrayLike,
     obs: jnp.ndarray,
     key: jax.Array,
     deterministic: bool = False,

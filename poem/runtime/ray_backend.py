@@ -383,7 +383,7 @@ class RayExecutor:
         for w in np.unique(owner):
             sel = np.flatnonzero(owner == w)
             self._pending_starts[w].append((slots[sel] - self.offsets[w], agents[sel],
-                                            [genotypes[i] for i in sel], seeds[sel],
+                                            [genotypes[int(i)] for i in sel], seeds[sel],
                                             None if options is None else options.select(sel)))
         self._active[slots] = True
         self.counters["matches_started"] += len(slots)

@@ -30,7 +30,7 @@ SHAPING_ORDER = ("approach", "velocity_toward", "push_out", "contact", "upright"
 """The shaping terms in the order :func:`rewards` computes them (``SHAPING_TERMS`` must agree)."""
 
 
-def _jit(fn):  # type: ignore[no-untyped-def]
+def _jit(fn):
     """``numba.njit``, cached on disk where numba finds a writable place (``NUMBA_CACHE_DIR``,
     the package's ``__pycache__`` or the user's cache directory), else compiled per process."""
     try:

@@ -87,7 +87,7 @@ class SumoEnv(ParallelEnv):
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if options and "genotypes" in options:
-            self._genotypes = tuple(options["genotypes"])  # type: ignore[assignment]
+            self._genotypes = tuple(options["genotypes"])
             self._load(self._genotypes)
         self._weights = None
         if options and options.get("weights") is not None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -92,7 +92,7 @@ def _f64(x: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(x, dtype=np.float64)
 
 
-def _shaped(x: object, shape: tuple[int, ...], what: str) -> np.ndarray:
+def _shaped(x: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
     """``x`` broadcast to ``shape`` as a C-contiguous float64 array, or a ValueError naming it."""
     if isinstance(x, np.ndarray) and x.shape == shape:
         return _f64(x)

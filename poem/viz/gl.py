@@ -58,7 +58,7 @@ def _install_egl_context(backend: str) -> None:
     try:  # mujoco >= 3.4 moved the classic renderer; older versions keep mujoco.gl_context
         from mujoco.rendering.classic import gl_context
     except ImportError:  # pragma: no cover - depends on the installed mujoco
-        from mujoco import gl_context  # type: ignore[no-redef]
+        from mujoco import gl_context
     current = getattr(gl_context, "GLContext", None)
     if current is not None and getattr(current, "__module__", "").startswith("mujoco.egl"):
         return
@@ -126,7 +126,7 @@ def _glfw_error() -> str | None:
         ok = False
         errors.append(str(exc))
     finally:
-        glfw.set_error_callback(previous)
+        glfw.set_error_callback(previous)  # type: ignore[arg-type]  # None: none (glfw's API)
     if not ok:
         return "GLFW could not be initialised" + (f" ({'; '.join(errors)})" if errors else "")
     glfw.terminate()  # the viewer initialises its own

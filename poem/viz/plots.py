@@ -239,14 +239,14 @@ def plot_elo_histogram(
         if r.size == 0:
             continue
         colour = SUBPOP_COLOURS[group]
-        ax.hist(r, bins=edges, color=colour, alpha=0.55, edgecolor="white", linewidth=0.5,
+        ax.hist(r, bins=list(edges), color=colour, alpha=0.55, edgecolor="white", linewidth=0.5,
                 label=f"{SUBPOP_LABELS[group]} (n={r.size})")
         best = float(r.max())
         ax.axvline(best, color=colour, ls="--", lw=1.5,
                    label=f"best {SUBPOP_LABELS[group]}: {best:.0f}")
     ax.set_xlabel("Elo rating (points)")
     ax.set_ylabel("number of agents")
-    ax.yaxis.get_major_locator().set_params(integer=True)
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(title)
     ax.legend(loc="best", frameon=False)
     return fig
@@ -623,7 +623,7 @@ def plot_ablation(
         ylabel += f"\n(draws count {fraction_text(draw_value)})"
     ax.set_ylabel(ylabel)
     ax.set_ylim(0.0, 1.0)
-    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="best", frameon=False)
