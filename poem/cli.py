@@ -78,16 +78,31 @@ INTERRUPTED = 130
 
 
 def _train_many(cfg, out: Path, runs: int, quiet: bool, address: str | None = None) -> int:
+    """``runs`` seeded runs into ``out/run-000…``. Resumable: the same command again skips the
+    runs that reached their budget, resumes the one that was interrupted and starts the rest,
+    so no run is trained twice; a run directory made with another config is refused."""
     import dataclasses
 
-    from poem.pbt.loop import Trainer
+    from poem import configtools, experiment
+    from poem.pbt.loop import Trainer, config_changes
 
     for k in range(runs):
         run_cfg = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=cfg.run.seed + k))
         path = out / f"run-{k:03d}"
-        print(f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}) → {path}",
-              file=sys.stderr)
-        trainer = Trainer.create(run_cfg, path, quiet=quiet, address=address)
+        if (path / "config.yaml").exists():
+            saved = experiment.from_dict(configtools.load_yaml(path / "config.yaml"))
+            changed = config_changes(configtools.to_dict(saved), run_cfg)
+            if changed:
+                raise UserError(f"{path} was made with another config ({', '.join(changed)} "
+                                "differ); give the command it was started with, or another "
+                                "--out")
+            print(f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}): continuing "
+                  f"{path}", file=sys.stderr)
+            trainer = Trainer.resume(path, quiet=quiet, address=address)
+        else:
+            print(f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}) → {path}",
+                  file=sys.stderr)
+            trainer = Trainer.create(run_cfg, path, quiet=quiet, address=address)
         try:
             summary = trainer.run()
         finally:

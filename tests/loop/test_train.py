@@ -485,3 +485,34 @@ def test_inheritance_gives_the_recipient_the_replay_its_mode_says(tmp_path, monk
         assert sizes_after[r] == n
         source = {"copy": obs[d], "clear": obs[r], "keep": obs[r]}[mode]
         np.testing.assert_array_equal(obs_after[r, :n], source[:n])
+
+
+@pytest.mark.slow
+def test_a_batch_of_runs_continues_where_it_stopped_and_trains_no_run_twice(tmp_path, capsys):
+    out = tmp_path / "batch"
+    sets = ["league.total_frames=3000", "run.checkpoint_every_frames=1000"]
+    done = Trainer.create(_smoke(**dict(s.split("=") for s in sets)), out / "run-000",
+                          quiet=True).run()
+    assert done.total_frames >= 3000
+    # run 1 was interrupted after its first checkpoint
+    cfg1 = _smoke(**dict(s.split("=") for s in sets), **{"run.seed": 1})
+    part = Trainer.create(cfg1, out / "run-001", quiet=True, max_frames=1000).run()
+    assert part.total_frames < 3000
+    rows0, rows1 = _matches(out / "run-000"), _matches(out / "run-001")
+    ckpts0 = sorted(p.name for p in (out / "run-000" / "checkpoints").iterdir())
+    argv = ["train", "--preset", "smoke", "--runs", "3", "--out", str(out), "--quiet"]
+    for s in sets:
+        argv += ["--set", s]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "continuing" in err and str(out / "run-002") in err
+    # run 0 was finished: untouched; run 1 went on from its checkpoint; run 2 is new
+    assert _matches(out / "run-000") == rows0
+    assert sorted(p.name for p in (out / "run-000" / "checkpoints").iterdir()) == ckpts0
+    after1 = _matches(out / "run-001")
+    assert [r[0] for r in after1] == list(range(len(after1))) and len(after1) > len(rows1)
+    for run in ("run-001", "run-002"):
+        assert _last_checkpoint_counters(out / run)["total_frames"] >= 3000
+    # the same command with another config is refused, naming the key
+    assert main([*argv, "--set", "hparams.discount=0.9"]) == 2
+    assert "hparams.discount" in capsys.readouterr().err
