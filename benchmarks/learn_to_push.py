@@ -38,6 +38,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   dense_g998   dense with discount 0.998
   arena        a platform growing from 1.2 to 2.3 m half size, velocity 400, push-out 200
   arena_g998   arena with discount 0.998
+  potential_rr  potential with 64x64 networks at replay ratio 128
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -158,6 +159,11 @@ ARMS["arena"] = {**ARMS["potential"], "sumo.rewards.velocity_toward": 400.0,
                  "sumo.rewards.push_out": 200.0,
                  "league.curriculum.platform_half_size": [1.2, 2.3]}
 ARMS["arena_g998"] = {**ARMS["arena"], "hparams.discount": 0.998}
+# "potential_rr": the potential arm's rewards (Ant-v5's ratio of velocity reward to the cost
+# of a fall) with 4x the updates per environment step at about the same cost: 64x64
+# networks at replay ratio 128 (0.4 updates per step of an agent; SAC does 1 at batch 256)
+ARMS["potential_rr"] = {**ARMS["potential"], "learner.actor_hidden": [64, 64],
+                        "learner.critic_hidden": [64, 64], "learner.samples_per_insert": 128.0}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 
 

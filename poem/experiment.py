@@ -169,6 +169,9 @@ class RunConfig:
     ray_ready_timeout_s: float = 300.0
     """Seconds to wait for the Ray rollout workers to start (an autoscaling cluster may need
     minutes to add nodes) before the run fails with what the cluster has."""
+    tensorboard: bool = False
+    """Also write every metric as TensorBoard event files under ``RUN/tensorboard`` (optional
+    extra ``poem[tensorboard]``; ``tensorboard --logdir RUN/tensorboard`` shows them live)."""
 
     def __post_init__(self) -> None:
         if self.seed < 0:

@@ -83,6 +83,7 @@ from poem.store.checkpoint import (
     save_checkpoint,
 )
 from poem.store.league import LeagueLog, MatchRow
+from poem.store.metrics import MetricsLogger, MetricsSink, SQLiteSink, TensorBoardSink
 from poem.store.rundir import RunDir, RunLock
 
 HPARAM_NAMES = HParams._fields
@@ -172,6 +173,10 @@ class Trainer:
                                  next_log_at=0,
                                  next_checkpoint_at=config.run.checkpoint_every_frames)
         self.league = LeagueLog(run_dir.league_path)
+        sinks: list[MetricsSink] = [SQLiteSink(self.league)]
+        if config.run.tensorboard:
+            sinks.append(TensorBoardSink(run_dir.path / "tensorboard"))
+        self.metrics = MetricsLogger(sinks)
         self.timings = {"physics": 0.0, "acting": 0.0, "replay": 0.0, "learning": 0.0,
                         "league": 0.0, "checkpoint": 0.0}
         self._metrics_acc: dict[str, list[float]] = {}
@@ -228,6 +233,7 @@ class Trainer:
     def close(self) -> None:
         """Release what a trainer that will not run holds (executor, database, run lock)."""
         self.executor.close()
+        self.metrics.close()
         self.league.close()
         self._lock.release()
 
@@ -378,11 +384,11 @@ class Trainer:
         self.timings["warm_start"] = seconds
         self._warm_started = True
         self._wall_offset += seconds  # the run's wall clock includes the warm start
-        self.league.log_metrics(0, {
+        self.metrics.write(0, {
             "warm_start/demonstration_steps": float(ws.steps * len(genos)),
             "warm_start/teacher_win": wins / n, "warm_start/teacher_draw": draws / n,
             "warm_start/teacher_loss": losses / n, "warm_start/clone_mse": float(np.mean(mse)),
-            "warm_start/seconds": seconds}, wall_time=self._wall_offset)
+            "warm_start/seconds": seconds}, self._wall_offset)
         self._say(f"[poem] warm start: {ws.teacher} demonstrations, {ws.steps:,} "
                   f"steps per agent against {ws.opponent} (teacher won {wins}/{n}); cloned "
                   f"{len(genos)} actors, MSE {float(np.mean(mse)):.4f}, in {seconds:.0f} s")
@@ -395,6 +401,7 @@ class Trainer:
         try:
             return self._run(callback, callback_every)
         finally:
+            self.metrics.close()
             self.league.close()
             self._lock.release()
 
@@ -647,7 +654,7 @@ class Trainer:
                 metrics[f"eval/{kind}/{name}"] = float(np.mean([r[kind][name]
                                                                 for r in rates.values()]))
             metrics[f"eval/{kind}/best_win"] = max(r[kind]["win"] for r in rates.values())
-        self.league.log_metrics(self.counters.total_frames, metrics, wall_time=self._wall())
+        self.metrics.write(self.counters.total_frames, metrics, self._wall())
         self.timings["evaluation"] = self.timings.get("evaluation", 0.0) + (
             time.perf_counter() - t0)
 
@@ -667,7 +674,7 @@ class Trainer:
         stats = getattr(self.executor, "stats", None)
         if stats is not None:
             metrics.update({f"executor/{k}": float(v) for k, v in stats().items()})
-        self.league.log_metrics(c.total_frames, metrics, wall_time=self._wall())
+        self.metrics.write(c.total_frames, metrics, self._wall())
         self._metrics_acc = {}
 
     def _best(self, subpop: SubPopulation) -> tuple[int, float] | None:
@@ -712,7 +719,7 @@ RESUME_MAY_CHANGE = ("league.total_frames", "run.physics_threads", "run.progress
                      "run.keep_checkpoints", "run.checkpoint_every_frames",
                      "run.log_every_frames", "run.scripted_eval_every_frames",
                      "run.scripted_eval_matches", "run.ray_workers", "run.ray_steps_per_call",
-                     "run.ray_ready_timeout_s")
+                     "run.ray_ready_timeout_s", "run.tensorboard")
 """Config keys a resumed run may change (by editing its ``config.yaml``): the budget,
 bookkeeping and evaluation settings, which do not change what is learned, and the Ray
 backend's worker layout (how experience is gathered; a Ray run is reproducible only for a fixed
