@@ -1,6 +1,12 @@
-"""Shared fixtures of the viz tests: skip rendering tests only where no GL backend loads."""
+"""Shared fixtures of the viz tests: skip rendering tests only where no GL backend loads.
+
+With ``POEM_REQUIRE_RENDERING=1`` (CI sets it where ``libegl1`` is installed) an unavailable
+renderer fails the tests instead of skipping them.
+"""
 
 from __future__ import annotations
+
+import os
 
 import mujoco
 import pytest
@@ -16,5 +22,7 @@ def rendering() -> None:
     try:
         renderer = make_renderer(spec.compile(), 16, 16)
     except RenderingUnavailable as exc:
+        if os.environ.get("POEM_REQUIRE_RENDERING") == "1":
+            pytest.fail(f"POEM_REQUIRE_RENDERING=1 but offscreen rendering is unavailable: {exc}")
         pytest.skip(f"offscreen rendering unavailable: {exc}")
     renderer.close()

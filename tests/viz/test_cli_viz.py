@@ -128,8 +128,7 @@ def test_poem_cli_dispatches_the_viz_commands(tmp_path, capsys):
     from poem.cli import build_parser, main
 
     sub = next(a for a in build_parser()._actions if a.dest == "command")
-    if "report" not in sub.choices:
-        pytest.skip("poem.cli.build_parser does not register poem.cli_viz's commands yet")
+    assert {"report", "render", "watch"} <= set(sub.choices)
     assert main(["report", str(tmp_path / "nope")]) == 2
     assert "does not exist" in capsys.readouterr().err
 
