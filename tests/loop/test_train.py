@@ -53,10 +53,14 @@ def test_smoke_run_database_and_checkpoint_are_consistent(smoke_run):
     for a in s.population:
         if a.id in last and a.generation == 0:
             assert a.rating == pytest.approx(last[a.id])
-    # zero-sum Elo over the log (unrated unstable matches change nothing)
-    assert sum(a.rating for a in s.population) == pytest.approx(1000.0 * len(s.population)) or \
-        s.inherited > 0
     con = sqlite3.connect(out / "league.sqlite")
+    # Elo is zero-sum in every logged match (unrated unstable ones change nothing), whether or
+    # not agents inherited ratings since
+    deltas = con.execute("select rating_a_after - rating_a_before, rating_b_after - "
+                         "rating_b_before, reason from matches").fetchall()
+    assert deltas and all(da + db == pytest.approx(0.0, abs=1e-9) for da, db, _ in deltas)
+    assert all(da == db == 0.0 for da, db, why in deltas if why == "unstable")
+    assert any(da != 0.0 for da, _, _ in deltas)
     assert con.execute("pragma journal_mode").fetchone()[0] == "wal"
     n_events = con.execute("select count(*) from evolution_events").fetchone()[0]
     assert n_events == s.evolution_events > 0

@@ -70,28 +70,6 @@ def _events_per_frame(run):
     return dict(rows)
 
 
-def _drop_streams(replay, slots):
-    """Drop the aborted slots' pending partial sequences (``PopulationReplay.drop_streams`` once
-    it exists; until then the same on its private arrays)."""
-    streams = (2 * np.asarray(slots, np.int64)[:, None] + np.arange(2)).reshape(-1)
-    if hasattr(replay, "drop_streams"):
-        replay.drop_streams(streams)
-        return
-    streams = streams[streams < replay._pend_len.shape[0]]
-    replay._pend_len[streams] = 0
-    replay._pend_agent[streams] = -1
-    replay._pend_new_episode[streams] = True
-
-
-class _DroppingTrainer(Trainer):
-    """The Trainer plus the replay clean-up of aborted matches (until loop.py does it)."""
-
-    def _finish_matches(self, exp):
-        if len(exp.aborted_slots):
-            _drop_streams(self.replay, exp.aborted_slots)
-        super()._finish_matches(exp)
-
-
 def _assert_consistent(run, summary):
     rows = _matches(run)
     assert [r[0] for r in rows] == list(range(summary.matches))  # contiguous, no duplicates
@@ -273,7 +251,7 @@ def test_killed_rollout_worker_is_restarted_and_the_league_stays_consistent(clus
     cfg = _smoke(**{"league.total_frames": 2000, "run.physics_threads": 1})
     ex = _KillOnce(cfg.league.n_matches, cfg.sumo, n_workers=2)
     try:
-        trainer = _DroppingTrainer.create(cfg, tmp_path / "run", quiet=True, executor=ex)
+        trainer = Trainer.create(cfg, tmp_path / "run", quiet=True, executor=ex)
         s = trainer.run()
     finally:
         ex.close()
