@@ -125,8 +125,11 @@ def measure(loop: Any, seconds: float) -> dict[str, float]:
     b0, c0, t0 = system_busy_s(), time.process_time(), perf()
     r = loop.run(seconds)
     b1, c1, t1 = system_busy_s(), time.process_time(), perf()
-    r["others_cores"] = (max(0.0, (b1 - b0) - (c1 - c0)) / (t1 - t0)
-                         if b0 is not None and b1 is not None else float("nan"))
+    r["others_cores"] = (
+        max(0.0, (b1 - b0) - (c1 - c0)) / (t1 - t0)
+        if b0 is not None and b1 is not None
+        else float("nan")
+    )
     return r
 
 
@@ -178,8 +181,7 @@ class Clock:
 class MatchBatchLoop:
     """A training-loop-like driver of one MatchBatch; resets finished matches immediately."""
 
-    def __init__(self, n: int, config: SumoConfig, nthread: int, pairs: list, mode: str,
-                 seed: int):
+    def __init__(self, n: int, config: SumoConfig, nthread: int, pairs: list, mode: str, seed: int):
         self.n, self.config, self.pairs, self.mode = n, config, pairs, mode
         self.rng = np.random.default_rng(seed)
         self.body_rng = np.random.default_rng(seed + 1)
@@ -201,8 +203,10 @@ class MatchBatchLoop:
         if self.mode == "cached_bodies":
             idx = self.rng.integers(len(self.pairs), size=k)
             return [self.pairs[i][0] for i in idx], [self.pairs[i][1] for i in idx]
-        return ([sample_uniform(self.ref, self.body_rng) for _ in range(k)],
-                [sample_uniform(self.ref, self.body_rng) for _ in range(k)])
+        return (
+            [sample_uniform(self.ref, self.body_rng) for _ in range(k)],
+            [sample_uniform(self.ref, self.body_rng) for _ in range(k)],
+        )
 
     def run(self, seconds: float) -> dict[str, float]:
         mb, n, j = self.mb, self.n, self.mb.n_joints
@@ -226,13 +230,24 @@ class MatchBatchLoop:
         cpu = time.process_time() - c_start
         main = time.thread_time() - m_start
         d = {k: (c.t - before[k][0], c.cpu - before[k][1]) for k, c in self.clocks.items()}
-        out = {"control_steps": steps, "wall_s": wall, "rate": steps / wall, "cpu_s": cpu,
-               "rate_without_resets": steps / d["step"][0], "resets": resets}
+        out = {
+            "control_steps": steps,
+            "wall_s": wall,
+            "rate": steps / wall,
+            "cpu_s": cpu,
+            "rate_without_resets": steps / d["step"][0],
+            "resets": resets,
+        }
         # serial parts: the main thread's CPU; the physics call: all the rest of the process's
-        serial = {"step_numpy": (d["step"][0] - d["physics"][0], d["step"][1] - d["physics"][1]),
-                  "reset": d["reset"], "reset_cache_get": d["cache_get"],
-                  "loop_other": (wall - d["step"][0] - d["reset"][0],
-                                 main - d["step"][1] - d["reset"][1])}
+        serial = {
+            "step_numpy": (d["step"][0] - d["physics"][0], d["step"][1] - d["physics"][1]),
+            "reset": d["reset"],
+            "reset_cache_get": d["cache_get"],
+            "loop_other": (
+                wall - d["step"][0] - d["reset"][0],
+                main - d["step"][1] - d["reset"][1],
+            ),
+        }
         serial_cpu = serial["step_numpy"][1] + serial["reset"][1] + serial["loop_other"][1]
         parts = {"physics": (d["physics"][0], cpu - serial_cpu), **serial}
         for k, (w, c) in parts.items():
@@ -259,8 +274,12 @@ class EnvLoop:
             if term[agents[0]] or trunc[agents[0]]:
                 env.reset()
         wall = perf() - t_start
-        return {"control_steps": steps, "wall_s": wall, "rate": steps / wall,
-                "cpu_s": time.process_time() - c_start}
+        return {
+            "control_steps": steps,
+            "wall_s": wall,
+            "rate": steps / wall,
+            "cpu_s": time.process_time() - c_start,
+        }
 
 
 class EnvPhysicsLoop:
@@ -286,8 +305,12 @@ class EnvPhysicsLoop:
                     mujoco.mj_step(m, d)
             steps += 100
         wall = perf() - t_start
-        return {"control_steps": steps, "wall_s": wall, "rate": steps / wall,
-                "cpu_s": time.process_time() - c_start}
+        return {
+            "control_steps": steps,
+            "wall_s": wall,
+            "rate": steps / wall,
+            "cpu_s": time.process_time() - c_start,
+        }
 
 
 # ---------------------------------------------------------------------------- physics limits
@@ -317,9 +340,14 @@ class RolloutLoop:
 
     def _chunk(self) -> int:
         a = self.k * CHUNK * self.fs
-        mujoco.rollout.rollout(self.models, self.datas, self.state,
-                               self.ctrl[:, a : a + CHUNK * self.fs], persistent_pool=True,
-                               state=self.out)
+        mujoco.rollout.rollout(
+            self.models,
+            self.datas,
+            self.state,
+            self.ctrl[:, a : a + CHUNK * self.fs],
+            persistent_pool=True,
+            state=self.out,
+        )
         self.k += 1
         if self.k * CHUNK >= HORIZON:
             self.k, self.state = 0, self.state0
@@ -333,8 +361,12 @@ class RolloutLoop:
         while perf() - t_start < seconds:
             phys += self._chunk()
         wall = perf() - t_start
-        return {"physics_steps": phys, "wall_s": wall, "rate": phys / self.fs / wall,
-                "cpu_s": time.process_time() - c_start}
+        return {
+            "physics_steps": phys,
+            "wall_s": wall,
+            "rate": phys / self.fs / wall,
+            "cpu_s": time.process_time() - c_start,
+        }
 
 
 def _batch_on(models: list, nthread: int, persistent: bool = False) -> mujoco.batch.Batch:
@@ -364,8 +396,12 @@ class BatchRolloutLoop:
             self.k = (self.k + 1) % (HORIZON // CHUNK)
             phys += n * CHUNK * self.fs
         wall = perf() - t_start
-        return {"physics_steps": phys, "wall_s": wall, "rate": phys / self.fs / wall,
-                "cpu_s": time.process_time() - c_start}
+        return {
+            "physics_steps": phys,
+            "wall_s": wall,
+            "rate": phys / self.fs / wall,
+            "cpu_s": time.process_time() - c_start,
+        }
 
 
 def _restart(b, qpos: np.ndarray, qvel: np.ndarray, qpos0: np.ndarray) -> None:
@@ -379,15 +415,24 @@ class BatchStepLoop:
     """Batch.step(nstep=frame_skip, stage) closed loop with MatchBatch's bound fields, no rules;
     restarts from the start states every HORIZON control steps."""
 
-    def __init__(self, models: list, qpos0: np.ndarray, nthread: int, fs: int, seed: int,
-                 stage: int, persistent: bool = False):
+    def __init__(
+        self,
+        models: list,
+        qpos0: np.ndarray,
+        nthread: int,
+        fs: int,
+        seed: int,
+        stage: int,
+        persistent: bool = False,
+    ):
         self.b, self.qpos0, self.fs = _batch_on(models, nthread, persistent), qpos0, fs
         self.stage = stage
         for f in ("qacc", "xpos", "xmat", "xanchor", "site_xpos"):
             self.b.bind(f)  # MatchBatch's outputs: copied out after every call
         self.qpos, self.qvel, self.c = self.b.bind("qpos"), self.b.bind("qvel"), self.b.bind("ctrl")
-        self.ctrl = np.random.default_rng(seed).uniform(-1.0, 1.0,
-                                                        size=(HORIZON, len(models), models[0].nu))
+        self.ctrl = np.random.default_rng(seed).uniform(
+            -1.0, 1.0, size=(HORIZON, len(models), models[0].nu)
+        )
         self.ids = np.arange(len(models), dtype=np.int32)
         self.k = 0
 
@@ -403,8 +448,12 @@ class BatchStepLoop:
             self.k = (self.k + 1) % HORIZON
             steps += n
         wall = perf() - t_start
-        return {"control_steps": steps, "wall_s": wall, "rate": steps / wall,
-                "cpu_s": time.process_time() - c_start}
+        return {
+            "control_steps": steps,
+            "wall_s": wall,
+            "rate": steps / wall,
+            "cpu_s": time.process_time() - c_start,
+        }
 
 
 # ---------------------------------------------------------------------------- main
@@ -421,23 +470,28 @@ def summarise(rounds: list[dict[str, float]]) -> dict[str, Any]:
     basis = quiet_rounds or rounds
     tot = {k: sum(r[k] for r in basis) for k in basis[0]}
     steps = tot.get("control_steps", tot.get("physics_steps", 0) / FRAME_SKIP)
-    out: dict[str, Any] = {"best": max(rates), "median": statistics.median(rates),
-                           "quiet_median": statistics.median(quiet) if quiet else None,
-                           "quiet_rounds": len(quiet),
-                           "rounds": [round(x, 1) for x in rates],
-                           "others_cores": [round(r["others_cores"], 2) for r in rounds],
-                           "cpu_basis": "quiet rounds" if quiet_rounds else "all rounds",
-                           "cores_busy": tot["cpu_s"] / tot["wall_s"],
-                           "cpu_us_per_control_step": 1e6 * tot["cpu_s"] / steps}
+    out: dict[str, Any] = {
+        "best": max(rates),
+        "median": statistics.median(rates),
+        "quiet_median": statistics.median(quiet) if quiet else None,
+        "quiet_rounds": len(quiet),
+        "rounds": [round(x, 1) for x in rates],
+        "others_cores": [round(r["others_cores"], 2) for r in rounds],
+        "cpu_basis": "quiet rounds" if quiet_rounds else "all rounds",
+        "cores_busy": tot["cpu_s"] / tot["wall_s"],
+        "cpu_us_per_control_step": 1e6 * tot["cpu_s"] / steps,
+    }
     if "physics_s" in basis[0]:
         wall = tot["wall_s"]
         out["share"] = {k: tot[k + "_s"] / wall for k in PARTS}
         out["wall_us_per_control_step"] = {k: 1e6 * tot[k + "_s"] / steps for k in PARTS}
-        out["cpu_us_per_control_step_by_part"] = {k: 1e6 * tot[k + "_cpu_s"] / steps
-                                                  for k in PARTS}
+        out["cpu_us_per_control_step_by_part"] = {k: 1e6 * tot[k + "_cpu_s"] / steps for k in PARTS}
         out["rate_without_resets_best"] = max(r["rate_without_resets"] for r in rounds)
-        out["rate_without_resets_quiet_median"] = (statistics.median(
-            r["rate_without_resets"] for r in quiet_rounds) if quiet_rounds else None)
+        out["rate_without_resets_quiet_median"] = (
+            statistics.median(r["rate_without_resets"] for r in quiet_rounds)
+            if quiet_rounds
+            else None
+        )
         out["physics_call_rate"] = steps / tot["physics_s"]
         out["resets_per_s"] = tot["resets"] / wall
     return out
@@ -457,15 +511,28 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--quick", action="store_true", help="short rounds; whole run within 60 s")
     ap.add_argument("--n", type=int, default=64, help="concurrent matches (default 64)")
     ap.add_argument("--nthread", type=int, default=0, help="threads, 0 = all cores (default)")
-    ap.add_argument("--rounds", type=int, default=None,
-                    help="interleaved rounds (default 12, quick 2)")
-    ap.add_argument("--seconds", type=float, default=None,
-                    help="seconds per measurement per round (default 1.0, quick 0.4)")
-    ap.add_argument("--wait-quiet", type=float, default=None,
-                    help="before each measurement wait up to this many seconds for other "
-                    "processes to go quiet (default 10, quick 0)")
-    ap.add_argument("--wait-quiet-total", type=float, default=300.0,
-                    help="at most this many seconds of such waiting in all (default 300)")
+    ap.add_argument(
+        "--rounds", type=int, default=None, help="interleaved rounds (default 12, quick 2)"
+    )
+    ap.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="seconds per measurement per round (default 1.0, quick 0.4)",
+    )
+    ap.add_argument(
+        "--wait-quiet",
+        type=float,
+        default=None,
+        help="before each measurement wait up to this many seconds for other "
+        "processes to go quiet (default 10, quick 0)",
+    )
+    ap.add_argument(
+        "--wait-quiet-total",
+        type=float,
+        default=300.0,
+        help="at most this many seconds of such waiting in all (default 300)",
+    )
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if args.wait_quiet is None:
@@ -485,13 +552,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     loops: dict[str, Any] = {}
     t0 = perf()
-    loops["matchbatch/cached_bodies"] = MatchBatchLoop(args.n, config, args.nthread, pairs,
-                                                       "cached_bodies", args.seed + 10)
+    loops["matchbatch/cached_bodies"] = MatchBatchLoop(
+        args.n, config, args.nthread, pairs, "cached_bodies", args.seed + 10
+    )
     setup_compile_s = perf() - t0
     mb0 = loops["matchbatch/cached_bodies"].mb
     nthread = mb0.batch.nthread
-    loops["matchbatch/new_bodies"] = MatchBatchLoop(args.n, config, args.nthread, pairs,
-                                                    "new_bodies", args.seed + 20)
+    loops["matchbatch/new_bodies"] = MatchBatchLoop(
+        args.n, config, args.nthread, pairs, "new_bodies", args.seed + 20
+    )
     # the same 64 models and their start states, for the physics references
     mbr = MatchBatch(args.n, config, nthread=args.nthread)
     ga, gb = zip(*pairs, strict=True)
@@ -508,14 +577,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     S = mujoco.mjtStage
     loops["rollout"] = RolloutLoop(models, state0, nthread, fs, args.seed + 30)
     loops["batch_rollout"] = BatchRolloutLoop(models, qpos0, nthread, fs, args.seed + 31)
-    loops["batch_step/vel"] = BatchStepLoop(models, qpos0, nthread, fs, args.seed + 32,
-                                            S.mjSTAGE_VEL)
-    loops["batch_step/pos"] = BatchStepLoop(models, qpos0, nthread, fs, args.seed + 33,
-                                            S.mjSTAGE_POS)
-    loops["batch_step/none"] = BatchStepLoop(models, qpos0, nthread, fs, args.seed + 34,
-                                             S.mjSTAGE_NONE)
-    loops["batch_step/persistent_vel"] = BatchStepLoop(models, qpos0, nthread, fs,
-                                                       args.seed + 35, S.mjSTAGE_VEL, True)
+    loops["batch_step/vel"] = BatchStepLoop(
+        models, qpos0, nthread, fs, args.seed + 32, S.mjSTAGE_VEL
+    )
+    loops["batch_step/pos"] = BatchStepLoop(
+        models, qpos0, nthread, fs, args.seed + 33, S.mjSTAGE_POS
+    )
+    loops["batch_step/none"] = BatchStepLoop(
+        models, qpos0, nthread, fs, args.seed + 34, S.mjSTAGE_NONE
+    )
+    loops["batch_step/persistent_vel"] = BatchStepLoop(
+        models, qpos0, nthread, fs, args.seed + 35, S.mjSTAGE_VEL, True
+    )
     env_loop = EnvLoop(pairs[0], config, args.seed + 40)
     loops["sumo_env"] = env_loop
     loops["sumo_env/physics_only"] = EnvPhysicsLoop(env_loop.env, args.seed + 41)
@@ -538,9 +611,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     def ratio(a: str, b: str) -> dict[str, float]:
         per_round = [x["rate"] / y["rate"] for x, y in zip(results[a], results[b], strict=True)]
         qa, qb = summary[a]["quiet_median"], summary[b]["quiet_median"]
-        return {"best": summary[a]["best"] / summary[b]["best"],
-                "median_of_rounds": statistics.median(per_round),
-                "quiet": qa / qb if qa and qb else None}
+        return {
+            "best": summary[a]["best"] / summary[b]["best"],
+            "median_of_rounds": statistics.median(per_round),
+            "quiet": qa / qb if qa and qb else None,
+        }
 
     ratios = {
         "matchbatch_cached_over_rollout": ratio("matchbatch/cached_bodies", "rollout"),
@@ -553,9 +628,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     }
     for mode in ("cached", "new"):
         ratios[f"matchbatch_{mode}_over_rollout"]["cpu_model"] = cpu_model_ratio(
-            summary[f"matchbatch/{mode}_bodies"], summary["rollout"], nthread)
-    lengths = (loops["matchbatch/cached_bodies"].ended_lengths
-               + loops["matchbatch/new_bodies"].ended_lengths)
+            summary[f"matchbatch/{mode}_bodies"], summary["rollout"], nthread
+        )
+    lengths = (
+        loops["matchbatch/cached_bodies"].ended_lengths
+        + loops["matchbatch/new_bodies"].ended_lengths
+    )
     out = {
         "benchmark": "env_throughput",
         "command": " ".join([os.path.basename(sys.executable), *sys.argv]),
@@ -563,18 +641,29 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "loadavg_start": load_start,
         "loadavg_end": loadavg(),
         "waited_for_quiet_s": waited,
-        "settings": {"n_matches": args.n, "nthread": nthread, "frame_skip": fs,
-                     "timestep": config.physics.timestep, "integrator": config.physics.integrator,
-                     "rounds": rounds, "seconds_per_round": seconds,
-                     "rollout_horizon_control_steps": HORIZON, "quick": args.quick,
-                     "seed": args.seed},
+        "settings": {
+            "n_matches": args.n,
+            "nthread": nthread,
+            "frame_skip": fs,
+            "timestep": config.physics.timestep,
+            "integrator": config.physics.integrator,
+            "rounds": rounds,
+            "seconds_per_round": seconds,
+            "rollout_horizon_control_steps": HORIZON,
+            "quick": args.quick,
+            "seed": args.seed,
+        },
         "unit": "control steps per second (physics steps / frame_skip)",
         "results": summary,
         "ratios": ratios,
-        "episodes": {"ended": len(lengths),
-                     "mean_length": float(np.mean(lengths)) if lengths else None,
-                     "unstable": sum(loops[k].mb.n_unstable for k in
-                                     ("matchbatch/cached_bodies", "matchbatch/new_bodies"))},
+        "episodes": {
+            "ended": len(lengths),
+            "mean_length": float(np.mean(lengths)) if lengths else None,
+            "unstable": sum(
+                loops[k].mb.n_unstable
+                for k in ("matchbatch/cached_bodies", "matchbatch/new_bodies")
+            ),
+        },
         "setup_first_matchbatch_s": setup_compile_s,
         "total_s": perf() - t_begin,
     }
@@ -585,32 +674,42 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 def print_table(out: dict[str, Any]) -> None:
     m, s = out["machine"], out["settings"]
-    print(f"\n{m['cpu_model']}, {m['nproc']} cores, mujoco {m['mujoco']}, {m['date']}; "
-          f"N={s['n_matches']}, nthread={s['nthread']}, {s['rounds']}×{s['seconds_per_round']} s;"
-          f" load {out['loadavg_start']} → {out['loadavg_end']}")
+    print(
+        f"\n{m['cpu_model']}, {m['nproc']} cores, mujoco {m['mujoco']}, {m['date']}; "
+        f"N={s['n_matches']}, nthread={s['nthread']}, {s['rounds']}×{s['seconds_per_round']} s;"
+        f" load {out['loadavg_start']} → {out['loadavg_end']}"
+    )
     print(f"{'control steps/s':30s} {'best':>9s} {'median':>9s} {'quiet med':>9s} (rounds)")
     for k, v in out["results"].items():
         q = f"{v['quiet_median']:9.0f}" if v["quiet_median"] else f"{'-':>9s}"
-        print(f"{k:30s} {v['best']:9.0f} {v['median']:9.0f} {q} ({v['quiet_rounds']}/"
-              f"{len(v['rounds'])})  cores busy {v['cores_busy']:.2f}, CPU µs/control step "
-              f"{v['cpu_us_per_control_step']:.0f}")
+        print(
+            f"{k:30s} {v['best']:9.0f} {v['median']:9.0f} {q} ({v['quiet_rounds']}/"
+            f"{len(v['rounds'])})  cores busy {v['cores_busy']:.2f}, CPU µs/control step "
+            f"{v['cpu_us_per_control_step']:.0f}"
+        )
         if "share" in v:
             sh, cu = v["share"], v["cpu_us_per_control_step_by_part"]
             wq = v["rate_without_resets_quiet_median"]
             wq = f"{wq:.0f}" if wq else "-"
-            print(f"{'':32s}without resets: best {v['rate_without_resets_best']:.0f}, quiet "
-                  f"{wq}; wall share ({v['cpu_basis']}): "
-                  f"physics {sh['physics']:.0%}, step numpy {sh['step_numpy']:.0%}, "
-                  f"reset {sh['reset']:.0%} (cache.get {sh['reset_cache_get']:.0%}), "
-                  f"other {sh['loop_other']:.0%}")
-            print(f"{'':32s}CPU µs/control step: physics {cu['physics']:.0f}, step numpy "
-                  f"{cu['step_numpy']:.0f}, reset {cu['reset']:.0f} (cache.get "
-                  f"{cu['reset_cache_get']:.0f}), other {cu['loop_other']:.0f}")
+            print(
+                f"{'':32s}without resets: best {v['rate_without_resets_best']:.0f}, quiet "
+                f"{wq}; wall share ({v['cpu_basis']}): "
+                f"physics {sh['physics']:.0%}, step numpy {sh['step_numpy']:.0%}, "
+                f"reset {sh['reset']:.0%} (cache.get {sh['reset_cache_get']:.0%}), "
+                f"other {sh['loop_other']:.0%}"
+            )
+            print(
+                f"{'':32s}CPU µs/control step: physics {cu['physics']:.0f}, step numpy "
+                f"{cu['step_numpy']:.0f}, reset {cu['reset']:.0f} (cache.get "
+                f"{cu['reset_cache_get']:.0f}), other {cu['loop_other']:.0f}"
+            )
     for k, v in out["ratios"].items():
         extra = f", idle-machine CPU model {v['cpu_model']:.2f}" if "cpu_model" in v else ""
         quiet = f"{v['quiet']:.2f}" if v["quiet"] else "-"
-        print(f"{k:36s} best {v['best']:5.2f}, quiet {quiet}, median of rounds "
-              f"{v['median_of_rounds']:.2f}{extra}")
+        print(
+            f"{k:36s} best {v['best']:5.2f}, quiet {quiet}, median of rounds "
+            f"{v['median_of_rounds']:.2f}{extra}"
+        )
     print()
 
 

@@ -46,11 +46,19 @@ MODES = ("copy", "clear", "keep")
 
 
 def _config(mode: str, frames: int) -> experiment.ExperimentConfig:
-    return experiment.resolve("smoke", None, [
-        f"league.total_frames={frames}", "league.evolution.threshold=0.999",
-        "league.evolution.eligibility_frames=200", "league.evolution.recipient_cooldown_frames=100",
-        "league.evolution_interval_frames=400", f"league.inherit_replay={mode}",
-        "run.log_every_frames=400"])
+    return experiment.resolve(
+        "smoke",
+        None,
+        [
+            f"league.total_frames={frames}",
+            "league.evolution.threshold=0.999",
+            "league.evolution.eligibility_frames=200",
+            "league.evolution.recipient_cooldown_frames=100",
+            "league.evolution_interval_frames=400",
+            f"league.inherit_replay={mode}",
+            "run.log_every_frames=400",
+        ],
+    )
 
 
 def _td_error(trainer: Trainer, critic_of: int, data_of: int, rng: np.random.Generator) -> float:
@@ -63,14 +71,27 @@ def _td_error(trainer: Trainer, critic_of: int, data_of: int, rng: np.random.Gen
     agent = jax.tree.map(lambda x: x[critic_of], state)
     cfg = state.config
     obs = normalize(agent.normalizer, raw["obs"], clip=cfg.obs_clip, std_floor=cfg.obs_std_floor)
-    seq = Sequences(obs=obs, action=raw["action"], log_prob=raw["log_prob"],
-                    reward=raw["reward"], discount=raw["discount"],
-                    first=raw["first"].astype(bool), mask=raw["mask"].astype(bool))
+    seq = Sequences(
+        obs=obs,
+        action=raw["action"],
+        log_prob=raw["log_prob"],
+        reward=raw["reward"],
+        discount=raw["discount"],
+        first=raw["first"].astype(bool),
+        mask=raw["mask"].astype(bool),
+    )
     nets = make_networks(cfg)
     targets = losses.retrace_targets(
-        nets, agent.target_actor_params, agent.target_critic_params, seq, jax.random.key(0),
-        discount=agent.hparams.discount, lambda_=agent.hparams.retrace_lambda,
-        reward_scale=cfg.reward_scale, num_value_samples=cfg.num_value_samples)
+        nets,
+        agent.target_actor_params,
+        agent.target_critic_params,
+        seq,
+        jax.random.key(0),
+        discount=agent.hparams.discount,
+        lambda_=agent.hparams.retrace_lambda,
+        reward_scale=cfg.reward_scale,
+        num_value_samples=cfg.num_value_samples,
+    )
     loss, _ = losses.critic_loss(nets, agent.critic_params, seq, targets.target_tm1)
     return 2.0 * float(loss) / cfg.num_critics  # mean squared error per head
 
@@ -88,10 +109,13 @@ def score_inheritances(frames: int, seed: int = 0) -> dict:
             for r, d in zip(recipients, donors, strict=True):
                 if trainer.replay.sizes[r] and trainer.replay.sizes[d]:
                     sub = trainer.population[int(r)].subpop
-                    key = ("body_improving" if sub == SubPopulation.BODY_IMPROVING
-                           else "body_fixed")
-                    scores[key].append((_td_error(trainer, int(d), int(d), rng),
-                                        _td_error(trainer, int(d), int(r), rng)))
+                    key = "body_improving" if sub == SubPopulation.BODY_IMPROVING else "body_fixed"
+                    scores[key].append(
+                        (
+                            _td_error(trainer, int(d), int(d), rng),
+                            _td_error(trainer, int(d), int(r), rng),
+                        )
+                    )
             return recipients, donors
 
         loop.network_copies = scoring
@@ -104,11 +128,13 @@ def score_inheritances(frames: int, seed: int = 0) -> dict:
     for key, pairs in scores.items():
         a = np.asarray(pairs).reshape(-1, 2)
         ratio = a[:, 1] / np.maximum(a[:, 0], 1e-12)
-        out[key] = {"inheritances": len(a),
-                    "td_error_on_donor_data": round(float(np.median(a[:, 0])), 5),
-                    "td_error_on_recipient_data": round(float(np.median(a[:, 1])), 5),
-                    "median_ratio_recipient_over_donor": round(float(np.median(ratio)), 3),
-                    "share_ratio_above_1": round(float(np.mean(ratio > 1)), 3)}
+        out[key] = {
+            "inheritances": len(a),
+            "td_error_on_donor_data": round(float(np.median(a[:, 0])), 5),
+            "td_error_on_recipient_data": round(float(np.median(a[:, 1])), 5),
+            "median_ratio_recipient_over_donor": round(float(np.median(ratio)), 3),
+            "share_ratio_above_1": round(float(np.mean(ratio > 1)), 3),
+        }
     return out
 
 
@@ -123,15 +149,21 @@ def run_mode(mode: str, frames: int) -> dict:
         wall = time.perf_counter() - t0
         trainer.close()
         con = sqlite3.connect(path / "league.sqlite")
-        rows = con.execute("select total_frames, value from metrics where name = "
-                           "'learner/critic_loss' order by total_frames").fetchall()
-        inherited = con.execute("select count(*) from evolution_events where selected = 1"
-                                ).fetchone()[0]
+        rows = con.execute(
+            "select total_frames, value from metrics where name = "
+            "'learner/critic_loss' order by total_frames"
+        ).fetchall()
+        inherited = con.execute(
+            "select count(*) from evolution_events where selected = 1"
+        ).fetchone()[0]
         con.close()
     late = [v for f, v in rows if f >= frames // 2]
-    return {"mode": mode, "critic_loss_second_half": round(float(np.mean(late)), 5)
-            if late else None, "inheritances": int(inherited),
-            "frames_per_second": round(summary.total_frames / wall, 1)}
+    return {
+        "mode": mode,
+        "critic_loss_second_half": round(float(np.mean(late)), 5) if late else None,
+        "inheritances": int(inherited),
+        "frames_per_second": round(summary.total_frames / wall, 1),
+    }
 
 
 def main() -> None:
@@ -142,18 +174,32 @@ def main() -> None:
     frames = 8_000 if args.quick else args.frames
     scores = score_inheritances(frames)
     for key, s in scores.items():
-        print(f"{key}: {s['inheritances']} inheritances; donor critic's TD error on donor data "
-              f"{s['td_error_on_donor_data']:.4g}, on the recipient's data "
-              f"{s['td_error_on_recipient_data']:.4g} (median ratio "
-              f"{s['median_ratio_recipient_over_donor']:.2f})", flush=True)
+        print(
+            f"{key}: {s['inheritances']} inheritances; donor critic's TD error on donor data "
+            f"{s['td_error_on_donor_data']:.4g}, on the recipient's data "
+            f"{s['td_error_on_recipient_data']:.4g} (median ratio "
+            f"{s['median_ratio_recipient_over_donor']:.2f})",
+            flush=True,
+        )
     modes = [run_mode(m, frames) for m in MODES]
     for m in modes:
-        print(f"inherit_replay={m['mode']}: critic loss (second half) "
-              f"{m['critic_loss_second_half']}, {m['inheritances']} inheritances, "
-              f"{m['frames_per_second']:.0f} frames/s", flush=True)
-    print(json.dumps({"benchmark": "inherit_replay", "frames": frames,
-                      "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-                      "scores": scores, "modes": modes}))
+        print(
+            f"inherit_replay={m['mode']}: critic loss (second half) "
+            f"{m['critic_loss_second_half']}, {m['inheritances']} inheritances, "
+            f"{m['frames_per_second']:.0f} frames/s",
+            flush=True,
+        )
+    print(
+        json.dumps(
+            {
+                "benchmark": "inherit_replay",
+                "frames": frames,
+                "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                "scores": scores,
+                "modes": modes,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

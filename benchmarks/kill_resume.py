@@ -74,23 +74,47 @@ def _population_equals_checkpoint(run: Path) -> tuple[bool, int]:
         logged = league.agents_at(frames)
     finally:
         league.close()
-    same = (np.array_equal(saved.ids(), logged.ids())
-            and np.allclose(saved.ratings(), logged.ratings(), rtol=0, atol=1e-9)
-            and all(a.genotype == b.genotype and a.generation == b.generation
-                    and a.subpop == b.subpop and dict(a.hparams) == dict(b.hparams)
-                    for a, b in zip(saved, logged, strict=True)))
+    same = (
+        np.array_equal(saved.ids(), logged.ids())
+        and np.allclose(saved.ratings(), logged.ratings(), rtol=0, atol=1e-9)
+        and all(
+            a.genotype == b.genotype
+            and a.generation == b.generation
+            and a.subpop == b.subpop
+            and dict(a.hparams) == dict(b.hparams)
+            for a, b in zip(saved, logged, strict=True)
+        )
+    )
     return bool(same), frames
 
 
-def soak(kills: int, min_delay: float, max_delay: float, frames: int, checkpoint_every: int,
-         seed: int, where: Path) -> dict[str, Any]:
+def soak(
+    kills: int,
+    min_delay: float,
+    max_delay: float,
+    frames: int,
+    checkpoint_every: int,
+    seed: int,
+    where: Path,
+) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
     run = where / "run"
     env = {**os.environ, "JAX_PLATFORMS": "cpu"}
     base = [sys.executable, "-m", "poem.cli", "train"]
-    first = [*base, "--preset", "smoke", "--out", str(run), "--quiet", "--seed", str(seed),
-             "--set", f"league.total_frames={frames}",
-             "--set", f"run.checkpoint_every_frames={checkpoint_every}"]
+    first = [
+        *base,
+        "--preset",
+        "smoke",
+        "--out",
+        str(run),
+        "--quiet",
+        "--seed",
+        str(seed),
+        "--set",
+        f"league.total_frames={frames}",
+        "--set",
+        f"run.checkpoint_every_frames={checkpoint_every}",
+    ]
     resume = [*base, "--resume", str(run), "--quiet"]
     promised: dict[int, tuple] = {}  # match id -> its row, as a checkpoint referred to it
     log: list[dict[str, Any]] = []
@@ -127,12 +151,21 @@ def soak(kills: int, min_delay: float, max_delay: float, frames: int, checkpoint
             for r in rows:
                 if r[0] <= state[1]:
                     promised.setdefault(r[0], r)
-        log.append({"kill": k + 1, "after_seconds": round(delay, 2), "finished_first": finished,
-                    "checkpoint_frames": state[0] if state else None,
-                    "rows_on_disk": len(rows)})
-        print(f"[kill_resume] kill {k + 1}/{kills} after {delay:.1f} s: checkpoint at "
-              f"{state[0] if state else '-'} frames, {len(rows)} match rows on disk",
-              file=sys.stderr, flush=True)
+        log.append(
+            {
+                "kill": k + 1,
+                "after_seconds": round(delay, 2),
+                "finished_first": finished,
+                "checkpoint_frames": state[0] if state else None,
+                "rows_on_disk": len(rows),
+            }
+        )
+        print(
+            f"[kill_resume] kill {k + 1}/{kills} after {delay:.1f} s: checkpoint at "
+            f"{state[0] if state else '-'} frames, {len(rows)} match rows on disk",
+            file=sys.stderr,
+            flush=True,
+        )
     rows = _rows(run)
     ids = [r[0] for r in rows]
     by_id = {r[0]: r for r in rows}
@@ -141,21 +174,32 @@ def soak(kills: int, min_delay: float, max_delay: float, frames: int, checkpoint
     frames_col = [r[2] for r in rows]
     behind = sum(1 for a, b in zip(frames_col, frames_col[1:], strict=False) if b < a)
     equal, at = _population_equals_checkpoint(run)
-    return {"kills": kills, "lost": int(changed + gaps), "duplicated": int(len(ids) - len(set(ids))
-                                                                          + behind),
-            "population_equals_checkpoint": equal, "compared_at_frames": at,
-            "match_rows": len(rows), "promised_rows_checked": len(promised),
-            "kills_before_first_checkpoint": sum(1 for e in log if e["checkpoint_frames"] is None),
-            "wall_seconds": round(time.time() - t0, 1), "events": log}
+    return {
+        "kills": kills,
+        "lost": int(changed + gaps),
+        "duplicated": int(len(ids) - len(set(ids)) + behind),
+        "population_equals_checkpoint": equal,
+        "compared_at_frames": at,
+        "match_rows": len(rows),
+        "promised_rows_checked": len(promised),
+        "kills_before_first_checkpoint": sum(1 for e in log if e["checkpoint_frames"] is None),
+        "wall_seconds": round(time.time() - t0, 1),
+        "events": log,
+    }
 
 
 def main() -> dict[str, Any]:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="2 kills, within 60 s")
     ap.add_argument("--kills", type=int, default=20)
-    ap.add_argument("--min-delay", type=float, default=0.0,
-                    help="seconds after the first match row of the process")
+    ap.add_argument(
+        "--min-delay",
+        type=float,
+        default=0.0,
+        help="seconds after the first match row of the process",
+    )
     ap.add_argument("--max-delay", type=float, default=10.0)
     ap.add_argument("--frames", type=int, default=200_000, help="the run's budget")
     ap.add_argument("--checkpoint-every", type=int, default=2_000, help="frames")
@@ -167,11 +211,21 @@ def main() -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(args.keep) if args.keep else Path(tmp)
         where.mkdir(parents=True, exist_ok=True)
-        result = soak(args.kills, args.min_delay, args.max_delay, args.frames,
-                      args.checkpoint_every, args.seed, where)
-    out = {"benchmark": "kill_resume", "date": datetime.date.today().isoformat(),
-           "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
-           **{k: v for k, v in result.items() if k != "events"}}
+        result = soak(
+            args.kills,
+            args.min_delay,
+            args.max_delay,
+            args.frames,
+            args.checkpoint_every,
+            args.seed,
+            where,
+        )
+    out = {
+        "benchmark": "kill_resume",
+        "date": datetime.date.today().isoformat(),
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
+        **{k: v for k, v in result.items() if k != "events"},
+    }
     for e in result["events"]:
         print(json.dumps(e), file=sys.stderr)
     print(json.dumps(out))

@@ -83,28 +83,52 @@ ARMS: dict[str, dict[str, Any]] = {
     "push": {"sumo.rewards.push_out": 10.0},
     "contact": {"sumo.rewards.contact": 0.05},
     "upright": {"sumo.rewards.upright": 0.02},
-    "curriculum": {"league.curriculum.mode": "frames",
-                   "league.curriculum.start_distance": [1.0, 2.0]},
-    "all": {"sumo.rewards.velocity_toward": 4.0, "sumo.rewards.push_out": 10.0,
-            "sumo.rewards.contact": 0.05, "sumo.rewards.upright": 0.02,
-            "league.curriculum.mode": "frames", "league.curriculum.start_distance": [1.0, 2.0],
-            "anneal": True},
+    "curriculum": {
+        "league.curriculum.mode": "frames",
+        "league.curriculum.start_distance": [1.0, 2.0],
+    },
+    "all": {
+        "sumo.rewards.velocity_toward": 4.0,
+        "sumo.rewards.push_out": 10.0,
+        "sumo.rewards.contact": 0.05,
+        "sumo.rewards.upright": 0.02,
+        "league.curriculum.mode": "frames",
+        "league.curriculum.start_distance": [1.0, 2.0],
+        "anneal": True,
+    },
 }
-ARMS["strong"] = {"sumo.rewards.velocity_toward": 40.0, "sumo.rewards.push_out": 30.0,
-                  "sumo.rewards.contact": 0.2, "league.curriculum.mode": "frames",
-                  "league.curriculum.start_distance": [1.0, 2.0], "anneal": True}
-ARMS["x100_standing"] = {"sumo.rewards.velocity_toward": 400.0, "sumo.rewards.push_out": 100.0,
-                         "sumo.rewards.contact": 1.0, "league.curriculum.mode": "frames",
-                         "league.curriculum.start_distance": [1.0, 2.0],
-                         "league.warmup.kinds": ["standing"]}
+ARMS["strong"] = {
+    "sumo.rewards.velocity_toward": 40.0,
+    "sumo.rewards.push_out": 30.0,
+    "sumo.rewards.contact": 0.2,
+    "league.curriculum.mode": "frames",
+    "league.curriculum.start_distance": [1.0, 2.0],
+    "anneal": True,
+}
+ARMS["x100_standing"] = {
+    "sumo.rewards.velocity_toward": 400.0,
+    "sumo.rewards.push_out": 100.0,
+    "sumo.rewards.contact": 1.0,
+    "league.curriculum.mode": "frames",
+    "league.curriculum.start_distance": [1.0, 2.0],
+    "league.warmup.kinds": ["standing"],
+}
 ARMS["selfplay"] = {**ARMS["all"], "league.warmup.probability": 0.0}
 # warm start (the presets' recipe): behaviour cloning of the charger (poem.pbt.warmstart), the
 # critic learning alone for 500 updates, then the actor anchored to its cloned self (β = 10)
-CLONE = {"league.warm_start.teacher": "charger", "learner.actor_delay": 500,
-         "learner.anchor_weight": 10.0, "hparams.entropy_cost": 1e-4}
+CLONE = {
+    "league.warm_start.teacher": "charger",
+    "learner.actor_delay": 500,
+    "learner.anchor_weight": 10.0,
+    "hparams.entropy_cost": 1e-4,
+}
 NO_ANCHOR = {**CLONE, "learner.anchor_weight": 0.0}
-RECIPE = {"sumo.rewards.velocity_toward": 400.0, "sumo.rewards.push_out": 100.0,
-          "sumo.rewards.contact": 1.0, "anneal": True}
+RECIPE = {
+    "sumo.rewards.velocity_toward": 400.0,
+    "sumo.rewards.push_out": 100.0,
+    "sumo.rewards.contact": 1.0,
+    "anneal": True,
+}
 STANDING = {"league.warmup.kinds": ["standing"]}
 ARMS["clone"] = {**CLONE, **STANDING}
 ARMS["clone_mix"] = dict(CLONE)
@@ -118,24 +142,32 @@ ARMS["clone_no_anchor_recipe_mix"] = {**NO_ANCHOR, **RECIPE}
 # laptop learner) at replay ratio 32 (8× the updates per environment step), the x100 shaping
 # annealed to 0, a draw costing as much as a loss (constant), the start-distance curriculum,
 # trained against the standing and the random opponent
-SCRATCH_LEARNER = {f"learner.{k}": list(v) if isinstance(v, tuple) else v
-                   for k, v in RECIPE_LEARNER.items()}  # the laptop preset's learner
-ARMS["scratch"] = {**SCRATCH_LEARNER, **RECIPE, "sumo.rewards.draw": 100.0,
-                   "league.curriculum.mode": "frames",
-                   "league.curriculum.start_distance": [1.0, 2.0],
-                   "league.warmup.kinds": ["standing", "random"]}
+SCRATCH_LEARNER = {
+    f"learner.{k}": list(v) if isinstance(v, tuple) else v for k, v in RECIPE_LEARNER.items()
+}  # the laptop preset's learner
+ARMS["scratch"] = {
+    **SCRATCH_LEARNER,
+    **RECIPE,
+    "sumo.rewards.draw": 100.0,
+    "league.curriculum.mode": "frames",
+    "league.curriculum.start_distance": [1.0, 2.0],
+    "league.warmup.kinds": ["standing", "random"],
+}
 # "scratch" hugs: its contact and velocity terms pay ≈1,000 per match against ±100 for the
 # game, so agents learn to stay on the opponent until the time-out (83% draws at 300k steps).
 # "potential": mostly potential-based shaping (approach 20 per metre closed, push-out 100 per
 # metre the opponent is moved from the centre: both sum to net displacements), velocity
 # towards the opponent ×10 RoboSumo's (≈ the game's size per match), no contact term, all
 # annealed to 0 by half of the budget; the draw penalty (100) stays
-ARMS["potential"] = {**SCRATCH_LEARNER,
-                     **{f"sumo.rewards.{k}": v for k, v in RECIPE_SHAPING_POTENTIAL.items()},
-                     "sumo.rewards.draw": 100.0, "anneal": 0.5,
-                     "league.curriculum.mode": "frames",
-                     "league.curriculum.start_distance": [1.0, 2.0],
-                     "league.warmup.kinds": ["standing", "random"]}
+ARMS["potential"] = {
+    **SCRATCH_LEARNER,
+    **{f"sumo.rewards.{k}": v for k, v in RECIPE_SHAPING_POTENTIAL.items()},
+    "sumo.rewards.draw": 100.0,
+    "anneal": 0.5,
+    "league.curriculum.mode": "frames",
+    "league.curriculum.start_distance": [1.0, 2.0],
+    "league.warmup.kinds": ["standing", "random"],
+}
 # the game's end seen from the start: at γ = 0.99 a draw penalty at step 500 is worth
 # 0.99^500 · 100 ≈ 0.7 at the first step, so standing still costs almost nothing there while a
 # fall costs 100; at γ = 0.998 (a horizon of the match's length) it is worth ≈ 37
@@ -145,8 +177,12 @@ ARMS["potential_g998"] = {**ARMS["potential"], "hparams.discount": 0.998}
 # steps) but cannot be farmed by hugging or pacing: approach 200 per metre closed (≈ 300 for
 # the 1.5 m to contact), push-out 200 per metre the opponent moves from the centre (≈ 220 to
 # the edge), no velocity or contact term, annealed to 0 by half of the steps; draw penalty 100
-DENSE = {"sumo.rewards.approach": 200.0, "sumo.rewards.push_out": 200.0,
-         "sumo.rewards.velocity_toward": 0.0, "sumo.rewards.contact": 0.0}
+DENSE = {
+    "sumo.rewards.approach": 200.0,
+    "sumo.rewards.push_out": 200.0,
+    "sumo.rewards.velocity_toward": 0.0,
+    "sumo.rewards.contact": 0.0,
+}
 ARMS["dense"] = {**ARMS["potential"], **DENSE}
 ARMS["dense_g998"] = {**ARMS["dense"], "hparams.discount": 0.998}
 # "arena": Bansal et al.'s growing arena. The platform's half size grows from 1.2 m (a torso
@@ -155,21 +191,33 @@ ARMS["dense_g998"] = {**ARMS["dense"], "hparams.discount": 0.998}
 # opponent happen early and the game's +-100 is seen; the velocity term that taught "scratch"
 # to walk (400, RoboSumo's x100), push-out 200, approach 20, no contact term, all annealed to
 # 0 by half of the steps; draw penalty 100
-ARMS["arena"] = {**ARMS["potential"], "sumo.rewards.velocity_toward": 400.0,
-                 "sumo.rewards.push_out": 200.0,
-                 "league.curriculum.platform_half_size": [1.2, 2.3]}
+ARMS["arena"] = {
+    **ARMS["potential"],
+    "sumo.rewards.velocity_toward": 400.0,
+    "sumo.rewards.push_out": 200.0,
+    "league.curriculum.platform_half_size": [1.2, 2.3],
+}
 ARMS["arena_g998"] = {**ARMS["arena"], "hparams.discount": 0.998}
 # "potential_rr": the potential arm's rewards (Ant-v5's ratio of velocity reward to the cost
 # of a fall) with 4x the updates per environment step at about the same cost: 64x64
 # networks at replay ratio 128 (0.4 updates per step of an agent; SAC does 1 at batch 256)
-ARMS["potential_rr"] = {**ARMS["potential"], "learner.actor_hidden": [64, 64],
-                        "learner.critic_hidden": [64, 64], "learner.samples_per_insert": 128.0}
+ARMS["potential_rr"] = {
+    **ARMS["potential"],
+    "learner.actor_hidden": [64, 64],
+    "learner.critic_hidden": [64, 64],
+    "learner.samples_per_insert": 128.0,
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 
 
-def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
-               extra: dict[str, Any] | None = None,
-               checkpoint_every: int | None = None) -> ExperimentConfig:
+def arm_config(
+    arm: str,
+    seeds: int,
+    steps: int,
+    n_matches: int,
+    extra: dict[str, Any] | None = None,
+    checkpoint_every: int | None = None,
+) -> ExperimentConfig:
     """The base config (``laptop`` learner, body-fixed agents, scripted opponents, no
     evolution) with the arm's overrides; with ``checkpoint_every`` (steps per agent) the run
     checkpoints its whole state, replay included, that often, so that it can be resumed."""
@@ -184,14 +232,17 @@ def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
     base["learner"]["anchor_weight"] = 0.0
     base["learner"]["anchor_decay_updates"] = 0
     overrides: dict[str, Any] = {
-        "league.n_body_fixed": seeds, "league.n_body_improving": 0,
-        "league.n_matches": n_matches, "league.total_frames": steps * seeds,
+        "league.n_body_fixed": seeds,
+        "league.n_body_improving": 0,
+        "league.n_matches": n_matches,
+        "league.total_frames": steps * seeds,
         "league.evolution.warmup_frames": 10 * steps * seeds,  # no evolution event
         "league.warmup.probability": 1.0,
         "league.warmup.kinds": list(SCRIPTED),
         "league.curriculum.frames_to_final": max(1, steps // 2),
         "run.checkpoint_every_frames": (checkpoint_every or 10 * steps) * seeds,
-        "run.save_replay": checkpoint_every is not None, "run.keep_checkpoints": 2,
+        "run.save_replay": checkpoint_every is not None,
+        "run.keep_checkpoints": 2,
         "run.progress_seconds": 30.0,
         "run.log_every_frames": max(1, steps * seeds // 50),
     }
@@ -201,7 +252,8 @@ def arm_config(arm: str, seeds: int, steps: int, n_matches: int,
         for t in TERMS_ANNEALED:
             overrides[f"sumo.rewards.schedules.{t}.kind"] = "linear"
             overrides[f"sumo.rewards.schedules.{t}.end_frames"] = max(
-                1, int(steps * (1.0 if anneal is True else anneal)))
+                1, int(steps * (1.0 if anneal is True else anneal))
+            )
     overrides.update(spec)
     overrides.update(extra or {})
     for key, value in overrides.items():
@@ -224,14 +276,23 @@ def _comparable(cfg: ExperimentConfig) -> dict[str, Any]:
     return d
 
 
-def run_arm(arm: str, args: argparse.Namespace,
-            save: Callable[[dict[str, Any]], None] | None = None,
-            previous: dict[str, Any] | None = None) -> dict[str, Any]:
+def run_arm(
+    arm: str,
+    args: argparse.Namespace,
+    save: Callable[[dict[str, Any]], None] | None = None,
+    previous: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """Train one arm; ``save(partial)`` is called after every evaluation. With ``--keep`` the
     arm's run checkpoints at every evaluation; with ``--resume`` it continues from its last
     checkpoint, and ``previous`` (the arm's partial result) gives the curve up to there."""
-    cfg = arm_config(arm, args.seeds, args.steps, args.matches, args.extra,
-                     checkpoint_every=args.eval_every if args.keep else None)
+    cfg = arm_config(
+        arm,
+        args.seeds,
+        args.steps,
+        args.matches,
+        args.extra,
+        checkpoint_every=args.eval_every if args.keep else None,
+    )
     curve: list[dict[str, Any]] = []
     resumed: list[int] = []
     t_start = time.time()
@@ -239,21 +300,36 @@ def run_arm(arm: str, args: argparse.Namespace,
     def evaluate(trainer: Trainer) -> None:
         t0 = time.time()
         policy = svg0.policy_params(trainer.learner)
-        rates = vs_scripted(policy, range(args.seeds), cfg.sumo, n_matches=args.eval_matches,
-                            seed=1234)
+        rates = vs_scripted(
+            policy, range(args.seeds), cfg.sumo, n_matches=args.eval_matches, seed=1234
+        )
         steps_done = trainer.counters.total_frames // args.seeds
-        point = {"steps": int(steps_done), "wall": round(time.time() - t_start, 1),
-                 "eval_seconds": round(time.time() - t0, 1),
-                 "agents": {str(a): r for a, r in rates.items()}}
+        point = {
+            "steps": int(steps_done),
+            "wall": round(time.time() - t_start, 1),
+            "eval_seconds": round(time.time() - t0, 1),
+            "agents": {str(a): r for a, r in rates.items()},
+        }
         curve.append(point)
         if save is not None:
-            save({"arm": arm + args.label, "curve": curve, "partial": True,
-                  **({"resumed_at": resumed} if resumed else {}),
-                  "overrides": {**ARMS[arm], **args.extra}, "frames_per_second": 0.0})
+            save(
+                {
+                    "arm": arm + args.label,
+                    "curve": curve,
+                    "partial": True,
+                    **({"resumed_at": resumed} if resumed else {}),
+                    "overrides": {**ARMS[arm], **args.extra},
+                    "frames_per_second": 0.0,
+                }
+            )
         mean = {k: float(np.mean([rates[a][k]["win"] for a in rates])) for k in SCRIPTED}
-        print(f"[{arm}] {steps_done:>9,} steps  win standing {mean['standing']:.2f}  "
-              f"random {mean['random']:.2f}  charger {mean['charger']:.2f}  "
-              f"({time.time() - t_start:.0f} s)", file=sys.stderr, flush=True)
+        print(
+            f"[{arm}] {steps_done:>9,} steps  win standing {mean['standing']:.2f}  "
+            f"random {mean['random']:.2f}  charger {mean['charger']:.2f}  "
+            f"({time.time() - t_start:.0f} s)",
+            file=sys.stderr,
+            flush=True,
+        )
 
     with tempfile.TemporaryDirectory() as tmp:
         where = Path(args.keep) if args.keep else Path(tmp)
@@ -262,8 +338,10 @@ def run_arm(arm: str, args: argparse.Namespace,
             trainer = Trainer.resume(run_path, quiet=args.quiet)
             if _comparable(trainer.config) != _comparable(cfg):
                 trainer.close()
-                raise SystemExit(f"--resume: {run_path} was made with other settings than "
-                                 "this command's (--steps, --seeds, --set, ...); give the same")
+                raise SystemExit(
+                    f"--resume: {run_path} was made with other settings than "
+                    "this command's (--steps, --seeds, --set, ...); give the same"
+                )
             done = trainer.counters.total_frames // args.seeds
             # points evaluated after the checkpoint are evaluated again
             curve.extend(p for p in (previous or {}).get("curve", []) if p["steps"] <= done)
@@ -271,8 +349,7 @@ def run_arm(arm: str, args: argparse.Namespace,
             # not saved): statistically the same run, not bit-identical to an unbroken one
             resumed.extend([*(previous or {}).get("resumed_at", []), done])
             t_start -= curve[-1]["wall"] if curve else 0.0
-            print(f"[{arm}] resumed at {done:,} steps from {run_path}", file=sys.stderr,
-                  flush=True)
+            print(f"[{arm}] resumed at {done:,} steps from {run_path}", file=sys.stderr, flush=True)
             if not curve:
                 evaluate(trainer)
         else:
@@ -282,13 +359,21 @@ def run_arm(arm: str, args: argparse.Namespace,
             evaluate(trainer)
         summary = trainer.run(callback=evaluate, callback_every=args.eval_every * args.seeds)
     if summary.interrupted:  # Ctrl-C: checkpointed and saved as partial, not finished
-        print(f"[{arm}] interrupted at {summary.total_frames // args.seeds:,} steps; the same "
-              "command with --resume continues it", file=sys.stderr, flush=True)
+        print(
+            f"[{arm}] interrupted at {summary.total_frames // args.seeds:,} steps; the same "
+            "command with --resume continues it",
+            file=sys.stderr,
+            flush=True,
+        )
         raise SystemExit(130)
-    return {"arm": arm + args.label, "overrides": {**ARMS[arm], **args.extra},
-            "curve": curve, "wall_seconds": round(time.time() - t_start, 1),
-            **({"resumed_at": resumed} if resumed else {}),
-            "frames_per_second": round(summary.frames_per_second, 1)}
+    return {
+        "arm": arm + args.label,
+        "overrides": {**ARMS[arm], **args.extra},
+        "curve": curve,
+        "wall_seconds": round(time.time() - t_start, 1),
+        **({"resumed_at": resumed} if resumed else {}),
+        "frames_per_second": round(summary.frames_per_second, 1),
+    }
 
 
 def mean_curve(arm: dict[str, Any], kind: str, outcome: str = "win") -> tuple[list, list, list]:
@@ -308,9 +393,13 @@ def headline(arms: list[dict[str, Any]]) -> dict[str, Any]:
         draws = {k: round(mean_curve(arm, k, "draw")[1][-1], 3) for k in SCRIPTED}
         steps, wins, _ = mean_curve(arm, "standing")
         first90 = next((s for s, w in zip(steps, wins, strict=True) if w >= 0.9), None)
-        out[arm["arm"]] = {"final_win": final, "final_draw": draws,
-                           "steps_to_90_standing": first90, "steps": steps[-1],
-                           "frames_per_second": arm["frames_per_second"]}
+        out[arm["arm"]] = {
+            "final_win": final,
+            "final_draw": draws,
+            "steps_to_90_standing": first90,
+            "steps": steps[-1],
+            "frames_per_second": arm["frames_per_second"],
+        }
     return out
 
 
@@ -326,8 +415,13 @@ def plot(arms: list[dict[str, Any]], path: Path) -> None:
             steps, mean, spread = mean_curve(arm, kind)
             x = np.asarray(steps) / 1e6
             (line,) = ax.plot(x, mean, label=arm["arm"])
-            ax.fill_between(x, [s[0] for s in spread], [s[1] for s in spread],
-                            color=line.get_color(), alpha=0.15)
+            ax.fill_between(
+                x,
+                [s[0] for s in spread],
+                [s[1] for s in spread],
+                color=line.get_color(),
+                alpha=0.15,
+            )
         ax.set_title(f"vs {kind}")
         ax.set_xlabel("environment steps per agent (millions)")
         ax.axhline(0.9, color="grey", lw=0.8, ls="--")
@@ -344,8 +438,9 @@ def _value(text: str) -> Any:
 
 
 def main() -> dict[str, Any]:
-    ap = argparse.ArgumentParser(description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--quick", action="store_true", help="spot check within 60 s")
     ap.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms")
     ap.add_argument("--seeds", type=int, default=2, help="agents (seeds) per arm")
@@ -356,14 +451,21 @@ def main() -> dict[str, Any]:
     ap.add_argument("--json", default="benchmarks/results/learn_to_push.json")
     ap.add_argument("--merge", nargs="+", help="merge these JSON results (no training)")
     ap.add_argument("--quiet", action="store_true", help="no training progress lines")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="config override for every arm (YAML value), e.g. "
-                         "hparams.entropy_cost=1e-3")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config override for every arm (YAML value), e.g. hparams.entropy_cost=1e-3",
+    )
     ap.add_argument("--keep", metavar="DIR", help="keep the arms' run directories here")
     ap.add_argument("--label", default="", help="suffix of the arm names in the results")
-    ap.add_argument("--resume", action="store_true",
-                    help="with --keep and the same --json: keep the arms that --json holds "
-                         "complete, continue the others from their last checkpoint")
+    ap.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --keep and the same --json: keep the arms that --json holds "
+        "complete, continue the others from their last checkpoint",
+    )
     args = ap.parse_args()
     args.extra = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
     if args.quick:
@@ -381,14 +483,19 @@ def main() -> dict[str, Any]:
         bad = [a for a in names if a not in ARMS]
         if bad:
             ap.error(f"unknown arms {bad}; choose from {list(ARMS)}")
-        meta = {"overrides_all_arms": args.extra,
-                "machine": f"{platform.processor() or platform.machine()}, "
-                           f"{os.cpu_count()} CPUs", "python": platform.python_version(),
-                "date": datetime.date.today().isoformat(), "seeds": args.seeds,
-                "steps": args.steps, "eval_every": args.eval_every,
-                "eval_matches": args.eval_matches, "matches": args.matches,
-                "base": "laptop preset learner; body-fixed agents; no evolution; scripted "
-                        "opponents standing/random/charger uniformly (selfplay: none)"}
+        meta = {
+            "overrides_all_arms": args.extra,
+            "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs",
+            "python": platform.python_version(),
+            "date": datetime.date.today().isoformat(),
+            "seeds": args.seeds,
+            "steps": args.steps,
+            "eval_every": args.eval_every,
+            "eval_matches": args.eval_matches,
+            "matches": args.matches,
+            "base": "laptop preset learner; body-fixed agents; no evolution; scripted "
+            "opponents standing/random/charger uniformly (selfplay: none)",
+        }
         if args.resume and not args.keep:
             ap.error("--resume needs --keep DIR (where the arms' checkpoints are)")
         before = {}
@@ -402,15 +509,19 @@ def main() -> dict[str, Any]:
                 continue
 
             def save(partial: dict[str, Any], done: list = arms) -> None:
-                out_path.write_text(json.dumps({"meta": meta, "arms": [*done, partial]},
-                                               indent=1))
+                out_path.write_text(json.dumps({"meta": meta, "arms": [*done, partial]}, indent=1))
 
             arms.append(run_arm(name, args, save, previous=prev))
             out_path.write_text(json.dumps({"meta": meta, "arms": arms}, indent=1))
     out_path.write_text(json.dumps({"meta": meta, "arms": arms}, indent=1))
     plot(arms, out_path.with_suffix(".png"))
-    result = {"benchmark": "learn_to_push", **meta, "json": str(out_path),
-              "png": str(out_path.with_suffix(".png")), "arms": headline(arms)}
+    result = {
+        "benchmark": "learn_to_push",
+        **meta,
+        "json": str(out_path),
+        "png": str(out_path.with_suffix(".png")),
+        "arms": headline(arms),
+    }
     print(json.dumps(result))
     return result
 

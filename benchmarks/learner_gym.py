@@ -11,9 +11,12 @@ time so far.
 
 Settings (``--settings``, comma-separated; each a set of LearnerConfig / HParams values):
 
-  preset      the ``laptop`` preset's learner (256×256, batch 64 × k = 10, 4 value samples,
-              samples per insert 8, entropy cost 1e-4), with reward scale 1 (the presets'
-              0.01 is sized for the sumo game's ±100)
+  preset      the ``laptop`` preset's learner (poem 0.4: the recipe's at samples per insert
+              8, entropy cost 1e-4), with reward scale 1 (the presets' 0.01 is sized for the
+              sumo game's ±100)
+  recipe      the from-scratch sumo arms' learner (``poem.experiment.RECIPE_LEARNER``: twin
+              critics, 128×128, batch 32 × k = 10, 2 value samples, samples per insert 32,
+              entropy cost 1e-4)
   issue16     the loop measured in issue 16: as ``preset`` with samples per insert 256 and
               entropy cost 1e-2
   twin        ``issue16`` with twin critics (clipped double-Q, ``num_critics = 2``)
@@ -41,30 +44,55 @@ import jax
 import numpy as np
 
 from poem import learner
-from poem.experiment import preset
+from poem.experiment import RECIPE_LEARNER, preset
 
+ISSUE16_SIZES = {
+    "actor_hidden": (256, 256),
+    "critic_hidden": (256, 256),
+    "batch_size": 64,
+    "num_value_samples": 4,
+    "num_critics": 1,
+}
+"""The learner sizes issue 16 measured with (256×256, batch 64 × k = 10, 4 value samples)."""
 SETTINGS: dict[str, dict] = {
-    "preset": {"samples_per_insert": 8.0, "entropy_cost": 1e-4},
+    "preset": {**RECIPE_LEARNER, "samples_per_insert": 8.0, "entropy_cost": 1e-4},
+    "recipe": {**RECIPE_LEARNER, "entropy_cost": 1e-4},
     "issue16": {"samples_per_insert": 256.0, "entropy_cost": 1e-2},
     "twin": {"samples_per_insert": 256.0, "entropy_cost": 1e-2, "num_critics": 2},
-    "twin_small": {"samples_per_insert": 256.0, "entropy_cost": 1e-2, "num_critics": 2,
-                   "actor_hidden": (128, 128), "critic_hidden": (128, 128),
-                   "num_value_samples": 2},
+    "twin_small": {
+        "samples_per_insert": 256.0,
+        "entropy_cost": 1e-2,
+        "num_critics": 2,
+        "actor_hidden": (128, 128),
+        "critic_hidden": (128, 128),
+        "num_value_samples": 2,
+    },
 }
 HPARAM_FIELDS = {f for f in learner.HParams._fields}
 TASKS = ("HalfCheetah-v5", "Ant-v5")
 
 
-def learner_setup(setting: str, obs_dim: int, act_dim: int, num_agents: int
-                  ) -> tuple[learner.LearnerConfig, learner.HParams]:
+def learner_setup(
+    setting: str, obs_dim: int, act_dim: int, num_agents: int
+) -> tuple[learner.LearnerConfig, learner.HParams]:
     """The LearnerConfig and HParams of a named setting, for a task's observation/action sizes."""
-    base = preset("laptop").learner
+    # the settings name their sizes (ISSUE16_SIZES unless they say otherwise), not the laptop
+    # preset's learner, which changed in poem 0.4
+    base = dataclasses.replace(preset("paper").learner, **ISSUE16_SIZES)
     values = dict(SETTINGS[setting])
     hp_values = {k: values.pop(k) for k in list(values) if k in HPARAM_FIELDS}
     config = dataclasses.replace(
-        base, obs_dim=obs_dim, act_dim=act_dim, reward_scale=1.0, actor_delay=0,
-        anchor_weight=0.0, anchor_decay_updates=0, replay_capacity=100_000 // base.sequence_length,
-        min_replay_size=100, **values)
+        base,
+        obs_dim=obs_dim,
+        act_dim=act_dim,
+        reward_scale=1.0,
+        actor_delay=0,
+        anchor_weight=0.0,
+        anchor_decay_updates=0,
+        replay_capacity=100_000 // base.sequence_length,
+        min_replay_size=100,
+        **values,
+    )
     hp_defaults = dataclasses.asdict(preset("laptop").hparams)
     hp_defaults.update(hp_values)
     hp_defaults["target_update_period"] = int(hp_defaults["target_update_period"])
@@ -94,8 +122,15 @@ def evaluate(task: str, state: learner.LearnerState, episodes: int, seed: int) -
     return [float(total[ids == a].mean()) for a in range(p)]
 
 
-def run(task: str, setting: str, steps: int, seeds: int, eval_every: int, eval_episodes: int,
-        on_eval=None) -> dict:
+def run(
+    task: str,
+    setting: str,
+    steps: int,
+    seeds: int,
+    eval_every: int,
+    eval_episodes: int,
+    on_eval=None,
+) -> dict:
     """Train ``seeds`` agents for ``steps`` environment steps each; returns the curve."""
     import gymnasium as gym
 
@@ -111,10 +146,18 @@ def run(task: str, setting: str, steps: int, seeds: int, eval_every: int, eval_e
     obs = np.stack([e.reset(seed=1000 + i)[0] for i, e in enumerate(envs)]).astype(np.float32)
     ids = np.arange(seeds)
     policy = learner.policy_params(state)
-    curve: dict = {"task": task, "setting": setting, "seeds": seeds,
-                   "learner": config.to_dict(), "hparams": {k: np.asarray(v).tolist()[0]
-                                                            for k, v in hparams._asdict().items()},
-                   "steps": [], "returns": [], "updates": [], "updates_per_s": [], "wall_s": []}
+    curve: dict = {
+        "task": task,
+        "setting": setting,
+        "seeds": seeds,
+        "learner": config.to_dict(),
+        "hparams": {k: np.asarray(v).tolist()[0] for k, v in hparams._asdict().items()},
+        "steps": [],
+        "returns": [],
+        "updates": [],
+        "updates_per_s": [],
+        "wall_s": [],
+    }
     # updates counts population update calls (each trains every due agent)
     num_updates, update_time = 0, 0.0
     t0 = time.perf_counter()
@@ -130,15 +173,17 @@ def run(task: str, setting: str, steps: int, seeds: int, eval_every: int, eval_e
             o, r, terminated[i], truncated[i], _ = env.step(np.clip(action[i], -1, 1))
             next_obs[i], reward[i] = o, r
         last = terminated | truncated
-        replay.add(ids, ids, obs, action, log_prob, reward, np.where(terminated, 0.0, 1.0),
-                   next_obs, last)
+        replay.add(
+            ids, ids, obs, action, log_prob, reward, np.where(terminated, 0.0, 1.0), next_obs, last
+        )
         state = learner.update_normalizer(state, ids, obs)
         tu = time.perf_counter()
         # one call trains every agent that is due; waiting until all ready agents are due
         # (or one owes two) keeps agents whose buffers filled at different times in step, so
         # that calls are not spent on one agent each
         while (due := replay.updates_due()).any() and (
-                (due[replay.ready] > 0).all() or due.max() >= 2):
+            (due[replay.ready] > 0).all() or due.max() >= 2
+        ):
             state, _ = learner.update(state, replay.sample(rng, agents=due > 0))
             num_updates += 1
         update_time += time.perf_counter() - tu
@@ -154,9 +199,12 @@ def run(task: str, setting: str, steps: int, seeds: int, eval_every: int, eval_e
             curve["updates"].append(num_updates)
             curve["updates_per_s"].append(round(num_updates / max(update_time, 1e-9), 2))
             curve["wall_s"].append(round(wall, 1))
-            print(f"  {task} {setting}: {step:,} steps, return "
-                  f"{' / '.join(f'{r:,.0f}' for r in returns)}, {num_updates:,} updates "
-                  f"({curve['updates_per_s'][-1]:.1f}/s), {wall:,.0f} s", flush=True)
+            print(
+                f"  {task} {setting}: {step:,} steps, return "
+                f"{' / '.join(f'{r:,.0f}' for r in returns)}, {num_updates:,} updates "
+                f"({curve['updates_per_s'][-1]:.1f}/s), {wall:,.0f} s",
+                flush=True,
+            )
             if on_eval is not None:
                 on_eval(curve)
     return curve
@@ -179,8 +227,12 @@ def main() -> None:
     for name in args.settings.split(","):
         if name not in SETTINGS:
             sys.exit(f"learner_gym: unknown setting {name!r}; settings: {', '.join(SETTINGS)}")
-    results: dict = {"benchmark": "learner_gym", "args": {k: str(v) for k, v in vars(args).items()},
-                     "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "curves": []}
+    results: dict = {
+        "benchmark": "learner_gym",
+        "args": {k: str(v) for k, v in vars(args).items()},
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "curves": [],
+    }
     try:
         from env_throughput import machine_info  # this folder's shared machine description
 
@@ -205,13 +257,14 @@ def main() -> None:
                 slot.update(c)
                 save()
 
-            run(task, setting, args.steps, args.seeds, args.eval_every, args.eval_episodes,
-                on_eval)
+            run(task, setting, args.steps, args.seeds, args.eval_every, args.eval_episodes, on_eval)
             summary[f"{task}/{setting}"] = {
-                "steps": curve["steps"][-1], "mean_return": round(float(np.mean(
-                    curve["returns"][-1])), 1), "returns": [round(r, 1) for r in
-                                                            curve["returns"][-1]],
-                "updates_per_s": curve["updates_per_s"][-1], "wall_s": curve["wall_s"][-1]}
+                "steps": curve["steps"][-1],
+                "mean_return": round(float(np.mean(curve["returns"][-1])), 1),
+                "returns": [round(r, 1) for r in curve["returns"][-1]],
+                "updates_per_s": curve["updates_per_s"][-1],
+                "wall_s": curve["wall_s"][-1],
+            }
     save()
     print(json.dumps({"benchmark": "learner_gym", **summary}))
 

@@ -92,8 +92,14 @@ def update_gflop(config: learner.LearnerConfig) -> float:
 
 # (actor and critic widths, batch sequences, critics, value samples): the settings compared in
 # benchmarks/RESULTS.md "Learner settings per CPU-second" (--grid)
-GRID = [((256, 256), 64, 1, 4), ((256, 256), 64, 2, 4), ((128, 128), 64, 2, 2),
-        ((128, 128), 32, 2, 2), ((64, 64), 32, 2, 2), ((64, 64), 32, 2, 1)]
+GRID = [
+    ((256, 256), 64, 1, 4),
+    ((256, 256), 64, 2, 4),
+    ((128, 128), 64, 2, 2),
+    ((128, 128), 32, 2, 2),
+    ((64, 64), 32, 2, 2),
+    ((64, 64), 32, 2, 1),
+]
 
 
 def bench_grid(args, num_agents: int, reps: int) -> list[dict]:
@@ -102,20 +108,34 @@ def bench_grid(args, num_agents: int, reps: int) -> list[dict]:
     rows = []
     for hidden, batch, critics, samples in GRID:
         config = learner.LearnerConfig(
-            obs_dim=args.obs_dim, act_dim=args.act_dim, batch_size=batch,
-            sequence_length=args.sequence_length, agents_per_chunk=args.agents_per_chunk,
-            actor_hidden=hidden, critic_hidden=hidden, num_critics=critics,
-            num_value_samples=samples)
+            obs_dim=args.obs_dim,
+            act_dim=args.act_dim,
+            batch_size=batch,
+            sequence_length=args.sequence_length,
+            agents_per_chunk=args.agents_per_chunk,
+            actor_hidden=hidden,
+            critic_hidden=hidden,
+            num_critics=critics,
+            num_value_samples=samples,
+        )
         gflop = update_gflop(config)
         r = bench_update(config, num_agents, reps)
-        row = {"hidden": list(hidden), "batch_size": batch, "num_critics": critics,
-               "num_value_samples": samples, "gflop_per_update": round(gflop, 4),
-               "agent_updates_per_s": round(r["agent_updates_per_s"], 2),
-               "gflop_per_s": round(gflop * r["agent_updates_per_s"], 1),
-               "transitions_per_s": round(r["transitions_per_s"])}
-        print(f"{hidden} batch {batch}×{args.sequence_length} critics {critics} samples "
-              f"{samples}: {row['agent_updates_per_s']:.1f} agent-updates/s, "
-              f"{gflop:.3f} GFLOP each, {row['gflop_per_s']:.1f} GFLOP/s", flush=True)
+        row = {
+            "hidden": list(hidden),
+            "batch_size": batch,
+            "num_critics": critics,
+            "num_value_samples": samples,
+            "gflop_per_update": round(gflop, 4),
+            "agent_updates_per_s": round(r["agent_updates_per_s"], 2),
+            "gflop_per_s": round(gflop * r["agent_updates_per_s"], 1),
+            "transitions_per_s": round(r["transitions_per_s"]),
+        }
+        print(
+            f"{hidden} batch {batch}×{args.sequence_length} critics {critics} samples "
+            f"{samples}: {row['agent_updates_per_s']:.1f} agent-updates/s, "
+            f"{gflop:.3f} GFLOP each, {row['gflop_per_s']:.1f} GFLOP/s",
+            flush=True,
+        )
         rows.append(row)
     base = rows[0]["agent_updates_per_s"]
     for row in rows:
@@ -180,16 +200,28 @@ def main() -> None:
     parser.add_argument(
         "--agents-per-chunk", type=int, default=2, help="LearnerConfig.agents_per_chunk (0: all)"
     )
-    parser.add_argument("--grid", action="store_true",
-                        help="compare the learner settings of GRID (widths, batch, critics, "
-                             "value samples) at P = 16: agent-updates/s and GFLOP/s")
+    parser.add_argument(
+        "--grid",
+        action="store_true",
+        help="compare the learner settings of GRID (widths, batch, critics, "
+        "value samples) at P = 16: agent-updates/s and GFLOP/s",
+    )
     args = parser.parse_args()
     if args.grid:
         p = 16
         rows = bench_grid(args, p, args.reps or (2 if args.quick else 8))
-        print(json.dumps({"benchmark": "learner_throughput", "grid": rows, "num_agents": p,
-                          "quick": args.quick, "cpu_count": os.cpu_count(),
-                          "jax": jax.__version__}))
+        print(
+            json.dumps(
+                {
+                    "benchmark": "learner_throughput",
+                    "grid": rows,
+                    "num_agents": p,
+                    "quick": args.quick,
+                    "cpu_count": os.cpu_count(),
+                    "jax": jax.__version__,
+                }
+            )
+        )
         return
 
     populations = [

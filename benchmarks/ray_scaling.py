@@ -93,8 +93,11 @@ class Quiet:
         while True:
             load = self.others()
             elapsed = time.perf_counter() - start
-            if (load < self.threshold or elapsed >= self.max_each
-                    or self.waited + elapsed >= self.budget):
+            if (
+                load < self.threshold
+                or elapsed >= self.max_each
+                or self.waited + elapsed >= self.budget
+            ):
                 self.waited += elapsed
                 return load
 
@@ -102,8 +105,9 @@ class Quiet:
 class Loop:
     """Drives one executor like the Trainer does, without learning."""
 
-    def __init__(self, ex: Any, cfg: experiment.ExperimentConfig, policy: Any, seed: int,
-                 bodies: str = "ant"):
+    def __init__(
+        self, ex: Any, cfg: experiment.ExperimentConfig, policy: Any, seed: int, bodies: str = "ant"
+    ):
         self.ex, self.policy = ex, policy
         lc = cfg.league
         self.rng = np.random.default_rng(seed)
@@ -111,8 +115,9 @@ class Loop:
             self.genotypes = [ant_genotype()] * lc.n_agents
         else:
             hp = {n: float(getattr(cfg.hparams, n)) for n in HParams._fields}
-            pop = init_population(lc.n_body_fixed, lc.n_body_improving, hp,
-                                  np.random.default_rng(seed))
+            pop = init_population(
+                lc.n_body_fixed, lc.n_body_improving, hp, np.random.default_rng(seed)
+            )
             self.genotypes = [a.genotype for a in pop]
         self.n_agents = lc.n_agents
         self.key = jax.random.key(seed)
@@ -157,23 +162,40 @@ class Loop:
 def _prime_serial(policy: Any, n_matches: int, obs_dim: int) -> None:
     r = 1
     while True:
-        jax.block_until_ready(_act_padded(policy, np.zeros((policy.num_agents, r, obs_dim),
-                                                           np.float32), jax.random.key(0),
-                                          deterministic=False))
+        jax.block_until_ready(
+            _act_padded(
+                policy,
+                np.zeros((policy.num_agents, r, obs_dim), np.float32),
+                jax.random.key(0),
+                deterministic=False,
+            )
+        )
         if r >= n_matches:
             break
         r *= 2
 
 
-def measure(cfg, policy, rounds: int, steps: int, warmup: int, k: list[int], bodies: str,
-            quiet: Quiet, log, two_threads: bool = True) -> dict[str, Any]:
+def measure(
+    cfg,
+    policy,
+    rounds: int,
+    steps: int,
+    warmup: int,
+    k: list[int],
+    bodies: str,
+    quiet: Quiet,
+    log,
+    two_threads: bool = True,
+) -> dict[str, Any]:
     from poem.runtime.ray_backend import RayExecutor, init_ray
 
     lc = cfg.league
     init_ray()
     _prime_serial(policy, lc.n_matches, cfg.learner.obs_dim)
-    serial = {th: Loop(SerialExecutor(lc.n_matches, cfg.sumo, nthread=th), cfg, policy, 1, bodies)
-              for th in (1, 2)}
+    serial = {
+        th: Loop(SerialExecutor(lc.n_matches, cfg.sumo, nthread=th), cfg, policy, 1, bodies)
+        for th in (1, 2)
+    }
     for loop in serial.values():
         loop.steps(warmup)
     results: dict[str, list[dict[str, float]]] = {}
@@ -188,8 +210,7 @@ def measure(cfg, policy, rounds: int, steps: int, warmup: int, k: list[int], bod
         phases = [ph for ph in phases if ph[2] == 1]
     for phase, n_workers, threads in phases:
         t0 = time.perf_counter()
-        ex = RayExecutor(lc.n_matches, cfg.sumo, n_workers=n_workers,
-                         threads_per_worker=threads)
+        ex = RayExecutor(lc.n_matches, cfg.sumo, n_workers=n_workers, threads_per_worker=threads)
         loop = Loop(ex, cfg, policy, 1, bodies)
         loop.steps(warmup)  # the workers compile acting on their first policy
         startup[phase] = time.perf_counter() - t0
@@ -198,7 +219,8 @@ def measure(cfg, policy, rounds: int, steps: int, warmup: int, k: list[int], bod
             variants = variants[1:]  # the K variants only
         for i in range(rounds):
             order = [("serial_1thread", None, serial[1])] + [
-                (name, kk, loop) for name, kk in variants]
+                (name, kk, loop) for name, kk in variants
+            ]
             if phase == "ray_1worker":
                 order.append(("serial_2threads", None, serial[2]))
             if i % 2:
@@ -212,19 +234,25 @@ def measure(cfg, policy, rounds: int, steps: int, warmup: int, k: list[int], bod
                 this[name] = r["fps"]
             for name, _ in variants:
                 ratios.setdefault(name, []).append(this[name] / this["serial_1thread"])
-            log(f"{phase} round {i + 1}/{rounds}: " + ", ".join(
-                f"{n} {v:,.0f}" for n, v in this.items()))
+            log(
+                f"{phase} round {i + 1}/{rounds}: "
+                + ", ".join(f"{n} {v:,.0f}" for n, v in this.items())
+            )
         ex.close()
     table = {}
     for name, rs in results.items():
         fps = [r["fps"] for r in rs]
         calm = [r["fps"] for r in rs if r["others_before"] < quiet.threshold]
         seen = [r["others_before"] for r in rs if r["others_before"] == r["others_before"]]
-        table[name] = {"best_fps": max(fps), "median_fps": statistics.median(fps),
-                       "rounds": len(fps), "quiet_rounds": len(calm),
-                       "quiet_median_fps": statistics.median(calm) if calm else None,
-                       "median_busy_cores": statistics.median(r["busy_cores"] for r in rs),
-                       "median_others_cores": statistics.median(seen) if seen else None}
+        table[name] = {
+            "best_fps": max(fps),
+            "median_fps": statistics.median(fps),
+            "rounds": len(fps),
+            "quiet_rounds": len(calm),
+            "quiet_median_fps": statistics.median(calm) if calm else None,
+            "median_busy_cores": statistics.median(r["busy_cores"] for r in rs),
+            "median_others_cores": statistics.median(seen) if seen else None,
+        }
         if name in ratios:
             table[name]["median_ratio_to_serial_1thread"] = statistics.median(ratios[name])
     return {"executors": table, "startup_s": startup}
@@ -238,14 +266,23 @@ def trainer_run(cfg, backend: str, frames: int, k: int) -> dict[str, Any]:
     from poem.runtime.ray_backend import RayExecutor
 
     lc = dataclasses.replace(cfg.league, total_frames=frames)
-    run = dataclasses.replace(cfg.run, physics_threads=1, checkpoint_every_frames=10**9,
-                              log_every_frames=10**9, progress_seconds=10**9)
+    run = dataclasses.replace(
+        cfg.run,
+        physics_threads=1,
+        checkpoint_every_frames=10**9,
+        log_every_frames=10**9,
+        progress_seconds=10**9,
+    )
     cfg = dataclasses.replace(cfg, league=lc, run=run)
     ex = None
     if backend != "serial":
         n_workers = 2 if backend.startswith("ray_2") else 1
-        ex = RayExecutor(lc.n_matches, cfg.sumo, n_workers=n_workers,
-                         steps_per_call=k if backend.endswith(f"_k{k}") else 1)
+        ex = RayExecutor(
+            lc.n_matches,
+            cfg.sumo,
+            n_workers=n_workers,
+            steps_per_call=k if backend.endswith(f"_k{k}") else 1,
+        )
     with tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer.create(cfg, os.path.join(tmp, "run"), quiet=True, executor=ex)
         if ex is not None:  # the workers' one-off acting compile, outside the timed run
@@ -253,9 +290,14 @@ def trainer_run(cfg, backend: str, frames: int, k: int) -> dict[str, Any]:
         t0 = time.perf_counter()
         s = trainer.run()
         wall = time.perf_counter() - t0
-    out = {"frames_per_s": s.total_frames / wall, "frames": s.total_frames, "wall_s": wall,
-           "matches": s.matches, "updates": trainer.counters.updates,
-           "time": {k: round(v, 3) for k, v in trainer.timings.items()}}
+    out = {
+        "frames_per_s": s.total_frames / wall,
+        "frames": s.total_frames,
+        "wall_s": wall,
+        "matches": s.matches,
+        "updates": trainer.counters.updates,
+        "time": {k: round(v, 3) for k, v in trainer.timings.items()},
+    }
     if ex is not None:
         out["ray"] = ex.stats()
         ex.close()
@@ -270,11 +312,18 @@ def trainer_bench(frames: int, k: int, log) -> dict[str, Any]:
     cfg = experiment.resolve("laptop", None, ["learner.min_replay_size=10"])
     trainer_run(cfg, "serial", 10_000, k)  # compiles update + acting (process-wide jit cache)
     out = {}
-    for backend in ("serial", "ray_1worker", f"ray_1worker_k{k}", "ray_2workers",
-                    f"ray_2workers_k{k}"):
+    for backend in (
+        "serial",
+        "ray_1worker",
+        f"ray_1worker_k{k}",
+        "ray_2workers",
+        f"ray_2workers_k{k}",
+    ):
         out[backend] = trainer_run(cfg, backend, frames, k)
-        log(f"trainer {backend}: {out[backend]['frames_per_s']:,.0f} frames/s "
-            f"({out[backend]['updates']} agent-updates)")
+        log(
+            f"trainer {backend}: {out[backend]['frames_per_s']:,.0f} frames/s "
+            f"({out[backend]['updates']} agent-updates)"
+        )
     return out
 
 
@@ -283,19 +332,36 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--quick", action="store_true", help="fewer, shorter rounds (within 60 s)")
     p.add_argument("--rounds", type=int, default=None)
     p.add_argument("--steps", type=int, default=None, help="control steps per round")
-    p.add_argument("--k", type=int, nargs="+", default=None,
-                   help="steps_per_call of the K variants (default 4 16; 16 with --quick)")
-    p.add_argument("--trainer", action=argparse.BooleanOptionalAction, default=None,
-                   help="also time the Trainer (default: on, off with --quick)")
+    p.add_argument(
+        "--k",
+        type=int,
+        nargs="+",
+        default=None,
+        help="steps_per_call of the K variants (default 4 16; 16 with --quick)",
+    )
+    p.add_argument(
+        "--trainer",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="also time the Trainer (default: on, off with --quick)",
+    )
     p.add_argument("--trainer-frames", type=int, default=30_000)
-    p.add_argument("--bodies", choices=("ant", "population"), default="ant",
-                   help="ant: every agent has the body-fixed ant (one compiled model, so the "
-                   "executors' own cost is measured); population: the initial population's "
-                   "bodies (each new pair of bodies compiles a model in the executor that "
-                   "plays it, a cost that depends on how warm each worker's cache is)")
-    p.add_argument("--quiet-budget", type=float, default=None,
-                   help="seconds in all to wait for other processes to go quiet before rounds "
-                   "(default 4 with --quick, else 150)")
+    p.add_argument(
+        "--bodies",
+        choices=("ant", "population"),
+        default="ant",
+        help="ant: every agent has the body-fixed ant (one compiled model, so the "
+        "executors' own cost is measured); population: the initial population's "
+        "bodies (each new pair of bodies compiles a model in the executor that "
+        "plays it, a cost that depends on how warm each worker's cache is)",
+    )
+    p.add_argument(
+        "--quiet-budget",
+        type=float,
+        default=None,
+        help="seconds in all to wait for other processes to go quiet before rounds "
+        "(default 4 with --quick, else 150)",
+    )
     args = p.parse_args(argv)
     rounds = args.rounds or (2 if args.quick else 5)
     steps = args.steps or (100 if args.quick else 300)
@@ -310,10 +376,23 @@ def main(argv: list[str] | None = None) -> int:
     cfg = experiment.resolve("laptop", None, [])
     policy = svg0.policy_params(svg0.init(jax.random.key(0), cfg.learner, cfg.league.n_agents))
     load_before = os.getloadavg()
-    quiet = Quiet(budget_s=args.quiet_budget if args.quiet_budget is not None else (
-        4.0 if args.quick else 150.0))
-    res = measure(cfg, policy, rounds, steps, warmup=20 if args.quick else 50, k=args.k,
-                  bodies=args.bodies, quiet=quiet, log=log, two_threads=not args.quick)
+    quiet = Quiet(
+        budget_s=args.quiet_budget
+        if args.quiet_budget is not None
+        else (4.0 if args.quick else 150.0)
+    )
+    res = measure(
+        cfg,
+        policy,
+        rounds,
+        steps,
+        warmup=20 if args.quick else 50,
+        k=args.k,
+        bodies=args.bodies,
+        quiet=quiet,
+        log=log,
+        two_threads=not args.quick,
+    )
     ex = res["executors"]
     summary: dict[str, float] = {}
     for name, v in ex.items():
@@ -322,10 +401,11 @@ def main(argv: list[str] | None = None) -> int:
     for kk in [1, *args.k]:
         suffix = "" if kk == 1 else f"_k{kk}"
         summary[f"ray_2workers{suffix}_vs_ray_1worker{suffix}"] = (
-            ex[f"ray_2workers{suffix}"]["median_fps"] / ex[f"ray_1worker{suffix}"]["median_fps"])
+            ex[f"ray_2workers{suffix}"]["median_fps"] / ex[f"ray_1worker{suffix}"]["median_fps"]
+        )
     summary["ray_best_vs_serial_best"] = max(
-        v["median_fps"] for n, v in ex.items() if n.startswith("ray")) / max(
-        v["median_fps"] for n, v in ex.items() if n.startswith("serial"))
+        v["median_fps"] for n, v in ex.items() if n.startswith("ray")
+    ) / max(v["median_fps"] for n, v in ex.items() if n.startswith("serial"))
     trainer = trainer_bench(args.trainer_frames, max(args.k), log) if with_trainer else {}
     import ray
 
@@ -333,14 +413,25 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "ray_scaling",
         "date": datetime.datetime.now().isoformat(timespec="seconds"),
         "quick": args.quick,
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version(), "ray": ray.__version__,
-                    "loadavg_before": load_before, "loadavg_after": os.getloadavg()},
-        "setup": {"preset": "laptop", "n_matches": cfg.league.n_matches,
-                  "n_agents": cfg.league.n_agents, "actor_hidden": cfg.learner.actor_hidden,
-                  "rounds": rounds, "steps_per_round": steps, "k": args.k,
-                  "bodies": args.bodies,
-                  "unit": "frames/s (control steps of all matches, both sides counted)"},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "ray": ray.__version__,
+            "loadavg_before": load_before,
+            "loadavg_after": os.getloadavg(),
+        },
+        "setup": {
+            "preset": "laptop",
+            "n_matches": cfg.league.n_matches,
+            "n_agents": cfg.league.n_agents,
+            "actor_hidden": cfg.learner.actor_hidden,
+            "rounds": rounds,
+            "steps_per_round": steps,
+            "k": args.k,
+            "bodies": args.bodies,
+            "unit": "frames/s (control steps of all matches, both sides counted)",
+        },
         "executors": ex,
         "ratios": summary,
         "startup_s": res["startup_s"],
@@ -348,10 +439,17 @@ def main(argv: list[str] | None = None) -> int:
         "trainer": trainer,
         "wall_s": time.time() - t_start,
     }
-    log("\n".join(f"{n:28s} best {v['best_fps']:8,.0f}  median {v['median_fps']:8,.0f}"
-                  + (f"  ratio {v['median_ratio_to_serial_1thread']:.2f}"
-                     if "median_ratio_to_serial_1thread" in v else "")
-                  for n, v in ex.items()))
+    log(
+        "\n".join(
+            f"{n:28s} best {v['best_fps']:8,.0f}  median {v['median_fps']:8,.0f}"
+            + (
+                f"  ratio {v['median_ratio_to_serial_1thread']:.2f}"
+                if "median_ratio_to_serial_1thread" in v
+                else ""
+            )
+            for n, v in ex.items()
+        )
+    )
     print(json.dumps(out, default=float))
     ray.shutdown()
     return 0

@@ -68,8 +68,13 @@ def _tally(counts: dict, outcome: str, reason: str, injected: bool) -> None:
 
 
 def _new_counts() -> dict:
-    return {"episodes": 0, "unstable_injected": 0, "unstable_spontaneous": 0,
-            "injected_missed": 0, "injections": 0}
+    return {
+        "episodes": 0,
+        "unstable_injected": 0,
+        "unstable_spontaneous": 0,
+        "injected_missed": 0,
+        "injections": 0,
+    }
 
 
 def run_env_chunk(episodes: int, seed: int, inject: float, max_steps: int) -> dict:
@@ -81,8 +86,9 @@ def run_env_chunk(episodes: int, seed: int, inject: float, max_steps: int) -> di
     env = SumoEnv(config=SumoConfig(max_steps=max_steps))
     quat = slice(env.layout.free_qpos[0] + 3, env.layout.free_qpos[0] + 7)
     for _ in range(episodes):
-        env.reset(seed=int(rng.integers(2**31)),
-                  options={"genotypes": (_corner(rng), _corner(rng))})
+        env.reset(
+            seed=int(rng.integers(2**31)), options={"genotypes": (_corner(rng), _corner(rng))}
+        )
         at, kind = _plan(rng, inject, max_steps)
         t, injected = 0, False
         while env.agents:
@@ -109,8 +115,12 @@ def run_batch_chunk(episodes: int, seed: int, inject: float, max_steps: int, n: 
     started = n
     plans = [_plan(rng, inject, max_steps) for _ in range(n)]
     injected = np.zeros(n, dtype=bool)
-    mb.reset(np.arange(n), [_corner(rng) for _ in range(n)], [_corner(rng) for _ in range(n)],
-             rng.integers(2**31, size=n))
+    mb.reset(
+        np.arange(n),
+        [_corner(rng) for _ in range(n)],
+        [_corner(rng) for _ in range(n)],
+        rng.integers(2**31, size=n),
+    )
     while counts["episodes"] < episodes:
         for slot in np.flatnonzero(mb.active):
             at, kind = plans[slot]
@@ -121,15 +131,23 @@ def run_batch_chunk(episodes: int, seed: int, inject: float, max_steps: int, n: 
         done = np.flatnonzero(res.terminated | res.truncated)
         for slot in done:
             counts["injections"] += bool(injected[slot])
-            _tally(counts, rules.OUTCOME_NAMES[int(res.outcome[slot])],
-                   rules.REASON_NAMES[int(res.reason[slot])], bool(injected[slot]))
+            _tally(
+                counts,
+                rules.OUTCOME_NAMES[int(res.outcome[slot])],
+                rules.REASON_NAMES[int(res.reason[slot])],
+                bool(injected[slot]),
+            )
         fresh = done[: max(0, episodes - started)]
         if len(fresh):
             for slot in fresh:
                 plans[slot] = _plan(rng, inject, max_steps)
             injected[fresh] = False
-            mb.reset(fresh, [_corner(rng) for _ in fresh], [_corner(rng) for _ in fresh],
-                     rng.integers(2**31, size=len(fresh)))
+            mb.reset(
+                fresh,
+                [_corner(rng) for _ in fresh],
+                [_corner(rng) for _ in fresh],
+                rng.integers(2**31, size=len(fresh)),
+            )
             started += len(fresh)
         if not mb.active.any():
             break
@@ -140,8 +158,9 @@ def _worker(args: argparse.Namespace) -> None:
     if args.worker == "env":
         counts = run_env_chunk(args.episodes, args.seed, args.inject, args.max_steps)
     else:
-        counts = run_batch_chunk(args.episodes, args.seed, args.inject, args.max_steps,
-                                 args.matches)
+        counts = run_batch_chunk(
+            args.episodes, args.seed, args.inject, args.max_steps, args.matches
+        )
     print(json.dumps(counts))
 
 
@@ -152,23 +171,39 @@ def _soak(path: str, episodes: int, chunk: int, seed: int, args: argparse.Namesp
     n_chunks = -(-episodes // chunk)
     for i in range(n_chunks):
         k = min(chunk, episodes - i * chunk)
-        cmd = [sys.executable, __file__, "--worker", path, "--episodes", str(k),
-               "--seed", str(seed * 100_003 + i), "--inject", str(args.inject),
-               "--max-steps", str(args.max_steps), "--matches", str(args.matches)]
+        cmd = [
+            sys.executable,
+            __file__,
+            "--worker",
+            path,
+            "--episodes",
+            str(k),
+            "--seed",
+            str(seed * 100_003 + i),
+            "--inject",
+            str(args.inject),
+            "--max-steps",
+            str(args.max_steps),
+            "--matches",
+            str(args.matches),
+        ]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
             total["crashes"] += 1
-            total["crashed_chunks"].append({"chunk": i, "returncode": proc.returncode,
-                                            "stderr": proc.stderr[-500:]})
-            print(f"  {path} chunk {i + 1}/{n_chunks}: CRASH (exit {proc.returncode})",
-                  flush=True)
+            total["crashed_chunks"].append(
+                {"chunk": i, "returncode": proc.returncode, "stderr": proc.stderr[-500:]}
+            )
+            print(f"  {path} chunk {i + 1}/{n_chunks}: CRASH (exit {proc.returncode})", flush=True)
             continue
         counts = json.loads(proc.stdout.strip().splitlines()[-1])
         for key, value in counts.items():
             total[key] = total.get(key, 0) + value
-        print(f"  {path} chunk {i + 1}/{n_chunks}: {total['episodes']:,} episodes, "
-              f"{total.get('unstable_injected', 0)} injected blow-ups caught, "
-              f"{total['crashes']} crashes, {time.perf_counter() - t0:.0f} s", flush=True)
+        print(
+            f"  {path} chunk {i + 1}/{n_chunks}: {total['episodes']:,} episodes, "
+            f"{total.get('unstable_injected', 0)} injected blow-ups caught, "
+            f"{total['crashes']} crashes, {time.perf_counter() - t0:.0f} s",
+            flush=True,
+        )
     total["wall_s"] = round(time.perf_counter() - t0, 1)
     total["episodes_per_s"] = round(total["episodes"] / max(total["wall_s"], 1e-9), 2)
     return total
@@ -178,10 +213,18 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="400 episodes, within 60 s")
     p.add_argument("--episodes", type=int, default=10_000, help="episodes in all")
-    p.add_argument("--env-share", type=float, default=0.2,
-                   help="the share of episodes run through SumoEnv (the rest: MatchBatch)")
-    p.add_argument("--inject", type=float, default=0.05,
-                   help="the share of episodes that get an injected blow-up")
+    p.add_argument(
+        "--env-share",
+        type=float,
+        default=0.2,
+        help="the share of episodes run through SumoEnv (the rest: MatchBatch)",
+    )
+    p.add_argument(
+        "--inject",
+        type=float,
+        default=0.05,
+        help="the share of episodes that get an injected blow-up",
+    )
     p.add_argument("--max-steps", type=int, default=100, help="control steps per episode")
     p.add_argument("--matches", type=int, default=64, help="MatchBatch's concurrent matches")
     p.add_argument("--chunk", type=int, default=500, help="episodes per subprocess")
@@ -192,12 +235,16 @@ def main() -> None:
         _worker(args)
         return
     from env_throughput import machine_info  # this folder's shared machine description
+
     if args.quick:
         args.episodes, args.chunk, args.max_steps = 400, 200, 60
     n_env = int(round(args.episodes * args.env_share))
     started = datetime.datetime.now(datetime.UTC)
-    print(f"stability soak: {args.episodes:,} episodes ({n_env:,} SumoEnv), "
-          f"{args.max_steps} steps each, {args.inject:.0%} with an injected blow-up", flush=True)
+    print(
+        f"stability soak: {args.episodes:,} episodes ({n_env:,} SumoEnv), "
+        f"{args.max_steps} steps each, {args.inject:.0%} with an injected blow-up",
+        flush=True,
+    )
     result = {
         "benchmark": "stability_soak",
         "date": started.isoformat(timespec="seconds"),

@@ -87,16 +87,21 @@ def main() -> dict:
         breakdown = {k: (t.timings[k] - before.get(k, 0.0)) / wall for k in t.timings}
         models = list(t.executor.batch.models)
         nthread = os.cpu_count() if cfg.run.physics_threads == 0 else cfg.run.physics_threads
-        limit = physics_limit(models, nthread, cfg.sumo.physics.frame_skip,
-                              5.0 if args.quick else 15.0)
+        limit = physics_limit(
+            models, nthread, cfg.sumo.physics.frame_skip, 5.0 if args.quick else 15.0
+        )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     out = {
         "benchmark": "train_throughput",
         "preset": args.preset,
         "date": datetime.date.today().isoformat(),
-        "machine": {"cpu": platform.processor() or platform.machine(), "nproc": os.cpu_count(),
-                    "mujoco": mujoco.__version__, "loadavg": os.getloadavg()},
+        "machine": {
+            "cpu": platform.processor() or platform.machine(),
+            "nproc": os.cpu_count(),
+            "mujoco": mujoco.__version__,
+            "loadavg": os.getloadavg(),
+        },
         "population": cfg.league.n_agents,
         "n_matches": cfg.league.n_matches,
         "batch_size": cfg.learner.batch_size,
@@ -108,8 +113,10 @@ def main() -> dict:
         "share_of_wall_time": breakdown,
         "frames_measured": frames,
     }
-    print(f"loop {loop_fps:,.0f} frames/s, physics limit {limit:,.0f} frames/s "
-          f"(ratio {loop_fps / limit:.2f}); agent-updates/s {updates_ps:.1f}")
+    print(
+        f"loop {loop_fps:,.0f} frames/s, physics limit {limit:,.0f} frames/s "
+        f"(ratio {loop_fps / limit:.2f}); agent-updates/s {updates_ps:.1f}"
+    )
     for k, v in breakdown.items():
         print(f"  {k:10s} {100 * v:5.1f}% of wall time")
     print(json.dumps(out))

@@ -19,35 +19,46 @@ def _train(args: argparse.Namespace) -> int:
     from poem.pbt.loop import Trainer
 
     if args.resume:
-        if (args.config or args.set or args.preset or args.backend or args.seed is not None
-                or args.out or args.runs != 1 or args.teacher):
-            raise UserError("--resume takes the run's own config.yaml (seed, backend and "
-                            "teacher included) and directory; do not combine it with "
-                            "--preset/--config/--set/--backend/--seed/--out/--runs/--teacher")
+        if (
+            args.config
+            or args.set
+            or args.preset
+            or args.backend
+            or args.seed is not None
+            or args.out
+            or args.runs != 1
+            or args.teacher
+        ):
+            raise UserError(
+                "--resume takes the run's own config.yaml (seed, backend and "
+                "teacher included) and directory; do not combine it with "
+                "--preset/--config/--set/--backend/--seed/--out/--runs/--teacher"
+            )
         trainer = Trainer.resume(args.resume, quiet=args.quiet, address=args.address)
     else:
         if args.runs < 1:
             raise UserError(f"--runs must be >= 1, got {args.runs}")
         if args.backend == "serial" and args.address:
-            raise UserError("--address joins a Ray cluster; with --backend serial it would be "
-                            "ignored (drop one of them)")
+            raise UserError(
+                "--address joins a Ray cluster; with --backend serial it would be "
+                "ignored (drop one of them)"
+            )
         overrides = list(args.set or [])
         if args.backend or args.address:
             overrides.append(f"run.backend={args.backend or 'ray'}")
-        cfg = experiment.resolve(args.preset or "laptop", args.config, overrides, args.seed,
-                                 teacher=args.teacher)
+        cfg = experiment.resolve(
+            args.preset or "laptop", args.config, overrides, args.seed, teacher=args.teacher
+        )
         if cfg.run.backend == "ray":
             from poem.runtime.ray_backend import ray_available
 
             if not ray_available():
-                raise UserError("the ray backend needs the optional extra: "
-                                "pip install 'poem[ray]'")
+                raise UserError("the ray backend needs the optional extra: pip install 'poem[ray]'")
         out = Path(args.out) if args.out else _default_out(args.preset or "laptop", cfg.run.seed)
         if args.runs > 1:
             return _train_many(cfg, out, args.runs, args.quiet, args.address)
         trainer = Trainer.create(cfg, out, quiet=args.quiet, address=args.address)
-        print(f"poem train: preset {args.preset or 'laptop'}, run directory {out}",
-              file=sys.stderr)
+        print(f"poem train: preset {args.preset or 'laptop'}, run directory {out}", file=sys.stderr)
     try:
         summary = trainer.run()
     finally:
@@ -61,14 +72,17 @@ def _config(args: argparse.Namespace) -> int:
 
     if args.run:
         if args.preset or args.config or args.set or args.teacher:
-            raise UserError("--run shows that run's config.yaml; do not combine it with "
-                            "--preset/--config/--set/--teacher")
+            raise UserError(
+                "--run shows that run's config.yaml; do not combine it with "
+                "--preset/--config/--set/--teacher"
+            )
         from poem.store.rundir import RunDir
 
         cfg = experiment.from_dict(dict(RunDir.open(args.run).config))
     else:
-        cfg = experiment.resolve(args.preset or "laptop", args.config, list(args.set or []),
-                                 teacher=args.teacher)
+        cfg = experiment.resolve(
+            args.preset or "laptop", args.config, list(args.set or []), teacher=args.teacher
+        )
     print(configtools.describe(cfg, args.key), end="")
     return 0
 
@@ -93,15 +107,21 @@ def _train_many(cfg, out: Path, runs: int, quiet: bool, address: str | None = No
             saved = experiment.from_dict(configtools.load_yaml(path / "config.yaml"))
             changed = config_changes(configtools.to_dict(saved), run_cfg)
             if changed:
-                raise UserError(f"{path} was made with another config ({', '.join(changed)} "
-                                "differ); give the command it was started with, or another "
-                                "--out")
-            print(f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}): continuing "
-                  f"{path}", file=sys.stderr)
+                raise UserError(
+                    f"{path} was made with another config ({', '.join(changed)} "
+                    "differ); give the command it was started with, or another "
+                    "--out"
+                )
+            print(
+                f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}): continuing {path}",
+                file=sys.stderr,
+            )
             trainer = Trainer.resume(path, quiet=quiet, address=address)
         else:
-            print(f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}) → {path}",
-                  file=sys.stderr)
+            print(
+                f"poem train: run {k + 1}/{runs} (seed {run_cfg.run.seed}) → {path}",
+                file=sys.stderr,
+            )
             trainer = Trainer.create(run_cfg, path, quiet=quiet, address=address)
         try:
             summary = trainer.run()
@@ -123,7 +143,6 @@ def _print_summary(s) -> None:
     from rich.console import Console
     from rich.table import Table
 
-
     t = Table(title=f"poem run {s.run_dir}")
     t.add_column("agent", justify="right")
     t.add_column("sub-population")
@@ -140,15 +159,22 @@ def _print_summary(s) -> None:
         gap = f", Elo gap best improving − best fixed = {d:+.0f}"
     done = s.total_frames - s.frames_at_start
     if s.frames_at_start and not done:
-        c.print(f"the run was already at {s.total_frames:,} frames of its budget of "
-                f"{s.budget:,}: nothing to do (raise league.total_frames in its config.yaml to "
-                "train it further)")
+        c.print(
+            f"the run was already at {s.total_frames:,} frames of its budget of "
+            f"{s.budget:,}: nothing to do (raise league.total_frames in its config.yaml to "
+            "train it further)"
+        )
         return
-    this = (f" ({done:,} of them in this session, resumed at {s.frames_at_start:,})"
-            if s.frames_at_start else "")
-    c.print(f"{s.total_frames:,} frames{this} in {s.wall_time:.0f} s "
-            f"({s.frames_per_second:,.0f} frames/s), {s.matches:,} matches, "
-            f"{s.evolution_events} evolution events ({s.inherited} inherited){gap}")
+    this = (
+        f" ({done:,} of them in this session, resumed at {s.frames_at_start:,})"
+        if s.frames_at_start
+        else ""
+    )
+    c.print(
+        f"{s.total_frames:,} frames{this} in {s.wall_time:.0f} s "
+        f"({s.frames_per_second:,.0f} frames/s), {s.matches:,} matches, "
+        f"{s.evolution_events} evolution events ({s.inherited} inherited){gap}"
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -158,32 +184,48 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="poem", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train a POEM population (default preset: laptop)")
-    t.add_argument("--preset", choices=PRESETS, default=None,
-                   help="scale preset (default laptop)")
+    t.add_argument("--preset", choices=PRESETS, default=None, help="scale preset (default laptop)")
     t.add_argument("--config", help="YAML file merged over the preset")
-    t.add_argument("--teacher", action="store_true",
-                   help="warm start: clone the scripted charger into every actor and anchor it "
-                        "to the clone for the first half of the run (off by default: the paper "
-                        "starts from random weights)")
-    t.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override one config value, e.g. --set league.n_matches=32")
+    t.add_argument(
+        "--teacher",
+        action="store_true",
+        help="warm start: clone the scripted charger into every actor and anchor it "
+        "to the clone for the first half of the run (off by default: the paper "
+        "starts from random weights)",
+    )
+    t.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override one config value, e.g. --set league.n_matches=32",
+    )
     t.add_argument("--out", help="run directory (default runs/<preset>-seed<N>-<time>)")
     t.add_argument("--seed", type=int, help="root seed (run.seed)")
     t.add_argument("--runs", type=int, default=1, help="train k seeded runs (seed, seed+1, …)")
     t.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
     t.add_argument("--quiet", action="store_true", help="no progress lines")
-    t.add_argument("--backend", choices=("serial", "ray"), default=None,
-                   help="where matches are played: serial (in-process, default) or ray "
-                        "(rollout workers as Ray actors; needs pip install 'poem[ray]')")
-    t.add_argument("--address", default=None, metavar="ADDR",
-                   help="Ray cluster to join (auto, HOST:6379, ray://HOST:10001); default "
-                        "$RAY_ADDRESS, else a local Ray with this machine's CPUs")
+    t.add_argument(
+        "--backend",
+        choices=("serial", "ray"),
+        default=None,
+        help="where matches are played: serial (in-process, default) or ray "
+        "(rollout workers as Ray actors; needs pip install 'poem[ray]')",
+    )
+    t.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="Ray cluster to join (auto, HOST:6379, ray://HOST:10001); default "
+        "$RAY_ADDRESS, else a local Ray with this machine's CPUs",
+    )
     t.set_defaults(func=_train)
     c = sub.add_parser("config", help="print a resolved config with every field's docstring")
-    c.add_argument("key", nargs="?", help="a section or field, e.g. learner or "
-                                          "sumo.rewards.draw (default: everything)")
-    c.add_argument("--preset", choices=PRESETS, default=None, help="scale preset (default "
-                                                                   "laptop)")
+    c.add_argument(
+        "key",
+        nargs="?",
+        help="a section or field, e.g. learner or sumo.rewards.draw (default: everything)",
+    )
+    c.add_argument("--preset", choices=PRESETS, default=None, help="scale preset (default laptop)")
     c.add_argument("--config", help="YAML file merged over the preset")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one value")
     c.add_argument("--teacher", action="store_true", help="with the teacher option")
@@ -205,9 +247,11 @@ def _mujoco_loads() -> str | None:
         gl = os.environ.get("MUJOCO_GL")
         if gl is None:
             return f"MuJoCo cannot be imported: {type(exc).__name__}: {exc}"
-        return (f"MuJoCo cannot load the GL backend MUJOCO_GL={gl!r} ({type(exc).__name__}: "
-                f"{exc}); for MUJOCO_GL=egl install libegl1 (Debian: apt install libegl1), or "
-                "unset MUJOCO_GL (only rendering needs it)")
+        return (
+            f"MuJoCo cannot load the GL backend MUJOCO_GL={gl!r} ({type(exc).__name__}: "
+            f"{exc}); for MUJOCO_GL=egl install libegl1 (Debian: apt install libegl1), or "
+            "unset MUJOCO_GL (only rendering needs it)"
+        )
     return None
 
 
@@ -249,6 +293,7 @@ def run_command(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"poem {args.command}: interrupted", file=sys.stderr)
         return 130
+
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -58,8 +58,9 @@ def _agent_id(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an agent id (an integer), got {text!r}") \
-            from None
+        raise argparse.ArgumentTypeError(
+            f"expected an agent id (an integer), got {text!r}"
+        ) from None
     return value
 
 
@@ -90,53 +91,89 @@ def _evaluate(args: argparse.Namespace) -> int:
     from poem.analysis.runs import load_run
 
     run = load_run(args.run)
-    ev = evaluate_run(run, args.matches, seed=args.seed, deterministic=not args.sample,
-                      all_fixed=args.all_fixed, population_matches=args.population_matches,
-                      batch_size=args.batch, quiet=args.quiet)
+    ev = evaluate_run(
+        run,
+        args.matches,
+        seed=args.seed,
+        deterministic=not args.sample,
+        all_fixed=args.all_fixed,
+        population_matches=args.population_matches,
+        batch_size=args.batch,
+        quiet=args.quiet,
+    )
     data = ev.to_dict()
     path = write_json(run.path / EVALUATION_NAME, data)
     c = _console()
     mode = "sampled" if args.sample else "mean"
-    t = Table(title=f"poem evaluate {run.path} ({run.checkpoint.name}, {run.total_frames:,} "
-                    f"frames): {args.matches} matches per match-up, {mode} actions, "
-                    f"seed {args.seed}")
+    t = Table(
+        title=f"poem evaluate {run.path} ({run.checkpoint.name}, {run.total_frames:,} "
+        f"frames): {args.matches} matches per match-up, {mode} actions, "
+        f"seed {args.seed}"
+    )
     t.add_column("X")
     t.add_column("vs Y")
     for col in ("W", "D", "L", "win rate", "95% CI"):
         t.add_column(col, justify="right")
     t.add_column("ended by")
-    rows = [ev.evolved_vs_fixed, ev.transplant_vs_fixed,
-            *(h for h in ev.transplant_vs_all_fixed if h.y.agent_id != ev.top_body_fixed.id)]
+    rows = [
+        ev.evolved_vs_fixed,
+        ev.transplant_vs_fixed,
+        *(h for h in ev.transplant_vs_all_fixed if h.y.agent_id != ev.top_body_fixed.id),
+    ]
     for h in rows:
-        t.add_row(h.x.label, h.y.label, str(h.wins), str(h.draws), str(h.losses),
-                  _pct(h.win_rate), f"[{_pct(h.ci_low)}, {_pct(h.ci_high)}]",
-                  _reasons(h.reasons))
+        t.add_row(
+            h.x.label,
+            h.y.label,
+            str(h.wins),
+            str(h.draws),
+            str(h.losses),
+            _pct(h.win_rate),
+            f"[{_pct(h.ci_low)}, {_pct(h.ci_high)}]",
+            _reasons(h.reasons),
+        )
     p = ev.transplant_vs_population
     reasons: dict[str, int] = {}
     for h in p.pairs:
         for k, v in h.reasons.items():
             reasons[k] = reasons.get(k, 0) + v
-    t.add_row(f"{len(p.controllers)} improving in the original body",
-              f"{len(p.opponents)} fixed", str(p.wins), str(p.draws), str(p.losses),
-              _pct(p.win_rate), f"[{_pct(p.ci_low)}, {_pct(p.ci_high)}]", _reasons(reasons))
+    t.add_row(
+        f"{len(p.controllers)} improving in the original body",
+        f"{len(p.opponents)} fixed",
+        str(p.wins),
+        str(p.draws),
+        str(p.losses),
+        _pct(p.win_rate),
+        f"[{_pct(p.ci_low)}, {_pct(p.ci_high)}]",
+        _reasons(reasons),
+    )
     c.print(t)
-    c.print(f"transplant test (paper §3.1): the {len(p.controllers)} body-improving controllers "
-            f"in the original body against the {len(p.opponents)} body-fixed agents, "
-            f"{p.matches_per_pair} matches per pair: win rate {_pct(p.win_rate)} (draws ½; the "
-            f"interval pools the matches); top vs top: {_pct(ev.transplant_vs_fixed.win_rate)}")
+    c.print(
+        f"transplant test (paper §3.1): the {len(p.controllers)} body-improving controllers "
+        f"in the original body against the {len(p.opponents)} body-fixed agents, "
+        f"{p.matches_per_pair} matches per pair: win rate {_pct(p.win_rate)} (draws ½; the "
+        f"interval pools the matches); top vs top: {_pct(ev.transplant_vs_fixed.win_rate)}"
+    )
     e = Table(title="final Elo ratings")
     for col in ("agent", "sub-population", "Elo", "generation", "frames", "body"):
         e.add_column(col, justify="left" if col in ("sub-population", "body") else "right")
     for a in data["elo"]:
-        e.add_row(str(a["id"]), a["subpop"], f"{a['elo']:.0f}", str(a["generation"]),
-                  f"{a['frames']:,}", a["body"])
+        e.add_row(
+            str(a["id"]),
+            a["subpop"],
+            f"{a['elo']:.0f}",
+            str(a["generation"]),
+            f"{a['frames']:,}",
+            a["body"],
+        )
     c.print(e)
     rel = data["body"]["relative"]
     com = data["body"]["evolved"]["centre_of_mass_height"]
-    c.print(f"evolved body of #{ev.top_body_improving.id}: width {_signed_pct(rel['width'])}, "
-            f"height {_signed_pct(rel['height'])}, mass {_signed_pct(rel['mass'])}, centre of "
-            f"mass {com:.3f} m above the platform "
-            f"({_signed_pct(rel['centre_of_mass_height'])}) vs the original ant")
+    c.print(
+        f"evolved body of #{ev.top_body_improving.id}: width {_signed_pct(rel['width'])}, "
+        f"height {_signed_pct(rel['height'])}, mass {_signed_pct(rel['mass'])}, centre of "
+        f"mass {com:.3f} m above the platform "
+        f"({_signed_pct(rel['centre_of_mass_height'])}) vs the original ant"
+    )
     c.print(f"wrote {path}")
     return 0
 
@@ -151,45 +188,80 @@ def _study(args: argparse.Namespace) -> int:
     out_dir = Path(args.out) if args.out else Path.cwd()
     if out_dir.exists() and not out_dir.is_dir():
         raise UserError(f"--out {str(out_dir)!r} exists and is not a directory")
-    st = study(args.runs, args.matches, seed=args.seed, deterministic=not args.sample,
-               population_matches=args.population_matches, batch_size=args.batch,
-               quiet=args.quiet)
+    st = study(
+        args.runs,
+        args.matches,
+        seed=args.seed,
+        deterministic=not args.sample,
+        population_matches=args.population_matches,
+        batch_size=args.batch,
+        quiet=args.quiet,
+    )
     data = st.to_dict()
     path = write_json(out_dir / STUDY_NAME, data)
     c = _console()
     t = Table(title=f"poem study: {data['n_runs']} runs, {args.matches} matches per match-up")
-    body_cols = {"width": "width", "height": "height", "mass": "mass",
-                 "centre_of_mass_height": "CoM height"}
-    for col in ("run", "top-Elo agent", "top improving", "top fixed", "Elo gap",
-                "top vs top", "transplant vs population", "transplant top vs top",
-                *body_cols.values()):
+    body_cols = {
+        "width": "width",
+        "height": "height",
+        "mass": "mass",
+        "centre_of_mass_height": "CoM height",
+    }
+    for col in (
+        "run",
+        "top-Elo agent",
+        "top improving",
+        "top fixed",
+        "Elo gap",
+        "top vs top",
+        "transplant vs population",
+        "transplant top vs top",
+        *body_cols.values(),
+    ):
         t.add_column(col, justify="left" if col == "run" else "right")
 
     def cell(h: dict[str, Any]) -> str:
         return f"{_pct(h['win_rate'])} [{_pct(h['ci_low'])}, {_pct(h['ci_high'])}]"
 
     for r in data["runs"]:
-        t.add_row(r["run"], "improving" if r["top_elo_is_body_improving"] else "fixed",
-                  f"#{r['top_body_improving']}", f"#{r['top_body_fixed']}",
-                  f"{r['elo_gap']:+.0f}", cell(r["evolved_vs_fixed"]),
-                  cell(r["transplant_vs_population"]), cell(r["transplant_vs_fixed"]),
-                  *(_signed_pct(r["body_relative"][k]) if k in r["body_relative"] else "–"
-                    for k in body_cols))
+        t.add_row(
+            r["run"],
+            "improving" if r["top_elo_is_body_improving"] else "fixed",
+            f"#{r['top_body_improving']}",
+            f"#{r['top_body_fixed']}",
+            f"{r['elo_gap']:+.0f}",
+            cell(r["evolved_vs_fixed"]),
+            cell(r["transplant_vs_population"]),
+            cell(r["transplant_vs_fixed"]),
+            *(
+                _signed_pct(r["body_relative"][k]) if k in r["body_relative"] else "–"
+                for k in body_cols
+            ),
+        )
     c.print(t)
     c.print(f"the paper's headline statistics (§3.1) over {data['n_runs']} runs:")
     for n, key in enumerate(HEADLINE, 1):
         s = data[key]
         null = s.get("null_probability", 0.5)
-        c.print(f"  {n}. {HEADLINE[key]}: {s['runs']}/{s['of']} runs ({_pct(s['fraction'])}), "
-                f"one-sided binomial test against {_pct(null)}: p = {s['p_value']:.3g}")
+        c.print(
+            f"  {n}. {HEADLINE[key]}: {s['runs']}/{s['of']} runs ({_pct(s['fraction'])}), "
+            f"one-sided binomial test against {_pct(null)}: p = {s['p_value']:.3g}"
+        )
     s = data["transplant_beats_fixed"]
-    c.print(f"  also: the top body-improving controller in the original body beats the top "
-            f"body-fixed agent: {s['runs']}/{s['of']} runs ({_pct(s['fraction'])}), "
-            f"p = {s['p_value']:.3g}")
+    c.print(
+        f"  also: the top body-improving controller in the original body beats the top "
+        f"body-fixed agent: {s['runs']}/{s['of']} runs ({_pct(s['fraction'])}), "
+        f"p = {s['p_value']:.3g}"
+    )
     b = data["body_change"]
-    c.print("mean evolved body vs the original: " + ", ".join(
-        f"{body_cols[k]} {_signed_pct(b[k]['mean'])} (sd {100 * b[k]['std']:.1f}%)"
-        for k in body_cols if k in b))
+    c.print(
+        "mean evolved body vs the original: "
+        + ", ".join(
+            f"{body_cols[k]} {_signed_pct(b[k]['mean'])} (sd {100 * b[k]['std']:.1f}%)"
+            for k in body_cols
+            if k in b
+        )
+    )
     c.print(f"wrote {path}")
     return 0
 
@@ -211,25 +283,39 @@ def _shapley(args: argparse.Namespace) -> int:
                 raise UserError(f"{flag} {value}: {exc}") from None
     endpoint = args.endpoint_episodes
     if endpoint is not None and endpoint < args.episodes:
-        raise UserError(f"--endpoint-episodes ({endpoint}) must be >= --episodes "
-                         f"({args.episodes})")
+        raise UserError(f"--endpoint-episodes ({endpoint}) must be >= --episodes ({args.episodes})")
     c = _console()
-    with BodyGame(run, args.agent, args.baseline, episodes=args.episodes,
-                  endpoint_episodes=endpoint, seed=args.seed, deterministic=not args.sample,
-                  batch_size=args.batch, cache=not args.no_cache, quiet=args.quiet,
-                  description="poem shapley: coalitions", draw_value=args.draw_value) as game:
+    with BodyGame(
+        run,
+        args.agent,
+        args.baseline,
+        episodes=args.episodes,
+        endpoint_episodes=endpoint,
+        seed=args.seed,
+        deterministic=not args.sample,
+        batch_size=args.batch,
+        cache=not args.no_cache,
+        quiet=args.quiet,
+        description="poem shapley: coalitions",
+        draw_value=args.draw_value,
+    ) as game:
         if not args.quiet:
-            print(f"poem shapley: agent #{game.agent.id} vs baseline #{game.baseline.id}, "
-                  f"{game.n_changed} changed parameters of {game.n_players}, budget "
-                  f"{args.budget} coalitions × {args.episodes} matches "
-                  f"(≤ {2 * game.endpoint_episodes + (args.budget - 2) * args.episodes:,} "
-                  f"matches; cached coalitions are reused)", file=sys.stderr)
+            print(
+                f"poem shapley: agent #{game.agent.id} vs baseline #{game.baseline.id}, "
+                f"{game.n_changed} changed parameters of {game.n_players}, budget "
+                f"{args.budget} coalitions × {args.episodes} matches "
+                f"(≤ {2 * game.endpoint_episodes + (args.budget - 2) * args.episodes:,} "
+                f"matches; cached coalitions are reused)",
+                file=sys.stderr,
+            )
         an = shapley_analysis(game, budget=args.budget, method=args.method, seed=args.seed)
         data = an.to_dict(run)
     path = write_json(run.path / SHAPLEY_NAME, data)
-    t = Table(title=f"poem shapley {run.path}: agent #{data['settings']['agent']} vs baseline "
-                    f"#{data['settings']['baseline']}, {args.method}, {data['evaluations']} "
-                    f"coalitions × {args.episodes} matches")
+    t = Table(
+        title=f"poem shapley {run.path}: agent #{data['settings']['agent']} vs baseline "
+        f"#{data['settings']['baseline']}, {args.method}, {data['evaluations']} "
+        f"coalitions × {args.episodes} matches"
+    )
     for col in ("rank", "parameter", "Shapley value", "± stderr", "95% CI", "rel. change"):
         t.add_column(col, justify="left" if col == "parameter" else "right")
     order = sorted(range(len(an.names)), key=lambda i: -an.values[i])
@@ -239,20 +325,28 @@ def _shapley(args: argparse.Namespace) -> int:
         if an.names[i] not in changed:
             t.add_row(str(rank), an.names[i], f"{an.values[i]:+.4f}", "—", "—", "unchanged")
             continue
-        t.add_row(str(rank), an.names[i], f"{an.values[i]:+.4f}",
-                  "inf" if not math.isfinite(se) else f"{se:.4f}",
-                  f"[{an.ci_low[i]:+.3f}, {an.ci_high[i]:+.3f}]",
-                  _signed_pct(float(an.relative_change[i])))
+        t.add_row(
+            str(rank),
+            an.names[i],
+            f"{an.values[i]:+.4f}",
+            "inf" if not math.isfinite(se) else f"{se:.4f}",
+            f"[{an.ci_low[i]:+.3f}, {an.ci_high[i]:+.3f}]",
+            _signed_pct(float(an.relative_change[i])),
+        )
     c.print(t)
     c.print(f"v(S) = {data['game_value']}")
-    c.print(f"v(∅) = {data['v_empty']:.3f}, v(N) = {data['v_full']:.3f} "
-            f"({data['endpoint_episodes']} matches each); Σφ = "
-            f"{sum(an.values):+.3f}; {data['matches_simulated']:,} matches simulated, "
-            f"{data['matches_cached']:,} reused (cached or repeated coalitions); unchanged "
-            f"parameters get 0")
+    c.print(
+        f"v(∅) = {data['v_empty']:.3f}, v(N) = {data['v_full']:.3f} "
+        f"({data['endpoint_episodes']} matches each); Σφ = "
+        f"{sum(an.values):+.3f}; {data['matches_simulated']:,} matches simulated, "
+        f"{data['matches_cached']:,} reused (cached or repeated coalitions); unchanged "
+        f"parameters get 0"
+    )
     if an.result.n_samples < 10:
-        c.print(f"note: only {an.result.n_samples} samples ({args.method}): standard errors "
-                f"from so few samples are unreliable (may be 0); raise --budget")
+        c.print(
+            f"note: only {an.result.n_samples} samples ({args.method}): standard errors "
+            f"from so few samples are unreliable (may be 0); raise --budget"
+        )
     c.print(f"wrote {path}")
     return 0
 
@@ -270,8 +364,10 @@ def _ablation(args: argparse.Namespace) -> int:
     run = load_run(args.run)
     sh_path = run.path / SHAPLEY_NAME
     if not sh_path.is_file():
-        raise UserError(f"{str(sh_path)!r} does not exist: the ablation orders parameters by "
-                         f"their Shapley values; run `poem shapley {args.run}` first")
+        raise UserError(
+            f"{str(sh_path)!r} does not exist: the ablation orders parameters by "
+            f"their Shapley values; run `poem shapley {args.run}` first"
+        )
     sh = read_json(sh_path, "Shapley file")
     try:
         names, values, settings = sh["names"], sh["values"], sh["settings"]
@@ -282,36 +378,61 @@ def _ablation(args: argparse.Namespace) -> int:
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f"{str(sh_path)!r} is malformed ({exc!r})") from None
     if sh.get("checkpoint") != run.checkpoint.name:
-        raise UserError(f"{str(sh_path)!r} was computed at checkpoint {sh.get('checkpoint')!r} "
-                         f"but the run's latest is {run.checkpoint.name!r}: rerun poem shapley")
+        raise UserError(
+            f"{str(sh_path)!r} was computed at checkpoint {sh.get('checkpoint')!r} "
+            f"but the run's latest is {run.checkpoint.name!r}: rerun poem shapley"
+        )
     # other matches than the Shapley game's (ABLATION_STREAM): the curves test its ranking
-    with BodyGame(run, agent, baseline, episodes=args.matches, endpoint_episodes=args.matches,
-                  seed=args.seed, stream=ABLATION_STREAM, deterministic=deterministic,
-                  batch_size=args.batch, draw_value=draw_value,
-                  quiet=args.quiet, description="poem ablation: body variants") as game:
+    with BodyGame(
+        run,
+        agent,
+        baseline,
+        episodes=args.matches,
+        endpoint_episodes=args.matches,
+        seed=args.seed,
+        stream=ABLATION_STREAM,
+        deterministic=deterministic,
+        batch_size=args.batch,
+        draw_value=draw_value,
+        quiet=args.quiet,
+        description="poem ablation: body variants",
+    ) as game:
         if list(names) != list(game.names):
-            raise UserError(f"{str(sh_path)!r} names other parameters than agent {agent}'s "
-                             f"body")
+            raise UserError(f"{str(sh_path)!r} names other parameters than agent {agent}'s body")
         curves = ablation_curves(game, np.asarray([v or 0.0 for v in values], np.float64))
     data: dict[str, Any] = {
-        "run": str(run.path), "checkpoint": run.checkpoint.name,
-        "settings": {"matches": args.matches, "seed": args.seed,
-                     "seed_stream": ABLATION_STREAM, "agent": agent,
-                     "baseline": baseline, "deterministic": deterministic,
-                     "draw_value": draw_value},
+        "run": str(run.path),
+        "checkpoint": run.checkpoint.name,
+        "settings": {
+            "matches": args.matches,
+            "seed": args.seed,
+            "seed_stream": ABLATION_STREAM,
+            "agent": agent,
+            "baseline": baseline,
+            "deterministic": deterministic,
+            "draw_value": draw_value,
+        },
         "names": list(names),
         "curves": {k: v.to_dict() for k, v in curves.items()},
     }
     path = write_json(run.path / ABLATION_NAME, data)
     what = "share of wins" if draw_value == 0 else f"win rate, a draw {draw_value:g}"
-    t = Table(title=f"poem ablation {run.path}: agent #{agent} vs baseline #{baseline}, "
-                    f"{args.matches} matches per body variant ({what}, 95% CI)")
+    t = Table(
+        title=f"poem ablation {run.path}: agent #{agent} vs baseline #{baseline}, "
+        f"{args.matches} matches per body variant ({what}, 95% CI)"
+    )
     t.add_column("changes", justify="right")
     for k in ORDERS:
         t.add_column(k.replace("_", " "), justify="right")
     for n in range(len(names) + 1):
-        t.add_row(str(n), *(f"{_pct(curves[k].win_rate[n])} [{_pct(curves[k].ci_low[n])}, "
-                            f"{_pct(curves[k].ci_high[n])}]" for k in ORDERS))
+        t.add_row(
+            str(n),
+            *(
+                f"{_pct(curves[k].win_rate[n])} [{_pct(curves[k].ci_low[n])}, "
+                f"{_pct(curves[k].ci_high[n])}]"
+                for k in ORDERS
+            ),
+        )
     _console().print(t)
     _console().print(f"wrote {path}")
     return 0
@@ -330,26 +451,45 @@ def _scripted(args: argparse.Namespace) -> int:
     ids = args.agents if args.agents else [a.id for a in run.population]
     for i in ids:
         run.agent(i)
-    with progress_bar(len(ids) * len(args.kinds) * args.matches, "poem scripted",
-                      quiet=args.quiet) as advance:
-        rates = vs_scripted(run.policy, ids, run.config.sumo, kinds=args.kinds,
-                            n_matches=args.matches, seed=args.seed,
-                            bodies={i: run.agent(i).genotype for i in ids},
-                            deterministic=not args.sample, batch_size=args.batch,
-                            nthread=run.config.run.physics_threads, progress=advance)
-    data = {"checkpoint": run.checkpoint.name, "total_frames": run.total_frames,
-            "matches": args.matches, "seed": args.seed, "sampled": bool(args.sample),
-            "agents": {str(a): r for a, r in rates.items()}}
+    with progress_bar(
+        len(ids) * len(args.kinds) * args.matches, "poem scripted", quiet=args.quiet
+    ) as advance:
+        rates = vs_scripted(
+            run.policy,
+            ids,
+            run.config.sumo,
+            kinds=args.kinds,
+            n_matches=args.matches,
+            seed=args.seed,
+            bodies={i: run.agent(i).genotype for i in ids},
+            deterministic=not args.sample,
+            batch_size=args.batch,
+            nthread=run.config.run.physics_threads,
+            progress=advance,
+        )
+    data = {
+        "checkpoint": run.checkpoint.name,
+        "total_frames": run.total_frames,
+        "matches": args.matches,
+        "seed": args.seed,
+        "sampled": bool(args.sample),
+        "agents": {str(a): r for a, r in rates.items()},
+    }
     path = write_json(run.path / "scripted.json", data)
-    t = Table(title=f"poem scripted {run.path} ({run.checkpoint.name}): {args.matches} matches "
-                    f"per opponent, each agent on side a in its own body")
+    t = Table(
+        title=f"poem scripted {run.path} ({run.checkpoint.name}): {args.matches} matches "
+        f"per opponent, each agent on side a in its own body"
+    )
     t.add_column("agent")
     t.add_column("sub-population")
     for k in args.kinds:
         t.add_column(f"vs {k} W/D/L", justify="right")
     for a in ids:
-        cells = [f"{_pct(rates[a][k]['win'])} / {_pct(rates[a][k]['draw'])} / "
-                 f"{_pct(rates[a][k]['loss'])}" for k in args.kinds]
+        cells = [
+            f"{_pct(rates[a][k]['win'])} / {_pct(rates[a][k]['draw'])} / "
+            f"{_pct(rates[a][k]['loss'])}"
+            for k in args.kinds
+        ]
         t.add_row(str(a), run.agent(a).subpop.value, *cells)
     c = _console()
     c.print(t)
@@ -362,40 +502,62 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
     def common(p: argparse.ArgumentParser, matches_default: int | None) -> None:
         if matches_default is not None:
-            p.add_argument("--matches", type=_positive_int, default=matches_default,
-                           help=f"matches per match-up (default {matches_default})")
-        p.add_argument("--seed", type=int, default=0,
-                       help="root of the episode seeds (default 0)")
-        p.add_argument("--sample", action="store_true",
-                       help="sample actions from the policies (default: deterministic means)")
-        p.add_argument("--batch", type=_positive_int, default=64,
-                       help="concurrent matches per MatchBatch (default 64)")
+            p.add_argument(
+                "--matches",
+                type=_positive_int,
+                default=matches_default,
+                help=f"matches per match-up (default {matches_default})",
+            )
+        p.add_argument("--seed", type=int, default=0, help="root of the episode seeds (default 0)")
+        p.add_argument(
+            "--sample",
+            action="store_true",
+            help="sample actions from the policies (default: deterministic means)",
+        )
+        p.add_argument(
+            "--batch",
+            type=_positive_int,
+            default=64,
+            help="concurrent matches per MatchBatch (default 64)",
+        )
         p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     def population(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--population-matches", type=_positive_int,
-                       default=POPULATION_MATCHES,
-                       help="matches per (body-improving controller in the original body, "
-                            "body-fixed agent) pair of the population transplant test "
-                            f"(default {POPULATION_MATCHES})")
+        p.add_argument(
+            "--population-matches",
+            type=_positive_int,
+            default=POPULATION_MATCHES,
+            help="matches per (body-improving controller in the original body, "
+            "body-fixed agent) pair of the population transplant test "
+            f"(default {POPULATION_MATCHES})",
+        )
 
     e = sub.add_parser("evaluate", help="head-to-head and transplant evaluation of a run (§3.1)")
     e.add_argument("run", metavar="RUN", help="run directory")
     common(e, 200)
-    e.add_argument("--all-fixed", action="store_true",
-                   help="also play the top transplanted controller against every body-fixed "
-                        "agent")
+    e.add_argument(
+        "--all-fixed",
+        action="store_true",
+        help="also play the top transplanted controller against every body-fixed agent",
+    )
     population(e)
     e.set_defaults(func=_evaluate)
 
-    sc = sub.add_parser("scripted", help="a run's agents against the scripted opponents "
-                                         "(standing, random, charger)")
+    sc = sub.add_parser(
+        "scripted", help="a run's agents against the scripted opponents (standing, random, charger)"
+    )
     sc.add_argument("run", metavar="RUN", help="run directory")
     common(sc, 20)
-    sc.add_argument("--agents", type=_agent_id, nargs="+", default=None,
-                    help="agent ids (default: every agent)")
-    sc.add_argument("--kinds", nargs="+", default=list(SCRIPTED), choices=list(SCRIPTED),
-                    help="scripted opponents (default: all)")
+    sc.add_argument(
+        "--agents", type=_agent_id, nargs="+", default=None, help="agent ids (default: every agent)"
+    )
+    sc.add_argument(
+        "--kinds",
+        nargs="+",
+        default=list(SCRIPTED),
+        choices=list(SCRIPTED),
+        help="scripted opponents (default: all)",
+    )
     sc.set_defaults(func=_scripted)
 
     s = sub.add_parser("study", help="statistics over k runs: fractions, binomial tests (§3.1)")
@@ -407,28 +569,59 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
     h = sub.add_parser("shapley", help="Shapley values of the evolved body changes (§3.2)")
     h.add_argument("run", metavar="RUN", help="run directory")
-    h.add_argument("--agent", type=_agent_id, default=None,
-                   help="evolved agent (default: top-Elo body-improving)")
-    h.add_argument("--baseline", type=_agent_id, default=None,
-                   help="baseline agent, in its own body (default: top-Elo body-fixed)")
-    h.add_argument("--episodes", type=_positive_int, default=64,
-                   help="matches per coalition, m (default 64; the paper: 1000)")
-    h.add_argument("--endpoint-episodes", type=_positive_int, default=None,
-                   help="matches for v(∅) and v(N) (default 4·episodes)")
-    h.add_argument("--budget", type=_positive_int, default=1000,
-                   help="most coalition evaluations, v(∅) and v(N) included (default 1000)")
-    h.add_argument("--method", choices=METHODS, default="antithetic",
-                   help="Shapley estimator (default antithetic; the paper: permutation)")
-    h.add_argument("--no-cache", action="store_true",
-                   help="neither read nor write the run's coalition cache")
-    h.add_argument("--draw-value", type=_unit_float, default=0.0,
-                   help="credit of a draw in v(S) (default 0: the paper's share of matches "
-                        "won; 0.5: half a win)")
+    h.add_argument(
+        "--agent",
+        type=_agent_id,
+        default=None,
+        help="evolved agent (default: top-Elo body-improving)",
+    )
+    h.add_argument(
+        "--baseline",
+        type=_agent_id,
+        default=None,
+        help="baseline agent, in its own body (default: top-Elo body-fixed)",
+    )
+    h.add_argument(
+        "--episodes",
+        type=_positive_int,
+        default=64,
+        help="matches per coalition, m (default 64; the paper: 1000)",
+    )
+    h.add_argument(
+        "--endpoint-episodes",
+        type=_positive_int,
+        default=None,
+        help="matches for v(∅) and v(N) (default 4·episodes)",
+    )
+    h.add_argument(
+        "--budget",
+        type=_positive_int,
+        default=1000,
+        help="most coalition evaluations, v(∅) and v(N) included (default 1000)",
+    )
+    h.add_argument(
+        "--method",
+        choices=METHODS,
+        default="antithetic",
+        help="Shapley estimator (default antithetic; the paper: permutation)",
+    )
+    h.add_argument(
+        "--no-cache", action="store_true", help="neither read nor write the run's coalition cache"
+    )
+    h.add_argument(
+        "--draw-value",
+        type=_unit_float,
+        default=0.0,
+        help="credit of a draw in v(S) (default 0: the paper's share of matches "
+        "won; 0.5: half a win)",
+    )
     common(h, None)
     h.set_defaults(func=_shapley)
 
-    a = sub.add_parser("ablation", help="win rate as evolved changes are applied in order "
-                                        "(Fig. 6b; needs shapley.json)")
+    a = sub.add_parser(
+        "ablation",
+        help="win rate as evolved changes are applied in order (Fig. 6b; needs shapley.json)",
+    )
     a.add_argument("run", metavar="RUN", help="run directory")
     common(a, 200)
     a.set_defaults(func=_ablation)

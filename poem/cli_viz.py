@@ -56,70 +56,121 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     from poem.sim.body import MIRROR_MODES
 
     r = subparsers.add_parser(
-        "report", help="HTML report of a run (figures of Elo, bodies, Shapley, ...)",
+        "report",
+        help="HTML report of a run (figures of Elo, bodies, Shapley, ...)",
         description="Write RUN/report/index.html and one PNG per figure, from the run "
-                    "directory's files only (config.yaml, league.sqlite, shapley.json, "
-                    "ablation.json, evaluation.json).")
+        "directory's files only (config.yaml, league.sqlite, shapley.json, "
+        "ablation.json, evaluation.json).",
+    )
     r.add_argument("run", metavar="RUN", help="run directory")
     r.add_argument("--out", metavar="DIR", help="report folder (default RUN/report)")
-    r.add_argument("--no-render", action="store_true",
-                   help="leave out the body pictures (no OpenGL needed)")
-    r.add_argument("--max-snapshots", type=int, default=200, metavar="N",
-                   help="most population snapshots in the body-parameter figure (default 200)")
+    r.add_argument(
+        "--no-render", action="store_true", help="leave out the body pictures (no OpenGL needed)"
+    )
+    r.add_argument(
+        "--max-snapshots",
+        type=int,
+        default=200,
+        metavar="N",
+        help="most population snapshots in the body-parameter figure (default 200)",
+    )
     r.add_argument("--quiet", action="store_true", help="no progress lines")
     r.set_defaults(func=cmd_report)
 
     v = subparsers.add_parser(
-        "render", help="record a match of two agents of a run to MP4, or picture a genotype",
+        "render",
+        help="record a match of two agents of a run to MP4, or picture a genotype",
         description="poem render RUN --agents A B: an MP4 (or GIF) of one match of the "
-                    "learned controllers (mean actions; --sample draws them from the "
-                    "policies). poem render --genotype FILE --image body.png: a still picture "
-                    "of a genotype JSON file.")
+        "learned controllers (mean actions; --sample draws them from the "
+        "policies). poem render --genotype FILE --image body.png: a still picture "
+        "of a genotype JSON file.",
+    )
     v.add_argument("run", metavar="RUN", nargs="?", help="run directory (for a match video)")
-    v.add_argument("--agents", type=int, nargs=2, metavar=("A", "B"),
-                   help="agent ids of side a and side b (painted in their sub-population's "
-                        "colour: body-improving blue, body-fixed red); default: the top "
-                        "body-improving vs the top body-fixed agent")
-    v.add_argument("--out", metavar="FILE",
-                   help="video file, .mp4 or .gif (default RUN/report/match-A-vs-B-seedN.mp4)")
-    v.add_argument("--seed", type=int, default=0,
-                   help="episode seed of the match (start pose; with --sample also the "
-                        "action noise) (default 0)")
-    v.add_argument("--sample", action="store_true",
-                   help="sample actions from the policies (as poem evaluate --sample) instead "
-                        "of the mean actions")
+    v.add_argument(
+        "--agents",
+        type=int,
+        nargs=2,
+        metavar=("A", "B"),
+        help="agent ids of side a and side b (painted in their sub-population's "
+        "colour: body-improving blue, body-fixed red); default: the top "
+        "body-improving vs the top body-fixed agent",
+    )
+    v.add_argument(
+        "--out",
+        metavar="FILE",
+        help="video file, .mp4 or .gif (default RUN/report/match-A-vs-B-seedN.mp4)",
+    )
+    v.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="episode seed of the match (start pose; with --sample also the "
+        "action noise) (default 0)",
+    )
+    v.add_argument(
+        "--sample",
+        action="store_true",
+        help="sample actions from the policies (as poem evaluate --sample) instead "
+        "of the mean actions",
+    )
     v.add_argument("--gif", action="store_true", help="also write a GIF next to the MP4")
-    v.add_argument("--width", type=int, default=None,
-                   help="pixels (default 480 for a video, 640 with --genotype; even for MP4)")
-    v.add_argument("--height", type=int, default=None,
-                   help="pixels (default 360 for a video, 480 with --genotype; even for MP4)")
-    v.add_argument("--every", type=int, default=1, metavar="K",
-                   help="render every K-th control step; the frame rate is scaled so that the "
-                        "video still plays in real time (default 1: every step)")
+    v.add_argument(
+        "--width",
+        type=int,
+        default=None,
+        help="pixels (default 480 for a video, 640 with --genotype; even for MP4)",
+    )
+    v.add_argument(
+        "--height",
+        type=int,
+        default=None,
+        help="pixels (default 360 for a video, 480 with --genotype; even for MP4)",
+    )
+    v.add_argument(
+        "--every",
+        type=int,
+        default=1,
+        metavar="K",
+        help="render every K-th control step; the frame rate is scaled so that the "
+        "video still plays in real time (default 1: every step)",
+    )
     v.add_argument("--genotype", metavar="FILE", help="picture this genotype JSON instead")
-    v.add_argument("--image", metavar="PNG",
-                   help="with --genotype: the PNG to write (default FILE with .png)")
+    v.add_argument(
+        "--image", metavar="PNG", help="with --genotype: the PNG to write (default FILE with .png)"
+    )
     v.add_argument("--top", action="store_true", help="with --genotype: view from above")
-    v.add_argument("--mirror", choices=MIRROR_MODES, default="subtree",
-                   help="with --genotype: how reflected edges are expressed (default subtree; "
-                        "edge: as poem <= 0.2 built them, for genotypes of its runs)")
+    v.add_argument(
+        "--mirror",
+        choices=MIRROR_MODES,
+        default="subtree",
+        help="with --genotype: how reflected edges are expressed (default subtree; "
+        "edge: as poem <= 0.2 built them, for genotypes of its runs)",
+    )
     v.add_argument("--quiet", action="store_true", help="no progress bar")
     v.set_defaults(func=cmd_render)
 
     w = subparsers.add_parser(
-        "watch", help="watch a match of two agents of a run in MuJoCo's viewer (needs a "
-                      "display)")
+        "watch", help="watch a match of two agents of a run in MuJoCo's viewer (needs a display)"
+    )
     w.add_argument("run", metavar="RUN", help="run directory")
-    w.add_argument("--agents", type=int, nargs=2, metavar=("A", "B"),
-                   help="agent ids (default: top body-improving vs top body-fixed)")
+    w.add_argument(
+        "--agents",
+        type=int,
+        nargs=2,
+        metavar=("A", "B"),
+        help="agent ids (default: top body-improving vs top body-fixed)",
+    )
     w.add_argument("--seed", type=int, default=0, help="episode seed of the first match")
-    w.add_argument("--sample", action="store_true",
-                   help="sample actions from the policies (as poem evaluate --sample) instead "
-                        "of the mean actions")
-    w.add_argument("--matches", type=int, default=1, help="matches to play (seeds seed, "
-                                                          "seed+1, ...)")
-    w.add_argument("--realtime", type=float, default=1.0,
-                   help="playback speed (1.0: real time)")
+    w.add_argument(
+        "--sample",
+        action="store_true",
+        help="sample actions from the policies (as poem evaluate --sample) instead "
+        "of the mean actions",
+    )
+    w.add_argument(
+        "--matches", type=int, default=1, help="matches to play (seeds seed, seed+1, ...)"
+    )
+    w.add_argument("--realtime", type=float, default=1.0, help="playback speed (1.0: real time)")
     w.set_defaults(func=cmd_watch)
 
 
@@ -184,8 +235,9 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     if args.max_snapshots < 2:
         raise UserError(f"--max-snapshots must be >= 2, got {args.max_snapshots}")
-    rep = build_report(args.run, args.out, render=not args.no_render,
-                       max_snapshots=args.max_snapshots, log=log)
+    rep = build_report(
+        args.run, args.out, render=not args.no_render, max_snapshots=args.max_snapshots, log=log
+    )
     if not args.quiet:
         for key, why in rep.missing.items():
             print(f"poem report: not included: {key}: {why}", file=sys.stderr)
@@ -202,11 +254,15 @@ def cmd_render(args: argparse.Namespace) -> int:
     if args.genotype is not None:
         return _render_genotype(args)
     if args.image is not None or args.top:
-        raise UserError("--image and --top go with --genotype FILE (a still picture); "
-                              "a match video is written with --out")
+        raise UserError(
+            "--image and --top go with --genotype FILE (a still picture); "
+            "a match video is written with --out"
+        )
     if args.run is None:
-        raise UserError("give a run directory (poem render RUN --agents A B) or a "
-                              "genotype file (poem render --genotype FILE --image body.png)")
+        raise UserError(
+            "give a run directory (poem render RUN --agents A B) or a "
+            "genotype file (poem render --genotype FILE --image body.png)"
+        )
     width = 480 if args.width is None else args.width
     height = 360 if args.height is None else args.height
     if width < 2 or height < 2:
@@ -218,8 +274,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise UserError(f"--out {str(out)!r} must end in .mp4 or .gif")
     mp4 = out is None or out.suffix.lower() == ".mp4"
     if mp4 and (width % 2 or height % 2):
-        raise UserError(f"MP4 (H.264) needs an even width and height, got "
-                              f"{width}x{height}")
+        raise UserError(f"MP4 (H.264) needs an even width and height, got {width}x{height}")
     if mp4:  # before the slow loading of the run: the MP4 writer is an optional extra
         from poem.viz.extras import missing_video_extra
 
@@ -229,8 +284,10 @@ def cmd_render(args: argparse.Namespace) -> int:
             hint = missing_video_extra(exc)
             if hint is None:
                 raise
-            raise UserError(f"an MP4 video {hint}; a GIF needs no extra: --out "
-                            f"{(out or Path('match.mp4')).with_suffix('.gif')}") from None
+            raise UserError(
+                f"an MP4 video {hint}; a GIF needs no extra: --out "
+                f"{(out or Path('match.mp4')).with_suffix('.gif')}"
+            ) from None
 
     from poem.analysis.runs import load_run
     from poem.store.rundir import RunDir
@@ -244,23 +301,38 @@ def cmd_render(args: argparse.Namespace) -> int:
     from poem.viz.gl import RenderingUnavailable
     from poem.viz.video import record_match, subpop_colours
 
-    (rgba_a, name_a), (rgba_b, name_b) = subpop_colours(run.agent(a).subpop.value,
-                                                        run.agent(b).subpop.value)
+    (rgba_a, name_a), (rgba_b, name_b) = subpop_colours(
+        run.agent(a).subpop.value, run.agent(b).subpop.value
+    )
     labels = (_label(run, a, name_a), _label(run, b, name_b))
     policy_a, policy_b = _policies(run, a, b, sample=args.sample, seed=args.seed)
     max_steps = int(run.config.sumo.max_steps)
-    with progress_bar(max_steps, f"poem render #{a} vs #{b}", args.quiet,
-                      unit="control steps", transient=True) as advance, \
-            warnings.catch_warnings():
+    with (
+        progress_bar(
+            max_steps, f"poem render #{a} vs #{b}", args.quiet, unit="control steps", transient=True
+        ) as advance,
+        warnings.catch_warnings(),
+    ):
         # the video writer starts ffmpeg (fork + exec at once): JAX's fork warning does not apply
-        warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called",
-                                category=RuntimeWarning)
+        warnings.filterwarnings(
+            "ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning
+        )
         try:
             rec = record_match(
-                run.agent(a).genotype, run.agent(b).genotype,
-                _counting(policy_a, lambda: advance(1)), policy_b,
-                config=run.config.sumo, seed=args.seed, path=out, width=width, height=height,
-                gif=args.gif, every=args.every, labels=labels, colours=(rgba_a, rgba_b))
+                run.agent(a).genotype,
+                run.agent(b).genotype,
+                _counting(policy_a, lambda: advance(1)),
+                policy_b,
+                config=run.config.sumo,
+                seed=args.seed,
+                path=out,
+                width=width,
+                height=height,
+                gif=args.gif,
+                every=args.every,
+                labels=labels,
+                colours=(rgba_a, rgba_b),
+            )
         except RenderingUnavailable as exc:
             raise UserError(str(exc)) from None
         except ImportError as exc:
@@ -269,9 +341,11 @@ def cmd_render(args: argparse.Namespace) -> int:
                 raise
             raise UserError(f"writing {out.name} {hint}") from None
     seconds = rec.n_steps * run.config.sumo.physics.control_dt
-    print(f"{rec.text} after {rec.n_steps} steps ({seconds:.2f} s); outcome {rec.outcome} "
-          f"({rec.reason}), returns a {rec.returns[0]:+.1f} / b {rec.returns[1]:+.1f}"
-          + ("; sampled actions" if args.sample else ""))
+    print(
+        f"{rec.text} after {rec.n_steps} steps ({seconds:.2f} s); outcome {rec.outcome} "
+        f"({rec.reason}), returns a {rec.returns[0]:+.1f} / b {rec.returns[1]:+.1f}"
+        + ("; sampled actions" if args.sample else "")
+    )
     gif = ""
     if rec.gif_path is not None:
         gif = f" and {rec.gif_path} ({rec.gif_frames} frames at {rec.gif_fps:.3g} fps)"
@@ -281,8 +355,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def _render_genotype(args: argparse.Namespace) -> int:
     if args.run is not None or args.agents is not None:
-        raise UserError("--genotype FILE pictures one genotype; do not combine it with "
-                              "a run directory or --agents")
+        raise UserError(
+            "--genotype FILE pictures one genotype; do not combine it with "
+            "a run directory or --agents"
+        )
     from poem.genotype import load
 
     g = load(args.genotype)  # ValueError naming the file when missing or corrupt
@@ -299,13 +375,16 @@ def _render_genotype(args: argparse.Namespace) -> int:
 
     physics = PhysicsConfig(mirror=args.mirror)
     try:
-        save_body_png(g, image, width, height, camera=TOP_VIEW if args.top else BodyCamera(),
-                      physics=physics)
+        save_body_png(
+            g, image, width, height, camera=TOP_VIEW if args.top else BodyCamera(), physics=physics
+        )
     except RenderingUnavailable as exc:
         raise UserError(str(exc)) from None
     s = body_summary(g, physics)
-    print(f"wrote {image} ({width}x{height}): mass {s['mass']:.2f} kg, width {s['width']:.2f} m, "
-          f"height {s['height']:.2f} m")
+    print(
+        f"wrote {image} ({width}x{height}): mass {s['mass']:.2f} kg, width {s['width']:.2f} m, "
+        f"height {s['height']:.2f} m"
+    )
     return 0
 
 
@@ -322,25 +401,37 @@ def cmd_watch(args: argparse.Namespace) -> int:
     try:
         require_display("poem watch (MuJoCo's interactive viewer)")
     except DisplayUnavailable as exc:
-        raise UserError(f"{exc} For example: poem render {args.run}"
-                        + (f" --agents {args.agents[0]} {args.agents[1]}"
-                           if args.agents else "") + f" --seed {args.seed}"
-                        + (" --sample" if args.sample else "")) from None
+        raise UserError(
+            f"{exc} For example: poem render {args.run}"
+            + (f" --agents {args.agents[0]} {args.agents[1]}" if args.agents else "")
+            + f" --seed {args.seed}"
+            + (" --sample" if args.sample else "")
+        ) from None
     from poem.analysis.runs import load_run
     from poem.viz.video import subpop_colours, watch_match
 
     run = load_run(args.run)
     a, b = _pick_agents(run, args.agents)
     policy_a, policy_b = _policies(run, a, b, sample=args.sample, seed=args.seed)
-    (rgba_a, name_a), (rgba_b, name_b) = subpop_colours(run.agent(a).subpop.value,
-                                                        run.agent(b).subpop.value)
-    print(f"side a: {_label(run, a, name_a)}; side b: {_label(run, b, name_b)}"
-          + ("; sampled actions" if args.sample else ""))
+    (rgba_a, name_a), (rgba_b, name_b) = subpop_colours(
+        run.agent(a).subpop.value, run.agent(b).subpop.value
+    )
+    print(
+        f"side a: {_label(run, a, name_a)}; side b: {_label(run, b, name_b)}"
+        + ("; sampled actions" if args.sample else "")
+    )
     try:
-        results = watch_match(run.agent(a).genotype, run.agent(b).genotype, policy_a,
-                              policy_b, config=run.config.sumo, seed=args.seed,
-                              realtime=args.realtime, n_matches=args.matches,
-                              colours=(rgba_a, rgba_b))
+        results = watch_match(
+            run.agent(a).genotype,
+            run.agent(b).genotype,
+            policy_a,
+            policy_b,
+            config=run.config.sumo,
+            seed=args.seed,
+            realtime=args.realtime,
+            n_matches=args.matches,
+            colours=(rgba_a, rgba_b),
+        )
     except (DisplayUnavailable, RenderingUnavailable) as exc:
         raise UserError(str(exc)) from None
     for k, (outcome, reason) in enumerate(results):
@@ -361,6 +452,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from poem.cli import run_command
 
     return run_command(build_parser().parse_args(argv))
+
 
 if __name__ == "__main__":
     sys.exit(main())

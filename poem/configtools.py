@@ -41,15 +41,19 @@ _Loader.yaml_implicit_resolvers = {
     ch: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL, _FLOAT)]
     for ch, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
 }
-_Loader.add_implicit_resolver(_BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"),
-                              list("tTfF"))
+_Loader.add_implicit_resolver(
+    _BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+)
 _Loader.add_implicit_resolver(
     _FLOAT,
-    re.compile(r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+    re.compile(
+        r"""^(?:[-+]?[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?
                   |[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+
                   |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
                   |[-+]?\.(?:inf|Inf|INF)
-                  |\.(?:nan|NaN|NAN))$""", re.X),
+                  |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
     list("-+0123456789."),
 )
 
@@ -59,8 +63,9 @@ class _Dumper(yaml.SafeDumper):
     something else (``'1e-4'``, ``'off'``)."""
 
 
-_Dumper.add_implicit_resolver(_FLOAT, _Loader.yaml_implicit_resolvers["1"][-1][1],
-                              list("-+0123456789."))
+_Dumper.add_implicit_resolver(
+    _FLOAT, _Loader.yaml_implicit_resolvers["1"][-1][1], list("-+0123456789.")
+)
 
 
 def parse_yaml(text: str) -> Any:
@@ -108,8 +113,10 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
         if args and args[-1] is not Ellipsis and len(args) != len(value):
             raise ConfigError(f"{key}: expected {len(args)} values, got {len(value)}")
         inner = args[0] if args else Any
-        return tuple(_coerce(args[i] if args and args[-1] is not Ellipsis else inner, v,
-                             f"{key}[{i}]") for i, v in enumerate(value))
+        return tuple(
+            _coerce(args[i] if args and args[-1] is not Ellipsis else inner, v, f"{key}[{i}]")
+            for i, v in enumerate(value)
+        )
     if origin in (dict, Mapping) or tp is dict:
         if not isinstance(value, Mapping):
             raise ConfigError(f"{key}: expected a mapping, got {value!r}")
@@ -120,8 +127,9 @@ def _coerce(tp: Any, value: Any, key: str) -> Any:
             raise ConfigError(f"{key}: expected true/false, got {value!r}")
         return value
     if tp is int:
-        if isinstance(value, bool) or not (isinstance(value, int) or
-                                           (isinstance(value, float) and value.is_integer())):
+        if isinstance(value, bool) or not (
+            isinstance(value, int) or (isinstance(value, float) and value.is_integer())
+        ):
             raise ConfigError(f"{key}: expected an integer, got {value!r}")
         return int(value)
     if tp is float:
@@ -244,8 +252,11 @@ def field_docs(cls: Any) -> dict[str, str]:
         for stmt, after in zip(body, [*body[1:], None], strict=True):
             if isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name):
                 doc = ""
-                if (isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-                        and isinstance(after.value.value, str)):
+                if (
+                    isinstance(after, ast.Expr)
+                    and isinstance(after.value, ast.Constant)
+                    and isinstance(after.value.value, str)
+                ):
                     doc = inspect.cleandoc(after.value.value)
                 docs[stmt.target.id] = doc
     return {f.name: docs.get(f.name, "") for f in dataclasses.fields(cls)}
@@ -258,9 +269,10 @@ def describe(cfg: Any, key: str | None = None) -> str:
     node: Any = cfg
     path: list[str] = []
     doc_owner: Any = None
-    for part in (key.split(".") if key else []):
-        if not (dataclasses.is_dataclass(node) and part in {f.name for f in
-                                                            dataclasses.fields(node)}):
+    for part in key.split(".") if key else []:
+        if not (
+            dataclasses.is_dataclass(node) and part in {f.name for f in dataclasses.fields(node)}
+        ):
             raise ConfigError(f"unknown config key {key!r} (no {'.'.join([*path, part])!r})")
         doc_owner, node = node, getattr(node, part)
         path.append(part)
@@ -278,8 +290,11 @@ def describe(cfg: Any, key: str | None = None) -> str:
             doc = docs.get(f.name, "")
             if doc:
                 first = doc.split("\n\n")[0].replace("\n", " ")
-                lines.extend(textwrap.wrap(first, 100, initial_indent=f"{indent}# ",
-                                           subsequent_indent=f"{indent}# "))
+                lines.extend(
+                    textwrap.wrap(
+                        first, 100, initial_indent=f"{indent}# ", subsequent_indent=f"{indent}# "
+                    )
+                )
             if dataclasses.is_dataclass(value):
                 lines.append(f"{indent}{f.name}:")
                 walk(value, indent + "  ")

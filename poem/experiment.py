@@ -57,9 +57,13 @@ class HParamsConfig:
     ≥ 1; PBT perturbs it multiplicatively and rounds it)."""
 
     def __post_init__(self) -> None:
-        ranges = {"actor_lr": (0.0, math.inf), "critic_lr": (0.0, math.inf),
-                  "entropy_cost": (0.0, math.inf), "discount": (0.0, 1.0),
-                  "retrace_lambda": (0.0, 1.0)}
+        ranges = {
+            "actor_lr": (0.0, math.inf),
+            "critic_lr": (0.0, math.inf),
+            "entropy_cost": (0.0, math.inf),
+            "discount": (0.0, 1.0),
+            "retrace_lambda": (0.0, 1.0),
+        }
         for name, (lo, hi) in ranges.items():
             v = getattr(self, name)
             if not (math.isfinite(v) and lo <= v <= hi):
@@ -109,8 +113,10 @@ class LeagueConfig:
 
     def __post_init__(self) -> None:
         if self.inherit_replay not in INHERIT_REPLAY:
-            raise UserError(f"league.inherit_replay must be one of {INHERIT_REPLAY}, got "
-                             f"{self.inherit_replay!r}")
+            raise UserError(
+                f"league.inherit_replay must be one of {INHERIT_REPLAY}, got "
+                f"{self.inherit_replay!r}"
+            )
         if self.n_body_fixed < 0 or self.n_body_improving < 0:
             raise UserError("league.n_body_fixed and league.n_body_improving must be >= 0")
         if self.n_body_fixed + self.n_body_improving < 2:
@@ -177,21 +183,25 @@ class RunConfig:
         if self.seed < 0:
             raise UserError(f"run.seed must be an integer >= 0, got {self.seed}")
         if self.physics_threads < 0:
-            raise UserError(f"run.physics_threads must be >= 0 (0: all CPUs), got "
-                             f"{self.physics_threads}")
+            raise UserError(
+                f"run.physics_threads must be >= 0 (0: all CPUs), got {self.physics_threads}"
+            )
         if not (math.isfinite(self.progress_seconds) and self.progress_seconds >= 0):
-            raise UserError(f"run.progress_seconds must be >= 0 (0: every step), got "
-                             f"{self.progress_seconds!r}")
+            raise UserError(
+                f"run.progress_seconds must be >= 0 (0: every step), got {self.progress_seconds!r}"
+            )
         if not self.ray_ready_timeout_s > 0:
-            raise UserError(f"run.ray_ready_timeout_s must be > 0, got "
-                             f"{self.ray_ready_timeout_s!r}")
+            raise UserError(
+                f"run.ray_ready_timeout_s must be > 0, got {self.ray_ready_timeout_s!r}"
+            )
         if self.backend not in ("serial", "ray"):
             raise UserError(f"run.backend must be 'serial' or 'ray', got {self.backend!r}")
         if self.ray_workers < 0 or self.ray_steps_per_call < 1:
             raise UserError("run.ray_workers must be >= 0 and run.ray_steps_per_call >= 1")
         if self.scripted_eval_every_frames < 0 or self.scripted_eval_matches < 1:
-            raise UserError("run.scripted_eval_every_frames must be >= 0 and "
-                             "run.scripted_eval_matches >= 1")
+            raise UserError(
+                "run.scripted_eval_every_frames must be >= 0 and run.scripted_eval_matches >= 1"
+            )
         for name in ("checkpoint_every_frames", "log_every_frames", "keep_checkpoints"):
             if getattr(self, name) < 1:
                 raise UserError(f"run.{name} must be >= 1, got {getattr(self, name)}")
@@ -219,40 +229,49 @@ class ExperimentConfig:
                 raise UserError(
                     f"league.curriculum.start_distance {list(cur.start_distance)} must lie in "
                     f"[{lo}, {hi}) for sumo.arena (torsos touch at 0.5 m; both must start on the "
-                    "platform)")
+                    "platform)"
+                )
             if cur.start_distance[1] != arena.start_distance:
                 raise UserError(
                     f"league.curriculum.start_distance ends at {cur.start_distance[1]}, but the "
                     f"game starts at sumo.arena.start_distance = {arena.start_distance}: the "
-                    "final value must be the game's")
+                    "final value must be the game's"
+                )
             if cur.platform_half_size is not None:
                 sizes = cur.platform_half_size
                 if sizes[1] != arena.half_size or sizes[0] > arena.half_size:
                     raise UserError(
                         f"league.curriculum.platform_half_size {list(sizes)} must end at the "
-                        f"game's sumo.arena.half_size = {arena.half_size} and not exceed it")
+                        f"game's sumo.arena.half_size = {arena.half_size} and not exceed it"
+                    )
                 for d, h in zip(cur.start_distance, sizes, strict=True):
                     if not d < 2 * (h - arena.out_margin):
                         raise UserError(
                             f"league.curriculum: start distance {d} does not fit a platform of "
                             f"half size {h} (must be < {2 * (h - arena.out_margin)}, "
-                            f"out_margin {arena.out_margin})")
+                            f"out_margin {arena.out_margin})"
+                        )
         ws, lrn = self.league.warm_start, self.learner
         if lrn.anchor_weight > 0 and not ws.enabled:
             raise UserError(
                 f"learner.anchor_weight {lrn.anchor_weight} needs league.warm_start (the anchor "
                 "is the cloned actor; without a warm start it would pull towards the random "
-                "initial one)")
+                "initial one)"
+            )
         hi = math.inf if lrn.max_scale is None else lrn.max_scale
         if ws.enabled and not lrn.min_scale < ws.scale < hi:
             raise UserError(
                 f"league.warm_start.scale {ws.scale} must lie strictly between "
-                f"learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})")
+                f"learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})"
+            )
         expected = observation_size(8, 4)
         if self.learner.obs_dim != expected or self.learner.act_dim != 8:
-            legacy = (" (a run made by poem < 0.2, whose observation had no opponent joint "
-                      "accelerations: its networks cannot read this version's observations)"
-                      if self.learner.obs_dim == LEGACY_OBS_DIM else "")
+            legacy = (
+                " (a run made by poem < 0.2, whose observation had no opponent joint "
+                "accelerations: its networks cannot read this version's observations)"
+                if self.learner.obs_dim == LEGACY_OBS_DIM
+                else ""
+            )
             raise UserError(
                 f"learner.obs_dim/act_dim must match the ant's observation and action sizes "
                 f"({expected}, 8), got ({self.learner.obs_dim}, {self.learner.act_dim}){legacy}"
@@ -318,8 +337,13 @@ RECIPE_DRAW_PENALTY = 100.0
 loss, so that standing still until the time limit is no longer the safe optimum it was from
 random weights (benchmarks/RESULTS.md, "Learning to push")."""
 RECIPE_LEARNER: dict[str, Any] = {
-    "num_critics": 2, "actor_hidden": (128, 128), "critic_hidden": (128, 128), "batch_size": 32,
-    "num_value_samples": 2, "samples_per_insert": 32.0}
+    "num_critics": 2,
+    "actor_hidden": (128, 128),
+    "critic_hidden": (128, 128),
+    "batch_size": 32,
+    "num_value_samples": 2,
+    "samples_per_insert": 32.0,
+}
 """The recipe's learner (from random weights): twin critics (clipped double-Q), 128×128
 networks, batch 32 sequences × k = 10 and 2 value samples (≈ 4× the agent-updates/s of
 256×256 × 64 with 4 samples on 2 cores), at replay ratio 32 (benchmarks/RESULTS.md,
@@ -333,8 +357,10 @@ def recipe_rewards(frames_per_agent: float) -> RewardConfig:
     end = max(1, int(frames_per_agent / 2))
     anneal = Schedule("linear", start=1.0, end=0.0, end_frames=end)
     return RewardConfig(
-        **RECIPE_SHAPING, draw=RECIPE_DRAW_PENALTY,
-        schedules=ShapingSchedules(approach=anneal, velocity_toward=anneal, push_out=anneal))
+        **RECIPE_SHAPING,
+        draw=RECIPE_DRAW_PENALTY,
+        schedules=ShapingSchedules(approach=anneal, velocity_toward=anneal, push_out=anneal),
+    )
 
 
 def preset(name: str) -> ExperimentConfig:
@@ -343,17 +369,27 @@ def preset(name: str) -> ExperimentConfig:
         return ExperimentConfig(
             sumo=SumoConfig(max_steps=100),
             learner=dataclasses.replace(
-                _default_learner(), actor_hidden=(32, 32), critic_hidden=(32, 32),
-                batch_size=16, replay_capacity=500, min_replay_size=8, samples_per_insert=4.0,
+                _default_learner(),
+                actor_hidden=(32, 32),
+                critic_hidden=(32, 32),
+                batch_size=16,
+                replay_capacity=500,
+                min_replay_size=8,
+                samples_per_insert=4.0,
             ),
             league=LeagueConfig(
-                n_body_fixed=2, n_body_improving=2, n_matches=4, total_frames=6_000,
+                n_body_fixed=2,
+                n_body_improving=2,
+                n_matches=4,
+                total_frames=6_000,
                 evolution_interval_frames=1_000,
-                evolution=EvolutionConfig(warmup_frames=1_000, eligibility_frames=600,
-                                          recipient_cooldown_frames=200),
+                evolution=EvolutionConfig(
+                    warmup_frames=1_000, eligibility_frames=600, recipient_cooldown_frames=200
+                ),
             ),
-            run=RunConfig(checkpoint_every_frames=2_000, log_every_frames=1_000,
-                          progress_seconds=5.0),
+            run=RunConfig(
+                checkpoint_every_frames=2_000, log_every_frames=1_000, progress_seconds=5.0
+            ),
         )
     if name == "laptop":
         # 5M frames at replay ratio 8 (the recipe's learner otherwise): ≈50 min on the slower
@@ -363,11 +399,15 @@ def preset(name: str) -> ExperimentConfig:
         total = 5_000_000
         return ExperimentConfig(
             sumo=SumoConfig(rewards=recipe_rewards(total / 16)),
-            learner=dataclasses.replace(_default_learner(),
-                                        **{**RECIPE_LEARNER, "samples_per_insert": 8.0}),
+            learner=dataclasses.replace(
+                _default_learner(), **{**RECIPE_LEARNER, "samples_per_insert": 8.0}
+            ),
             hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
             league=LeagueConfig(
-                n_body_fixed=8, n_body_improving=8, n_matches=16, total_frames=total,
+                n_body_fixed=8,
+                n_body_improving=8,
+                n_matches=16,
+                total_frames=total,
                 evolution_interval_frames=40_000,
                 evolution=_paper_ratio_evolution(total / 16, warmup_frames=total // 20),
             ),
@@ -390,25 +430,32 @@ def preset(name: str) -> ExperimentConfig:
             # learner's defaults, entropy cost 1e-4 the recipe's (RECIPE_ENTROPY_COST).
             hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
             league=LeagueConfig(
-                n_body_fixed=64, n_body_improving=64,  # §3: "each of these consists of n = 64"
+                n_body_fixed=64,
+                n_body_improving=64,  # §3: "each of these consists of n = 64"
                 # Not in the paper: 256 concurrent matches (2 per agent), an evolution event
                 # every 1e6 population frames (eligibility decides who takes part), Elo K = 16
                 # (Algorithm 3 names K without a value; LeagueConfig's default).
-                n_matches=256, total_frames=int(per_agent * 128),
+                n_matches=256,
+                total_frames=int(per_agent * 128),
                 evolution_interval_frames=1_000_000,
                 evolution=EvolutionConfig(
                     # Appendix 7: eligible after 1e8 frames since the start or the last
                     # inheritance, recipients also 4e6 frames since their last event; inherit
                     # iff the Elo win probability is "45% or less"; Algorithm 4's m = 0.01;
                     # Algorithm 2's coin m ~ B(0.5).
-                    eligibility_frames=100_000_000, recipient_cooldown_frames=4_000_000,
-                    threshold=0.45, body_mutation=0.01, coin_bias=0.5,
+                    eligibility_frames=100_000_000,
+                    recipient_cooldown_frames=4_000_000,
+                    threshold=0.45,
+                    body_mutation=0.01,
+                    coin_bias=0.5,
                     # Not in the paper: its warm-up period has no length (the eligibility rule
                     # already delays the first event by 1e8 frames per agent); hyperparameter
                     # mutation level 0.2 in log space (PBT's customary factor, Jaderberg et
                     # al. 2017); an inheriting recipient takes the donor's rating
                     # (rating_on_inherit's default). README "Evolution" has each reason.
-                    warmup_frames=0, default_hparam_perturb=0.2, hparam_mutation="log",
+                    warmup_frames=0,
+                    default_hparam_perturb=0.2,
+                    hparam_mutation="log",
                 ),
                 warm_start=WarmStartConfig(teacher="off"),
             ),
@@ -420,9 +467,13 @@ def preset(name: str) -> ExperimentConfig:
 PRESETS = ("smoke", "laptop", "paper")
 
 
-def resolve(preset_name: str = "laptop", config_file: str | None = None,
-            overrides: tuple[str, ...] | list[str] = (), seed: int | None = None,
-            teacher: bool = False) -> ExperimentConfig:
+def resolve(
+    preset_name: str = "laptop",
+    config_file: str | None = None,
+    overrides: tuple[str, ...] | list[str] = (),
+    seed: int | None = None,
+    teacher: bool = False,
+) -> ExperimentConfig:
     """preset → YAML file → ``key=value`` overrides → validated config; with ``teacher``,
     :func:`with_teacher` of that config (its anchor decay sized for the final budget), and the
     file and overrides once more on top, so that what the user set explicitly wins."""
@@ -469,15 +520,20 @@ def from_dict(data: dict) -> ExperimentConfig:
     league = league if isinstance(league, dict) else {}
     evo = league.get("evolution")
     before_log = {f.name for f in dataclasses.fields(EvolutionConfig)} - {
-        "hparam_mutation", "complement_hparams"}
+        "hparam_mutation",
+        "complement_hparams",
+    }
     if isinstance(evo, dict) and "hparam_mutation" not in evo and before_log <= set(evo):
         data = {**data, "league": {**league, "evolution": {**evo, "hparam_mutation": "linear"}}}
     # and a complete league section without inherit_replay is poem <= 0.3's, which kept the
     # recipient's replay
     league = data.get("league") if isinstance(data, dict) else None
     before_inherit = {f.name for f in dataclasses.fields(LeagueConfig)} - {"inherit_replay"}
-    if (isinstance(league, dict) and "inherit_replay" not in league
-            and before_inherit <= set(league)):
+    if (
+        isinstance(league, dict)
+        and "inherit_replay" not in league
+        and before_inherit <= set(league)
+    ):
         data = {**data, "league": {**league, "inherit_replay": "keep"}}
     return configtools.from_dict(ExperimentConfig, data)
 

@@ -11,8 +11,13 @@ ProgressFn = Callable[[int], None]
 
 
 @contextlib.contextmanager
-def progress_bar(total: int, description: str, quiet: bool = False, unit: str = "matches",
-                 transient: bool = False) -> Iterator[ProgressFn]:
+def progress_bar(
+    total: int,
+    description: str,
+    quiet: bool = False,
+    unit: str = "matches",
+    transient: bool = False,
+) -> Iterator[ProgressFn]:
     """A rich progress bar on stderr counting ``total`` ``unit``; silent when ``quiet`` or when
     stderr is not a terminal. Yields ``advance(k)``; ``transient``: erased when done."""
     if quiet or total <= 0 or not sys.stderr.isatty():
@@ -28,8 +33,15 @@ def progress_bar(total: int, description: str, quiet: bool = False, unit: str = 
         TimeRemainingColumn,
     )
 
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TextColumn(unit), TimeElapsedColumn(), TimeRemainingColumn(),
-                  console=Console(stderr=True), transient=transient) as bar:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn(unit),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=Console(stderr=True),
+        transient=transient,
+    ) as bar:
         task = bar.add_task(description, total=total)
         yield lambda k: bar.advance(task, k)

@@ -39,9 +39,14 @@ def test_ctrl_c_exits_130(capsys):
     assert "interrupted" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv", [["evaluate", "{tmp}/no-such-run"],
-                                  ["report", "{tmp}/no-such-run"],
-                                  ["render", "{tmp}/no-such-run"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["evaluate", "{tmp}/no-such-run"],
+        ["report", "{tmp}/no-such-run"],
+        ["render", "{tmp}/no-such-run"],
+    ],
+)
 def test_a_missing_run_directory_is_named(tmp_path, capsys, argv):
     argv = [a.format(tmp=tmp_path) for a in argv]
     assert cli.main(argv) == 2

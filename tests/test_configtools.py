@@ -7,17 +7,36 @@ from poem.experiment import resolve
 
 
 def test_yaml_scalars_are_yaml_1_2s():
-    data = parse_yaml("a: off\nb: 1e-4\nc: 8e6\nd: true\ne: 3\nf: on\ng: -2.5E3\nh: no\n"
-                      "i: False\nj: 1.0e-3\nk: '1e-4'\n")
-    assert data == {"a": "off", "b": 1e-4, "c": 8e6, "d": True, "e": 3, "f": "on", "g": -2500.0,
-                    "h": "no", "i": False, "j": 1e-3, "k": "1e-4"}
+    data = parse_yaml(
+        "a: off\nb: 1e-4\nc: 8e6\nd: true\ne: 3\nf: on\ng: -2.5E3\nh: no\n"
+        "i: False\nj: 1.0e-3\nk: '1e-4'\n"
+    )
+    assert data == {
+        "a": "off",
+        "b": 1e-4,
+        "c": 8e6,
+        "d": True,
+        "e": 3,
+        "f": "on",
+        "g": -2500.0,
+        "h": "no",
+        "i": False,
+        "j": 1e-3,
+        "k": "1e-4",
+    }
     assert isinstance(data["e"], int) and isinstance(data["c"], float)
 
 
 def test_off_and_exponents_on_the_command_line_and_in_files(tmp_path):
-    cfg = resolve("laptop", overrides=["league.warm_start.teacher=off",
-                                       "learner.anchor_weight=0", "hparams.actor_lr=1e-4",
-                                       "league.total_frames=2e6"])
+    cfg = resolve(
+        "laptop",
+        overrides=[
+            "league.warm_start.teacher=off",
+            "learner.anchor_weight=0",
+            "hparams.actor_lr=1e-4",
+            "league.total_frames=2e6",
+        ],
+    )
     assert cfg.league.warm_start.teacher == "off"
     assert cfg.hparams.actor_lr == 1e-4
     assert cfg.league.total_frames == 2_000_000 and isinstance(cfg.league.total_frames, int)

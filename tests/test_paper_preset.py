@@ -25,7 +25,10 @@ def test_paper_preset_is_the_papers_setting():
     assert lg.warmup.probability == 0.0 and lg.curriculum.mode == "off"
     assert cfg.sumo.rewards == RewardConfig()
     assert (cfg.sumo.rewards.win, cfg.sumo.rewards.approach, cfg.sumo.rewards.draw) == (
-        100.0, 1.0, 0.0)
+        100.0,
+        1.0,
+        0.0,
+    )
     # §3.1: 2e9 training steps (per agent here)
     assert lg.total_frames == 2_000_000_000 * 128
     # it resolves, validates and round-trips like any preset

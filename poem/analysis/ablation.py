@@ -74,10 +74,16 @@ class AblationCurve:
     losses: np.ndarray
 
     def to_dict(self) -> dict[str, Any]:
-        return {"order": list(self.order), "n_changes": self.n_changes.tolist(),
-                "win_rate": self.win_rate.tolist(), "ci_low": self.ci_low.tolist(),
-                "ci_high": self.ci_high.tolist(), "wins": self.wins.tolist(),
-                "draws": self.draws.tolist(), "losses": self.losses.tolist()}
+        return {
+            "order": list(self.order),
+            "n_changes": self.n_changes.tolist(),
+            "win_rate": self.win_rate.tolist(),
+            "ci_low": self.ci_low.tolist(),
+            "ci_high": self.ci_high.tolist(),
+            "wins": self.wins.tolist(),
+            "draws": self.draws.tolist(),
+            "losses": self.losses.tolist(),
+        }
 
 
 def ablation_curves(game: BodyGame, shapley_values: np.ndarray) -> dict[str, AblationCurve]:
@@ -87,8 +93,10 @@ def ablation_curves(game: BodyGame, shapley_values: np.ndarray) -> dict[str, Abl
     matches; ``shapley_values`` (n_players,) orders the Shapley curves.
     """
     if game.episodes != game.endpoint_episodes:
-        raise ValueError("ablation_curves: the game must use the same number of episodes for "
-                         "every variant (episodes == endpoint_episodes)")
+        raise ValueError(
+            "ablation_curves: the game must use the same number of episodes for "
+            "every variant (episodes == endpoint_episodes)"
+        )
     values = np.asarray(shapley_values, np.float64)
     if values.shape != (game.n_players,):
         raise ValueError(f"shapley_values has shape {values.shape}, expected ({game.n_players},)")
@@ -98,8 +106,9 @@ def ablation_curves(game: BodyGame, shapley_values: np.ndarray) -> dict[str, Abl
     out: dict[str, AblationCurve] = {}
     for k, (name, order) in enumerate(orders.items()):
         part = results[k * (game.n_players + 1) : (k + 1) * (game.n_players + 1)]
-        sums = [win_rate_summary(r.wins, r.draws, r.losses, draw_value=game.draw_value)
-                for r in part]
+        sums = [
+            win_rate_summary(r.wins, r.draws, r.losses, draw_value=game.draw_value) for r in part
+        ]
         out[name] = AblationCurve(
             order=tuple(game.names[i] for i in order),
             n_changes=np.arange(game.n_players + 1),

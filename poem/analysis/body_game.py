@@ -95,11 +95,31 @@ def game_value_text(draw_value: float) -> str:
         return "share of matches won (the paper's v(S); a draw counts 0)"
     return f"share of matches won, a draw counting {draw_value:g} of a win"
 
+
 SHAPLEY_KEYS: tuple[str, ...] = (
-    "values", "stderr", "ci_low", "ci_high", "names", "players", "ranking", "evaluations",
-    "n_samples", "episodes", "endpoint_episodes", "settings", "v_empty", "v_full", "noise_std",
-    "matches_simulated", "matches_cached", "relative_change", "run", "checkpoint",
-    "sampling_stderr", "seed_stderr", "game_value",
+    "values",
+    "stderr",
+    "ci_low",
+    "ci_high",
+    "names",
+    "players",
+    "ranking",
+    "evaluations",
+    "n_samples",
+    "episodes",
+    "endpoint_episodes",
+    "settings",
+    "v_empty",
+    "v_full",
+    "noise_std",
+    "matches_simulated",
+    "matches_cached",
+    "relative_change",
+    "run",
+    "checkpoint",
+    "sampling_stderr",
+    "seed_stderr",
+    "game_value",
 )
 """The top-level keys of ``shapley.json``."""
 
@@ -171,13 +191,17 @@ class BodyGame:
         description: str = "coalitions",
         draw_value: float = GAME_DRAW_VALUE,
     ) -> None:
-        if isinstance(draw_value, bool) or not isinstance(draw_value, int | float) or not (
-            0.0 <= draw_value <= 1.0
+        if (
+            isinstance(draw_value, bool)
+            or not isinstance(draw_value, int | float)
+            or not (0.0 <= draw_value <= 1.0)
         ):
             raise ValueError(f"draw_value must be a number in [0, 1], got {draw_value!r}")
         self.draw_value = float(draw_value)
-        if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or (
-            episodes < 1
+        if (
+            isinstance(episodes, bool)
+            or not isinstance(episodes, int | np.integer)
+            or (episodes < 1)
         ):
             raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
         if endpoint_episodes is None:
@@ -187,10 +211,10 @@ class BodyGame:
                 f"endpoint_episodes ({endpoint_episodes}) must be >= episodes ({episodes})"
             )
         self.run = run
-        agent = (run.top(SubPopulation.BODY_IMPROVING) if agent_id is None
-                 else run.agent(agent_id))
-        baseline = (run.top(SubPopulation.BODY_FIXED) if baseline_id is None
-                    else run.agent(baseline_id))
+        agent = run.top(SubPopulation.BODY_IMPROVING) if agent_id is None else run.agent(agent_id)
+        baseline = (
+            run.top(SubPopulation.BODY_FIXED) if baseline_id is None else run.agent(baseline_id)
+        )
         self.agent, self.baseline = agent, baseline
         self.original: Genotype = run.original_body()
         self.evolved: Genotype = agent.genotype
@@ -261,26 +285,29 @@ class BodyGame:
     def episodes_of(self, coalition: np.ndarray) -> int:
         """m, or ``endpoint_episodes`` for ∅ and N (of the changed players)."""
         c = np.asarray(coalition, bool) & self.changed
-        return self.endpoint_episodes if (not c.any() or c.sum() == self.n_changed) else (
-            self.episodes)
+        return (
+            self.endpoint_episodes
+            if (not c.any() or c.sum() == self.n_changed)
+            else (self.episodes)
+        )
 
     def key(self, coalition: np.ndarray) -> str:
         """The cache key of a coalition (bits of the changed players it holds, 1 per player)."""
         c = np.asarray(coalition, bool) & self.changed
         bits = "".join("1" if b else "0" for b in c)
-        return (f"{KEY_VERSION}|ckpt={self.run.checkpoint.name}|agent={self.agent.id}"
-                f"|baseline={self.baseline.id}|episodes={self.episodes_of(c)}|seed={self.seed}"
-                f"{'' if self.stream == SHAPLEY_STREAM else f'|stream={self.stream}'}"
-                f"|deterministic={int(self.deterministic)}|bits={bits}")
+        return (
+            f"{KEY_VERSION}|ckpt={self.run.checkpoint.name}|agent={self.agent.id}"
+            f"|baseline={self.baseline.id}|episodes={self.episodes_of(c)}|seed={self.seed}"
+            f"{'' if self.stream == SHAPLEY_STREAM else f'|stream={self.stream}'}"
+            f"|deterministic={int(self.deterministic)}|bits={bits}"
+        )
 
     def results(self, coalitions: np.ndarray) -> list[CoalitionResult]:
         """The match results of coalitions bool[k, n_players], simulating only those that are
         in neither the cache nor this game's memory (each distinct hybrid body once)."""
         rows = np.asarray(coalitions)
         if rows.ndim != 2 or rows.shape[1] != self.n_players:
-            raise ValueError(
-                f"coalitions must have shape (k, {self.n_players}), got {rows.shape}"
-            )
+            raise ValueError(f"coalitions must have shape (k, {self.n_players}), got {rows.shape}")
         rows = rows.astype(bool)
         keys = [self.key(r) for r in rows]
         missing: dict[str, np.ndarray] = {}
@@ -292,8 +319,13 @@ class BodyGame:
             if hit is not None and "wins" in hit.meta and "scores2" in hit.meta:
                 m = hit.meta
                 self._memory[k] = CoalitionResult(
-                    int(m["wins"]), int(m["draws"]), int(m["losses"]),
-                    dict(m.get("reasons", {})), self._scores(m["scores2"]), self.draw_value)
+                    int(m["wins"]),
+                    int(m["draws"]),
+                    int(m["losses"]),
+                    dict(m.get("reasons", {})),
+                    self._scores(m["scores2"]),
+                    self.draw_value,
+                )
                 self.coalitions_cached += 1
             else:
                 missing[k] = r
@@ -309,11 +341,13 @@ class BodyGame:
             for j in range(self.episodes_of(r)):
                 s = int(self.seeds[j])
                 if j % 2 == 0:
-                    specs.append(MatchSpec(self.agent.id, self.baseline.id, body,
-                                           self.baseline.genotype, s))
+                    specs.append(
+                        MatchSpec(self.agent.id, self.baseline.id, body, self.baseline.genotype, s)
+                    )
                 else:
-                    specs.append(MatchSpec(self.baseline.id, self.agent.id,
-                                           self.baseline.genotype, body, s))
+                    specs.append(
+                        MatchSpec(self.baseline.id, self.agent.id, self.baseline.genotype, body, s)
+                    )
                 owner.append((k, j % 2 == 0, j))
         todo = {k: self.episodes_of(r) for k, r in missing.items()}
         reasons: dict[str, dict[str, int]] = {k: {} for k in missing}
@@ -330,30 +364,53 @@ class BodyGame:
             todo[k] -= 1
             if todo[k] == 0:
                 s2 = scores2[k]  # the counts are those of the per-match scores
-                res = CoalitionResult(int((s2 == 2).sum()), int((s2 == 1).sum()),
-                                      int((s2 == 0).sum()), dict(sorted(reasons[k].items())),
-                                      self._scores(s2), self.draw_value)
+                res = CoalitionResult(
+                    int((s2 == 2).sum()),
+                    int((s2 == 1).sum()),
+                    int((s2 == 0).sum()),
+                    dict(sorted(reasons[k].items())),
+                    self._scores(s2),
+                    self.draw_value,
+                )
                 self._memory[k] = res
                 self.coalitions_simulated += 1
                 if self.cache is not None:
-                    self.cache.put_coalition(k, res.value, res.n, {
-                        "wins": res.wins, "draws": res.draws, "losses": res.losses,
-                        "reasons": res.reasons, "scores2": scores2[k].tolist(),
-                        "agent": self.agent.id,
-                        "baseline": self.baseline.id,
-                        "coalition": [self.names[i] for i in np.flatnonzero(missing[k])
-                                      if self.changed[i]],
-                    })
+                    self.cache.put_coalition(
+                        k,
+                        res.value,
+                        res.n,
+                        {
+                            "wins": res.wins,
+                            "draws": res.draws,
+                            "losses": res.losses,
+                            "reasons": res.reasons,
+                            "scores2": scores2[k].tolist(),
+                            "agent": self.agent.id,
+                            "baseline": self.baseline.id,
+                            "coalition": [
+                                self.names[i] for i in np.flatnonzero(missing[k]) if self.changed[i]
+                            ],
+                        },
+                    )
 
-        with progress_bar(len(specs), f"{self.description} ({len(missing)})",
-                          self.quiet) as advance:
-            play_matches(self.run, specs, deterministic=self.deterministic,
-                         batch_size=self.batch_size, on_result=on_result, progress=advance)
+        with progress_bar(
+            len(specs), f"{self.description} ({len(missing)})", self.quiet
+        ) as advance:
+            play_matches(
+                self.run,
+                specs,
+                deterministic=self.deterministic,
+                batch_size=self.batch_size,
+                on_result=on_result,
+                progress=advance,
+            )
 
     def _scores(self, scores2: Any) -> tuple[float, ...]:
         """Per-match scores from the cached codes (2 win, 1 draw, 0 loss)."""
-        return tuple(1.0 if x == 2 else self.draw_value if x == 1 else 0.0
-                     for x in np.asarray(scores2).tolist())
+        return tuple(
+            1.0 if x == 2 else self.draw_value if x == 1 else 0.0
+            for x in np.asarray(scores2).tolist()
+        )
 
     def value_fn(self, coalitions: np.ndarray) -> np.ndarray:
         """v(S) for coalitions bool[k, n_players] → float[k] (shares of matches won; a draw
@@ -436,8 +493,15 @@ def _floats(x: np.ndarray) -> list[float | None]:
     return [float(v) if math.isfinite(v) else None for v in np.asarray(x, np.float64)]
 
 
-def seed_jackknife_stderr(scores_fn: Callable[[np.ndarray], list[np.ndarray]], n: int,
-                          blocks: int, *, budget: int, method: str, seed: int) -> np.ndarray:
+def seed_jackknife_stderr(
+    scores_fn: Callable[[np.ndarray], list[np.ndarray]],
+    n: int,
+    blocks: int,
+    *,
+    budget: int,
+    method: str,
+    seed: int,
+) -> np.ndarray:
     """The delete-a-block jackknife stderr (n,) of the Shapley estimate over episode seeds.
 
     ``scores_fn`` maps coalitions bool[k, n] to each one's per-match scores in seed order
@@ -449,23 +513,26 @@ def seed_jackknife_stderr(scores_fn: Callable[[np.ndarray], list[np.ndarray]], n
         raise ValueError(f"the seed jackknife needs >= 2 blocks, got {blocks}")
     phis = []
     for g in range(blocks):
+
         def left_out(rows: np.ndarray, g: int = g) -> np.ndarray:
             out = []
             for sc in scores_fn(rows):
                 if sc.size < blocks:
-                    raise ValueError(f"a coalition has {sc.size} per-match scores, fewer "
-                                     f"than the {blocks} seed blocks")
+                    raise ValueError(
+                        f"a coalition has {sc.size} per-match scores, fewer "
+                        f"than the {blocks} seed blocks"
+                    )
                 out.append(sc[np.arange(sc.size) % blocks != g].mean())
             return np.asarray(out, np.float64)
 
-        phis.append(estimate_shapley(left_out, n, budget=budget, method=method,
-                                     seed=seed).values)
+        phis.append(estimate_shapley(left_out, n, budget=budget, method=method, seed=seed).values)
     p = np.asarray(phis)
     return np.sqrt((blocks - 1) / blocks * ((p - p.mean(axis=0)) ** 2).sum(axis=0))
 
 
-def shapley_analysis(game: BodyGame, *, budget: int = 1000, method: str = "antithetic",
-                     seed: int = 0) -> ShapleyAnalysis:
+def shapley_analysis(
+    game: BodyGame, *, budget: int = 1000, method: str = "antithetic", seed: int = 0
+) -> ShapleyAnalysis:
     """Estimate the Shapley values of ``game`` with at most ``budget`` coalition evaluations.
 
     v(∅) and v(N) are evaluated first (their binomial noise gives ``noise_std``); then
@@ -491,15 +558,24 @@ def shapley_analysis(game: BodyGame, *, budget: int = 1000, method: str = "antit
     v_ends = game.reduced_value_fn(ends)
     noise = max(binomial_std(float(v), game.endpoint_episodes) for v in v_ends)
     blocks = min(SEED_BLOCKS, game.episodes)
-    res = estimate_shapley(game.reduced_value_fn, n, budget=int(budget), method=method,
-                           seed=int(seed), noise_std=None if blocks >= 2 else noise)
-    seed_se = (seed_jackknife_stderr(game.reduced_scores_fn, n, blocks, budget=int(budget),
-                                     method=method, seed=int(seed))
-               if blocks >= 2 else np.zeros(n))
+    res = estimate_shapley(
+        game.reduced_value_fn,
+        n,
+        budget=int(budget),
+        method=method,
+        seed=int(seed),
+        noise_std=None if blocks >= 2 else noise,
+    )
+    seed_se = (
+        seed_jackknife_stderr(
+            game.reduced_scores_fn, n, blocks, budget=int(budget), method=method, seed=int(seed)
+        )
+        if blocks >= 2
+        else np.zeros(n)
+    )
     se = np.sqrt(res.stderr**2 + seed_se**2)
     # Student-t on the smaller of the two variance estimates' degrees of freedom
-    dof = res.dof if blocks < 2 else blocks - 1 if res.n_samples == 0 else min(res.dof,
-                                                                              blocks - 1)
+    dof = res.dof if blocks < 2 else blocks - 1 if res.n_samples == 0 else min(res.dof, blocks - 1)
     q = float(scipy_stats.t.ppf(0.975, dof)) if dof >= 1 else math.inf
     with np.errstate(invalid="ignore"):  # inf · 0 for an exactly known entry
         half = np.where(se == 0.0, 0.0, q * se)
@@ -510,19 +586,34 @@ def shapley_analysis(game: BodyGame, *, budget: int = 1000, method: str = "antit
     lo, hi = values.copy(), values.copy()
     lo[game.players], hi[game.players] = res.values - half, res.values + half
     settings = {
-        "agent": game.agent.id, "baseline": game.baseline.id, "method": method,
-        "budget": int(budget), "seed": int(seed), "episode_seed": game.seed,
-        "episodes": game.episodes, "endpoint_episodes": game.endpoint_episodes,
-        "deterministic": game.deterministic, "draw_value": game.draw_value,
+        "agent": game.agent.id,
+        "baseline": game.baseline.id,
+        "method": method,
+        "budget": int(budget),
+        "seed": int(seed),
+        "episode_seed": game.seed,
+        "episodes": game.episodes,
+        "endpoint_episodes": game.endpoint_episodes,
+        "deterministic": game.deterministic,
+        "draw_value": game.draw_value,
         "seed_blocks": blocks if blocks >= 2 else 0,
     }
     # every coalition row the estimator used, with its number of matches
     rows_matches = 2 * game.endpoint_episodes + (res.n_evaluations - 2) * game.episodes
     simulated = game.matches_simulated - before_sim
     return ShapleyAnalysis(
-        result=res, values=values, stderr=stderr, sampling_stderr=sampling,
-        seed_stderr=seed_part, ci_low=lo, ci_high=hi, names=game.names,
-        players=tuple(game.names[i] for i in game.players), noise_std=noise, settings=settings,
-        matches_simulated=simulated, matches_cached=max(rows_matches - simulated, 0),
+        result=res,
+        values=values,
+        stderr=stderr,
+        sampling_stderr=sampling,
+        seed_stderr=seed_part,
+        ci_low=lo,
+        ci_high=hi,
+        names=game.names,
+        players=tuple(game.names[i] for i in game.players),
+        noise_std=noise,
+        settings=settings,
+        matches_simulated=simulated,
+        matches_cached=max(rows_matches - simulated, 0),
         relative_change=relative_change(game.evolved, game.original),
     )

@@ -153,8 +153,12 @@ def play_matches(
             return
         slots = slots[:take]
         batch = specs[next_spec : next_spec + take]
-        obs[slots] = mb.reset(slots, [s.body_a for s in batch], [s.body_b for s in batch],
-                              [int(s.seed) for s in batch])
+        obs[slots] = mb.reset(
+            slots,
+            [s.body_a for s in batch],
+            [s.body_b for s in batch],
+            [int(s.seed) for s in batch],
+        )
         slot_spec[slots] = np.arange(next_spec, next_spec + take)
         agents[slots] = [(s.agent_a, s.agent_b) for s in batch]
         seeds[slots] = [int(s.seed) for s in batch]
@@ -175,8 +179,13 @@ def play_matches(
         row_obs[: rows - pad] = obs.reshape(-1, mb.obs_size)
         row_seeds[: rows - pad] = np.repeat(seeds, 2)
         row_steps[: rows - pad] = np.repeat(mb.steps, 2) * 2 + side
-        actions = run.act(row_agents, row_obs, deterministic=deterministic,
-                          episode_seeds=row_seeds, steps=row_steps)[: rows - pad]
+        actions = run.act(
+            row_agents,
+            row_obs,
+            deterministic=deterministic,
+            episode_seeds=row_seeds,
+            steps=row_steps,
+        )[: rows - pad]
         was_active = mb.active.copy()
         res = mb.step(actions.reshape(slots_n, 2, -1))
         obs[:] = res.obs
@@ -212,8 +221,9 @@ class Contestant:
         return body_id(self.body)
 
 
-def contestant(run: RunAgents, agent_id: int, body: Genotype | None = None,
-               label: str | None = None) -> Contestant:
+def contestant(
+    run: RunAgents, agent_id: int, body: Genotype | None = None, label: str | None = None
+) -> Contestant:
     """Agent ``agent_id``'s controller in ``body`` (default: its own body)."""
     a = run.agent(agent_id)
     g = a.genotype if body is None else body
@@ -252,11 +262,18 @@ class HeadToHead:
         return {
             "x": {"label": self.x.label, "agent": self.x.agent_id, "body": self.x.body_id},
             "y": {"label": self.y.label, "agent": self.y.agent_id, "body": self.y.body_id},
-            "n_matches": self.n_matches, "wins": self.wins, "draws": self.draws,
-            "losses": self.losses, "win_rate": self.win_rate, "ci_low": self.ci_low,
-            "ci_high": self.ci_high, "reasons": self.reasons,
-            "reasons_by_result": self.reasons_by_result, "mean_length": self.mean_length,
-            "x_side_a_matches": int(self.x_side_a.sum()), "deterministic": self.deterministic,
+            "n_matches": self.n_matches,
+            "wins": self.wins,
+            "draws": self.draws,
+            "losses": self.losses,
+            "win_rate": self.win_rate,
+            "ci_low": self.ci_low,
+            "ci_high": self.ci_high,
+            "reasons": self.reasons,
+            "reasons_by_result": self.reasons_by_result,
+            "mean_length": self.mean_length,
+            "x_side_a_matches": int(self.x_side_a.sum()),
+            "deterministic": self.deterministic,
         }
 
 
@@ -271,8 +288,9 @@ def head_to_head_specs(x: Contestant, y: Contestant, seeds: np.ndarray) -> list[
     return out
 
 
-def x_scores(outcome: np.ndarray, x_side_a: np.ndarray,
-             draw_value: float = DRAW_VALUE) -> np.ndarray:
+def x_scores(
+    outcome: np.ndarray, x_side_a: np.ndarray, draw_value: float = DRAW_VALUE
+) -> np.ndarray:
     """X's score per match (1 win, ``draw_value`` draw, 0 loss) from rules outcome codes."""
     outcome = np.asarray(outcome)
     x_won = np.where(x_side_a, outcome == rules.A_WINS, outcome == rules.B_WINS)
@@ -280,8 +298,9 @@ def x_scores(outcome: np.ndarray, x_side_a: np.ndarray,
     return np.where(x_won, 1.0, np.where(x_lost, 0.0, draw_value))
 
 
-def summarize(x: Contestant, y: Contestant, outcomes: MatchOutcomes, x_side_a: np.ndarray,
-              deterministic: bool) -> HeadToHead:
+def summarize(
+    x: Contestant, y: Contestant, outcomes: MatchOutcomes, x_side_a: np.ndarray, deterministic: bool
+) -> HeadToHead:
     """A :class:`HeadToHead` from the outcomes of the matches of :func:`head_to_head_specs`."""
     score = x_scores(outcomes.outcome, x_side_a, draw_value=0.5)
     result = np.where(score == 1.0, "win", np.where(score == 0.0, "loss", "draw"))
@@ -290,14 +309,30 @@ def summarize(x: Contestant, y: Contestant, outcomes: MatchOutcomes, x_side_a: n
     names = [rules.REASON_NAMES[int(r)] for r in outcomes.reason]
     reasons = {k: names.count(k) for k in sorted(set(names))}
     by_result = {
-        r: {k: sum(1 for nm, rr in zip(names, result, strict=True) if nm == k and rr == r)
-            for k in sorted(set(names))}
+        r: {
+            k: sum(1 for nm, rr in zip(names, result, strict=True) if nm == k and rr == r)
+            for k in sorted(set(names))
+        }
         for r in ("win", "draw", "loss")
     }
     by_result = {r: {k: c for k, c in d.items() if c} for r, d in by_result.items()}
-    return HeadToHead(x, y, wins, draws, losses, s.n_matches, s.win_rate, s.ci_low, s.ci_high,
-                      reasons, by_result, float(np.mean(outcomes.length)), deterministic,
-                      np.asarray(x_side_a, bool), score)
+    return HeadToHead(
+        x,
+        y,
+        wins,
+        draws,
+        losses,
+        s.n_matches,
+        s.win_rate,
+        s.ci_low,
+        s.ci_high,
+        reasons,
+        by_result,
+        float(np.mean(outcomes.length)),
+        deterministic,
+        np.asarray(x_side_a, bool),
+        score,
+    )
 
 
 def head_to_heads(
@@ -311,39 +346,59 @@ def head_to_heads(
     progress: ProgressFn | None = None,
 ) -> list[HeadToHead]:
     """Several head-to-heads played together in one MatchBatch, all on the same M seeds."""
-    if isinstance(n_matches, bool) or not isinstance(n_matches, int | np.integer) or (
-        n_matches < 1
+    if (
+        isinstance(n_matches, bool)
+        or not isinstance(n_matches, int | np.integer)
+        or (n_matches < 1)
     ):
         raise UserError(f"number of matches must be an integer >= 1, got {n_matches!r}")
     seeds = episode_seeds(seed, int(n_matches))
     specs: list[MatchSpec] = []
     for x, y in matchups:
         specs += head_to_head_specs(x, y, seeds)
-    out = play_matches(run, specs, deterministic=deterministic, batch_size=batch_size,
-                       progress=progress)
+    out = play_matches(
+        run, specs, deterministic=deterministic, batch_size=batch_size, progress=progress
+    )
     x_side_a = np.arange(n_matches) % 2 == 0
     results = []
     for k, (x, y) in enumerate(matchups):
         part = slice(k * n_matches, (k + 1) * n_matches)
-        results.append(summarize(x, y, MatchOutcomes(*(a[part] for a in out)), x_side_a,
-                                 deterministic))
+        results.append(
+            summarize(x, y, MatchOutcomes(*(a[part] for a in out)), x_side_a, deterministic)
+        )
     return results
 
 
-def head_to_head(run: RunAgents, x: Contestant, y: Contestant, n_matches: int, *,
-                 seed: int = 0, deterministic: bool = True, batch_size: int = DEFAULT_BATCH,
-                 progress: ProgressFn | None = None) -> HeadToHead:
+def head_to_head(
+    run: RunAgents,
+    x: Contestant,
+    y: Contestant,
+    n_matches: int,
+    *,
+    seed: int = 0,
+    deterministic: bool = True,
+    batch_size: int = DEFAULT_BATCH,
+    progress: ProgressFn | None = None,
+) -> HeadToHead:
     """X vs Y over ``n_matches`` matches (see the module docstring for the protocol)."""
-    return head_to_heads(run, [(x, y)], n_matches, seed=seed, deterministic=deterministic,
-                         batch_size=batch_size, progress=progress)[0]
+    return head_to_heads(
+        run,
+        [(x, y)],
+        n_matches,
+        seed=seed,
+        deterministic=deterministic,
+        batch_size=batch_size,
+        progress=progress,
+    )[0]
 
 
 # --------------------------------------------------------------------------------------------
 # the evaluation of a run
 
 
-def body_change(original: Genotype, evolved: Genotype,
-                physics: PhysicsConfig | None = None) -> dict[str, Any]:
+def body_change(
+    original: Genotype, evolved: Genotype, physics: PhysicsConfig | None = None
+) -> dict[str, Any]:
     """How ``evolved`` differs from ``original``: width, height (m), mass (kg) and the centre of
     mass's height above the platform (m, ``centre_of_mass_height``) of each rest pose
     (:func:`poem.analysis.morphology.body_summary`) and their relative changes (paper §3.1:
@@ -356,8 +411,9 @@ def body_change(original: Genotype, evolved: Genotype,
         "original": so,
         "evolved": se,
         "relative": {k: (se[k] - so[k]) / so[k] for k in SUMMARY_KEYS},
-        "parameters": {name: float(r) for name, r in zip(evolved.parameter_names, rel,
-                                                          strict=True)},
+        "parameters": {
+            name: float(r) for name, r in zip(evolved.parameter_names, rel, strict=True)
+        },
     }
 
 
@@ -388,20 +444,42 @@ class PopulationTest:
         for i in ids:
             hs = [h for h in self.pairs if (h.x if side == "x" else h.y).agent_id == i]
             w, d, lo = (sum(getattr(h, k) for h in hs) for k in ("wins", "draws", "losses"))
-            out.append({"agent": i, "wins": w, "draws": d, "losses": lo,
-                        "win_rate": (w + DRAW_VALUE * d) / max(w + d + lo, 1)})
+            out.append(
+                {
+                    "agent": i,
+                    "wins": w,
+                    "draws": d,
+                    "losses": lo,
+                    "win_rate": (w + DRAW_VALUE * d) / max(w + d + lo, 1),
+                }
+            )
         return out
 
     def to_dict(self) -> dict[str, Any]:
         return {
-            "controllers": list(self.controllers), "opponents": list(self.opponents),
-            "matches_per_pair": self.matches_per_pair, "n_matches": self.n_matches,
-            "wins": self.wins, "draws": self.draws, "losses": self.losses,
-            "win_rate": self.win_rate, "ci_low": self.ci_low, "ci_high": self.ci_high,
+            "controllers": list(self.controllers),
+            "opponents": list(self.opponents),
+            "matches_per_pair": self.matches_per_pair,
+            "n_matches": self.n_matches,
+            "wins": self.wins,
+            "draws": self.draws,
+            "losses": self.losses,
+            "win_rate": self.win_rate,
+            "ci_low": self.ci_low,
+            "ci_high": self.ci_high,
             "by_controller": self._by(self.controllers, "x"),
             "by_opponent": self._by(self.opponents, "y"),
-            "pairs": [{"x": h.x.agent_id, "y": h.y.agent_id, "wins": h.wins, "draws": h.draws,
-                       "losses": h.losses, "win_rate": h.win_rate} for h in self.pairs],
+            "pairs": [
+                {
+                    "x": h.x.agent_id,
+                    "y": h.y.agent_id,
+                    "wins": h.wins,
+                    "draws": h.draws,
+                    "losses": h.losses,
+                    "win_rate": h.win_rate,
+                }
+                for h in self.pairs
+            ],
         }
 
 
@@ -413,13 +491,20 @@ def population_test(pairs: Sequence[HeadToHead]) -> PopulationTest:
     s = win_rate_summary(w, d, lo, draw_value=DRAW_VALUE)
     xs = tuple(dict.fromkeys(h.x.agent_id for h in pairs))
     ys = tuple(dict.fromkeys(h.y.agent_id for h in pairs))
-    return PopulationTest(tuple(pairs), xs, ys, pairs[0].n_matches, w, d, lo, s.win_rate,
-                          s.ci_low, s.ci_high)
+    return PopulationTest(
+        tuple(pairs), xs, ys, pairs[0].n_matches, w, d, lo, s.win_rate, s.ci_low, s.ci_high
+    )
 
 
 def _agent_row(a: Agent) -> dict[str, Any]:
-    return {"id": a.id, "subpop": a.subpop.value, "elo": a.rating, "generation": a.generation,
-            "frames": a.frames, "body": a.body_id}
+    return {
+        "id": a.id,
+        "subpop": a.subpop.value,
+        "elo": a.rating,
+        "generation": a.generation,
+        "frames": a.frames,
+        "body": a.body_id,
+    }
 
 
 @dataclass(frozen=True)
@@ -457,9 +542,18 @@ class RunEvaluation:
 
 
 EVALUATION_KEYS: tuple[str, ...] = (
-    "run", "checkpoint", "total_frames", "settings", "top_body_improving", "top_body_fixed",
-    "evolved_vs_fixed", "transplant_vs_fixed", "transplant_vs_all_fixed",
-    "transplant_vs_population", "elo", "body",
+    "run",
+    "checkpoint",
+    "total_frames",
+    "settings",
+    "top_body_improving",
+    "top_body_fixed",
+    "evolved_vs_fixed",
+    "transplant_vs_fixed",
+    "transplant_vs_all_fixed",
+    "transplant_vs_population",
+    "elo",
+    "body",
 )
 """The top-level keys of ``evaluation.json``."""
 
@@ -482,46 +576,78 @@ def evaluate_run(
     The population transplant test plays every (body-improving controller in the original
     body, body-fixed agent) pair over the first ``population_matches`` of those seeds.
     """
-    if isinstance(population_matches, bool) or not isinstance(
-        population_matches, int | np.integer
-    ) or population_matches < 1:
-        raise UserError(f"population_matches must be an integer >= 1, got "
-                         f"{population_matches!r}")
+    if (
+        isinstance(population_matches, bool)
+        or not isinstance(population_matches, int | np.integer)
+        or population_matches < 1
+    ):
+        raise UserError(f"population_matches must be an integer >= 1, got {population_matches!r}")
     best_i = run.top(SubPopulation.BODY_IMPROVING)
     best_f = run.top(SubPopulation.BODY_FIXED)
     original = run.original_body()
     evolved = contestant(run, best_i.id, label=f"improving #{best_i.id}")
     fixed = contestant(run, best_f.id, label=f"fixed #{best_f.id}")
-    transplant = contestant(run, best_i.id, original,
-                            label=f"improving #{best_i.id} in the original body")
+    transplant = contestant(
+        run, best_i.id, original, label=f"improving #{best_i.id} in the original body"
+    )
     matchups = [(evolved, fixed), (transplant, fixed)]
     others = []
     if all_fixed:  # the top body-fixed agent's match-up is (b) itself, not played twice
-        others = [contestant(run, a.id, label=f"fixed #{a.id}")
-                  for a in run.agents(SubPopulation.BODY_FIXED) if a.id != best_f.id]
+        others = [
+            contestant(run, a.id, label=f"fixed #{a.id}")
+            for a in run.agents(SubPopulation.BODY_FIXED)
+            if a.id != best_f.id
+        ]
         matchups += [(transplant, o) for o in others]
-    population = [(contestant(run, i.id, original,
-                              label=f"improving #{i.id} in the original body"),
-                   contestant(run, f.id, label=f"fixed #{f.id}"))
-                  for i in run.agents(SubPopulation.BODY_IMPROVING)
-                  for f in run.agents(SubPopulation.BODY_FIXED)]
+    population = [
+        (
+            contestant(run, i.id, original, label=f"improving #{i.id} in the original body"),
+            contestant(run, f.id, label=f"fixed #{f.id}"),
+        )
+        for i in run.agents(SubPopulation.BODY_IMPROVING)
+        for f in run.agents(SubPopulation.BODY_FIXED)
+    ]
     total = len(matchups) * n_matches + len(population) * int(population_matches)
     with progress_bar(total, "poem evaluate", quiet) as advance:
-        results = head_to_heads(run, matchups, n_matches, seed=seed, deterministic=deterministic,
-                                batch_size=batch_size, progress=advance)
-        pop_results = head_to_heads(run, population, int(population_matches), seed=seed,
-                                    deterministic=deterministic, batch_size=batch_size,
-                                    progress=advance)
+        results = head_to_heads(
+            run,
+            matchups,
+            n_matches,
+            seed=seed,
+            deterministic=deterministic,
+            batch_size=batch_size,
+            progress=advance,
+        )
+        pop_results = head_to_heads(
+            run,
+            population,
+            int(population_matches),
+            seed=seed,
+            deterministic=deterministic,
+            batch_size=batch_size,
+            progress=advance,
+        )
     vs_all = sorted([results[1], *results[2:]] if all_fixed else [], key=lambda h: h.y.agent_id)
-    settings = {"matches": int(n_matches), "seed": int(seed), "deterministic": bool(deterministic),
-                "all_fixed": bool(all_fixed), "population_matches": int(population_matches),
-                "draw_value": DRAW_VALUE}
+    settings = {
+        "matches": int(n_matches),
+        "seed": int(seed),
+        "deterministic": bool(deterministic),
+        "all_fixed": bool(all_fixed),
+        "population_matches": int(population_matches),
+        "draw_value": DRAW_VALUE,
+    }
     return RunEvaluation(
-        run=str(run.path), checkpoint=run.checkpoint.name, total_frames=run.total_frames,
-        settings=settings, top_body_improving=best_i, top_body_fixed=best_f,
-        evolved_vs_fixed=results[0], transplant_vs_fixed=results[1],
+        run=str(run.path),
+        checkpoint=run.checkpoint.name,
+        total_frames=run.total_frames,
+        settings=settings,
+        top_body_improving=best_i,
+        top_body_fixed=best_f,
+        evolved_vs_fixed=results[0],
+        transplant_vs_fixed=results[1],
         transplant_vs_all_fixed=tuple(vs_all),
-        transplant_vs_population=population_test(pop_results), agents=tuple(run.population),
+        transplant_vs_population=population_test(pop_results),
+        agents=tuple(run.population),
         body=body_change(original, best_i.genotype, run.config.sumo.physics),
     )
 

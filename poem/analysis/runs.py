@@ -78,8 +78,10 @@ class RunAgents:
     def agent(self, agent_id: int) -> Agent:
         """The agent with id ``agent_id``; an id not in the run raises ``ValueError`` naming it."""
         n = len(self.population)
-        if isinstance(agent_id, bool) or not isinstance(agent_id, int | np.integer) or not (
-            0 <= int(agent_id) < n
+        if (
+            isinstance(agent_id, bool)
+            or not isinstance(agent_id, int | np.integer)
+            or not (0 <= int(agent_id) < n)
         ):
             raise UserError(
                 f"agent id {agent_id!r} is not in run {str(self.path)!r}: it has agents "
@@ -101,9 +103,7 @@ class RunAgents:
         sp = SubPopulation(subpop)
         members = self.population.by_subpop(sp)
         if not members:
-            raise UserError(
-                f"run {str(self.path)!r} has no {sp.value} agent ({self._describe()})"
-            )
+            raise UserError(f"run {str(self.path)!r} has no {sp.value} agent ({self._describe()})")
         return max(members, key=lambda a: (a.rating, -a.id))
 
     def _describe(self) -> str:
@@ -141,12 +141,16 @@ class RunAgents:
         mean, scale = mean_scale_blocks(self.policy, agent_ids, np.asarray(obs, np.float32))
         if deterministic:
             return mean
-        noise = _row_noise(jnp.asarray(np.asarray(episode_seeds, np.uint32)),
-                           jnp.asarray(np.asarray(steps, np.uint32)), mean.shape[-1])
+        noise = _row_noise(
+            jnp.asarray(np.asarray(episode_seeds, np.uint32)),
+            jnp.asarray(np.asarray(steps, np.uint32)),
+            mean.shape[-1],
+        )
         return np.asarray(mean + scale * noise)
 
-    def controller(self, agent_id: int, *, deterministic: bool = True,
-                   seed: int = 0) -> Callable[[np.ndarray], np.ndarray]:
+    def controller(
+        self, agent_id: int, *, deterministic: bool = True, seed: int = 0
+    ) -> Callable[[np.ndarray], np.ndarray]:
         """A one-body policy ``obs (D,) -> action (A,)`` of agent ``agent_id`` (for videos).
 
         With ``deterministic=False`` it samples, counting its calls as control steps of an
@@ -156,9 +160,13 @@ class RunAgents:
         step = [0]
 
         def policy(obs: np.ndarray) -> np.ndarray:
-            a = self.act(np.array([agent_id]), np.asarray(obs, np.float32)[None],
-                         deterministic=deterministic, episode_seeds=np.array([seed]),
-                         steps=np.array([step[0]]))
+            a = self.act(
+                np.array([agent_id]),
+                np.asarray(obs, np.float32)[None],
+                deterministic=deterministic,
+                episode_seeds=np.array([seed]),
+                steps=np.array([step[0]]),
+            )
             step[0] += 1
             return a[0]
 
@@ -183,8 +191,12 @@ class RunConfigWarning(UserWarning):
     """A run's ``config.yaml`` was edited after its checkpoint was written."""
 
 
-def trained_config(run_dir: RunDir, ckpt: Path, config: ExperimentConfig | None = None,
-                   saved: dict[str, Any] | None = None) -> ExperimentConfig:
+def trained_config(
+    run_dir: RunDir,
+    ckpt: Path,
+    config: ExperimentConfig | None = None,
+    saved: dict[str, Any] | None = None,
+) -> ExperimentConfig:
     """The config the agents of checkpoint ``ckpt`` were trained with: its own copy, with the
     keys a run may change on resume (``RESUME_MAY_CHANGE``: budget, bookkeeping) taken from
     ``config.yaml``; warns (:class:`RunConfigWarning`) naming the keys ``config.yaml`` changed
@@ -203,9 +215,13 @@ def trained_config(run_dir: RunDir, ckpt: Path, config: ExperimentConfig | None 
     changed = config_changes(saved, config)
     if not changed:
         return config
-    warnings.warn(f"{str(run_dir.config_path)!r} differs from the config its checkpoint "
-                  f"{ckpt.name} was trained with in {', '.join(changed)}; using the "
-                  "checkpoint's", RunConfigWarning, stacklevel=3)
+    warnings.warn(
+        f"{str(run_dir.config_path)!r} differs from the config its checkpoint "
+        f"{ckpt.name} was trained with in {', '.join(changed)}; using the "
+        "checkpoint's",
+        RunConfigWarning,
+        stacklevel=3,
+    )
     merged = configtools.to_dict(experiment.from_dict(saved))
     edited = configtools.to_dict(config)
     for key in RESUME_MAY_CHANGE:
@@ -230,7 +246,8 @@ def check_run(path: str | os.PathLike[str]) -> tuple[RunDir, ExperimentConfig, P
         names = ", ".join(p.name for p in list_checkpoints(run_dir.checkpoints_dir))
         raise UserError(
             f"run {str(run_dir.path)!r}: no checkpoint is complete and intact ({names}; the "
-            "warnings above say why); restore one from a backup")
+            "warnings above say why); restore one from a backup"
+        )
     if ckpt is None:
         raise UserError(
             f"run {str(run_dir.path)!r} has no complete checkpoint in "

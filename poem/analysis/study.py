@@ -50,20 +50,27 @@ from poem.errors import UserError
 
 STUDY_NAME = "study.json"
 STUDY_KEYS: tuple[str, ...] = (
-    "n_runs", "settings", "headline", "top_elo_is_body_improving", "evolved_beats_fixed",
-    "transplant_vs_population", "transplant_beats_fixed", "body_change", "parameter_change",
+    "n_runs",
+    "settings",
+    "headline",
+    "top_elo_is_body_improving",
+    "evolved_beats_fixed",
+    "transplant_vs_population",
+    "transplant_beats_fixed",
+    "body_change",
+    "parameter_change",
     "runs",
 )
 """The top-level keys of ``study.json``."""
 
 HEADLINE: dict[str, str] = {
     "top_elo_is_body_improving": "the top-Elo agent is body-improving (the paper's: \"over 70% "
-                                 "of the runs\", p < 0.001 over 50 runs)",
+    'of the runs", p < 0.001 over 50 runs)',
     "evolved_beats_fixed": "top vs top: the top body-improving agent beats the top body-fixed "
-                           "agent head to head (not in the paper, which compares Elo)",
+    "agent head to head (not in the paper, which compares Elo)",
     "transplant_vs_population": "transplant test: the body-improving controllers in the "
-                                "unevolved body beat the body-fixed population (the paper's: "
-                                "\"64% of the runs\")",
+    "unevolved body beat the body-fixed population (the paper's: "
+    '"64% of the runs")',
 }
 """The paper's three headline statistics (study keys → what they say), in print order."""
 
@@ -101,17 +108,31 @@ def run_row(ev: dict[str, Any]) -> dict[str, Any]:
         # probability n_body_improving / n (½ only for equal sub-populations)
         "body_improving_share": sum(a["subpop"] == "body_improving" for a in ev["elo"])
         / len(ev["elo"]),
-        "evolved_vs_fixed": {k: ev["evolved_vs_fixed"][k]
-                             for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")},
-        "transplant_vs_fixed": {k: ev["transplant_vs_fixed"][k]
-                                for k in ("win_rate", "ci_low", "ci_high", "wins", "draws",
-                                          "losses")},
+        "evolved_vs_fixed": {
+            k: ev["evolved_vs_fixed"][k]
+            for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")
+        },
+        "transplant_vs_fixed": {
+            k: ev["transplant_vs_fixed"][k]
+            for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")
+        },
         "transplant_vs_population": {
-            **{k: ev["transplant_vs_population"][k]
-               for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses",
-                         "n_matches", "matches_per_pair")},
+            **{
+                k: ev["transplant_vs_population"][k]
+                for k in (
+                    "win_rate",
+                    "ci_low",
+                    "ci_high",
+                    "wins",
+                    "draws",
+                    "losses",
+                    "n_matches",
+                    "matches_per_pair",
+                )
+            },
             "controllers": len(ev["transplant_vs_population"]["controllers"]),
-            "opponents": len(ev["transplant_vs_population"]["opponents"])},
+            "opponents": len(ev["transplant_vs_population"]["opponents"]),
+        },
         "body_original": ev["body"]["original"],
         "body_evolved": ev["body"]["evolved"],
         "body_relative": ev["body"]["relative"],
@@ -134,17 +155,21 @@ class Study:
             "n_runs": len(rows),
             "settings": self.settings,
             "headline": dict(HEADLINE),
-            "top_elo_is_body_improving": _test([r["top_elo_is_body_improving"] for r in rows],
-                                               [r["body_improving_share"] for r in rows]),
+            "top_elo_is_body_improving": _test(
+                [r["top_elo_is_body_improving"] for r in rows],
+                [r["body_improving_share"] for r in rows],
+            ),
             "evolved_beats_fixed": _test([r["evolved_vs_fixed"]["win_rate"] > 0.5 for r in rows]),
-            "transplant_vs_population": _test([r["transplant_vs_population"]["win_rate"] > 0.5
-                                               for r in rows]),
-            "transplant_beats_fixed": _test([r["transplant_vs_fixed"]["win_rate"] > 0.5
-                                             for r in rows]),
-            "body_change": {k: _mean_std([r["body_relative"][k] for r in rows])
-                            for k in body_keys},
-            "parameter_change": {nm: _mean_std([r["parameters"][nm] for r in rows])
-                                 for nm in names},
+            "transplant_vs_population": _test(
+                [r["transplant_vs_population"]["win_rate"] > 0.5 for r in rows]
+            ),
+            "transplant_beats_fixed": _test(
+                [r["transplant_vs_fixed"]["win_rate"] > 0.5 for r in rows]
+            ),
+            "body_change": {k: _mean_std([r["body_relative"][k] for r in rows]) for k in body_keys},
+            "parameter_change": {
+                nm: _mean_std([r["parameters"][nm] for r in rows]) for nm in names
+            },
             "runs": list(rows),
         }
 
@@ -162,9 +187,16 @@ def _reusable(path: Path, settings: dict[str, Any], checkpoint: str) -> dict[str
     return ev if same else None
 
 
-def study(paths: Sequence[str | Path], n_matches: int = 200, *, seed: int = 0,
-          deterministic: bool = True, population_matches: int = DEFAULT_POPULATION_MATCHES,
-          batch_size: int = 64, quiet: bool = True) -> Study:
+def study(
+    paths: Sequence[str | Path],
+    n_matches: int = 200,
+    *,
+    seed: int = 0,
+    deterministic: bool = True,
+    population_matches: int = DEFAULT_POPULATION_MATCHES,
+    batch_size: int = 64,
+    quiet: bool = True,
+) -> Study:
     """Evaluate (or reuse the evaluation of) every run of ``paths`` and gather the statistics.
 
     Raises ``ValueError`` for no runs, a repeated run, or a run that cannot be evaluated
@@ -180,16 +212,26 @@ def study(paths: Sequence[str | Path], n_matches: int = 200, *, seed: int = 0,
         seen.add(res)
     for path in paths:  # validate every run before any work; load them one at a time
         check_run(path)
-    settings = {"matches": int(n_matches), "seed": int(seed), "deterministic": bool(deterministic),
-                "population_matches": int(population_matches)}
+    settings = {
+        "matches": int(n_matches),
+        "seed": int(seed),
+        "deterministic": bool(deterministic),
+        "population_matches": int(population_matches),
+    }
     rows = []
     for path in paths:
         run_dir, _, ckpt = check_run(path)
         ev = _reusable(run_dir.path, settings, ckpt.name)
         if ev is None:
-            ev = evaluate_run(load_run(path), n_matches, seed=seed, deterministic=deterministic,
-                              population_matches=population_matches, batch_size=batch_size,
-                              quiet=quiet).to_dict()
+            ev = evaluate_run(
+                load_run(path),
+                n_matches,
+                seed=seed,
+                deterministic=deterministic,
+                population_matches=population_matches,
+                batch_size=batch_size,
+                quiet=quiet,
+            ).to_dict()
         row = run_row(ev)
         row["run"] = str(run_dir.path)  # where it is now (an evaluation.json may be copied)
         rows.append(row)

@@ -29,12 +29,21 @@ from poem.sim.arena import SumoConfig
 from poem.sim.scripted import SCRIPTED
 
 
-def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: SumoConfig, *,
-                kinds: Sequence[str] = SCRIPTED, n_matches: int = 32, seed: int = 0,
-                bodies: Mapping[int, Genotype] | None = None, strength: float = 1.0,
-                deterministic: bool = True, batch_size: int = 64,
-                nthread: int = 0, progress: Callable[[int], None] | None = None,
-                ) -> dict[int, dict[str, dict[str, Any]]]:
+def vs_scripted(
+    policy: svg0.PolicyParams,
+    agent_ids: Sequence[int],
+    config: SumoConfig,
+    *,
+    kinds: Sequence[str] = SCRIPTED,
+    n_matches: int = 32,
+    seed: int = 0,
+    bodies: Mapping[int, Genotype] | None = None,
+    strength: float = 1.0,
+    deterministic: bool = True,
+    batch_size: int = 64,
+    nthread: int = 0,
+    progress: Callable[[int], None] | None = None,
+) -> dict[int, dict[str, dict[str, Any]]]:
     """``{agent: {kind: {"win", "draw", "loss": shares, "n", "reasons": {reason: count},
     "mean_length"}}}`` of every agent on side a against every scripted kind;
     ``progress(k)`` is called with the number of matches that just finished."""
@@ -60,11 +69,15 @@ def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: Sum
         if not len(slots):
             return
         batch = specs[nxt : nxt + len(slots)]
-        ex.start(slots, np.array([(a, -1) for a, _, _ in batch]),
-                 [(bodies.get(a, ant), ant) for a, _, _ in batch],
-                 np.array([s for _, _, s in batch]),
-                 StartOptions(scripted=np.array([k for _, k, _ in batch]),
-                              strength=np.full(len(slots), strength)))
+        ex.start(
+            slots,
+            np.array([(a, -1) for a, _, _ in batch]),
+            [(bodies.get(a, ant), ant) for a, _, _ in batch],
+            np.array([s for _, _, s in batch]),
+            StartOptions(
+                scripted=np.array([k for _, k, _ in batch]), strength=np.full(len(slots), strength)
+            ),
+        )
         slot_spec[slots] = np.arange(nxt, nxt + len(slots))
         nxt += len(slots)
 
@@ -74,8 +87,9 @@ def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: Sum
     while ex.running().any():
         exp = ex.step(policy, jax.random.fold_in(key, step))
         step += 1
-        for slot, res, why, length in zip(exp.finished_slots, exp.outcome, exp.reason,
-                                          exp.length, strict=True):
+        for slot, res, why, length in zip(
+            exp.finished_slots, exp.outcome, exp.reason, exp.length, strict=True
+        ):
             results[slot_spec[slot]] = (int(res), int(why), int(length))
         if progress is not None and len(exp.finished_slots):
             progress(len(exp.finished_slots))
@@ -83,8 +97,9 @@ def vs_scripted(policy: svg0.PolicyParams, agent_ids: Sequence[int], config: Sum
     out: dict[int, dict[str, dict[str, Any]]] = {}
     for (a, k, _), r in zip(specs, results, strict=True):
         assert r is not None
-        entry = out.setdefault(a, {}).setdefault(SCRIPTED[k], {
-            "win": 0, "draw": 0, "loss": 0, "n": 0, "reasons": {}, "mean_length": 0.0})
+        entry = out.setdefault(a, {}).setdefault(
+            SCRIPTED[k], {"win": 0, "draw": 0, "loss": 0, "n": 0, "reasons": {}, "mean_length": 0.0}
+        )
         res, why, length = r
         name = "win" if res == rules.A_WINS else "loss" if res == rules.B_WINS else "draw"
         entry[name] += 1

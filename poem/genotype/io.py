@@ -21,13 +21,23 @@ def to_dict(g: Genotype) -> dict[str, Any]:
         "schema_version": SCHEMA_VERSION,
         "cap": g.cap,
         "nodes": [
-            {"name": n.name, "shape": n.shape, "radius": n.radius, "length": n.length,
-             "joint_limit": n.joint_limit}
+            {
+                "name": n.name,
+                "shape": n.shape,
+                "radius": n.radius,
+                "length": n.length,
+                "joint_limit": n.joint_limit,
+            }
             for n in g.nodes
         ],
         "edges": [
-            {"name": e.name, "parent": e.parent, "child": e.child, "reflection": e.reflection,
-             **{f: getattr(e, f) for f in EDGE_FIELDS}}
+            {
+                "name": e.name,
+                "parent": e.parent,
+                "child": e.child,
+                "reflection": e.reflection,
+                **{f: getattr(e, f) for f in EDGE_FIELDS},
+            }
             for e in g.edges
         ],
         "reference": [float(x) for x in g.reference],
@@ -44,8 +54,9 @@ def _fields(obj: Any, known: set[str], where: str) -> dict[str, Any]:
         raise UserError(f"{where}: expected a JSON object, got {type(obj).__name__}")
     unknown = sorted(set(obj) - known)
     if unknown:
-        raise UserError(f"{where}: unknown field {unknown[0]!r} "
-                         f"(known: {', '.join(sorted(known))})")
+        raise UserError(
+            f"{where}: unknown field {unknown[0]!r} (known: {', '.join(sorted(known))})"
+        )
     missing = sorted(known - set(obj) - {"length", "joint_limit"})
     if missing:
         raise UserError(f"{where}: missing field {missing[0]!r}")
@@ -88,25 +99,40 @@ def from_dict(d: Any, *, source: str = "genotype") -> Genotype:
     for i, n in enumerate(_list(d["nodes"], f"{source}.nodes")):
         w = f"{source}.nodes[{i}]"
         _fields(n, _NODE_FIELDS, w)
-        nodes.append(Node(_string(n["name"], f"{w}.name"),
-                          _string(n["shape"], f"{w}.shape"),  # type: ignore[arg-type]
-                          _number(n["radius"], f"{w}.radius"),  # type: ignore[arg-type]
-                          _number(n.get("length"), f"{w}.length", optional=True),
-                          _number(n.get("joint_limit"), f"{w}.joint_limit", optional=True)))
+        nodes.append(
+            Node(
+                _string(n["name"], f"{w}.name"),
+                _string(n["shape"], f"{w}.shape"),  # type: ignore[arg-type]
+                _number(n["radius"], f"{w}.radius"),  # type: ignore[arg-type]
+                _number(n.get("length"), f"{w}.length", optional=True),
+                _number(n.get("joint_limit"), f"{w}.joint_limit", optional=True),
+            )
+        )
     edges = []
     for i, e in enumerate(_list(d["edges"], f"{source}.edges")):
         w = f"{source}.edges[{i}]"
         _fields(e, _EDGE_ALL, w)
         if not isinstance(e["reflection"], bool):
             raise UserError(f"{w}.reflection: expected true or false, got {e['reflection']!r}")
-        edges.append(Edge(name=_string(e["name"], f"{w}.name"),
-                          parent=_string(e["parent"], f"{w}.parent"),
-                          child=_string(e["child"], f"{w}.child"), reflection=e["reflection"],
-                          **{f: _number(e[f], f"{w}.{f}")  # type: ignore[arg-type]
-                             for f in EDGE_FIELDS}))
-    reference = np.asarray([_number(x, f"{source}.reference[{i}]")
-                            for i, x in enumerate(_list(d["reference"], f"{source}.reference"))],
-                           dtype=np.float64)
+        edges.append(
+            Edge(
+                name=_string(e["name"], f"{w}.name"),
+                parent=_string(e["parent"], f"{w}.parent"),
+                child=_string(e["child"], f"{w}.child"),
+                reflection=e["reflection"],
+                **{
+                    f: _number(e[f], f"{w}.{f}")  # type: ignore[arg-type]
+                    for f in EDGE_FIELDS
+                },
+            )
+        )
+    reference = np.asarray(
+        [
+            _number(x, f"{source}.reference[{i}]")
+            for i, x in enumerate(_list(d["reference"], f"{source}.reference"))
+        ],
+        dtype=np.float64,
+    )
     cap = _number(d["cap"], f"{source}.cap")
     try:
         return Genotype.create(nodes, edges, reference=reference, cap=cap)  # type: ignore[arg-type]

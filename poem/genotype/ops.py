@@ -41,9 +41,7 @@ def inherit(recipient: Genotype, donor: Genotype) -> Genotype:
     return recipient.from_vector(donor.to_vector())
 
 
-def hybrid(
-    original: Genotype, evolved: Genotype, take: Iterable[str] | np.ndarray
-) -> Genotype:
+def hybrid(original: Genotype, evolved: Genotype, take: Iterable[str] | np.ndarray) -> Genotype:
     """The body b(S) of paper §3.2: parameters in S from ``evolved``, the rest from ``original``.
 
     ``take`` is either an iterable of dotted parameter names or a boolean mask of length

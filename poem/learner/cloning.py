@@ -35,19 +35,32 @@ ACTION_LIMIT = 0.999
 
 
 @functools.partial(jax.jit, static_argnames=("config", "updates", "batch_size"))
-def _fit(actor_params, normalizer: NormalizerState, obs, actions, keys, *, config: LearnerConfig,
-         updates: int, batch_size: int, learning_rate: float, log_scale: float):
+def _fit(
+    actor_params,
+    normalizer: NormalizerState,
+    obs,
+    actions,
+    keys,
+    *,
+    config: LearnerConfig,
+    updates: int,
+    batch_size: int,
+    learning_rate: float,
+    log_scale: float,
+):
     nets = make_networks(config)
     opt = optax.adam(learning_rate)
 
     def one(params, norm, obs, actions, key):
-        x_all = (normalize(norm, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
-                 if config.normalize_observations else obs)  # as act() will see them
+        x_all = (
+            normalize(norm, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
+            if config.normalize_observations
+            else obs
+        )  # as act() will see them
 
         def loss_fn(p, x, a):
             mean, scale = nets.actor(p, x)
-            return (jnp.mean(jnp.square(mean - a))
-                    + jnp.mean(jnp.square(jnp.log(scale) - log_scale)))
+            return jnp.mean(jnp.square(mean - a)) + jnp.mean(jnp.square(jnp.log(scale) - log_scale))
 
         def step(carry, k):
             p, s = carry
@@ -56,18 +69,27 @@ def _fit(actor_params, normalizer: NormalizerState, obs, actions, keys, *, confi
             upd, s = opt.update(grads, s, p)
             return (optax.apply_updates(p, upd), s), loss
 
-        (params, _), losses = jax.lax.scan(step, (params, opt.init(params)),
-                                           jax.random.split(key, updates))
+        (params, _), losses = jax.lax.scan(
+            step, (params, opt.init(params)), jax.random.split(key, updates)
+        )
         mean, _ = nets.actor(params, x_all)
         return params, losses, jnp.mean(jnp.square(mean - actions))
 
     return jax.vmap(one)(actor_params, normalizer, obs, actions, keys)
 
 
-def clone_actors(state: LearnerState, agents: np.ndarray, obs: np.ndarray, actions: np.ndarray,
-                 key: jax.Array, *, updates: int, batch_size: int = 256,
-                 learning_rate: float = 1e-3, scale: float = 0.1
-                 ) -> tuple[LearnerState, np.ndarray]:
+def clone_actors(
+    state: LearnerState,
+    agents: np.ndarray,
+    obs: np.ndarray,
+    actions: np.ndarray,
+    key: jax.Array,
+    *,
+    updates: int,
+    batch_size: int = 256,
+    learning_rate: float = 1e-3,
+    scale: float = 0.1,
+) -> tuple[LearnerState, np.ndarray]:
     """Behaviour-clone ``agents`` (K distinct ids) on demonstrations; see the module docstring.
 
     Args:
@@ -90,38 +112,59 @@ def clone_actors(state: LearnerState, agents: np.ndarray, obs: np.ndarray, actio
     obs = np.asarray(obs, dtype=np.float32)
     actions = np.asarray(actions, dtype=np.float32)
     k = len(agents)
-    if len(set(agents.tolist())) != k or (k and (agents.min() < 0
-                                                  or agents.max() >= state.num_agents)):
-        raise ValueError(f"clone_actors: agents must be distinct ids in [0, {state.num_agents}), "
-                         f"got {agents.tolist()}")
+    if len(set(agents.tolist())) != k or (
+        k and (agents.min() < 0 or agents.max() >= state.num_agents)
+    ):
+        raise ValueError(
+            f"clone_actors: agents must be distinct ids in [0, {state.num_agents}), "
+            f"got {agents.tolist()}"
+        )
     if obs.ndim != 3 or obs.shape[0] != k or obs.shape[2] != config.obs_dim:
-        raise ValueError(f"clone_actors: obs has shape {obs.shape}, expected ({k}, N, "
-                         f"{config.obs_dim})")
+        raise ValueError(
+            f"clone_actors: obs has shape {obs.shape}, expected ({k}, N, {config.obs_dim})"
+        )
     if actions.shape != obs.shape[:2] + (config.act_dim,):
-        raise ValueError(f"clone_actors: actions have shape {actions.shape}, expected "
-                         f"{obs.shape[:2] + (config.act_dim,)}")
+        raise ValueError(
+            f"clone_actors: actions have shape {actions.shape}, expected "
+            f"{obs.shape[:2] + (config.act_dim,)}"
+        )
     if obs.shape[1] < 1 or not (np.isfinite(obs).all() and np.isfinite(actions).all()):
         raise ValueError("clone_actors: the demonstrations are empty or not finite")
     if updates < 1 or batch_size < 1 or not learning_rate > 0:
-        raise ValueError(f"clone_actors: updates ({updates}) and batch_size ({batch_size}) must "
-                         f"be >= 1 and learning_rate ({learning_rate}) > 0")
+        raise ValueError(
+            f"clone_actors: updates ({updates}) and batch_size ({batch_size}) must "
+            f"be >= 1 and learning_rate ({learning_rate}) > 0"
+        )
     hi = np.inf if config.max_scale is None else config.max_scale
     if not config.min_scale < scale < hi:
-        raise ValueError(f"clone_actors: scale={scale!r} must lie strictly between the "
-                         f"learner's min_scale ({config.min_scale}) and max_scale ({hi})")
+        raise ValueError(
+            f"clone_actors: scale={scale!r} must lie strictly between the "
+            f"learner's min_scale ({config.min_scale}) and max_scale ({hi})"
+        )
     if k == 0:
         return state, np.zeros(0, np.float32)
     actions = np.clip(actions, -ACTION_LIMIT, ACTION_LIMIT)
     n = obs.shape[1]
-    normalizer = NormalizerState(count=jnp.full((k,), float(n), jnp.float32),
-                                 mean=jnp.asarray(obs.mean(axis=1)),
-                                 var=jnp.asarray(obs.var(axis=1)))
+    normalizer = NormalizerState(
+        count=jnp.full((k,), float(n), jnp.float32),
+        mean=jnp.asarray(obs.mean(axis=1)),
+        var=jnp.asarray(obs.var(axis=1)),
+    )
     idx = jnp.asarray(agents)
     sub = jax.tree.map(lambda x: x[idx], state.actor_params)
     keys = jax.random.split(_raw_key(key), k)
-    fitted, _, mse = _fit(sub, normalizer, jnp.asarray(obs), jnp.asarray(actions), keys,
-                          config=config, updates=int(updates), batch_size=int(batch_size),
-                          learning_rate=float(learning_rate), log_scale=float(np.log(scale)))
+    fitted, _, mse = _fit(
+        sub,
+        normalizer,
+        jnp.asarray(obs),
+        jnp.asarray(actions),
+        keys,
+        config=config,
+        updates=int(updates),
+        batch_size=int(batch_size),
+        learning_rate=float(learning_rate),
+        log_scale=float(np.log(scale)),
+    )
 
     def put(whole, part):
         return whole.at[idx].set(part)
@@ -134,9 +177,13 @@ def clone_actors(state: LearnerState, agents: np.ndarray, obs: np.ndarray, actio
         target_actor_params=jax.tree.map(put, state.target_actor_params, fitted),
         actor_opt_state=jax.tree.map(put, state.actor_opt_state, fresh_opt),
         normalizer=jax.tree.map(put, state.normalizer, normalizer),
-        anchor_params=(None if state.anchor_params is None
-                       else jax.tree.map(put, state.anchor_params, fitted)),
-        anchor_normalizer=(None if state.anchor_normalizer is None
-                           else jax.tree.map(put, state.anchor_normalizer, normalizer)),
+        anchor_params=(
+            None if state.anchor_params is None else jax.tree.map(put, state.anchor_params, fitted)
+        ),
+        anchor_normalizer=(
+            None
+            if state.anchor_normalizer is None
+            else jax.tree.map(put, state.anchor_normalizer, normalizer)
+        ),
     )
     return new, np.asarray(mse)

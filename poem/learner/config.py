@@ -156,17 +156,28 @@ class LearnerConfig:
                 name,
                 "a non-empty tuple of positive ints",
             )
-        need(isinstance(self.num_critics, int) and not isinstance(self.num_critics, bool)
-             and self.num_critics >= 1, "num_critics", "an int >= 1")
+        need(
+            isinstance(self.num_critics, int)
+            and not isinstance(self.num_critics, bool)
+            and self.num_critics >= 1,
+            "num_critics",
+            "an int >= 1",
+        )
         need(self.min_scale > 0.0, "min_scale", "> 0")
         need(self.init_scale > self.min_scale, "init_scale", f"> min_scale={self.min_scale}")
-        need(self.max_scale is None or self.max_scale > self.init_scale, "max_scale",
-             f"None or > init_scale={self.init_scale}")
+        need(
+            self.max_scale is None or self.max_scale > self.init_scale,
+            "max_scale",
+            f"None or > init_scale={self.init_scale}",
+        )
         need(self.actor_delay >= 0, "actor_delay", "an int >= 0")
         need(self.anchor_weight >= 0.0, "anchor_weight", ">= 0")
         need(self.anchor_decay_updates >= 0, "anchor_decay_updates", "an int >= 0")
-        need(self.anchor_decay_updates == 0 or self.anchor_weight > 0, "anchor_decay_updates",
-             "0 unless anchor_weight > 0 (there is no anchor to decay)")
+        need(
+            self.anchor_decay_updates == 0 or self.anchor_weight > 0,
+            "anchor_decay_updates",
+            "0 unless anchor_weight > 0 (there is no anchor to decay)",
+        )
         need(self.batch_size >= 1, "batch_size", "an int >= 1")
         need(self.sequence_length >= 1, "sequence_length", "an int >= 1")
         need(self.num_value_samples >= 1, "num_value_samples", "an int >= 1")

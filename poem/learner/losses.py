@@ -179,8 +179,9 @@ def actor_loss(
     if anchor_params is None:
         anchor = jnp.zeros((), mean.dtype)
     else:
-        anchor_mean, _ = networks.actor(jax.lax.stop_gradient(anchor_params),
-                                        obs if anchor_obs is None else anchor_obs)
+        anchor_mean, _ = networks.actor(
+            jax.lax.stop_gradient(anchor_params), obs if anchor_obs is None else anchor_obs
+        )
         anchor = masked_mean(jnp.mean(jnp.square(mean - anchor_mean), axis=-1), mask)
         loss = loss + anchor_weight * anchor
     aux = ActorAux(

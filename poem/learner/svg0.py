@@ -189,8 +189,7 @@ def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams
             steps=jnp.zeros((), jnp.int32),
             rng=k_rng,
             anchor_params=actor if config.anchor_weight > 0 else None,
-            anchor_normalizer=init_normalizer(config.obs_dim) if config.anchor_weight > 0
-            else None,
+            anchor_normalizer=init_normalizer(config.obs_dim) if config.anchor_weight > 0 else None,
         )
 
     fields = jax.vmap(one)(jax.random.split(key, num_agents))
@@ -298,8 +297,12 @@ def _agent_update(
     anchor_weight = anchor_weight_at(config, state.steps)
     anchor_obs = None
     if state.anchor_normalizer is not None and config.normalize_observations:
-        anchor_obs = normalize(state.anchor_normalizer, raw_obs[:, :num_steps],
-                               clip=config.obs_clip, std_floor=config.obs_std_floor)
+        anchor_obs = normalize(
+            state.anchor_normalizer,
+            raw_obs[:, :num_steps],
+            clip=config.obs_clip,
+            std_floor=config.obs_std_floor,
+        )
 
     def actor_objective(actor_params):
         return losses.actor_loss(
@@ -323,7 +326,8 @@ def _agent_update(
         critic_grads, critic_grad_norm = _clip_by_global_norm(critic_grads, config.max_grad_norm)
     else:  # each head is its own network: clipped on its own (leading axis = head)
         critic_grads, head_norms = jax.vmap(_clip_by_global_norm, in_axes=(0, None))(
-            critic_grads, config.max_grad_norm)
+            critic_grads, config.max_grad_norm
+        )
         critic_grad_norm = jnp.max(head_norms)
     actor_grads, actor_grad_norm = _clip_by_global_norm(actor_grads, config.max_grad_norm)
     critic_dir, critic_opt_state = adam.update(critic_grads, state.critic_opt_state)
@@ -334,7 +338,9 @@ def _agent_update(
         actor_on = state.steps >= config.actor_delay
         actor_params, actor_opt_state = jax.tree.map(
             lambda new, old: jnp.where(actor_on, new, old),
-            (actor_params, actor_opt_state), (state.actor_params, state.actor_opt_state))
+            (actor_params, actor_opt_state),
+            (state.actor_params, state.actor_opt_state),
+        )
 
     steps = state.steps + 1
     sync = (steps % jnp.maximum(hp.target_update_period, 1)) == 0
@@ -486,8 +492,9 @@ def policy_mean_scale(policy: PolicyParams, agent_ids, obs):
     """(mean, scale), each f32[B, A], of the Gaussian policy of agent ``agent_ids[n]`` at
     ``obs[n]``: each row gathers its agent's actor and statistics (one jitted call)."""
     take = functools.partial(jax.tree.map, lambda x: x[agent_ids])
-    return jax.vmap(actor_head(policy.config))(take(policy.actor_params),
-                                               take(policy.normalizer), obs)
+    return jax.vmap(actor_head(policy.config))(
+        take(policy.actor_params), take(policy.normalizer), obs
+    )
 
 
 @functools.partial(jax.jit, static_argnames=("deterministic",))
@@ -571,7 +578,8 @@ def _update_normalizer(state: LearnerState, agent_ids, obs, weights) -> LearnerS
     # Only the statistics go through jit: jitting the whole state would copy every parameter
     # and optimiser buffer on each call (~80 MB per control step at the laptop preset).
     return dataclasses.replace(
-        state, normalizer=_update_stats(state.normalizer, agent_ids, obs, weights))
+        state, normalizer=_update_stats(state.normalizer, agent_ids, obs, weights)
+    )
 
 
 def update_normalizer(

@@ -45,12 +45,15 @@ class WarmupConfig:
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.probability <= 1.0:
-            raise ValueError("league.warmup.probability must be in [0, 1], "
-                             f"got {self.probability!r}")
+            raise ValueError(
+                f"league.warmup.probability must be in [0, 1], got {self.probability!r}"
+            )
         bad = [k for k in self.kinds if k not in SCRIPTED]
         if bad or not self.kinds:
-            raise ValueError(f"league.warmup.kinds must be a non-empty subset of {SCRIPTED}, "
-                             f"got {list(self.kinds)!r}")
+            raise ValueError(
+                f"league.warmup.kinds must be a non-empty subset of {SCRIPTED}, "
+                f"got {list(self.kinds)!r}"
+            )
         if self.until_frames < 0:
             raise ValueError("league.warmup.until_frames must be >= 0")
 
@@ -88,29 +91,38 @@ class CurriculumConfig:
 
     def __post_init__(self) -> None:
         if self.mode not in CURRICULUM_MODES:
-            raise ValueError(f"league.curriculum.mode must be one of {CURRICULUM_MODES}, "
-                             f"got {self.mode!r}")
+            raise ValueError(
+                f"league.curriculum.mode must be one of {CURRICULUM_MODES}, got {self.mode!r}"
+            )
         names = ["start_distance", "opponent_strength"]
         if self.platform_half_size is not None and self.mode == "off":
-            raise ValueError("league.curriculum.platform_half_size needs a curriculum mode "
-                             "('frames' or 'win_rate'); with mode 'off' it would be ignored")
+            raise ValueError(
+                "league.curriculum.platform_half_size needs a curriculum mode "
+                "('frames' or 'win_rate'); with mode 'off' it would be ignored"
+            )
         if self.platform_half_size is not None:
             object.__setattr__(self, "platform_half_size", tuple(self.platform_half_size))
             names.append("platform_half_size")
             if min(self.platform_half_size) <= 0:
-                raise ValueError("league.curriculum.platform_half_size must be > 0, "
-                                 f"got {self.platform_half_size!r}")
+                raise ValueError(
+                    "league.curriculum.platform_half_size must be > 0, "
+                    f"got {self.platform_half_size!r}"
+                )
         for name in names:
             v = getattr(self, name)
             if len(v) != 2 or not all(math.isfinite(x) for x in v):
-                raise ValueError(f"league.curriculum.{name} must be two finite numbers "
-                                 f"(easy, final), got {v!r}")
+                raise ValueError(
+                    f"league.curriculum.{name} must be two finite numbers (easy, final), got {v!r}"
+                )
         if min(self.start_distance) <= 0:
-            raise ValueError("league.curriculum.start_distance must be > 0, "
-                             f"got {self.start_distance!r}")
+            raise ValueError(
+                f"league.curriculum.start_distance must be > 0, got {self.start_distance!r}"
+            )
         if not all(0.0 <= x <= 1.0 for x in self.opponent_strength):
-            raise ValueError("league.curriculum.opponent_strength must lie in [0, 1], "
-                             f"got {self.opponent_strength!r}")
+            raise ValueError(
+                "league.curriculum.opponent_strength must lie in [0, 1], "
+                f"got {self.opponent_strength!r}"
+            )
         if self.frames_to_final < 1 or self.window < 1:
             raise ValueError("league.curriculum.frames_to_final and window must be >= 1")
         if not (0.0 < self.win_rate <= 1.0 and 0.0 < self.step <= 1.0):
@@ -136,8 +148,9 @@ class Curriculum:
     def update_frames(self, frames: np.ndarray) -> None:
         """Mode "frames": progress from every agent's frame count."""
         if self.config.mode == "frames":
-            self.progress = np.clip(np.asarray(frames, np.float64) / self.config.frames_to_final,
-                                    0.0, 1.0)
+            self.progress = np.clip(
+                np.asarray(frames, np.float64) / self.config.frames_to_final, 0.0, 1.0
+            )
 
     def record(self, agent: int, won: bool) -> None:
         """Mode "win_rate": one finished match of ``agent``."""
@@ -174,13 +187,17 @@ class Curriculum:
         return self._lerp(self.config.platform_half_size, self.match_progress(agents))
 
     def state_dict(self) -> dict[str, Any]:
-        return {"progress": self.progress.tolist(), "wins": self.wins.tolist(),
-                "played": self.played.tolist()}
+        return {
+            "progress": self.progress.tolist(),
+            "wins": self.wins.tolist(),
+            "played": self.played.tolist(),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         for name in ("progress", "wins", "played"):
             arr = np.asarray(state[name], dtype=getattr(self, name).dtype)
             if arr.shape != (self.n_agents,):
-                raise ValueError(f"curriculum state: {name} has shape {arr.shape}, expected "
-                                 f"({self.n_agents},)")
+                raise ValueError(
+                    f"curriculum state: {name} has shape {arr.shape}, expected ({self.n_agents},)"
+                )
             setattr(self, name, arr)

@@ -143,8 +143,9 @@ def rate_matches(
     if rated is not None:
         mask = np.asarray(rated, dtype=bool)
         if mask.shape != (max(m, 0),):
-            raise ValueError(f"rated must be a 1-D bool array of length M={m}, got shape "
-                             f"{mask.shape}")
+            raise ValueError(
+                f"rated must be a 1-D bool array of length M={m}, got shape {mask.shape}"
+            )
         step[~mask] = 0.0
     before_i = np.empty(max(m, 0))
     before_j = np.empty(max(m, 0))

@@ -199,31 +199,44 @@ class EvolutionConfig:
             )
         object.__setattr__(self, "integer_hparams", tuple(self.integer_hparams))
         if self.hparam_mutation not in HPARAM_MUTATIONS:
-            raise ValueError(f"hparam_mutation must be one of {HPARAM_MUTATIONS}, "
-                             f"got {self.hparam_mutation!r}")
+            raise ValueError(
+                f"hparam_mutation must be one of {HPARAM_MUTATIONS}, got {self.hparam_mutation!r}"
+            )
         if isinstance(self.complement_hparams, str) or not all(
             isinstance(n, str) for n in self.complement_hparams
         ):
-            raise ValueError(f"complement_hparams must be a sequence of names, "
-                             f"got {self.complement_hparams!r}")
+            raise ValueError(
+                f"complement_hparams must be a sequence of names, got {self.complement_hparams!r}"
+            )
         object.__setattr__(self, "complement_hparams", tuple(self.complement_hparams))
         known = HParams._fields
-        for name in ("hparam_perturb", "hparam_lower", "hparam_upper", "integer_hparams",
-                     "complement_hparams"):
+        for name in (
+            "hparam_perturb",
+            "hparam_lower",
+            "hparam_upper",
+            "integer_hparams",
+            "complement_hparams",
+        ):
             unknown = sorted(set(getattr(self, name)) - set(known))
             if unknown:
-                raise ValueError(f"{name}: unknown hyperparameter {unknown[0]!r}; the learner's "
-                                 f"are {', '.join(known)}")
+                raise ValueError(
+                    f"{name}: unknown hyperparameter {unknown[0]!r}; the learner's "
+                    f"are {', '.join(known)}"
+                )
         for key in self.integer_hparams:
             lo = self.hparam_lower.get(key, -math.inf)
             hi = self.hparam_upper.get(key, math.inf)
             if math.isfinite(lo) and math.ceil(lo) > hi:
-                raise ValueError(f"hparam bounds of the whole-number {key!r}: [{lo!r}, {hi!r}] "
-                                 "contains no whole number")
+                raise ValueError(
+                    f"hparam bounds of the whole-number {key!r}: [{lo!r}, {hi!r}] "
+                    "contains no whole number"
+                )
         for key in self.complement_hparams:
             if key in self.integer_hparams:
-                raise ValueError(f"{key!r} cannot be both a whole number (integer_hparams) and "
-                                 "perturbed through 1 − value (complement_hparams)")
+                raise ValueError(
+                    f"{key!r} cannot be both a whole number (integer_hparams) and "
+                    "perturbed through 1 − value (complement_hparams)"
+                )
         if self.rating_on_inherit not in RATING_ON_INHERIT:
             raise ValueError(
                 f"rating_on_inherit must be one of {RATING_ON_INHERIT}, "
@@ -387,14 +400,18 @@ def _log_step(v: float, u: float, lo: float, hi: float, complement: bool, name: 
     """``v`` moved by ``u`` in log space (of v, or of 1 − v), reflected into ``[lo, hi]``."""
     if complement:  # 1 − v in [1 − hi, 1 − lo]
         if v > 1.0:
-            raise ValueError(f"hyperparameter {name!r} = {v!r} is perturbed through 1 − value "
-                             "(complement_hparams) and must be <= 1")
+            raise ValueError(
+                f"hyperparameter {name!r} = {v!r} is perturbed through 1 − value "
+                "(complement_hparams) and must be <= 1"
+            )
         y, y_lo, y_hi = 1.0 - v, 1.0 - hi, 1.0 - lo
     else:
         if v < 0.0:
-            raise ValueError(f"hyperparameter {name!r} = {v!r} is perturbed in log space and "
-                             "must be >= 0 (list it in complement_hparams or use "
-                             "hparam_mutation 'linear')")
+            raise ValueError(
+                f"hyperparameter {name!r} = {v!r} is perturbed in log space and "
+                "must be >= 0 (list it in complement_hparams or use "
+                "hparam_mutation 'linear')"
+            )
         y, y_lo, y_hi = v, lo, hi
     if y == 0.0 or u == 0.0:  # 0 (or γ = 1) is a fixed point; f = 0 leaves v exactly as it is
         return v

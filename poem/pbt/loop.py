@@ -99,8 +99,10 @@ def hparams_arrays(pop: Population) -> HParams:
 
     cols = {n: [a.hparams[n] for a in pop] for n in HPARAM_NAMES}
     return HParams(
-        **{n: jnp.asarray(v, jnp.int32 if n == "target_update_period" else jnp.float32)
-           for n, v in cols.items()}
+        **{
+            n: jnp.asarray(v, jnp.int32 if n == "target_update_period" else jnp.float32)
+            for n, v in cols.items()
+        }
     )
 
 
@@ -146,9 +148,16 @@ class Summary:
 class Trainer:
     """Runs (or resumes) one POEM experiment in a run directory; see the module docstring."""
 
-    def __init__(self, config: ExperimentConfig, run_dir: RunDir, *,
-                 executor: Executor | None = None, quiet: bool = False,
-                 max_frames: int | None = None, address: str | None = None):
+    def __init__(
+        self,
+        config: ExperimentConfig,
+        run_dir: RunDir,
+        *,
+        executor: Executor | None = None,
+        quiet: bool = False,
+        max_frames: int | None = None,
+        address: str | None = None,
+    ):
         self.config = config
         self.run_dir = run_dir
         self.quiet = quiet
@@ -158,27 +167,42 @@ class Trainer:
         self.executor = executor or make_executor(config, address=address)
         # children 0..len(STREAMS)-1: the numpy streams; then the JAX key; then the warm start
         seeds = np.random.SeedSequence(config.run.seed).spawn(len(STREAMS) + 2)
-        self.rngs = {name: np.random.default_rng(s) for name, s in zip(STREAMS, seeds,
-                                                                        strict=False)}
+        self.rngs = {
+            name: np.random.default_rng(s) for name, s in zip(STREAMS, seeds, strict=False)
+        }
         self._warm_seed = seeds[len(STREAMS) + 1]
         jax_seed = int(seeds[len(STREAMS)].generate_state(1)[0])
         key_init, self.key_act = jax.random.split(jax.random.key(jax_seed))
         hp = {n: float(getattr(config.hparams, n)) for n in HPARAM_NAMES}
-        self.population = init_population(lc.n_body_fixed, lc.n_body_improving, hp,
-                                          self.rngs["bodies"], initial_rating=lc.initial_rating)
-        self.learner = svg0.init(key_init, config.learner, lc.n_agents,
-                                 hparams_arrays(self.population))
+        self.population = init_population(
+            lc.n_body_fixed,
+            lc.n_body_improving,
+            hp,
+            self.rngs["bodies"],
+            initial_rating=lc.initial_rating,
+        )
+        self.learner = svg0.init(
+            key_init, config.learner, lc.n_agents, hparams_arrays(self.population)
+        )
         self.replay = PopulationReplay(lc.n_agents, config.learner)
-        self.counters = Counters(next_evolution_at=lc.evolution_interval_frames,
-                                 next_log_at=0,
-                                 next_checkpoint_at=config.run.checkpoint_every_frames)
+        self.counters = Counters(
+            next_evolution_at=lc.evolution_interval_frames,
+            next_log_at=0,
+            next_checkpoint_at=config.run.checkpoint_every_frames,
+        )
         self.league = LeagueLog(run_dir.league_path)
         sinks: list[MetricsSink] = [SQLiteSink(self.league)]
         if config.run.tensorboard:
             sinks.append(TensorBoardSink(run_dir.path / "tensorboard"))
         self.metrics = MetricsLogger(sinks)
-        self.timings = {"physics": 0.0, "acting": 0.0, "replay": 0.0, "learning": 0.0,
-                        "league": 0.0, "checkpoint": 0.0}
+        self.timings = {
+            "physics": 0.0,
+            "acting": 0.0,
+            "replay": 0.0,
+            "learning": 0.0,
+            "league": 0.0,
+            "checkpoint": 0.0,
+        }
         self._metrics_acc: dict[str, list[float]] = {}
         self._wall_offset = 0.0
         self._hparams = hparams_arrays(self.population)
@@ -217,11 +241,14 @@ class Trainer:
                 f"resume: no checkpoint of {str(run_dir.path)!r} is complete and intact "
                 f"({names}; the warnings above say why); nothing was changed. Restore one "
                 f"from a backup, or move {str(run_dir.checkpoints_dir)!r} away to start the "
-                "run again from the beginning")
+                "run again from the beginning"
+            )
         if ckpt is None:
             trainer.league.truncate_after(None, 0)
-            trainer._say(f"resume: no complete checkpoint in {run_dir.checkpoints_dir}; "
-                         "starting from the beginning")
+            trainer._say(
+                f"resume: no complete checkpoint in {run_dir.checkpoints_dir}; "
+                "starting from the beginning"
+            )
         else:
             try:
                 trainer._restore(ckpt)
@@ -247,7 +274,8 @@ class Trainer:
                     f"resume: {str(self.run_dir.config_path)!r} differs from the config that "
                     f"{path.name} was trained with in {changed}; a resumed run keeps its config "
                     f"(only {', '.join(RESUME_MAY_CHANGE)} may change): restore those values "
-                    "or start a new run")
+                    "or start a new run"
+                )
         with tempfile.TemporaryDirectory() as tmp:
             f = Path(tmp) / "learner.npz"
             f.write_bytes(p["learner"])
@@ -255,8 +283,9 @@ class Trainer:
         self.population = population_from_dict(p["population"])
         for name in STREAMS:
             saved = p[f"rng_{name}"]
-            self.rngs[name] = saved if isinstance(saved, np.random.Generator) else (
-                rng_from_state(saved))
+            self.rngs[name] = (
+                saved if isinstance(saved, np.random.Generator) else (rng_from_state(saved))
+            )
         self.key_act = jax.random.wrap_key_data(jnp.asarray(p["key_act"], dtype=jnp.uint32))
         c = p["counters"]
         self.counters = Counters(**c)
@@ -272,10 +301,13 @@ class Trainer:
         self._checkpointed_at = self.counters.total_frames  # this state is on disk already
         self._hparams = hparams_arrays(self.population)
         last = self.counters.next_match_id - 1
-        dropped = self.league.truncate_after(last if last >= 0 else None,
-                                             self.counters.total_frames)
-        self._say(f"resume: from {path.name} at {self.counters.total_frames:,} frames "
-                  f"(match {last}); dropped rows written after it: {dropped}")
+        dropped = self.league.truncate_after(
+            last if last >= 0 else None, self.counters.total_frames
+        )
+        self._say(
+            f"resume: from {path.name} at {self.counters.total_frames:,} frames "
+            f"(match {last}); dropped rows written after it: {dropped}"
+        )
 
     def _checkpoint(self) -> Path:
         t0 = time.perf_counter()
@@ -298,11 +330,17 @@ class Trainer:
         if self.config.run.save_replay:
             payload["replay"] = self.replay.state_dict()
         self.league.sync()  # the rows the checkpoint refers to are on disk before it is
-        path = save_checkpoint(self.run_dir.checkpoints_dir, c.total_frames, payload,
-                               meta={"total_frames": c.total_frames,
-                                     "last_match_id": c.next_match_id - 1,
-                                     "wall_time": self._wall()},
-                               overwrite=True)
+        path = save_checkpoint(
+            self.run_dir.checkpoints_dir,
+            c.total_frames,
+            payload,
+            meta={
+                "total_frames": c.total_frames,
+                "last_match_id": c.next_match_id - 1,
+                "wall_time": self._wall(),
+            },
+            overwrite=True,
+        )
         keep_last(self.run_dir.checkpoints_dir, self.config.run.keep_checkpoints)
         self._checkpointed_at = c.total_frames
         self.timings["checkpoint"] += time.perf_counter() - t0
@@ -335,8 +373,10 @@ class Trainer:
             scripted[use] = kinds[rng.integers(0, len(kinds), size=int(use.sum()))]
             pairs = pairs.copy()
             pairs[use, 1] = -1
-        genos = [(pop[int(a)].genotype, _SCRIPTED_BODY if b < 0 else pop[int(b)].genotype)
-                 for a, b in pairs]
+        genos = [
+            (pop[int(a)].genotype, _SCRIPTED_BODY if b < 0 else pop[int(b)].genotype)
+            for a, b in pairs
+        ]
         self.curriculum.update_frames(frames)
         on = lc.curriculum.mode != "off"
         weights = shaping_weights(self.config.sumo.rewards, frames[np.maximum(pairs, 0)])
@@ -344,8 +384,10 @@ class Trainer:
         options = StartOptions(
             start_distance=self.curriculum.start_distance(pairs) if on else None,
             platform_half_size=self.curriculum.platform_half_size(pairs) if on else None,
-            weights=weights, scripted=scripted,
-            strength=self.curriculum.opponent_strength(pairs) if on else None)
+            weights=weights,
+            scripted=scripted,
+            strength=self.curriculum.opponent_strength(pairs) if on else None,
+        )
         self.executor.start(slots, pairs, genos, seeds, options)
         self._slot_agents[slots] = pairs
         self._slot_scripted[slots] = scripted
@@ -364,17 +406,27 @@ class Trainer:
         t0 = time.perf_counter()
         rng = np.random.default_rng(self._warm_seed)
         genos = self.population.genotypes()
-        self._say(f"[poem] warm start: {ws.steps:,} {ws.teacher} demonstration steps in each of "
-                  f"{len(genos)} bodies, then {ws.updates:,} cloning updates per actor ...")
+        self._say(
+            f"[poem] warm start: {ws.steps:,} {ws.teacher} demonstration steps in each of "
+            f"{len(genos)} bodies, then {ws.updates:,} cloning updates per actor ..."
+        )
         outcomes, mse = np.zeros(3, np.int64), []
         # WARM_START_CHUNK bodies at a time bound the demonstrations' memory (paper: 128 agents)
         for lo in range(0, len(genos), WARM_START_CHUNK):
             agents = np.arange(lo, min(lo + WARM_START_CHUNK, len(genos)))
-            demo = warmstart.demonstrations(self.config.sumo, genos[lo:agents[-1] + 1], ws, rng)
+            demo = warmstart.demonstrations(self.config.sumo, genos[lo : agents[-1] + 1], ws, rng)
             key = jax.random.key(int(rng.integers(0, 2**31 - 1)))
             self.learner, part = cloning.clone_actors(
-                self.learner, agents, demo.obs, demo.actions, key, updates=ws.updates,
-                batch_size=ws.batch_size, learning_rate=ws.learning_rate, scale=ws.scale)
+                self.learner,
+                agents,
+                demo.obs,
+                demo.actions,
+                key,
+                updates=ws.updates,
+                batch_size=ws.batch_size,
+                learning_rate=ws.learning_rate,
+                scale=ws.scale,
+            )
             outcomes += demo.outcomes.sum(axis=0)
             mse.extend(np.asarray(part).tolist())
             del demo
@@ -384,17 +436,27 @@ class Trainer:
         self.timings["warm_start"] = seconds
         self._warm_started = True
         self._wall_offset += seconds  # the run's wall clock includes the warm start
-        self.metrics.write(0, {
-            "warm_start/demonstration_steps": float(ws.steps * len(genos)),
-            "warm_start/teacher_win": wins / n, "warm_start/teacher_draw": draws / n,
-            "warm_start/teacher_loss": losses / n, "warm_start/clone_mse": float(np.mean(mse)),
-            "warm_start/seconds": seconds}, self._wall_offset)
-        self._say(f"[poem] warm start: {ws.teacher} demonstrations, {ws.steps:,} "
-                  f"steps per agent against {ws.opponent} (teacher won {wins}/{n}); cloned "
-                  f"{len(genos)} actors, MSE {float(np.mean(mse)):.4f}, in {seconds:.0f} s")
+        self.metrics.write(
+            0,
+            {
+                "warm_start/demonstration_steps": float(ws.steps * len(genos)),
+                "warm_start/teacher_win": wins / n,
+                "warm_start/teacher_draw": draws / n,
+                "warm_start/teacher_loss": losses / n,
+                "warm_start/clone_mse": float(np.mean(mse)),
+                "warm_start/seconds": seconds,
+            },
+            self._wall_offset,
+        )
+        self._say(
+            f"[poem] warm start: {ws.teacher} demonstrations, {ws.steps:,} "
+            f"steps per agent against {ws.opponent} (teacher won {wins}/{n}); cloned "
+            f"{len(genos)} actors, MSE {float(np.mean(mse)):.4f}, in {seconds:.0f} s"
+        )
 
-    def run(self, callback: Callable[[Trainer], None] | None = None,
-            callback_every: int | None = None) -> Summary:
+    def run(
+        self, callback: Callable[[Trainer], None] | None = None, callback_every: int | None = None
+    ) -> Summary:
         """Train until the budget; ``callback(self)`` runs every ``callback_every`` total frames
         (and at the end), e.g. for evaluations during training. The database and the run lock
         are released when it returns or raises."""
@@ -405,18 +467,26 @@ class Trainer:
             self.league.close()
             self._lock.release()
 
-    def _run(self, callback: Callable[[Trainer], None] | None,
-             callback_every: int | None) -> Summary:
+    def _run(
+        self, callback: Callable[[Trainer], None] | None, callback_every: int | None
+    ) -> Summary:
         cfg = self.config
-        next_callback = (math.inf if callback is None or not callback_every
-                         else (self.counters.total_frames // callback_every + 1) * callback_every)
+        next_callback = (
+            math.inf
+            if callback is None or not callback_every
+            else (self.counters.total_frames // callback_every + 1) * callback_every
+        )
         called_at = -1
         eval_every = cfg.run.scripted_eval_every_frames
-        next_eval = (self.counters.total_frames // eval_every + 1) * eval_every if eval_every \
-            else math.inf
+        next_eval = (
+            (self.counters.total_frames // eval_every + 1) * eval_every if eval_every else math.inf
+        )
         c = self.counters
-        budget = cfg.league.total_frames if self.max_frames is None else min(
-            cfg.league.total_frames, self.max_frames)
+        budget = (
+            cfg.league.total_frames
+            if self.max_frames is None
+            else min(cfg.league.total_frames, self.max_frames)
+        )
         t_run = time.time()
         if c.total_frames == 0 and cfg.league.warm_start.enabled and not self._warm_started:
             self.warm_start()
@@ -447,7 +517,8 @@ class Trainer:
                 self.timings["league"] += t3 - t2
                 self.timings["learning"] += t4 - t3
                 self.timings["physics"] = getattr(self.executor, "timings", {}).get(
-                    "physics", t1 - t0)
+                    "physics", t1 - t0
+                )
                 self.timings["acting"] = getattr(self.executor, "timings", {}).get("acting", 0.0)
                 c.step += 1
                 if c.total_frames >= c.next_evolution_at:
@@ -486,21 +557,33 @@ class Trainer:
                 if self._checkpointed_at != c.total_frames:  # (not again at the same frame)
                     self._checkpoint()
             else:  # an exception inside a step: its state is torn (e.g. rated, not logged)
-                self._say("[poem] stopped inside a step: no final checkpoint; a resume "
-                          "continues from the last periodic one")
+                self._say(
+                    "[poem] stopped inside a step: no final checkpoint; a resume "
+                    "continues from the last periodic one"
+                )
         if stop.requested:
-            self._say(f"[poem] Ctrl-C: stopped at {c.total_frames:,} frames and checkpointed; "
-                      f"continue with: poem train --resume {self.run_dir.path}")
+            self._say(
+                f"[poem] Ctrl-C: stopped at {c.total_frames:,} frames and checkpointed; "
+                f"continue with: poem train --resume {self.run_dir.path}"
+            )
         if callback is not None and called_at != c.total_frames:
             callback(self)
-        summary = self._summary(time.time() - t_run, frames_at_start,
-                                time.time() - self._t_start)
+        summary = self._summary(time.time() - t_run, frames_at_start, time.time() - self._t_start)
         return summary
 
     # ------------------------------------------------------------------ pieces
     def _learn_from(self, exp: Experience) -> None:
-        self.replay.add(exp.stream_ids, exp.agent_ids, exp.obs, exp.action, exp.log_prob,
-                        exp.reward, exp.discount, exp.next_obs, exp.last)
+        self.replay.add(
+            exp.stream_ids,
+            exp.agent_ids,
+            exp.obs,
+            exp.action,
+            exp.log_prob,
+            exp.reward,
+            exp.discount,
+            exp.next_obs,
+            exp.last,
+        )
         self.learner = svg0.update_normalizer(self.learner, exp.agent_ids, exp.obs)
         ids, counts = np.unique(exp.agent_ids, return_counts=True)
         self.population = self.population.add_frames(ids, counts)
@@ -520,8 +603,9 @@ class Trainer:
             return
         c = self.counters
         played = []  # (slot, a, b, code, why, length, returns) of the matches between agents
-        for slot, res, why, length, ret in zip(exp.finished_slots, exp.outcome, exp.reason,
-                                               exp.length, exp.returns, strict=True):
+        for slot, res, why, length, ret in zip(
+            exp.finished_slots, exp.outcome, exp.reason, exp.length, exp.returns, strict=True
+        ):
             a, b = (int(x) for x in self._slot_agents[slot])
             code = {rules.A_WINS: 1, rules.B_WINS: -1}.get(int(res), 0)
             unstable = why == rules.UNSTABLE
@@ -533,10 +617,10 @@ class Trainer:
                 kind = SCRIPTED[int(self._slot_scripted[slot])]
                 c.n_scripted += 1
                 if not unstable:
-                    for name, hit in (("win", code > 0), ("draw", code == 0),
-                                      ("loss", code < 0)):
+                    for name, hit in (("win", code > 0), ("draw", code == 0), ("loss", code < 0)):
                         self._metrics_acc.setdefault(f"scripted/{kind}/{name}", []).append(
-                            float(hit))
+                            float(hit)
+                        )
                 continue
             if not unstable:
                 self.curriculum.record(b, code < 0)
@@ -545,20 +629,39 @@ class Trainer:
         b_ids = np.array([p[2] for p in played], dtype=np.int64)
         codes = np.array([p[3] for p in played], dtype=np.int64)
         rated = elo.rate_matches(
-            self.population.ratings(), a_ids, b_ids, (codes > 0).astype(float),
-            (codes < 0).astype(float), self.config.league.elo_k,
-            rated=np.array([p[4] != rules.UNSTABLE for p in played], dtype=bool))
+            self.population.ratings(),
+            a_ids,
+            b_ids,
+            (codes > 0).astype(float),
+            (codes < 0).astype(float),
+            self.config.league.elo_k,
+            rated=np.array([p[4] != rules.UNSTABLE for p in played], dtype=bool),
+        )
         ratings = rated.ratings
         rows = []
         for m, (slot, a, b, code, why, length, ret) in enumerate(played):
             body_a, body_b = self._slot_bodies[slot]
-            rows.append(MatchRow(
-                id=c.next_match_id, step=c.step, total_frames=c.total_frames,
-                wall_time=time.time(), agent_a=a, agent_b=b, body_a=body_a, body_b=body_b,
-                outcome=code, reason=rules.REASON_NAMES[why], length=length,
-                return_a=float(ret[0]), return_b=float(ret[1]),
-                rating_a_before=float(rated.before_i[m]), rating_a_after=float(rated.after_i[m]),
-                rating_b_before=float(rated.before_j[m]), rating_b_after=float(rated.after_j[m])))
+            rows.append(
+                MatchRow(
+                    id=c.next_match_id,
+                    step=c.step,
+                    total_frames=c.total_frames,
+                    wall_time=time.time(),
+                    agent_a=a,
+                    agent_b=b,
+                    body_a=body_a,
+                    body_b=body_b,
+                    outcome=code,
+                    reason=rules.REASON_NAMES[why],
+                    length=length,
+                    return_a=float(ret[0]),
+                    return_b=float(ret[1]),
+                    rating_a_before=float(rated.before_i[m]),
+                    rating_a_after=float(rated.after_i[m]),
+                    rating_b_before=float(rated.before_j[m]),
+                    rating_b_after=float(rated.after_j[m]),
+                )
+            )
             c.next_match_id += 1
         self.population = self.population.with_ratings(ratings)
         self.league.log_matches(rows)
@@ -606,20 +709,28 @@ class Trainer:
         for metrics, ready in self._learner_metrics:
             m = jax.device_get(metrics)
             ready = np.asarray(ready)
-            for name in ("critic_loss", "actor_loss", "entropy", "q_mean", "policy_scale",
-                         "anchor_distance"):
+            for name in (
+                "critic_loss",
+                "actor_loss",
+                "entropy",
+                "q_mean",
+                "policy_scale",
+                "anchor_distance",
+            ):
                 if hasattr(m, name):
                     vals = np.asarray(getattr(m, name))[ready]
                     if vals.size:
                         self._metrics_acc.setdefault(f"learner/{name}", []).append(
-                            float(np.mean(vals)))
+                            float(np.mean(vals))
+                        )
         self._learner_metrics = []
 
     def _evolve(self) -> bool:
         """One evolution event; True when some recipient inherited a donor's networks."""
         c = self.counters
-        new_pop, events = evolve(self.population, self.config.league.evolution,
-                                 self.rngs["evolution"], c.total_frames)
+        new_pop, events = evolve(
+            self.population, self.config.league.evolution, self.rngs["evolution"], c.total_frames
+        )
         if not events:
             return False
         recipients, donors = network_copies(events)
@@ -643,20 +754,26 @@ class Trainer:
         from poem.analysis.vs_scripted import vs_scripted
 
         t0 = time.perf_counter()
-        rates = vs_scripted(svg0.policy_params(self.learner), range(len(self.population)),
-                            self.config.sumo, n_matches=self.config.run.scripted_eval_matches,
-                            seed=self.config.run.seed,
-                            bodies={a.id: a.genotype for a in self.population},
-                            nthread=self.config.run.physics_threads)
+        rates = vs_scripted(
+            svg0.policy_params(self.learner),
+            range(len(self.population)),
+            self.config.sumo,
+            n_matches=self.config.run.scripted_eval_matches,
+            seed=self.config.run.seed,
+            bodies={a.id: a.genotype for a in self.population},
+            nthread=self.config.run.physics_threads,
+        )
         metrics = {}
         for kind in SCRIPTED:
             for name in ("win", "draw", "loss"):
-                metrics[f"eval/{kind}/{name}"] = float(np.mean([r[kind][name]
-                                                                for r in rates.values()]))
+                metrics[f"eval/{kind}/{name}"] = float(
+                    np.mean([r[kind][name] for r in rates.values()])
+                )
             metrics[f"eval/{kind}/best_win"] = max(r[kind]["win"] for r in rates.values())
         self.metrics.write(self.counters.total_frames, metrics, self._wall())
         self.timings["evaluation"] = self.timings.get("evaluation", 0.0) + (
-            time.perf_counter() - t0)
+            time.perf_counter() - t0
+        )
 
     def _log(self, frames_at_start: int) -> None:
         self._collect_learner_metrics()
@@ -706,20 +823,36 @@ class Trainer:
         c = self.counters
         bf = self._best(SubPopulation.BODY_FIXED)
         return Summary(
-            run_dir=self.run_dir.path, total_frames=c.total_frames, wall_time=wall,
+            run_dir=self.run_dir.path,
+            total_frames=c.total_frames,
+            wall_time=wall,
             frames_per_second=(c.total_frames - frames_at_start) / max(training, 1e-9),
-            matches=c.next_match_id, evolution_events=c.n_events, inherited=c.n_inherited,
+            matches=c.next_match_id,
+            evolution_events=c.n_events,
+            inherited=c.n_inherited,
             best_fixed=bf if bf else (-1, float("nan")),
-            best_improving=self._best(SubPopulation.BODY_IMPROVING), population=self.population,
-            interrupted=self._interrupted, frames_at_start=frames_at_start,
-            budget=self.config.league.total_frames)
+            best_improving=self._best(SubPopulation.BODY_IMPROVING),
+            population=self.population,
+            interrupted=self._interrupted,
+            frames_at_start=frames_at_start,
+            budget=self.config.league.total_frames,
+        )
 
 
-RESUME_MAY_CHANGE = ("league.total_frames", "run.physics_threads", "run.progress_seconds",
-                     "run.keep_checkpoints", "run.checkpoint_every_frames",
-                     "run.log_every_frames", "run.scripted_eval_every_frames",
-                     "run.scripted_eval_matches", "run.ray_workers", "run.ray_steps_per_call",
-                     "run.ray_ready_timeout_s", "run.tensorboard")
+RESUME_MAY_CHANGE = (
+    "league.total_frames",
+    "run.physics_threads",
+    "run.progress_seconds",
+    "run.keep_checkpoints",
+    "run.checkpoint_every_frames",
+    "run.log_every_frames",
+    "run.scripted_eval_every_frames",
+    "run.scripted_eval_matches",
+    "run.ray_workers",
+    "run.ray_steps_per_call",
+    "run.ray_ready_timeout_s",
+    "run.tensorboard",
+)
 """Config keys a resumed run may change (by editing its ``config.yaml``): the budget,
 bookkeeping and evaluation settings, which do not change what is learned, and the Ray
 backend's worker layout (how experience is gathered; a Ray run is reproducible only for a fixed

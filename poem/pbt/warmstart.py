@@ -61,11 +61,13 @@ class WarmStartConfig:
 
     def __post_init__(self) -> None:
         if self.teacher not in TEACHERS:
-            raise ValueError(f"league.warm_start.teacher must be one of {TEACHERS}, "
-                             f"got {self.teacher!r}")
+            raise ValueError(
+                f"league.warm_start.teacher must be one of {TEACHERS}, got {self.teacher!r}"
+            )
         if self.opponent not in SCRIPTED:
-            raise ValueError(f"league.warm_start.opponent must be one of {SCRIPTED}, "
-                             f"got {self.opponent!r}")
+            raise ValueError(
+                f"league.warm_start.opponent must be one of {SCRIPTED}, got {self.opponent!r}"
+            )
         for name in ("steps", "matches", "updates", "batch_size"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -73,8 +75,9 @@ class WarmStartConfig:
         if not (np.isfinite(self.noise) and self.noise >= 0):
             raise ValueError(f"league.warm_start.noise must be >= 0, got {self.noise!r}")
         if not self.learning_rate > 0:
-            raise ValueError("league.warm_start.learning_rate must be > 0, "
-                             f"got {self.learning_rate!r}")
+            raise ValueError(
+                f"league.warm_start.learning_rate must be > 0, got {self.learning_rate!r}"
+            )
         if not self.scale > 0:
             raise ValueError(f"league.warm_start.scale must be > 0, got {self.scale!r}")
 
@@ -95,9 +98,13 @@ class Demonstrations:
     """int[K, 3] the teacher's finished matches per body: wins, draws, losses."""
 
 
-def demonstrations(sumo: SumoConfig, genotypes: Sequence[Genotype], config: WarmStartConfig,
-                   rng: np.random.Generator, opponent_genotype: Genotype | None = None
-                   ) -> Demonstrations:
+def demonstrations(
+    sumo: SumoConfig,
+    genotypes: Sequence[Genotype],
+    config: WarmStartConfig,
+    rng: np.random.Generator,
+    opponent_genotype: Genotype | None = None,
+) -> Demonstrations:
     """``config.steps`` demonstration steps of the teacher in each of ``genotypes``' bodies.
 
     Side a is the teacher in the body, side b the scripted ``config.opponent`` in
@@ -128,21 +135,25 @@ def demonstrations(sumo: SumoConfig, genotypes: Sequence[Genotype], config: Warm
     outcomes = np.zeros((k, 3), np.int64)
     for t in range(t_steps):
         label = teacher.act(obs[:, 0], batch.steps, rng)
-        executed = label + config.noise * rng.standard_normal(label.shape) if config.noise \
-            else label
+        executed = (
+            label + config.noise * rng.standard_normal(label.shape) if config.noise else label
+        )
         obs_log[t], act_log[t] = obs[:, 0], label
         res = batch.step(np.stack([executed, opponent.act(obs[:, 1], batch.steps, rng)], 1))
         obs = res.obs
         done = np.flatnonzero(res.terminated | res.truncated)
         if len(done):
             code = res.outcome[done]
-            np.add.at(outcomes, (owner[done], np.select(
-                [code == rules.A_WINS, code == rules.B_WINS], [0, 2], 1)), 1)
+            np.add.at(
+                outcomes,
+                (owner[done], np.select([code == rules.A_WINS, code == rules.B_WINS], [0, 2], 1)),
+                1,
+            )
             obs = obs.copy()
             obs[done] = start(done)
 
     def per_body(x: np.ndarray) -> np.ndarray:  # (T, K·m, ·) → (K, T·m, ·)[:, :steps]
         x = x.reshape(t_steps, k, m, -1).transpose(1, 0, 2, 3).reshape(k, t_steps * m, -1)
-        return np.ascontiguousarray(x[:, :config.steps])
+        return np.ascontiguousarray(x[:, : config.steps])
 
     return Demonstrations(per_body(obs_log), per_body(act_log), outcomes)

@@ -20,8 +20,9 @@ from poem.learner.svg0 import PolicyParams, actor_head
 
 @functools.partial(jax.jit, static_argnames=("deterministic",))
 def _act_padded(policy: PolicyParams, obs_pad, key, deterministic: bool):
-    mean, scale = jax.vmap(actor_head(policy.config))(policy.actor_params, policy.normalizer,
-                                                      obs_pad)
+    mean, scale = jax.vmap(actor_head(policy.config))(
+        policy.actor_params, policy.normalizer, obs_pad
+    )
     if deterministic:
         action = mean
     else:
@@ -51,8 +52,13 @@ def _pow2(n: int) -> int:
     return 1 << int(np.ceil(np.log2(max(1, n))))
 
 
-def act_grouped(policy: PolicyParams, agent_ids: np.ndarray, obs: np.ndarray, key: jax.Array,
-                deterministic: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def act_grouped(
+    policy: PolicyParams,
+    agent_ids: np.ndarray,
+    obs: np.ndarray,
+    key: jax.Array,
+    deterministic: bool = False,
+) -> tuple[np.ndarray, np.ndarray]:
     """``(action f32[B, A], log_prob f32[B])`` for rows acted by ``agent_ids`` (int[B])."""
     p = policy.num_agents
     agent_ids = _check_ids(agent_ids, p, "act_grouped")
@@ -84,8 +90,9 @@ def _mean_scale_blocks(policy: PolicyParams, block_agent, obs_blocks):
     return jax.lax.map(one, (block_agent, obs_blocks))
 
 
-def mean_scale_blocks(policy: PolicyParams, agent_ids: np.ndarray,
-                      obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def mean_scale_blocks(
+    policy: PolicyParams, agent_ids: np.ndarray, obs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """``(mean, scale)``, each f32[B, A]: the Gaussian policy of agent ``agent_ids[n]`` at
     ``obs[n]`` (``svg0.policy_mean_scale``'s values, to float rounding), for evaluations.
 

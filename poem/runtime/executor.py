@@ -77,9 +77,14 @@ class StartOptions(NamedTuple):
 class Executor(Protocol):
     n_matches: int
 
-    def start(self, slots: np.ndarray, agents: np.ndarray, genotypes: Sequence[
-              tuple[Genotype, Genotype]], seeds: np.ndarray,
-              options: StartOptions | None = None) -> None:
+    def start(
+        self,
+        slots: np.ndarray,
+        agents: np.ndarray,
+        genotypes: Sequence[tuple[Genotype, Genotype]],
+        seeds: np.ndarray,
+        options: StartOptions | None = None,
+    ) -> None:
         """Start new matches: ``agents`` int[K, 2] of the K ``slots`` (−1 on a scripted side)."""
         ...
 
@@ -114,21 +119,31 @@ class SerialExecutor:
         self.deterministic = False
         """Act with the policies' means instead of sampling (evaluation)."""
 
-    def start(self, slots, agents, genotypes, seeds, options: StartOptions | None = None
-              ) -> None:
+    def start(self, slots, agents, genotypes, seeds, options: StartOptions | None = None) -> None:
         slots = np.asarray(slots, dtype=np.int64)
         if len(slots) == 0:
             return
         opt = options or StartOptions()
         agents = np.asarray(agents, dtype=np.int64).reshape(len(slots), 2)
-        scripted = (np.full(len(slots), -1) if opt.scripted is None
-                    else np.asarray(opt.scripted, dtype=np.int64).reshape(len(slots)))
+        scripted = (
+            np.full(len(slots), -1)
+            if opt.scripted is None
+            else np.asarray(opt.scripted, dtype=np.int64).reshape(len(slots))
+        )
         if (agents[:, 0] < 0).any() or ((agents[:, 1] < 0) != (scripted >= 0)).any():
-            raise ValueError("start: side a must be an agent; side b is an agent (id >= 0) "
-                             "exactly when it is not scripted")
-        obs = self.batch.reset(slots, [g[0] for g in genotypes], [g[1] for g in genotypes], seeds,
-                               start_distance=opt.start_distance, weights=opt.weights,
-                               platform_half_size=opt.platform_half_size)
+            raise ValueError(
+                "start: side a must be an agent; side b is an agent (id >= 0) "
+                "exactly when it is not scripted"
+            )
+        obs = self.batch.reset(
+            slots,
+            [g[0] for g in genotypes],
+            [g[1] for g in genotypes],
+            seeds,
+            start_distance=opt.start_distance,
+            weights=opt.weights,
+            platform_half_size=opt.platform_half_size,
+        )
         self.obs[slots] = obs
         self.agents[slots] = agents
         self.returns[slots] = 0.0
@@ -136,9 +151,15 @@ class SerialExecutor:
         strength = np.ones(len(slots)) if opt.strength is None else np.asarray(opt.strength)
         for i, slot in enumerate(slots):
             kind = int(scripted[i])
-            self.opponents[slot] = (None if kind < 0
-                                    else make_opponent(SCRIPTED[kind], float(strength[i]),
-                                                       control_dt=self.batch.config.physics.control_dt))
+            self.opponents[slot] = (
+                None
+                if kind < 0
+                else make_opponent(
+                    SCRIPTED[kind],
+                    float(strength[i]),
+                    control_dt=self.batch.config.physics.control_dt,
+                )
+            )
             if kind >= 0:
                 self._script_rng[slot] = np.random.default_rng([int(seeds[i]), 1])
 
@@ -151,8 +172,9 @@ class SerialExecutor:
         for i, slot in enumerate(slots):
             opp = self.opponents[slot]
             assert opp is not None
-            out[i] = opp.act(self.obs[slot, 1][None], self.batch.steps[slot][None],
-                             self._script_rng[slot])[0]
+            out[i] = opp.act(
+                self.obs[slot, 1][None], self.batch.steps[slot][None], self._script_rng[slot]
+            )[0]
         return out
 
     def step(self, policy: svg0.PolicyParams, key: jax.Array) -> Experience:
@@ -165,15 +187,17 @@ class SerialExecutor:
         learner = (self.agents[slots] >= 0).reshape(-1)  # rows (slot, side) acted by agents
         rows_obs = self.obs[slots].reshape(-1, self.obs.shape[-1])[learner]
         rows_agents = self.agents[slots].reshape(-1)[learner]
-        action, log_prob = act_grouped(policy, rows_agents, rows_obs, key,
-                                       deterministic=self.deterministic)
+        action, log_prob = act_grouped(
+            policy, rows_agents, rows_obs, key, deterministic=self.deterministic
+        )
         full = np.zeros((self.n_matches, 2, action.shape[-1]))
         sub = np.zeros((len(slots) * 2, action.shape[-1]))
         sub[learner] = action
         scripted = slots[self.scripted[slots] >= 0]
         if len(scripted):
-            sub.reshape(len(slots), 2, -1)[self.scripted[slots] >= 0, 1] = (
-                self._scripted_actions(scripted))
+            sub.reshape(len(slots), 2, -1)[self.scripted[slots] >= 0, 1] = self._scripted_actions(
+                scripted
+            )
         full[slots] = sub.reshape(len(slots), 2, -1)
         t1 = time.perf_counter()
         res = self.batch.step(full)

@@ -125,8 +125,9 @@ def init_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
 def split_slots(n_matches: int, n_workers: int) -> list[np.ndarray]:
     """Contiguous shares of ``range(n_matches)``, sizes differing by at most one."""
     if not 1 <= n_workers <= n_matches:
-        raise UserError(f"RayExecutor: n_workers must lie in [1, n_matches={n_matches}], "
-                         f"got {n_workers}")
+        raise UserError(
+            f"RayExecutor: n_workers must lie in [1, n_matches={n_matches}], got {n_workers}"
+        )
     return [s.astype(np.int64) for s in np.array_split(np.arange(n_matches), n_workers)]
 
 
@@ -164,8 +165,9 @@ class RolloutWorker:
         key = jax.random.key(0)
         r = 1
         while True:
-            jax.block_until_ready(_act_padded(self.policy, np.zeros((p, r, d), np.float32), key,
-                                              deterministic=False))
+            jax.block_until_ready(
+                _act_padded(self.policy, np.zeros((p, r, d), np.float32), key, deterministic=False)
+            )
             if r >= self.executor.n_matches:
                 break
             r *= 2
@@ -179,9 +181,15 @@ class RolloutWorker:
             self.prime()
         return self.version
 
-    def run(self, version: int, policy: Any, key_data: np.ndarray, key_impl: str | None,
-            n_steps: int = 1, starts: Sequence[tuple] = ()
-            ) -> tuple[list[Experience], int, dict[str, float]]:
+    def run(
+        self,
+        version: int,
+        policy: Any,
+        key_data: np.ndarray,
+        key_impl: str | None,
+        n_steps: int = 1,
+        starts: Sequence[tuple] = (),
+    ) -> tuple[list[Experience], int, dict[str, float]]:
         """Start the queued matches (``starts``: ``(slots, agents, genotypes, seeds)`` tuples of
         :meth:`start`), then up to ``n_steps`` control steps of the running matches with policy
         ``version`` (``policy`` is sent only when the version changes, else None); stops early
@@ -193,15 +201,18 @@ class RolloutWorker:
         if policy is not None:
             self.set_policy(version, policy)
         if version != self.version:
-            raise RuntimeError(f"rollout worker {self.index} holds policy version "
-                               f"{self.version}, the driver expects {version}")
+            raise RuntimeError(
+                f"rollout worker {self.index} holds policy version "
+                f"{self.version}, the driver expects {version}"
+            )
         before = dict(self.executor.timings)
         out = []
         for j in range(int(n_steps)):
             if not self.executor.batch.active.any():
                 break
-            out.append(self.executor.step(self.policy, _worker_key(key_data, self.index, j,
-                                                                   key_impl)))
+            out.append(
+                self.executor.step(self.policy, _worker_key(key_data, self.index, j, key_impl))
+            )
         timings = {k: v - before.get(k, 0.0) for k, v in self.executor.timings.items()}
         timings["reset"] = t_reset
         return out, self.version, timings
@@ -211,20 +222,31 @@ def _offset(exp: Experience, offset: int) -> Experience:
     """Local slot ids of a worker's experience → global ones."""
     if offset == 0:
         return exp
-    return exp._replace(stream_ids=exp.stream_ids + 2 * offset,
-                        finished_slots=exp.finished_slots + offset)
+    return exp._replace(
+        stream_ids=exp.stream_ids + 2 * offset, finished_slots=exp.finished_slots + offset
+    )
 
 
 def _empty(obs_dim: int, act_dim: int, aborted: np.ndarray) -> Experience:
     f32 = np.float32
     return Experience(
-        stream_ids=np.zeros(0, np.int64), agent_ids=np.zeros(0, np.int64),
-        obs=np.zeros((0, obs_dim), f32), action=np.zeros((0, act_dim), f32),
-        log_prob=np.zeros(0, f32), reward=np.zeros(0, f32), discount=np.zeros(0, f32),
-        next_obs=np.zeros((0, obs_dim), f32), last=np.zeros(0, bool),
-        finished_slots=np.zeros(0, np.int64), outcome=np.zeros(0, np.int8),
-        reason=np.zeros(0, np.int8), length=np.zeros(0, np.int64),
-        returns=np.zeros((0, 2), f32), terms={}, aborted_slots=aborted)
+        stream_ids=np.zeros(0, np.int64),
+        agent_ids=np.zeros(0, np.int64),
+        obs=np.zeros((0, obs_dim), f32),
+        action=np.zeros((0, act_dim), f32),
+        log_prob=np.zeros(0, f32),
+        reward=np.zeros(0, f32),
+        discount=np.zeros(0, f32),
+        next_obs=np.zeros((0, obs_dim), f32),
+        last=np.zeros(0, bool),
+        finished_slots=np.zeros(0, np.int64),
+        outcome=np.zeros(0, np.int8),
+        reason=np.zeros(0, np.int8),
+        length=np.zeros(0, np.int64),
+        returns=np.zeros((0, 2), f32),
+        terms={},
+        aborted_slots=aborted,
+    )
 
 
 def _concat(parts: list[Experience]) -> Experience:
@@ -233,7 +255,9 @@ def _concat(parts: list[Experience]) -> Experience:
         return parts[0]
     fields: dict[str, Any] = {
         name: np.concatenate([getattr(p, name) for p in parts], axis=0)
-        for name in Experience._fields if name not in ("terms", "aborted_slots")}
+        for name in Experience._fields
+        if name not in ("terms", "aborted_slots")
+    }
     fields["terms"] = {k: np.concatenate([p.terms[k] for p in parts]) for k in parts[0].terms}
     return Experience(**fields)
 
@@ -245,9 +269,11 @@ def _fault_types() -> tuple[type[BaseException], ...]:
     global _FAULTS
     if _FAULTS is None:
         ex = _ray().exceptions
-        _FAULTS = tuple(getattr(ex, n) for n in ("RayActorError", "WorkerCrashedError",
-                                                 "ObjectLostError", "NodeDiedError")
-                        if hasattr(ex, n))
+        _FAULTS = tuple(
+            getattr(ex, n)
+            for n in ("RayActorError", "WorkerCrashedError", "ObjectLostError", "NodeDiedError")
+            if hasattr(ex, n)
+        )
     return _FAULTS
 
 
@@ -277,14 +303,24 @@ class RayExecutor:
         jobs hold would otherwise keep the run waiting without a word).
     """
 
-    def __init__(self, n_matches: int, sumo_config: SumoConfig, n_workers: int,
-                 address: str | None = None, threads_per_worker: int = 1, *,
-                 steps_per_call: int = 1, max_restarts: int = 10,
-                 worker_env: dict[str, str] | None = None, ready_timeout_s: float = 300.0):
+    def __init__(
+        self,
+        n_matches: int,
+        sumo_config: SumoConfig,
+        n_workers: int,
+        address: str | None = None,
+        threads_per_worker: int = 1,
+        *,
+        steps_per_call: int = 1,
+        max_restarts: int = 10,
+        worker_env: dict[str, str] | None = None,
+        ready_timeout_s: float = 300.0,
+    ):
         ray = _ray()
         if threads_per_worker < 1:
-            raise UserError(f"RayExecutor: threads_per_worker must be >= 1, got "
-                             f"{threads_per_worker}")
+            raise UserError(
+                f"RayExecutor: threads_per_worker must be >= 1, got {threads_per_worker}"
+            )
         if steps_per_call < 1:
             raise UserError(f"RayExecutor: steps_per_call must be >= 1, got {steps_per_call}")
         self.n_matches = int(n_matches)
@@ -297,13 +333,16 @@ class RayExecutor:
         self.offsets = [int(sh[0]) for sh in self.shares]
         self._owner = np.concatenate([np.full(len(sh), w) for w, sh in enumerate(self.shares)])
         self._owns_ray = init_ray(address)
-        env = {"JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu"),
-               "OMP_NUM_THREADS": str(self.threads_per_worker)}
+        env = {
+            "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu"),
+            "OMP_NUM_THREADS": str(self.threads_per_worker),
+        }
         if self.threads_per_worker == 1:  # one CPU: XLA's thread pool would only contend
             env["XLA_FLAGS"] = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
         env.update(worker_env or {})
         self._actor_cls = ray.remote(RolloutWorker).options(
-            num_cpus=self.threads_per_worker, max_restarts=0, runtime_env={"env_vars": env})
+            num_cpus=self.threads_per_worker, max_restarts=0, runtime_env={"env_vars": env}
+        )
         self._active = np.zeros(self.n_matches, dtype=bool)
         self._pending_starts: list[list[tuple]] = [[] for _ in range(self.n_workers)]
         self._worker_version = np.full(self.n_workers, -1, dtype=np.int64)
@@ -311,8 +350,9 @@ class RayExecutor:
         self.workers = [self._spawn(w) for w in range(self.n_workers)]
         # wait for the actors once, so that the first step is not charged with their start-up
         try:
-            self.worker_pids = ray.get([a.ready.remote() for a in self.workers],
-                                       timeout=ready_timeout_s)
+            self.worker_pids = ray.get(
+                [a.ready.remote() for a in self.workers], timeout=ready_timeout_s
+            )
         except ray.exceptions.GetTimeoutError:
             for a in self.workers:
                 ray.kill(a, no_restart=True)
@@ -323,23 +363,37 @@ class RayExecutor:
                 f"Ray did not start {self.n_workers} rollout workers of "
                 f"{self.threads_per_worker} CPU(s) each within {ready_timeout_s:g} s (cluster "
                 f"resources {resources[0]}, available {resources[1]}): other jobs may hold the "
-                "CPUs, or the cluster has fewer than the workers need") from None
+                "CPUs, or the cluster has fewer than the workers need"
+            ) from None
         self._policy_obj: Any = None
         self._policy_ref: Any = None
         self._version = -1
         self._queue: collections.deque[Experience] = collections.deque()
         self._block_policy: Any = None
         self._block_pos = 0
-        self.timings = {"physics": 0.0, "acting": 0.0, "reset": 0.0, "transport": 0.0,
-                        "policy_put": 0.0}
-        self.counters = {"steps": 0, "calls": 0, "policy_versions": 0, "policy_bytes": 0,
-                         "matches_started": 0, "matches_finished": 0, "matches_aborted": 0,
-                         "restarts": 0, "stale_steps": 0, "max_stale_steps": 0}
+        self.timings = {
+            "physics": 0.0,
+            "acting": 0.0,
+            "reset": 0.0,
+            "transport": 0.0,
+            "policy_put": 0.0,
+        }
+        self.counters = {
+            "steps": 0,
+            "calls": 0,
+            "policy_versions": 0,
+            "policy_bytes": 0,
+            "matches_started": 0,
+            "matches_finished": 0,
+            "matches_aborted": 0,
+            "restarts": 0,
+            "stale_steps": 0,
+            "max_stale_steps": 0,
+        }
 
     # ------------------------------------------------------------------ actors
     def _spawn(self, w: int) -> Any:
-        return self._actor_cls.remote(w, len(self.shares[w]), self.config,
-                                      self.threads_per_worker)
+        return self._actor_cls.remote(w, len(self.shares[w]), self.config, self.threads_per_worker)
 
     def _restart(self, w: int, exc: BaseException) -> np.ndarray:
         """Recreate worker ``w``; returns the global slots of its lost matches."""
@@ -354,12 +408,20 @@ class RayExecutor:
         self.counters["matches_aborted"] += len(lost)
         first_line = str(exc).splitlines()[0] if str(exc) else ""
         if self.restarts[w] > self.max_restarts:
-            raise RuntimeError(f"RayExecutor: rollout worker {w} died {self.restarts[w]} times "
-                               f"(max_restarts={self.max_restarts}); last error: "
-                               f"{type(exc).__name__}: {first_line}") from exc
-        log.warning("rollout worker %d died (%s: %s); restarting it; %d unfinished matches "
-                    "aborted (slots %s)", w, type(exc).__name__, first_line, len(lost),
-                    lost.tolist())
+            raise RuntimeError(
+                f"RayExecutor: rollout worker {w} died {self.restarts[w]} times "
+                f"(max_restarts={self.max_restarts}); last error: "
+                f"{type(exc).__name__}: {first_line}"
+            ) from exc
+        log.warning(
+            "rollout worker %d died (%s: %s); restarting it; %d unfinished matches "
+            "aborted (slots %s)",
+            w,
+            type(exc).__name__,
+            first_line,
+            len(lost),
+            lost.tolist(),
+        )
         try:
             ray.kill(self.workers[w], no_restart=True)
         except Exception:  # noqa: BLE001 - it is dead already
@@ -368,8 +430,9 @@ class RayExecutor:
         return lost
 
     # ------------------------------------------------------------------ protocol
-    def start(self, slots, agents, genotypes: Sequence, seeds,
-              options: StartOptions | None = None) -> None:
+    def start(
+        self, slots, agents, genotypes: Sequence, seeds, options: StartOptions | None = None
+    ) -> None:
         """Queue new matches for the slots' workers; they travel with the worker's next step
         call (no extra round trip; errors such as an invalid body surface there)."""
         slots = np.asarray(slots, dtype=np.int64)
@@ -382,9 +445,15 @@ class RayExecutor:
         owner = self._owner[slots]
         for w in np.unique(owner):
             sel = np.flatnonzero(owner == w)
-            self._pending_starts[w].append((slots[sel] - self.offsets[w], agents[sel],
-                                            [genotypes[int(i)] for i in sel], seeds[sel],
-                                            None if options is None else options.select(sel)))
+            self._pending_starts[w].append(
+                (
+                    slots[sel] - self.offsets[w],
+                    agents[sel],
+                    [genotypes[int(i)] for i in sel],
+                    seeds[sel],
+                    None if options is None else options.select(sel),
+                )
+            )
         self._active[slots] = True
         self.counters["matches_started"] += len(slots)
 
@@ -397,8 +466,12 @@ class RayExecutor:
         compile, ≈1 s per shape and worker, out of a timed run)."""
         ray = _ray()
         self._publish(policy)
-        ray.get([self.workers[w].set_policy.remote(self._version, self._policy_ref)
-                 for w in range(self.n_workers)])
+        ray.get(
+            [
+                self.workers[w].set_policy.remote(self._version, self._policy_ref)
+                for w in range(self.n_workers)
+            ]
+        )
         self._worker_version[:] = self._version
 
     @property
@@ -420,8 +493,12 @@ class RayExecutor:
         self.counters["policy_versions"] += 1
         self.counters["policy_bytes"] += nbytes
         self.timings["policy_put"] += time.perf_counter() - t0
-        log.debug("policy version %d sent (%d bytes) at executor step %d", self._version, nbytes,
-                  self.counters["steps"])
+        log.debug(
+            "policy version %d sent (%d bytes) at executor step %d",
+            self._version,
+            nbytes,
+            self.counters["steps"],
+        )
 
     def step(self, policy: Any, key: jax.Array) -> Experience:
         if not self._queue:
@@ -429,8 +506,9 @@ class RayExecutor:
         elif policy is not self._block_policy:
             # a newer policy than the block's was passed: acted on from the next block
             self.counters["stale_steps"] += 1
-            self.counters["max_stale_steps"] = max(self.counters["max_stale_steps"],
-                                                   self._block_pos)
+            self.counters["max_stale_steps"] = max(
+                self.counters["max_stale_steps"], self._block_pos
+            )
         exp = self._queue.popleft()
         self._block_pos += 1
         self._active[exp.finished_slots] = False
@@ -454,9 +532,19 @@ class RayExecutor:
             if not self._active[share].any():
                 continue
             send = self._policy_ref if self._worker_version[w] != self._version else None
-            calls.append((w, self.workers[w].run.remote(self._version, send, key_data,
-                                                        key_impl, self.steps_per_call,
-                                                        self._pending_starts[w])))
+            calls.append(
+                (
+                    w,
+                    self.workers[w].run.remote(
+                        self._version,
+                        send,
+                        key_data,
+                        key_impl,
+                        self.steps_per_call,
+                        self._pending_starts[w],
+                    ),
+                )
+            )
             self._worker_version[w] = self._version
             self._pending_starts[w] = []
         blocks: list[list[Experience]] = []
@@ -471,18 +559,21 @@ class RayExecutor:
                 continue
             for k in ("physics", "acting", "reset"):
                 slowest[k] = max(slowest[k], timings.get(k, 0.0))
-            slowest["total"] = max(slowest["total"], sum(timings.get(k, 0.0) for k in (
-                "physics", "acting", "reset")))
+            slowest["total"] = max(
+                slowest["total"], sum(timings.get(k, 0.0) for k in ("physics", "acting", "reset"))
+            )
             blocks.append([_offset(e, self.offsets[w]) for e in steps])
-        lost = np.sort(np.concatenate(aborted)).astype(np.int64) if aborted else np.zeros(
-            0, np.int64)
+        lost = (
+            np.sort(np.concatenate(aborted)).astype(np.int64) if aborted else np.zeros(0, np.int64)
+        )
         n_steps = max((len(b) for b in blocks), default=0)
         cfg = policy.config
         for j in range(max(n_steps, 1)):
             parts = [b[j] for b in blocks if len(b) > j]
             exp = _concat(parts) if parts else _empty(cfg.obs_dim, cfg.act_dim, lost)
-            self._queue.append(exp._replace(aborted_slots=lost if j == 0 else np.zeros(
-                0, np.int64)))
+            self._queue.append(
+                exp._replace(aborted_slots=lost if j == 0 else np.zeros(0, np.int64))
+            )
         self.counters["calls"] += 1
         for k in ("physics", "acting", "reset"):
             self.timings[k] += slowest[k]
@@ -513,8 +604,13 @@ class RayExecutor:
             ray.shutdown()
 
 
-def make_executor(config: Any, address: str | None = None, *, n_workers: int | None = None,
-                  steps_per_call: int | None = None) -> Executor:
+def make_executor(
+    config: Any,
+    address: str | None = None,
+    *,
+    n_workers: int | None = None,
+    steps_per_call: int | None = None,
+) -> Executor:
     """The executor of ``config.run.backend`` for an :class:`~poem.experiment.ExperimentConfig`.
 
     ``"serial"``: :class:`SerialExecutor` with ``run.physics_threads`` MuJoCo threads (Ray is not
@@ -535,8 +631,10 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     ray = _ray()
     owns = init_ray(address)
     threads = max(1, int(rc.physics_threads))
-    biggest = max((float(n.get("Resources", {}).get("CPU", 0.0)) for n in ray.nodes()
-                   if n.get("Alive")), default=0.0)
+    biggest = max(
+        (float(n.get("Resources", {}).get("CPU", 0.0)) for n in ray.nodes() if n.get("Alive")),
+        default=0.0,
+    )
     if threads > biggest:
         local = owns and not (address or os.environ.get("RAY_ADDRESS"))
         if local:  # a Ray started here cannot grow: it would wait for ever
@@ -544,10 +642,15 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
             raise UserError(
                 f"run.physics_threads={rc.physics_threads}: every Ray rollout worker takes that "
                 f"many CPUs on one node, and this machine's Ray has {biggest:g}; choose at most "
-                "that")
-        log.warning("run.physics_threads=%d: no node of the Ray cluster has that many CPUs yet "
-                    "(largest %g); waiting up to run.ray_ready_timeout_s=%g s for an autoscaler",
-                    threads, biggest, getattr(rc, "ray_ready_timeout_s", 300.0))
+                "that"
+            )
+        log.warning(
+            "run.physics_threads=%d: no node of the Ray cluster has that many CPUs yet "
+            "(largest %g); waiting up to run.ray_ready_timeout_s=%g s for an autoscaler",
+            threads,
+            biggest,
+            getattr(rc, "ray_ready_timeout_s", 300.0),
+        )
     if n_workers is None:
         n_workers = int(getattr(rc, "ray_workers", 0) or 0)
     if n_workers <= 0:
@@ -558,10 +661,21 @@ def make_executor(config: Any, address: str | None = None, *, n_workers: int | N
     n_workers = max(1, min(lc.n_matches, n_workers))
     if steps_per_call is None:
         steps_per_call = int(getattr(rc, "ray_steps_per_call", 1) or 1)
-    ex = RayExecutor(lc.n_matches, config.sumo, n_workers=n_workers, address=address,
-                     threads_per_worker=threads, steps_per_call=steps_per_call,
-                     ready_timeout_s=float(getattr(rc, "ray_ready_timeout_s", 300.0)))
+    ex = RayExecutor(
+        lc.n_matches,
+        config.sumo,
+        n_workers=n_workers,
+        address=address,
+        threads_per_worker=threads,
+        steps_per_call=steps_per_call,
+        ready_timeout_s=float(getattr(rc, "ray_ready_timeout_s", 300.0)),
+    )
     ex._owns_ray = ex._owns_ray or owns  # close() shuts down the Ray this call started
-    log.info("Ray backend: %d rollout workers × %d thread(s), %d match slots, "
-             "steps_per_call=%d", n_workers, threads, lc.n_matches, steps_per_call)
+    log.info(
+        "Ray backend: %d rollout workers × %d thread(s), %d match slots, steps_per_call=%d",
+        n_workers,
+        threads,
+        lc.n_matches,
+        steps_per_call,
+    )
     return ex

@@ -25,8 +25,15 @@ import math
 import numba
 import numpy as np
 
-SHAPING_ORDER = ("approach", "velocity_toward", "push_out", "contact", "upright", "control_cost",
-                 "draw")
+SHAPING_ORDER = (
+    "approach",
+    "velocity_toward",
+    "push_out",
+    "contact",
+    "upright",
+    "control_cost",
+    "draw",
+)
 """The shaping terms in the order :func:`rewards` computes them (``SHAPING_TERMS`` must agree)."""
 
 
@@ -86,10 +93,21 @@ def _centre_distance(x: float, y: float, square: bool) -> float:
 
 
 @_jit
-def status(qpos: np.ndarray, qvel: np.ndarray, free_qpos: np.ndarray, free_qvel: np.ndarray,
-           height: float, limit: np.ndarray, square: bool, tip_cos: float,
-           out: np.ndarray, tipped: np.ndarray, xy: np.ndarray, vel: np.ndarray,
-           up: np.ndarray) -> None:
+def status(
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    free_qpos: np.ndarray,
+    free_qvel: np.ndarray,
+    height: float,
+    limit: np.ndarray,
+    square: bool,
+    tip_cos: float,
+    out: np.ndarray,
+    tipped: np.ndarray,
+    xy: np.ndarray,
+    vel: np.ndarray,
+    up: np.ndarray,
+) -> None:
     """The rules' :class:`~poem.sim.rules.Status` of N matches (``limit`` (N,): the distance
     from the centre beyond which a torso is out)."""
     rot = np.empty(9)
@@ -121,11 +139,24 @@ def unstable(qpos: np.ndarray, qvel: np.ndarray, velocity_limit: float, out: np.
 
 
 @_jit
-def rewards(prev_xy: np.ndarray, xy: np.ndarray, vel: np.ndarray, up: np.ndarray,
-            actions: np.ndarray, result: np.ndarray, penalised_draw: np.ndarray,
-            weights: np.ndarray, win: float, contact_distance: float, control_dt: float,
-            square: bool, a_wins: int, b_wins: int, terms: np.ndarray,
-            total: np.ndarray) -> None:
+def rewards(
+    prev_xy: np.ndarray,
+    xy: np.ndarray,
+    vel: np.ndarray,
+    up: np.ndarray,
+    actions: np.ndarray,
+    result: np.ndarray,
+    penalised_draw: np.ndarray,
+    weights: np.ndarray,
+    win: float,
+    contact_distance: float,
+    control_dt: float,
+    square: bool,
+    a_wins: int,
+    b_wins: int,
+    terms: np.ndarray,
+    total: np.ndarray,
+) -> None:
     """Reward terms (1 + T, N, 2) — the game, then the shaping terms in the order of
     ``SHAPING_TERMS`` times ``weights`` (N, 2, T) — and their sum (N, 2); see
     :func:`poem.sim.rules.rewards` for each term's definition."""
@@ -141,13 +172,21 @@ def rewards(prev_xy: np.ndarray, xy: np.ndarray, vel: np.ndarray, up: np.ndarray
             ux, uy = xy[i, o, 0] - xy[i, s, 0], xy[i, o, 1] - xy[i, s, 1]
             norm = max(math.sqrt(ux * ux + uy * uy), 1e-6)
             toward = max(0.0, vel[i, s, 0] * (ux / norm) + vel[i, s, 1] * (uy / norm))
-            push = (_centre_distance(xy[i, o, 0], xy[i, o, 1], square)
-                    - _centre_distance(prev_xy[i, o, 0], prev_xy[i, o, 1], square))
+            push = _centre_distance(xy[i, o, 0], xy[i, o, 1], square) - _centre_distance(
+                prev_xy[i, o, 0], prev_xy[i, o, 1], square
+            )
             ctrl = 0.0
             for k in range(n_act):
                 ctrl += actions[i, s, k] * actions[i, s, k]
-            raw = (approach, toward * control_dt, push, contact, up[i, s], -(ctrl / n_act),
-                   -float(penalised_draw[i]))
+            raw = (
+                approach,
+                toward * control_dt,
+                push,
+                contact,
+                up[i, s],
+                -(ctrl / n_act),
+                -float(penalised_draw[i]),
+            )
             game = 0.0
             if result[i] == a_wins:
                 game = win if s == 0 else -win
@@ -162,12 +201,28 @@ def rewards(prev_xy: np.ndarray, xy: np.ndarray, vel: np.ndarray, up: np.ndarray
 
 
 @_jit
-def observe(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, xpos: np.ndarray,
-            xmat: np.ndarray, xanchor: np.ndarray, site_xpos: np.ndarray, torso: np.ndarray,
-            free_qpos: np.ndarray, free_qvel: np.ndarray, hinge_qpos: np.ndarray,
-            hinge_qvel: np.ndarray, hinge_ids: np.ndarray, tips: np.ndarray, height: float,
-            corners: np.ndarray, scale: np.ndarray, time_left: np.ndarray, qacc_scale: float,
-            obs: np.ndarray) -> None:
+def observe(
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    qacc: np.ndarray,
+    xpos: np.ndarray,
+    xmat: np.ndarray,
+    xanchor: np.ndarray,
+    site_xpos: np.ndarray,
+    torso: np.ndarray,
+    free_qpos: np.ndarray,
+    free_qvel: np.ndarray,
+    hinge_qpos: np.ndarray,
+    hinge_qvel: np.ndarray,
+    hinge_ids: np.ndarray,
+    tips: np.ndarray,
+    height: float,
+    corners: np.ndarray,
+    scale: np.ndarray,
+    time_left: np.ndarray,
+    qacc_scale: float,
+    obs: np.ndarray,
+) -> None:
     """Observations (N, 2, D) in the order of :func:`poem.sim.rules.observation_layout`.
 
     ``corners`` (4, 3) are the arena's, scaled in x and y by ``scale`` (N,) (a shrunken
@@ -198,8 +253,14 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, xpos: np.ndarr
             for side in (s, o):
                 if side == o:  # the opponent's torso, velocity relative to own, its up axis
                     _to_frame(pos[o, 0] - p[0], pos[o, 1] - p[1], pos[o, 2] - p[2], r, out, at)
-                    _to_frame(qvel[i, vo] - qvel[i, v], qvel[i, vo + 1] - qvel[i, v + 1],
-                              qvel[i, vo + 2] - qvel[i, v + 2], r, out, at + 3)
+                    _to_frame(
+                        qvel[i, vo] - qvel[i, v],
+                        qvel[i, vo + 1] - qvel[i, v + 1],
+                        qvel[i, vo + 2] - qvel[i, v + 2],
+                        r,
+                        out,
+                        at + 3,
+                    )
                     ro = rot[o]
                     _to_frame(ro[2], ro[5], ro[8], r, out, at + 6)
                     at += 9
@@ -219,8 +280,13 @@ def observe(qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, xpos: np.ndarr
                     at += 3
                 if side == s:  # the platform's corners
                     for c in range(4):
-                        _to_frame(corners[c, 0] * scale[i] - p[0],
-                                  corners[c, 1] * scale[i] - p[1], corners[c, 2] - p[2], r,
-                                  out, at)
+                        _to_frame(
+                            corners[c, 0] * scale[i] - p[0],
+                            corners[c, 1] * scale[i] - p[1],
+                            corners[c, 2] - p[2],
+                            r,
+                            out,
+                            at,
+                        )
                         at += 3
             out[at] = time_left[i]

@@ -67,8 +67,9 @@ class ArenaConfig:
     def corners(self) -> np.ndarray:
         """(4, 3) the platform's corners on its top surface (for a ring: its diagonal points)."""
         h = self.half_size if self.shape == "square" else self.half_size / math.sqrt(2)
-        return np.array([[h, h, self.height], [-h, h, self.height], [-h, -h, self.height],
-                         [h, -h, self.height]])
+        return np.array(
+            [[h, h, self.height], [-h, h, self.height], [-h, -h, self.height], [h, -h, self.height]]
+        )
 
 
 @dataclass(frozen=True)
@@ -130,16 +131,24 @@ class RewardConfig:
             if not math.isfinite(v):
                 raise ValueError(f"RewardConfig.{name} must be finite, got {v!r}")
         if self.contact_distance <= 0:
-            raise ValueError("RewardConfig.contact_distance must be > 0, "
-                             f"got {self.contact_distance!r}")
+            raise ValueError(
+                f"RewardConfig.contact_distance must be > 0, got {self.contact_distance!r}"
+            )
 
     def base_weights(self) -> np.ndarray:
         """(T,) the configured weights of :data:`SHAPING_TERMS`, before schedules."""
         return np.array([getattr(self, t) for t in SHAPING_TERMS], dtype=np.float64)
 
 
-SHAPING_TERMS = ("approach", "velocity_toward", "push_out", "contact", "upright", "control_cost",
-                 "draw")
+SHAPING_TERMS = (
+    "approach",
+    "velocity_toward",
+    "push_out",
+    "contact",
+    "upright",
+    "control_cost",
+    "draw",
+)
 """The shaping terms, in the order of the last axis of shaping weight arrays."""
 
 
@@ -191,17 +200,30 @@ class MatchLayout:
     def kernel_arrays(self) -> tuple[np.ndarray, ...]:
         """(torso, free_qpos, free_qvel, hinge_qpos, hinge_qvel, hinge_ids, tips) as
         C-contiguous int64 arrays, the addresses :mod:`poem.sim._kernels` takes."""
-        return tuple(np.ascontiguousarray(a, dtype=np.int64) for a in (
-            self.torso, self.free_qpos, self.free_qvel, self.hinge_qpos, self.hinge_qvel,
-            self.hinge_ids, self.tips))
+        return tuple(
+            np.ascontiguousarray(a, dtype=np.int64)
+            for a in (
+                self.torso,
+                self.free_qpos,
+                self.free_qvel,
+                self.hinge_qpos,
+                self.hinge_qvel,
+                self.hinge_ids,
+                self.tips,
+            )
+        )
 
     @functools.cached_property
     def frame_minimum(self) -> tuple[int, int, int, int, int]:
         """The least (nq, nv, nbody, njnt, nsite) of a model with these addresses: the sizes a
         frame's arrays must have for the rules to read them."""
-        return (max(max(self.free_qpos) + 7, int(np.max(self.hinge_qpos)) + 1),
-                max(max(self.free_qvel) + 6, int(np.max(self.hinge_qvel)) + 1),
-                max(self.torso) + 1, int(np.max(self.hinge_ids)) + 1, int(np.max(self.tips)) + 1)
+        return (
+            max(max(self.free_qpos) + 7, int(np.max(self.hinge_qpos)) + 1),
+            max(max(self.free_qvel) + 6, int(np.max(self.hinge_qvel)) + 1),
+            max(self.torso) + 1,
+            int(np.max(self.hinge_ids)) + 1,
+            int(np.max(self.tips)) + 1,
+        )
 
     @property
     def n_joints(self) -> int:
@@ -219,26 +241,52 @@ def build_match_spec(
     ar = config.arena
     phys = config.physics
     fr = [phys.friction, 0.005, 0.0001]
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[8, 8, 0.1],
-                            friction=fr, contype=1, conaffinity=6, rgba=[0.3, 0.3, 0.3, 1])
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[8, 8, 0.1],
+        friction=fr,
+        contype=1,
+        conaffinity=6,
+        rgba=[0.3, 0.3, 0.3, 1],
+    )
     if ar.shape == "square":
-        spec.worldbody.add_geom(name="platform", type=mujoco.mjtGeom.mjGEOM_BOX,
-                                size=[ar.half_size, ar.half_size, ar.height / 2],
-                                pos=[0, 0, ar.height / 2], friction=fr, contype=1,
-                                conaffinity=6, rgba=[0.75, 0.7, 0.6, 1])
+        spec.worldbody.add_geom(
+            name="platform",
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[ar.half_size, ar.half_size, ar.height / 2],
+            pos=[0, 0, ar.height / 2],
+            friction=fr,
+            contype=1,
+            conaffinity=6,
+            rgba=[0.75, 0.7, 0.6, 1],
+        )
     else:
-        spec.worldbody.add_geom(name="platform", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                                size=[ar.half_size, ar.height / 2, 0],
-                                pos=[0, 0, ar.height / 2], friction=fr, contype=1,
-                                conaffinity=6, rgba=[0.75, 0.7, 0.6, 1])
+        spec.worldbody.add_geom(
+            name="platform",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[ar.half_size, ar.height / 2, 0],
+            pos=[0, 0, ar.height / 2],
+            friction=fr,
+            contype=1,
+            conaffinity=6,
+            rgba=[0.75, 0.7, 0.6, 1],
+        )
     spec.worldbody.add_light(pos=[0, 0, 6], dir=[0, 0, -1])
     spec.worldbody.add_camera(name="overview", pos=[0, -6.5, 5.0], xyaxes=[1, 0, 0, 0, 0.6, 0.8])
     layouts = []
     for i, g in enumerate((genotype_a, genotype_b)):
         layouts.append(
-            add_body(spec, g, prefix=PREFIXES[i], physics=phys,
-                     pos=(0.0, 0.0, ar.height + standing_height(g, phys.mirror)),
-                     contype=_CONTYPE[i], conaffinity=_CONAFFINITY[i], rgba=_COLOURS[i])
+            add_body(
+                spec,
+                g,
+                prefix=PREFIXES[i],
+                physics=phys,
+                pos=(0.0, 0.0, ar.height + standing_height(g, phys.mirror)),
+                contype=_CONTYPE[i],
+                conaffinity=_CONAFFINITY[i],
+                rgba=_COLOURS[i],
+            )
         )
     return spec, (layouts[0], layouts[1])
 
@@ -262,8 +310,17 @@ def match_layout(model: mujoco.MjModel, bodies: tuple[BodyLayout, BodyLayout]) -
             "the two bodies of a match must have the same number of joints and end effectors "
             f"(got {len(hq[0])}/{len(hq[1])} joints, {len(tips[0])}/{len(tips[1])} tips)"
         )
-    return MatchLayout((torso[0], torso[1]), (fq[0], fq[1]), (fv[0], fv[1]), np.array(hq),
-                       np.array(hv), np.array(hid), np.array(tips), np.array(acts), bodies)
+    return MatchLayout(
+        (torso[0], torso[1]),
+        (fq[0], fq[1]),
+        (fv[0], fv[1]),
+        np.array(hq),
+        np.array(hv),
+        np.array(hid),
+        np.array(tips),
+        np.array(acts),
+        bodies,
+    )
 
 
 def build_match(

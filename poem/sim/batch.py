@@ -43,16 +43,26 @@ from poem.sim.body import BLOW_UP_WARNINGS
 
 
 def _same_layout(a: MatchLayout, b: MatchLayout) -> bool:
-    return (a.torso == b.torso and a.free_qpos == b.free_qpos and a.free_qvel == b.free_qvel
-            and np.array_equal(a.hinge_qpos, b.hinge_qpos) and np.array_equal(a.tips, b.tips)
-            and np.array_equal(a.actuators, b.actuators))
+    return (
+        a.torso == b.torso
+        and a.free_qpos == b.free_qpos
+        and a.free_qvel == b.free_qvel
+        and np.array_equal(a.hinge_qpos, b.hinge_qpos)
+        and np.array_equal(a.tips, b.tips)
+        and np.array_equal(a.actuators, b.actuators)
+    )
 
 
 class MatchBatch:
     """N concurrent matches; see the module docstring."""
 
-    def __init__(self, n: int, config: SumoConfig = SumoConfig(), nthread: int = 0,
-                 cache: ModelCache | None = None):
+    def __init__(
+        self,
+        n: int,
+        config: SumoConfig = SumoConfig(),
+        nthread: int = 0,
+        cache: ModelCache | None = None,
+    ):
         if n < 1:
             raise ValueError(f"MatchBatch needs n >= 1 matches, got {n!r}")
         self.n = n
@@ -88,9 +98,15 @@ class MatchBatch:
         next step).
         """
         d, n = self._derived, self.n
-        f = rules.Frame(self._qpos, self._qvel, d["qacc"], d["xpos"].reshape(n, -1, 3),
-                        d["xmat"].reshape(n, -1, 9), d["xanchor"].reshape(n, -1, 3),
-                        d["site_xpos"].reshape(n, -1, 3))
+        f = rules.Frame(
+            self._qpos,
+            self._qvel,
+            d["qacc"],
+            d["xpos"].reshape(n, -1, 3),
+            d["xmat"].reshape(n, -1, 9),
+            d["xanchor"].reshape(n, -1, 3),
+            d["site_xpos"].reshape(n, -1, 3),
+        )
         return f.map(np.copy) if copy else f
 
     def _frame_rows(self, rows: np.ndarray) -> rules.Frame:
@@ -98,15 +114,27 @@ class MatchBatch:
         return self.frame(copy=False).map(lambda x: x[rows])
 
     def observe(self) -> np.ndarray:
-        return rules.observe(self.frame(), self.layout, self.config.arena, self.steps,
-                             self.config.max_steps, self.half_size)
+        return rules.observe(
+            self.frame(),
+            self.layout,
+            self.config.arena,
+            self.steps,
+            self.config.max_steps,
+            self.half_size,
+        )
 
     # ------------------------------------------------------------------ reset
-    def reset(self, slots: Sequence[int] | np.ndarray, genotypes_a: Sequence[Genotype],
-              genotypes_b: Sequence[Genotype], seeds: Sequence[int] | np.ndarray, *,
-              start_distance: Sequence[float] | np.ndarray | None = None,
-              weights: np.ndarray | None = None,
-              platform_half_size: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
+    def reset(
+        self,
+        slots: Sequence[int] | np.ndarray,
+        genotypes_a: Sequence[Genotype],
+        genotypes_b: Sequence[Genotype],
+        seeds: Sequence[int] | np.ndarray,
+        *,
+        start_distance: Sequence[float] | np.ndarray | None = None,
+        weights: np.ndarray | None = None,
+        platform_half_size: Sequence[float] | np.ndarray | None = None,
+    ) -> np.ndarray:
         """Start new matches in ``slots`` with the given bodies and episode seeds.
 
         ``start_distance`` (K,) overrides the arena's start distance per match, ``weights``
@@ -119,9 +147,11 @@ class MatchBatch:
         """
         slots = np.asarray(slots, dtype=np.int64)
         if not (len(slots) == len(genotypes_a) == len(genotypes_b) == len(seeds)):
-            raise ValueError("reset: slots, genotypes_a, genotypes_b and seeds must have one "
-                             f"entry each per slot (got {len(slots)}, {len(genotypes_a)}, "
-                             f"{len(genotypes_b)}, {len(seeds)})")
+            raise ValueError(
+                "reset: slots, genotypes_a, genotypes_b and seeds must have one "
+                f"entry each per slot (got {len(slots)}, {len(genotypes_a)}, "
+                f"{len(genotypes_b)}, {len(seeds)})"
+            )
         if len(slots) == 0:
             return np.zeros((0, 2, self.obs_size), np.float32)
         if slots.min() < 0 or slots.max() >= self.n or len(set(slots.tolist())) != len(slots):
@@ -131,35 +161,53 @@ class MatchBatch:
         if platform_half_size is not None:
             sizes = np.asarray(platform_half_size, dtype=np.float64).reshape(len(slots))
             if not np.all((sizes > arena.out_margin) & (sizes <= arena.half_size)):
-                raise ValueError(f"reset: platform_half_size {sizes.tolist()} must lie in "
-                                 f"({arena.out_margin}, {arena.half_size}] (the arena's "
-                                 "out_margin and half_size)")
+                raise ValueError(
+                    f"reset: platform_half_size {sizes.tolist()} must lie in "
+                    f"({arena.out_margin}, {arena.half_size}] (the arena's "
+                    "out_margin and half_size)"
+                )
         starts = []
-        dist = [None] * len(slots) if start_distance is None else [
-            float(d) for d in np.asarray(start_distance, dtype=np.float64).reshape(len(slots))]
+        dist = (
+            [None] * len(slots)
+            if start_distance is None
+            else [
+                float(d) for d in np.asarray(start_distance, dtype=np.float64).reshape(len(slots))
+            ]
+        )
         for i, (seed, d) in enumerate(zip(seeds, dist, strict=True)):
-            starts.append(rules.sample_start(np.random.default_rng(int(seed)), arena,
-                                             self.n_joints, d,
-                                             None if sizes is None else float(sizes[i])))
+            starts.append(
+                rules.sample_start(
+                    np.random.default_rng(int(seed)),
+                    arena,
+                    self.n_joints,
+                    d,
+                    None if sizes is None else float(sizes[i]),
+                )
+            )
         if weights is not None:
             weights = np.asarray(weights, dtype=np.float64)
             if weights.shape != (len(slots), 2, len(SHAPING_TERMS)):
-                raise ValueError(f"reset: weights have shape {weights.shape}, expected "
-                                 f"({len(slots)}, 2, {len(SHAPING_TERMS)})")
+                raise ValueError(
+                    f"reset: weights have shape {weights.shape}, expected "
+                    f"({len(slots)}, 2, {len(SHAPING_TERMS)})"
+                )
         # validate and compile everything before changing any state
         models = []
         for ga, gb in zip(genotypes_a, genotypes_b, strict=True):
             model, layout = self.cache.get(ga, gb)
             if not _same_layout(layout, self.layout):
-                raise ValueError("reset: every body of a MatchBatch must have the ant topology "
-                                 "(same joints and end effectors)")
+                raise ValueError(
+                    "reset: every body of a MatchBatch must have the ant topology "
+                    "(same joints and end effectors)"
+                )
             models.append(model)
         for slot, model in zip(slots, models, strict=True):
             self.models[slot] = model
         if weights is not None:
             if self.weights is None:
-                self.weights = np.broadcast_to(self.config.rewards.base_weights(),
-                                               (self.n, 2, len(SHAPING_TERMS))).copy()
+                self.weights = np.broadcast_to(
+                    self.config.rewards.base_weights(), (self.n, 2, len(SHAPING_TERMS))
+                ).copy()
             self.weights[slots] = weights
         elif self.weights is not None:
             self.weights[slots] = self.config.rewards.base_weights()
@@ -182,11 +230,13 @@ class MatchBatch:
             self._status = rules.status(self.frame(), self.layout, self.config, self.half_size)
         # status and observations of the reset slots only (resets happen nearly every step)
         sub = self._frame_rows(slots)
-        for whole, part in zip(self._status, rules.status(sub, self.layout, self.config, sizes),
-                               strict=True):
+        for whole, part in zip(
+            self._status, rules.status(sub, self.layout, self.config, sizes), strict=True
+        ):
             whole[slots] = part
-        return rules.observe(sub, self.layout, arena, self.steps[slots],
-                             self.config.max_steps, sizes)
+        return rules.observe(
+            sub, self.layout, arena, self.steps[slots], self.config.max_steps, sizes
+        )
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> rules.StepResult:
@@ -197,8 +247,9 @@ class MatchBatch:
         """
         actions = np.asarray(actions, dtype=np.float64)
         if actions.shape != (self.n, 2, self.n_joints):
-            raise ValueError(f"step: actions have shape {actions.shape}, expected "
-                             f"({self.n}, 2, {self.n_joints})")
+            raise ValueError(
+                f"step: actions have shape {actions.shape}, expected ({self.n}, 2, {self.n_joints})"
+            )
         if self._status is None:
             raise RuntimeError("step: call reset() before step()")
         # = np.clip(np.nan_to_num(actions), -1, 1) (NaN → 0, ±inf → ±1), a third of the time
@@ -222,11 +273,21 @@ class MatchBatch:
             frame = self.frame(copy=False)
         # a slot's counters are zeroed at its reset, and any blow-up since then ends it
         reset_by_mujoco = self.batch.warning[:, BLOW_UP_WARNINGS, 1].any(axis=1)
-        unstable = self.active & (failed | reset_by_mujoco
-                                  | rules.frame_unstable(frame, self.config.velocity_limit))
+        unstable = self.active & (
+            failed | reset_by_mujoco | rules.frame_unstable(frame, self.config.velocity_limit)
+        )
         frame = _sanitize(frame, unstable)
-        st, res = rules.judge(self._status, frame, self.layout, self.config, self.steps, actions,
-                              unstable, self.weights, self.half_size)
+        st, res = rules.judge(
+            self._status,
+            frame,
+            self.layout,
+            self.config,
+            self.steps,
+            actions,
+            unstable,
+            self.weights,
+            self.half_size,
+        )
         self._status = st
         inactive = ~self.active
         if inactive.any():
@@ -247,5 +308,6 @@ class MatchBatch:
 def _sanitize(frame: rules.Frame, unstable: np.ndarray) -> rules.Frame:
     if not unstable.any():
         return frame
-    return frame.map(lambda x: np.where(unstable.reshape((-1,) + (1,) * (x.ndim - 1)), 0.0,
-                                        np.nan_to_num(x)))
+    return frame.map(
+        lambda x: np.where(unstable.reshape((-1,) + (1,) * (x.ndim - 1)), 0.0, np.nan_to_num(x))
+    )

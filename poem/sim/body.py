@@ -189,8 +189,9 @@ def _rz(a: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
-def attachment_frame(parent: Node, parent_scale: float,
-                     edge: Edge) -> tuple[np.ndarray, np.ndarray]:
+def attachment_frame(
+    parent: Node, parent_scale: float, edge: Edge
+) -> tuple[np.ndarray, np.ndarray]:
     """(origin (3,), rotation (3,3)) of the attachment frame in the parent part's frame."""
     if parent.shape == "sphere":
         r = parent.radius * parent_scale
@@ -220,8 +221,14 @@ class _Placement(NamedTuple):
 def _mirrored(items: tuple[_Placement, ...], parent_l: np.ndarray) -> tuple[_Placement, ...]:
     """The placements below a reflected copy: every (q, S) becomes (L_p·q, L_p·S·M_x), with the
     parent's local reflection L_p = M right below the copy and M_x deeper."""
-    return tuple(p._replace(pos=parent_l @ p.pos, rot=parent_l @ p.rot @ MIRROR_X,
-                            below=_mirrored(p.below, MIRROR_X)) for p in items)
+    return tuple(
+        p._replace(
+            pos=parent_l @ p.pos,
+            rot=parent_l @ p.rot @ MIRROR_X,
+            below=_mirrored(p.below, MIRROR_X),
+        )
+        for p in items
+    )
 
 
 def expand(genotype: Genotype, mirror: str = "subtree") -> tuple[PartInstance, ...]:
@@ -238,8 +245,19 @@ def expand(genotype: Genotype, mirror: str = "subtree") -> tuple[PartInstance, .
     if mirror not in MIRROR_MODES:
         raise ValueError(f"expand: mirror {mirror!r} is not one of {MIRROR_MODES}")
     root = genotype.root
-    parts = [PartInstance("torso" if root.name == "torso" else root.name, root.name, None,
-                          np.zeros(3), np.eye(3), root.radius, root.length, None, False)]
+    parts = [
+        PartInstance(
+            "torso" if root.name == "torso" else root.name,
+            root.name,
+            None,
+            np.zeros(3),
+            np.eye(3),
+            root.radius,
+            root.length,
+            None,
+            False,
+        )
+    ]
 
     def placements(parent: Node, parent_scale: float) -> tuple[_Placement, ...]:
         out: list[_Placement] = []
@@ -250,20 +268,36 @@ def expand(genotype: Genotype, mirror: str = "subtree") -> tuple[PartInstance, .
             below = placements(child, edge.scale)
             out.append(_Placement(edge.name, origin, rot, child, edge, below))
             if edge.reflection:
-                out.append(_Placement(edge.name + "_m", MIRROR @ origin, MIRROR @ rot @ MIRROR,
-                                      child, edge,
-                                      below if mirror == "edge" else _mirrored(below, MIRROR),
-                                      reflected=True))
+                out.append(
+                    _Placement(
+                        edge.name + "_m",
+                        MIRROR @ origin,
+                        MIRROR @ rot @ MIRROR,
+                        child,
+                        edge,
+                        below if mirror == "edge" else _mirrored(below, MIRROR),
+                        reflected=True,
+                    )
+                )
         return tuple(out)
 
     def emit(parent_path: str, items: tuple[_Placement, ...]) -> None:
         for p in items:
             path = p.name if parent_path == parts[0].path else f"{parent_path}.{p.name}"
             length = p.child.length
-            parts.append(PartInstance(path, p.child.name, parent_path, p.pos, p.rot,
-                                      p.child.radius * p.edge.scale,
-                                      None if length is None else length * p.edge.scale,
-                                      p.child.joint_limit, p.reflected))
+            parts.append(
+                PartInstance(
+                    path,
+                    p.child.name,
+                    parent_path,
+                    p.pos,
+                    p.rot,
+                    p.child.radius * p.edge.scale,
+                    None if length is None else length * p.edge.scale,
+                    p.child.joint_limit,
+                    p.reflected,
+                )
+            )
             emit(path, p.below)
 
     emit(parts[0].path, placements(root, 1.0))
@@ -309,8 +343,9 @@ def add_body(
         else:
             quat = np.zeros(4)
             mujoco.mju_mat2Quat(quat, np.ascontiguousarray(p.rot).ravel())
-            b = bodies[p.parent_path].add_body(name=prefix + p.path, pos=p.pos.tolist(),
-                                               quat=quat.tolist())
+            b = bodies[p.parent_path].add_body(
+                name=prefix + p.path, pos=p.pos.tolist(), quat=quat.tolist()
+            )
             assert p.joint_limit is not None
             b.add_joint(
                 name=prefix + p.path,
@@ -324,14 +359,26 @@ def add_body(
             joints.append(p.path)
         bodies[p.path] = b
         if p.length is None:
-            b.add_geom(name=prefix + p.path, type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                       size=[p.radius, 0, 0], **geom_kwargs())
+            b.add_geom(
+                name=prefix + p.path,
+                type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                size=[p.radius, 0, 0],
+                **geom_kwargs(),
+            )
         else:
-            b.add_geom(name=prefix + p.path, type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                       fromto=[0, 0, 0, 0, 0, p.length], size=[p.radius, 0, 0], **geom_kwargs())
+            b.add_geom(
+                name=prefix + p.path,
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                fromto=[0, 0, 0, 0, 0, p.length],
+                size=[p.radius, 0, 0],
+                **geom_kwargs(),
+            )
             if p.path not in has_children:
-                b.add_site(name=prefix + p.path + ".tip", pos=[0, 0, p.length + p.radius],
-                           size=[0.02, 0, 0])
+                b.add_site(
+                    name=prefix + p.path + ".tip",
+                    pos=[0, 0, p.length + p.radius],
+                    size=[0.02, 0, 0],
+                )
                 tips.append(p.path + ".tip")
     for j in joints:
         spec.add_actuator(
@@ -345,15 +392,21 @@ def add_body(
     return BodyLayout(parts[0].path, tuple(joints), tuple(tips), parts)
 
 
-def body_model(genotype: Genotype, physics: PhysicsConfig = PhysicsConfig(),
-               floor: bool = True) -> mujoco.MjModel:
+def body_model(
+    genotype: Genotype, physics: PhysicsConfig = PhysicsConfig(), floor: bool = True
+) -> mujoco.MjModel:
     """A model of one body standing on a floor (for tests, pictures and mass/size summaries)."""
     spec = new_spec(physics)
     if floor:
-        spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 0.1],
-                                friction=[physics.friction, 0.005, 0.0001])
-    add_body(spec, genotype, physics=physics,
-             pos=(0.0, 0.0, standing_height(genotype, physics.mirror)))
+        spec.worldbody.add_geom(
+            name="floor",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[5, 5, 0.1],
+            friction=[physics.friction, 0.005, 0.0001],
+        )
+    add_body(
+        spec, genotype, physics=physics, pos=(0.0, 0.0, standing_height(genotype, physics.mirror))
+    )
     return spec.compile()
 
 
@@ -371,8 +424,11 @@ def new_spec(physics: PhysicsConfig) -> mujoco.MjSpec:
     return spec
 
 
-BLOW_UP_WARNINGS = (int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL),
-                    int(mujoco.mjtWarning.mjWARN_BADQACC))
+BLOW_UP_WARNINGS = (
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+)
 """The MuJoCo warnings whose counters rise when mj_step finds a diverged state and resets it."""
 
 

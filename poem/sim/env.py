@@ -40,12 +40,21 @@ AGENTS = ("player_0", "player_1")
 
 
 class SumoEnv(ParallelEnv):
-    metadata = {"name": "poem_sumo_v0", "render_modes": ["rgb_array"], "render_fps": 40,
-                "is_parallelizable": True}
+    metadata = {
+        "name": "poem_sumo_v0",
+        "render_modes": ["rgb_array"],
+        "render_fps": 40,
+        "is_parallelizable": True,
+    }
 
-    def __init__(self, genotypes: tuple[Genotype, Genotype] | None = None,
-                 config: SumoConfig = SumoConfig(), render_mode: str | None = None,
-                 width: int = 480, height: int = 360):
+    def __init__(
+        self,
+        genotypes: tuple[Genotype, Genotype] | None = None,
+        config: SumoConfig = SumoConfig(),
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+    ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.config = config
@@ -82,8 +91,15 @@ class SumoEnv(ParallelEnv):
 
     def _frame(self) -> rules.Frame:
         d = self.data
-        return rules.Frame(d.qpos[None], d.qvel[None], d.qacc[None], d.xpos[None],
-                           d.xmat[None], d.xanchor[None], d.site_xpos[None]).map(np.copy)
+        return rules.Frame(
+            d.qpos[None],
+            d.qvel[None],
+            d.qacc[None],
+            d.xpos[None],
+            d.xmat[None],
+            d.xanchor[None],
+            d.site_xpos[None],
+        ).map(np.copy)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if options and "genotypes" in options:
@@ -93,9 +109,11 @@ class SumoEnv(ParallelEnv):
         if options and options.get("weights") is not None:
             w = np.asarray(options["weights"], dtype=np.float64)
             if w.shape != (2, len(SHAPING_TERMS)) or not np.isfinite(w).all():
-                raise ValueError(f"reset: options['weights'] must be finite, of shape "
-                                 f"(2, {len(SHAPING_TERMS)}) (sides × {SHAPING_TERMS}), got "
-                                 f"shape {w.shape}")
+                raise ValueError(
+                    f"reset: options['weights'] must be finite, of shape "
+                    f"(2, {len(SHAPING_TERMS)}) (sides × {SHAPING_TERMS}), got "
+                    f"shape {w.shape}"
+                )
             self._weights = w[None]
         if seed is None:
             seed = int(self._seed_rng.integers(2**31))
@@ -103,8 +121,9 @@ class SumoEnv(ParallelEnv):
             self._seed_rng = np.random.default_rng(seed)
             for i, agent in enumerate(self.possible_agents):
                 self._act_space.seed(seed + i) if agent else None
-        start = rules.sample_start(np.random.default_rng(seed), self.config.arena,
-                                   self.layout.n_joints)
+        start = rules.sample_start(
+            np.random.default_rng(seed), self.config.arena, self.layout.n_joints
+        )
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:] = rules.start_qpos(self.model.qpos0, self.layout, start)
         mujoco.mj_forward(self.model, self.data)
@@ -112,10 +131,13 @@ class SumoEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         frame = self._frame()
         self._status = rules.status(frame, self.layout, self.config)
-        obs = rules.observe(frame, self.layout, self.config.arena, np.zeros(1),
-                            self.config.max_steps)
-        return ({a: obs[0, i] for i, a in enumerate(self.possible_agents)},
-                {a: {} for a in self.possible_agents})
+        obs = rules.observe(
+            frame, self.layout, self.config.arena, np.zeros(1), self.config.max_steps
+        )
+        return (
+            {a: obs[0, i] for i, a in enumerate(self.possible_agents)},
+            {a: {} for a in self.possible_agents},
+        )
 
     def step(self, actions: dict[str, np.ndarray]):
         if not self.agents:
@@ -139,22 +161,33 @@ class SumoEnv(ParallelEnv):
         with np.errstate(all="ignore"):  # a blown-up state is flagged just below, never raised
             frame = self._frame()
         reset = _blow_ups(self.data) > bad_before
-        unstable = np.array([failed or reset]) | rules.frame_unstable(frame,
-                                                                     self.config.velocity_limit)
+        unstable = np.array([failed or reset]) | rules.frame_unstable(
+            frame, self.config.velocity_limit
+        )
         if unstable[0]:
             frame = frame.map(lambda x: np.zeros_like(np.nan_to_num(x)))
         assert self._status is not None
-        self._status, res = rules.judge(self._status, frame, self.layout, self.config,
-                                        np.array([self._steps]), act, unstable, self._weights)
+        self._status, res = rules.judge(
+            self._status,
+            frame,
+            self.layout,
+            self.config,
+            np.array([self._steps]),
+            act,
+            unstable,
+            self._weights,
+        )
         obs = {a: res.obs[0, i] for i, a in enumerate(self.possible_agents)}
         rew = {a: float(res.reward[0, i]) for i, a in enumerate(self.possible_agents)}
         term = {a: bool(res.terminated[0]) for a in self.possible_agents}
         trunc = {a: bool(res.truncated[0]) for a in self.possible_agents}
         infos = {
-            a: {"outcome": rules.OUTCOME_NAMES[int(res.outcome[0])],
+            a: {
+                "outcome": rules.OUTCOME_NAMES[int(res.outcome[0])],
                 "reason": rules.REASON_NAMES[int(res.reason[0])],
                 "unstable": bool(res.unstable[0]),
-                "reward_terms": {k: float(v[0, i]) for k, v in res.terms.items()}}
+                "reward_terms": {k: float(v[0, i]) for k, v in res.terms.items()},
+            }
             for i, a in enumerate(self.possible_agents)
         }
         if res.terminated[0] or res.truncated[0]:

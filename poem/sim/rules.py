@@ -23,16 +23,24 @@ from poem.sim import _kernels
 from poem.sim.arena import SHAPING_TERMS, ArenaConfig, MatchLayout, RewardConfig, SumoConfig
 
 if SHAPING_TERMS != _kernels.SHAPING_ORDER:  # the kernel computes the terms in its own order
-    raise RuntimeError(f"poem.sim: SHAPING_TERMS {SHAPING_TERMS} and the rewards kernel's "
-                       f"order {_kernels.SHAPING_ORDER} differ; update poem/sim/_kernels.py")
+    raise RuntimeError(
+        f"poem.sim: SHAPING_TERMS {SHAPING_TERMS} and the rewards kernel's "
+        f"order {_kernels.SHAPING_ORDER} differ; update poem/sim/_kernels.py"
+    )
 
 # Outcome codes of a match (per step; ONGOING until it ends).
 ONGOING, A_WINS, B_WINS, DRAW = 0, 1, 2, 3
 OUTCOME_NAMES = {ONGOING: "ongoing", A_WINS: "a_wins", B_WINS: "b_wins", DRAW: "draw"}
 # Why it ended.
 NONE, PUSHED_OFF, TIPPED_OVER, TIMEOUT, DOUBLE, UNSTABLE = 0, 1, 2, 3, 4, 5
-REASON_NAMES = {NONE: "none", PUSHED_OFF: "pushed_off", TIPPED_OVER: "tipped_over",
-                TIMEOUT: "timeout", DOUBLE: "double", UNSTABLE: "unstable"}
+REASON_NAMES = {
+    NONE: "none",
+    PUSHED_OFF: "pushed_off",
+    TIPPED_OVER: "tipped_over",
+    TIMEOUT: "timeout",
+    DOUBLE: "double",
+    UNSTABLE: "unstable",
+}
 
 QACC_SCALE = 0.01
 """Joint accelerations are observed ×0.01 and clipped to ±10 (they are heavy-tailed at contacts)."""
@@ -99,8 +107,9 @@ def _shaped(x: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
     try:
         return _f64(np.broadcast_to(np.asarray(x, dtype=np.float64), shape))
     except ValueError:
-        raise ValueError(f"{what} has shape {np.shape(x)}, expected one that broadcasts to "
-                         f"{shape}") from None
+        raise ValueError(
+            f"{what} has shape {np.shape(x)}, expected one that broadcasts to {shape}"
+        ) from None
 
 
 def _check_frame(frame: Frame, layout: MatchLayout, fields: int = 7) -> int:
@@ -108,13 +117,26 @@ def _check_frame(frame: Frame, layout: MatchLayout, fields: int = 7) -> int:
     every address of ``layout`` (the kernels do not check bounds)."""
     n = frame.qpos.shape[0]
     lows = layout.frame_minimum
-    wants = ((lows[0],), (lows[1],), (lows[1],), (lows[2], 3), (lows[2], 9), (lows[3], 3),
-             (lows[4], 3))
+    wants = (
+        (lows[0],),
+        (lows[1],),
+        (lows[1],),
+        (lows[2], 3),
+        (lows[2], 9),
+        (lows[3], 3),
+        (lows[4], 3),
+    )
     for name, x, want in zip(Frame._fields[:fields], frame, wants, strict=False):
-        if (x.ndim != 1 + len(want) or x.shape[0] != n or x.shape[1] < want[0]
-                or x.shape[2:] != want[1:]):
-            raise ValueError(f"frame.{name} has shape {x.shape}: expected ({n}, ≥{want[0]}"
-                             f"{''.join(f', {k}' for k in want[1:])}) for this match layout")
+        if (
+            x.ndim != 1 + len(want)
+            or x.shape[0] != n
+            or x.shape[1] < want[0]
+            or x.shape[2:] != want[1:]
+        ):
+            raise ValueError(
+                f"frame.{name} has shape {x.shape}: expected ({n}, ≥{want[0]}"
+                f"{''.join(f', {k}' for k in want[1:])}) for this match layout"
+            )
     return n
 
 
@@ -126,8 +148,13 @@ class Start(NamedTuple):
     joints: np.ndarray  # (2, J) hinge angles
 
 
-def sample_start(rng: np.random.Generator, arena: ArenaConfig, n_joints: int,
-                 distance: float | None = None, half_size: float | None = None) -> Start:
+def sample_start(
+    rng: np.random.Generator,
+    arena: ArenaConfig,
+    n_joints: int,
+    distance: float | None = None,
+    half_size: float | None = None,
+) -> Start:
     """Opposite each other at a uniformly random angle, facing each other, with small noise.
 
     ``distance`` overrides ``arena.start_distance`` and ``half_size`` the platform's half size
@@ -137,9 +164,11 @@ def sample_start(rng: np.random.Generator, arena: ArenaConfig, n_joints: int,
     if distance is None:
         distance = arena.start_distance
     if not 0 < distance < 2 * limit:
-        raise ValueError(f"sample_start: start distance {distance!r} does not fit a platform "
-                         f"of half size {limit + arena.out_margin} (must be in (0, {2 * limit}) "
-                         "to start both bodies on it)")
+        raise ValueError(
+            f"sample_start: start distance {distance!r} does not fit a platform "
+            f"of half size {limit + arena.out_margin} (must be in (0, {2 * limit}) "
+            "to start both bodies on it)"
+        )
     half = distance / 2
     direction = np.array([math.cos(angle), math.sin(angle)])
     xy = np.stack([-half * direction, half * direction])
@@ -164,15 +193,24 @@ def start_qpos(qpos0: np.ndarray, layout: MatchLayout, start: Start) -> np.ndarr
 def observation_layout(n_joints: int, n_tips: int) -> list[tuple[str, slice]]:
     """Named slices of the observation vector (fixed order)."""
     parts = [
-        ("own/torso_height", 1), ("own/up", 3), ("own/linear_velocity", 3),
-        ("own/angular_velocity", 3), ("own/joint_angles", n_joints),
-        ("own/joint_velocities", n_joints), ("own/joint_accelerations", n_joints),
-        ("own/end_effectors", 3 * n_tips), ("own/joint_positions", 3 * n_joints),
+        ("own/torso_height", 1),
+        ("own/up", 3),
+        ("own/linear_velocity", 3),
+        ("own/angular_velocity", 3),
+        ("own/joint_angles", n_joints),
+        ("own/joint_velocities", n_joints),
+        ("own/joint_accelerations", n_joints),
+        ("own/end_effectors", 3 * n_tips),
+        ("own/joint_positions", 3 * n_joints),
         ("own/corners", 12),
-        ("opponent/torso_position", 3), ("opponent/linear_velocity", 3), ("opponent/up", 3),
-        ("opponent/joint_angles", n_joints), ("opponent/joint_velocities", n_joints),
+        ("opponent/torso_position", 3),
+        ("opponent/linear_velocity", 3),
+        ("opponent/up", 3),
+        ("opponent/joint_angles", n_joints),
+        ("opponent/joint_velocities", n_joints),
         ("opponent/joint_accelerations", n_joints),
-        ("opponent/end_effectors", 3 * n_tips), ("opponent/joint_positions", 3 * n_joints),
+        ("opponent/end_effectors", 3 * n_tips),
+        ("opponent/joint_positions", 3 * n_joints),
         ("time_left", 1),
     ]
     out, i = [], 0
@@ -194,8 +232,14 @@ def _corners(arena: ArenaConfig) -> np.ndarray:
     return c
 
 
-def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.ndarray,
-            max_steps: int, half_size: np.ndarray | None = None) -> np.ndarray:
+def observe(
+    frame: Frame,
+    layout: MatchLayout,
+    arena: ArenaConfig,
+    steps: np.ndarray,
+    max_steps: int,
+    half_size: np.ndarray | None = None,
+) -> np.ndarray:
     """Observations (N, 2, D) of both sides; ``steps`` (N,) control steps taken so far.
 
     ``half_size`` (N,) is each match's platform half size if a curriculum shrinks it; the
@@ -209,14 +253,33 @@ def observe(frame: Frame, layout: MatchLayout, arena: ArenaConfig, steps: np.nda
     """
     n = _check_frame(frame, layout)
     torso, fq, fv, hq, hv, hids, tips = layout.kernel_arrays
-    scale = (np.ones(n) if half_size is None
-             else _shaped(half_size, (n,), "half_size") / arena.half_size)
+    scale = (
+        np.ones(n) if half_size is None else _shaped(half_size, (n,), "half_size") / arena.half_size
+    )
     time_left = 1.0 - _shaped(steps, (n,), "steps") / max_steps
     out = np.empty((n, 2, observation_size(layout.n_joints, layout.n_tips)), np.float32)
-    _kernels.observe(_f64(frame.qpos), _f64(frame.qvel), _f64(frame.qacc), _f64(frame.xpos),
-                     _f64(frame.xmat), _f64(frame.xanchor), _f64(frame.site_xpos), torso, fq, fv,
-                     hq, hv, hids, tips, float(arena.height), _corners(arena), scale, time_left,
-                     QACC_SCALE, out)
+    _kernels.observe(
+        _f64(frame.qpos),
+        _f64(frame.qvel),
+        _f64(frame.qacc),
+        _f64(frame.xpos),
+        _f64(frame.xmat),
+        _f64(frame.xanchor),
+        _f64(frame.site_xpos),
+        torso,
+        fq,
+        fv,
+        hq,
+        hv,
+        hids,
+        tips,
+        float(arena.height),
+        _corners(arena),
+        scale,
+        time_left,
+        QACC_SCALE,
+        out,
+    )
     return out
 
 
@@ -230,8 +293,9 @@ class Status(NamedTuple):
     up: np.ndarray  # (N, 2) z component of the torso's up axis (1 upright, < 0 upside down)
 
 
-def status(frame: Frame, layout: MatchLayout, config: SumoConfig,
-           half_size: np.ndarray | None = None) -> Status:
+def status(
+    frame: Frame, layout: MatchLayout, config: SumoConfig, half_size: np.ndarray | None = None
+) -> Status:
     """Status of both sides; the torso poses come from ``qpos`` (:meth:`Frame.torso_pose`), so
     they are current whatever stage MuJoCo's derived fields are at.
 
@@ -240,18 +304,35 @@ def status(frame: Frame, layout: MatchLayout, config: SumoConfig,
     the arena's."""
     n = _check_frame(frame, layout, 2)
     ar = config.arena
-    limit = (np.full(n, float(ar.limit)) if half_size is None
-             else _shaped(half_size, (n,), "half_size") - ar.out_margin)
+    limit = (
+        np.full(n, float(ar.limit))
+        if half_size is None
+        else _shaped(half_size, (n,), "half_size") - ar.out_margin
+    )
     out, tipped = np.empty((n, 2), bool), np.empty((n, 2), bool)
     xy, vel, up = np.empty((n, 2, 2)), np.empty((n, 2, 2)), np.empty((n, 2))
     fq, fv = layout.kernel_arrays[1:3]
-    _kernels.status(_f64(frame.qpos), _f64(frame.qvel), fq, fv, float(ar.height), limit,
-                    ar.shape == "square", float(config.tip_cos), out, tipped, xy, vel, up)
+    _kernels.status(
+        _f64(frame.qpos),
+        _f64(frame.qvel),
+        fq,
+        fv,
+        float(ar.height),
+        limit,
+        ar.shape == "square",
+        float(config.tip_cos),
+        out,
+        tipped,
+        xy,
+        vel,
+        up,
+    )
     return Status(out, tipped, xy, vel, up)
 
 
-def outcome(st: Status, steps: np.ndarray, max_steps: int,
-            unstable: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def outcome(
+    st: Status, steps: np.ndarray, max_steps: int, unstable: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(outcome (N,), reason (N,)) after a step; ``steps`` counts the step just taken.
 
     A side loses when its torso is off the platform (PUSHED_OFF) or tipped over (TIPPED_OVER;
@@ -265,7 +346,7 @@ def outcome(st: Status, steps: np.ndarray, max_steps: int,
     a_lost, b_lost = lost[:, 0], lost[:, 1]
     res[a_lost & ~b_lost] = B_WINS
     res[b_lost & ~a_lost] = A_WINS
-    one = (a_lost ^ b_lost)
+    one = a_lost ^ b_lost
     loser_out = np.where(a_lost, st.out[:, 0], st.out[:, 1])
     why[one] = np.where(loser_out[one], PUSHED_OFF, TIPPED_OVER)
     both = a_lost & b_lost
@@ -276,10 +357,17 @@ def outcome(st: Status, steps: np.ndarray, max_steps: int,
     return res, why
 
 
-def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
-            config: RewardConfig, control_dt: float, arena: ArenaConfig,
-            weights: np.ndarray | None = None, why: np.ndarray | None = None
-            ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def rewards(
+    prev: Status,
+    st: Status,
+    actions: np.ndarray,
+    res: np.ndarray,
+    config: RewardConfig,
+    control_dt: float,
+    arena: ArenaConfig,
+    weights: np.ndarray | None = None,
+    why: np.ndarray | None = None,
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """(total (N, 2), terms name → (N, 2)) for one control step from ``prev`` to ``st``.
 
     Terms (each already multiplied by its weight; ``weights`` (N, 2, T), or any shape that
@@ -296,8 +384,9 @@ def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
                       reasons, tells them from an UNSTABLE draw; None: every draw), else 0
     """
     n = st.xy.shape[0]
-    w = _shaped(config.base_weights() if weights is None else weights,
-                (n, 2, len(SHAPING_TERMS)), "weights")
+    w = _shaped(
+        config.base_weights() if weights is None else weights, (n, 2, len(SHAPING_TERMS)), "weights"
+    )
     actions = np.asarray(actions)
     acts = _shaped(actions, (n, 2, actions.shape[-1] if actions.ndim else 0), "actions")
     outcomes = np.ascontiguousarray(np.broadcast_to(res, (n,)), dtype=np.int8)
@@ -307,11 +396,24 @@ def rewards(prev: Status, st: Status, actions: np.ndarray, res: np.ndarray,
     penalised = penalised.astype(np.int8)
     terms = np.zeros((1 + len(SHAPING_TERMS), n, 2))
     total = np.zeros((n, 2))
-    _kernels.rewards(_shaped(prev.xy, (n, 2, 2), "prev.xy"), _shaped(st.xy, (n, 2, 2), "xy"),
-                     _shaped(st.velocity, (n, 2, 2), "velocity"), _shaped(st.up, (n, 2), "up"),
-                     acts, outcomes, penalised, w, float(config.win),
-                     float(config.contact_distance), float(control_dt), arena.shape == "square",
-                     A_WINS, B_WINS, terms, total)
+    _kernels.rewards(
+        _shaped(prev.xy, (n, 2, 2), "prev.xy"),
+        _shaped(st.xy, (n, 2, 2), "xy"),
+        _shaped(st.velocity, (n, 2, 2), "velocity"),
+        _shaped(st.up, (n, 2), "up"),
+        acts,
+        outcomes,
+        penalised,
+        w,
+        float(config.win),
+        float(config.contact_distance),
+        float(control_dt),
+        arena.shape == "square",
+        A_WINS,
+        B_WINS,
+        terms,
+        total,
+    )
     return total, dict(zip(("game", *SHAPING_TERMS), terms, strict=True))
 
 
@@ -328,17 +430,33 @@ class StepResult(NamedTuple):
     terms: dict[str, np.ndarray]  # reward terms, each (N, 2)
 
 
-def judge(prev: Status, frame: Frame, layout: MatchLayout, config: SumoConfig,
-          steps: np.ndarray, actions: np.ndarray, unstable: np.ndarray,
-          weights: np.ndarray | None = None, half_size: np.ndarray | None = None
-          ) -> tuple[Status, StepResult]:
+def judge(
+    prev: Status,
+    frame: Frame,
+    layout: MatchLayout,
+    config: SumoConfig,
+    steps: np.ndarray,
+    actions: np.ndarray,
+    unstable: np.ndarray,
+    weights: np.ndarray | None = None,
+    half_size: np.ndarray | None = None,
+) -> tuple[Status, StepResult]:
     """Apply the rules after a control step: status, outcome, rewards and observations
     (``half_size`` (N,): per-match platform half sizes, see :func:`status`)."""
     frame = frame.map(_f64)  # once for status and observations (MatchBatch's qpos/qvel are views)
     st = status(frame, layout, config, half_size)
     res, why = outcome(st, steps, config.max_steps, unstable)
-    total, terms = rewards(prev, st, actions, res, config.rewards, config.physics.control_dt,
-                           config.arena, weights, why)
+    total, terms = rewards(
+        prev,
+        st,
+        actions,
+        res,
+        config.rewards,
+        config.physics.control_dt,
+        config.arena,
+        weights,
+        why,
+    )
     # a blown-up simulation's arrays are meaningless: zero its rewards and observations
     if unstable.any():
         total[unstable] = 0.0

@@ -44,8 +44,10 @@ class Schedule:
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"Schedule.{name} must be finite, got {getattr(self, name)!r}")
         if self.kind == "linear" and not 0 <= self.begin_frames < self.end_frames:
-            raise ValueError("Schedule: a linear schedule needs 0 <= begin_frames < end_frames, "
-                             f"got {self.begin_frames!r}, {self.end_frames!r}")
+            raise ValueError(
+                "Schedule: a linear schedule needs 0 <= begin_frames < end_frames, "
+                f"got {self.begin_frames!r}, {self.end_frames!r}"
+            )
 
     def value(self, frames: int | float | np.ndarray) -> np.ndarray:
         """The schedule at ``frames`` (a scalar or an array of frame counts)."""

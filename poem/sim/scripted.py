@@ -115,17 +115,20 @@ class ScriptedOpponent:
 
     def __post_init__(self) -> None:
         if self.kind not in SCRIPTED:
-            raise ValueError(f"unknown scripted opponent kind {self.kind!r}; expected one of "
-                             f"{SCRIPTED}")
+            raise ValueError(
+                f"unknown scripted opponent kind {self.kind!r}; expected one of {SCRIPTED}"
+            )
         ok = isinstance(self.strength, numbers.Real) and not isinstance(self.strength, bool)
         if not (ok and 0.0 <= self.strength <= 1.0):
-            raise ValueError(f"scripted opponent strength must be a number in [0, 1], got "
-                             f"{self.strength!r}")
+            raise ValueError(
+                f"scripted opponent strength must be a number in [0, 1], got {self.strength!r}"
+            )
         object.__setattr__(self, "strength", float(self.strength))
         for name in ("frequency", "control_dt"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"ScriptedOpponent.{name} must be > 0, got "
-                                 f"{getattr(self, name)!r}")
+                raise ValueError(
+                    f"ScriptedOpponent.{name} must be > 0, got {getattr(self, name)!r}"
+                )
 
     def act(self, obs: np.ndarray, steps: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Actions (M, 8) in [−1, 1] for observations ``obs`` (M, D) of the scripted side.
@@ -142,19 +145,35 @@ class ScriptedOpponent:
         if self.kind == "random":
             return self.strength * rng.uniform(-1.0, 1.0, size=(m, N_JOINTS))
         if obs.shape[1] != _OBS_SIZE:
-            raise ValueError(f"act: the charger needs the ant's {_OBS_SIZE}-dim observation, "
-                             f"got {obs.shape[1]}")
+            raise ValueError(
+                f"act: the charger needs the ant's {_OBS_SIZE}-dim observation, got {obs.shape[1]}"
+            )
         s = self.strength
-        a = charger_actions(obs, np.asarray(steps), self.control_dt, self.frequency,
-                            s * self.hip_amplitude, s * self.knee_amplitude, s * self.knee_offset,
-                            self.kp, self.kd)
+        a = charger_actions(
+            obs,
+            np.asarray(steps),
+            self.control_dt,
+            self.frequency,
+            s * self.hip_amplitude,
+            s * self.knee_amplitude,
+            s * self.knee_offset,
+            self.kp,
+            self.kd,
+        )
         return s * a
 
 
-def charger_actions(obs: np.ndarray, steps: np.ndarray, control_dt: float,
-                    frequency: float | np.ndarray, hip_amplitude: float | np.ndarray,
-                    knee_amplitude: float | np.ndarray, knee_offset: float | np.ndarray,
-                    kp: float | np.ndarray, kd: float | np.ndarray) -> np.ndarray:
+def charger_actions(
+    obs: np.ndarray,
+    steps: np.ndarray,
+    control_dt: float,
+    frequency: float | np.ndarray,
+    hip_amplitude: float | np.ndarray,
+    knee_amplitude: float | np.ndarray,
+    knee_offset: float | np.ndarray,
+    kp: float | np.ndarray,
+    kd: float | np.ndarray,
+) -> np.ndarray:
     """The charger's actions (M, 8) before ``strength``; gait parameters scalars or (M,) arrays.
 
     (Arrays let one batch of matches evaluate many gaits at once, as in the parameter search.)
@@ -177,8 +196,9 @@ def charger_actions(obs: np.ndarray, steps: np.ndarray, control_dt: float,
     return np.clip(col(kp) * (target - q) - col(kd) * qd, -1.0, 1.0)
 
 
-def make_opponent(kind: str, strength: float = 1.0, *,
-                  control_dt: float | None = None) -> ScriptedOpponent:
+def make_opponent(
+    kind: str, strength: float = 1.0, *, control_dt: float | None = None
+) -> ScriptedOpponent:
     """The scripted opponent ``kind`` (one of :data:`SCRIPTED`) at ``strength`` in [0, 1];
     ``control_dt`` (s per control step, the game's ``PhysicsConfig.control_dt``) sets the
     charger's gait clock (default: the default physics' 0.025 s)."""

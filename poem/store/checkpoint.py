@@ -167,7 +167,8 @@ def _kind(value: Any, key: str = "?") -> str:
     raise UserError(
         f"payload entry {key!r} is a {type(value).__name__}, which a checkpoint does not store: "
         "give bytes, a numpy Generator, an array, a mapping str -> array, or JSON-native data "
-        "(dicts with string keys, lists, str, int, float, bool, None)")
+        "(dicts with string keys, lists, str, int, float, bool, None)"
+    )
 
 
 def _write(path: Path, kind: str, value: Any) -> None:
@@ -335,12 +336,14 @@ def read_manifest(path: str | os.PathLike[str]) -> dict[str, Any]:
             raise UserError(
                 f"{str(mpath)!r}: entry {key!r} is of kind {e['kind']!r}, which poem does not "
                 f"read (known kinds: {', '.join(_EXT)}); a checkpoint holds data only, and "
-                "loading it never runs code from it")
+                "loading it never runs code from it"
+            )
     return manifest
 
 
-def verify_checkpoint(path: str | os.PathLike[str],
-                      entries: Collection[str] | None = None) -> dict[str, Any]:
+def verify_checkpoint(
+    path: str | os.PathLike[str], entries: Collection[str] | None = None
+) -> dict[str, Any]:
     """Check the manifest and the SHA-256 of every file (or of ``entries`` only, those the
     checkpoint has: readers that need a few entries need not hash the replay buffer); returns
     the manifest.
@@ -417,8 +420,9 @@ def list_checkpoints(directory: str | os.PathLike[str]) -> list[Path]:
     return [p for _, p in _scan(Path(directory))[0]]
 
 
-def latest_checkpoint(directory: str | os.PathLike[str],
-                      entries: Collection[str] | None = None) -> Path | None:
+def latest_checkpoint(
+    directory: str | os.PathLike[str], entries: Collection[str] | None = None
+) -> Path | None:
     """The newest complete, verified checkpoint under ``directory``, or None (``entries``:
     verify only these entries' files, see :func:`verify_checkpoint`).
 

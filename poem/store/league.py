@@ -327,9 +327,7 @@ class LeagueLog:
             self._init_schema()
         except sqlite3.DatabaseError as exc:
             self._conn.close()
-            raise UserError(
-                f"{str(self.path)!r} is not a usable league database ({exc})"
-            ) from None
+            raise UserError(f"{str(self.path)!r} is not a usable league database ({exc})") from None
 
     def _init_schema(self) -> None:
         conn = self._conn
@@ -356,9 +354,13 @@ class LeagueLog:
         could be lost."""
         busy = self._conn.execute("PRAGMA wal_checkpoint(FULL)").fetchone()[0]
         if busy:  # a reader kept it from completing within the busy timeout
-            warnings.warn(f"{self.path}: the WAL could not be fully synced (a reader held "
-                          "it); rows committed since the last sync survive a killed process "
-                          "but maybe not a power loss", RuntimeWarning, stacklevel=2)
+            warnings.warn(
+                f"{self.path}: the WAL could not be fully synced (a reader held "
+                "it); rows committed since the last sync survive a killed process "
+                "but maybe not a power loss",
+                RuntimeWarning,
+                stacklevel=2,
+            )
 
     def close(self) -> None:
         self._conn.close()

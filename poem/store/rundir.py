@@ -98,9 +98,7 @@ class RunDir:
             )
         data = plain(config)
         if not isinstance(data, dict):
-            raise UserError(
-                f"config must be a mapping or a dataclass, got {type(config).__name__}"
-            )
+            raise UserError(f"config must be a mapping or a dataclass, got {type(config).__name__}")
         text = dump_yaml(data, default_flow_style=False)
         created = not p.exists()
         p.mkdir(parents=True, exist_ok=True)
@@ -134,9 +132,7 @@ class RunDir:
             raise UserError(f"run directory {str(p)!r} does not exist")
         cfg_path = p / CONFIG_NAME
         if not cfg_path.is_file():
-            raise UserError(
-                f"{str(cfg_path)!r} is missing: {str(p)!r} is not a poem run directory"
-            )
+            raise UserError(f"{str(cfg_path)!r} is missing: {str(p)!r} is not a poem run directory")
         try:
             data = parse_yaml(cfg_path.read_text(encoding="utf-8"))  # as --config reads it
         except (yaml.YAMLError, UnicodeDecodeError) as exc:
@@ -181,9 +177,11 @@ class RunLock:
         except BlockingIOError:
             holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
             os.close(fd)
-            raise UserError(f"run directory {str(Path(run_path))!r} is being trained by another "
-                             f"process (pid {holder}); wait for it to finish or stop it "
-                             "first") from None
+            raise UserError(
+                f"run directory {str(Path(run_path))!r} is being trained by another "
+                f"process (pid {holder}); wait for it to finish or stop it "
+                "first"
+            ) from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self._fd = fd

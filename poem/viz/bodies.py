@@ -76,27 +76,61 @@ def picture_model(
 ) -> mujoco.MjModel:
     """The model pictured by :func:`render_body`: one body on a checkered floor, lit."""
     spec = new_spec(physics)
-    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, width=64, height=64,
-                     rgb1=[0.92, 0.94, 0.97], rgb2=[0.65, 0.72, 0.82])
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D,
-                     builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER, width=64, height=64,
-                     rgb1=[0.72, 0.72, 0.7], rgb2=[0.6, 0.6, 0.58])
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        width=64,
+        height=64,
+        rgb1=[0.92, 0.94, 0.97],
+        rgb2=[0.65, 0.72, 0.82],
+    )
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        width=64,
+        height=64,
+        rgb1=[0.72, 0.72, 0.7],
+        rgb2=[0.6, 0.6, 0.58],
+    )
     # a 2×2 checker repeated 4 times per 2 m of plane (MuJoCo maps a uniform texture per 2
     # units of a plane): squares of 0.25 m
-    spec.add_material(name="grid", textures=["", "grid"], texrepeat=[4.0, 4.0],
-                      texuniform=True, reflectance=0.0, specular=0.1)
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[30, 30, 0.1],
-                            material="grid")
+    spec.add_material(
+        name="grid",
+        textures=["", "grid"],
+        texrepeat=[4.0, 4.0],
+        texuniform=True,
+        reflectance=0.0,
+        specular=0.1,
+    )
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[30, 30, 0.1], material="grid"
+    )
     # a directional key light: its shadow map spans the whole scene (a spot light's cone edge
     # leaves shadow-acne speckles on the floor inside the picture)
-    spec.worldbody.add_light(pos=[1.5, -1.5, 4.0], dir=[-0.35, 0.35, -1.0], castshadow=True,
-                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
-                             diffuse=[0.55, 0.55, 0.55], specular=[0.2, 0.2, 0.2])
-    spec.worldbody.add_light(pos=[-2.0, 2.0, 3.0], dir=[0.5, -0.5, -1.0], castshadow=False,
-                             diffuse=[0.2, 0.2, 0.2], specular=[0.0, 0.0, 0.0])
-    add_body(spec, genotype, physics=physics,
-             pos=(0.0, 0.0, standing_height(genotype, physics.mirror)), rgba=rgba)
+    spec.worldbody.add_light(
+        pos=[1.5, -1.5, 4.0],
+        dir=[-0.35, 0.35, -1.0],
+        castshadow=True,
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        diffuse=[0.55, 0.55, 0.55],
+        specular=[0.2, 0.2, 0.2],
+    )
+    spec.worldbody.add_light(
+        pos=[-2.0, 2.0, 3.0],
+        dir=[0.5, -0.5, -1.0],
+        castshadow=False,
+        diffuse=[0.2, 0.2, 0.2],
+        specular=[0.0, 0.0, 0.0],
+    )
+    add_body(
+        spec,
+        genotype,
+        physics=physics,
+        pos=(0.0, 0.0, standing_height(genotype, physics.mirror)),
+        rgba=rgba,
+    )
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
     spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
     spec.visual.headlight.specular = [0.0, 0.0, 0.0]
@@ -134,19 +168,24 @@ def save_png(image: np.ndarray, path: str | Path) -> Path:
     return p
 
 
-def save_body_png(genotype: Genotype, path: str | Path, width: int = 480, height: int = 360,
-                  **kwargs) -> Path:
+def save_body_png(
+    genotype: Genotype, path: str | Path, width: int = 480, height: int = 360, **kwargs
+) -> Path:
     """:func:`render_body` written to ``path`` as PNG (kwargs go to :func:`render_body`)."""
     return save_png(render_body(genotype, width, height, **kwargs), path)
 
 
-def _size_caption(genotype: Genotype, physics: PhysicsConfig,
-                  reference: dict[str, float] | None) -> str:
+def _size_caption(
+    genotype: Genotype, physics: PhysicsConfig, reference: dict[str, float] | None
+) -> str:
     s = body_summary(genotype, physics)
     parts = []
-    for key, label, unit, fmt in (("mass", "mass", "kg", ".2f"), ("width", "width", "m", ".2f"),
-                                  ("height", "height", "m", ".2f"),
-                                  ("centre_of_mass_height", "centre of mass", "m", ".3f")):
+    for key, label, unit, fmt in (
+        ("mass", "mass", "kg", ".2f"),
+        ("width", "width", "m", ".2f"),
+        ("height", "height", "m", ".2f"),
+        ("centre_of_mass_height", "centre of mass", "m", ".3f"),
+    ):
         text = f"{label} {s[key]:{fmt}} {unit}"
         if reference is not None and reference[key] > 0:
             text += f" ({100 * (s[key] / reference[key] - 1):+.0f}%)"
@@ -178,8 +217,10 @@ def body_grid(
     nrows = -(-len(genotypes) // ncols)
     panel_w = 3.2
     panel_h = panel_w * height / width + (0.35 if titles is not None else 0.1)
-    fig = Figure(figsize=(panel_w * ncols, panel_h * nrows + (0.5 if suptitle else 0.0)),
-                 layout="constrained")
+    fig = Figure(
+        figsize=(panel_w * ncols, panel_h * nrows + (0.5 if suptitle else 0.0)),
+        layout="constrained",
+    )
     axes = fig.subplots(nrows, ncols, squeeze=False)
     for i, ax in enumerate(axes.flat):
         ax.set_axis_off()
@@ -212,12 +253,14 @@ def compare_bodies(
     relative to the original, in percent — the numbers the paper quotes for its evolved ant
     ("15% wider, 6% higher, 25% heavier … a lower center of gravity").
     """
-    fig = Figure(figsize=(10, 10 / 2 * height / width + (1.25 if sizes else 0.4)),
-                 layout="constrained")
+    fig = Figure(
+        figsize=(10, 10 / 2 * height / width + (1.25 if sizes else 0.4)), layout="constrained"
+    )
     axes = fig.subplots(1, 2)
     ref = body_summary(original, physics) if sizes else None
-    for ax, g, title, is_evolved in zip(axes, (original, evolved), titles, (False, True),
-                                        strict=True):
+    for ax, g, title, is_evolved in zip(
+        axes, (original, evolved), titles, (False, True), strict=True
+    ):
         ax.imshow(render_body(g, width, height, camera=camera, physics=physics))
         ax.set_xticks([])
         ax.set_yticks([])

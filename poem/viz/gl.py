@@ -69,8 +69,14 @@ def _install_egl_context(backend: str) -> None:
     gl_context.GLContext = GLContext
 
 
-def make_renderer(model, width: int = 480, height: int = 360, *, shadow_size: int | None = None,
-                  samples: int | None = None):
+def make_renderer(
+    model,
+    width: int = 480,
+    height: int = 360,
+    *,
+    shadow_size: int | None = None,
+    samples: int | None = None,
+):
     """A ``mujoco.Renderer`` of ``width``×``height`` pixels for ``model`` (offscreen).
 
     Grows the model's offscreen framebuffer if needed. ``shadow_size`` (pixels of the shadow
@@ -99,8 +105,9 @@ def make_renderer(model, width: int = 480, height: int = 360, *, shadow_size: in
         raise _unavailable(backend, exc) from exc
 
 
-_RECORD_INSTEAD = ("Record the match to a video file instead: `poem render` (or "
-                   "poem.viz.video.record_match).")
+_RECORD_INSTEAD = (
+    "Record the match to a video file instead: `poem render` (or poem.viz.video.record_match)."
+)
 
 
 def _glfw_error() -> str | None:
@@ -116,8 +123,11 @@ def _glfw_error() -> str | None:
     except Exception as exc:  # ImportError, or OSError from a missing libglfw
         return f"the GLFW library could not be loaded ({exc})"
     errors: list[str] = []
-    previous = glfw.set_error_callback(lambda code, text: errors.append(
-        text.decode(errors="replace") if isinstance(text, bytes) else str(text)))
+    previous = glfw.set_error_callback(
+        lambda code, text: errors.append(
+            text.decode(errors="replace") if isinstance(text, bytes) else str(text)
+        )
+    )
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -145,8 +155,9 @@ def require_display(what: str = "the interactive viewer") -> None:
         return  # macOS/Windows: GLFW must start on the main thread of the viewer (mjpython)
     why = _glfw_error()
     if why is not None:
-        shown = ", ".join(f"{k}={os.environ[k]}" for k in ("DISPLAY", "WAYLAND_DISPLAY")
-                          if os.environ.get(k))
+        shown = ", ".join(
+            f"{k}={os.environ[k]}" for k in ("DISPLAY", "WAYLAND_DISPLAY") if os.environ.get(k)
+        )
         raise DisplayUnavailable(
             f"{what} needs a display, but the one set ({shown}) cannot be opened: {why}. "
             + _RECORD_INSTEAD

@@ -191,13 +191,27 @@ def plot_elo(
             if t.size == 0:
                 continue
             curves.append((t, y))
-            ax.plot(t, y, color=colour, lw=0.8, alpha=0.35,
-                    marker="o" if t.size == 1 else None, ms=4,
-                    label=f"{SUBPOP_LABELS[group]} agents (n={len(ids)})" if k == 0 else None)
+            ax.plot(
+                t,
+                y,
+                color=colour,
+                lw=0.8,
+                alpha=0.35,
+                marker="o" if t.size == 1 else None,
+                ms=4,
+                label=f"{SUBPOP_LABELS[group]} agents (n={len(ids)})" if k == 0 else None,
+            )
         if mean and curves:
             grid, m = _mean_curve(curves)
-            ax.plot(grid, m, color=colour, lw=2.8, marker="o" if grid.size == 1 else None,
-                    ms=8, label=f"{SUBPOP_LABELS[group]} mean")
+            ax.plot(
+                grid,
+                m,
+                color=colour,
+                lw=2.8,
+                marker="o" if grid.size == 1 else None,
+                ms=8,
+                label=f"{SUBPOP_LABELS[group]} mean",
+            )
     _steps_axis(ax, xlabel)
     _fit_single_point(ax, [frames[a][0] for a in frames])
     ax.set_ylabel("Elo rating (points)")
@@ -239,11 +253,19 @@ def plot_elo_histogram(
         if r.size == 0:
             continue
         colour = SUBPOP_COLOURS[group]
-        ax.hist(r, bins=list(edges), color=colour, alpha=0.55, edgecolor="white", linewidth=0.5,
-                label=f"{SUBPOP_LABELS[group]} (n={r.size})")
+        ax.hist(
+            r,
+            bins=list(edges),
+            color=colour,
+            alpha=0.55,
+            edgecolor="white",
+            linewidth=0.5,
+            label=f"{SUBPOP_LABELS[group]} (n={r.size})",
+        )
         best = float(r.max())
-        ax.axvline(best, color=colour, ls="--", lw=1.5,
-                   label=f"best {SUBPOP_LABELS[group]}: {best:.0f}")
+        ax.axvline(
+            best, color=colour, ls="--", lw=1.5, label=f"best {SUBPOP_LABELS[group]}: {best:.0f}"
+        )
     ax.set_xlabel("Elo rating (points)")
     ax.set_ylabel("number of agents")
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
@@ -308,8 +330,15 @@ def plot_body_parameters(
         ax = fig.add_subplot()
         limit = 100 * cap if cap else max(float(np.nanmax(np.abs(mean))), 1e-9)
         edges = _cell_edges(t)
-        mesh = ax.pcolormesh(edges, np.arange(p + 1) - 0.5, mean.T, cmap="RdBu_r",
-                             vmin=-limit, vmax=limit, shading="flat")
+        mesh = ax.pcolormesh(
+            edges,
+            np.arange(p + 1) - 0.5,
+            mean.T,
+            cmap="RdBu_r",
+            vmin=-limit,
+            vmax=limit,
+            shading="flat",
+        )
         ax.set_yticks(np.arange(p), labels, fontsize=9)
         ax.invert_yaxis()
         _steps_axis(ax, xlabel)
@@ -330,17 +359,39 @@ def plot_body_parameters(
         if i >= p:
             ax.set_axis_off()
             continue
-        xs, y0, y1 = ((box, np.repeat(lo[:, i], 2), np.repeat(hi[:, i], 2)) if single else
-                      (t, lo[:, i], hi[:, i]))
-        ax.fill_between(xs, y0, y1, color=SUBPOP_COLOURS["body_improving"], alpha=0.25, lw=0,
-                        label=f"{100 * band[0]:.0f}–{100 * band[1]:.0f}% of agents")
-        ax.plot(t, mean[:, i], color=SUBPOP_COLOURS["body_improving"], lw=1.8,
-                marker="o" if single else None, ms=5, label="mean")
+        xs, y0, y1 = (
+            (box, np.repeat(lo[:, i], 2), np.repeat(hi[:, i], 2))
+            if single
+            else (t, lo[:, i], hi[:, i])
+        )
+        ax.fill_between(
+            xs,
+            y0,
+            y1,
+            color=SUBPOP_COLOURS["body_improving"],
+            alpha=0.25,
+            lw=0,
+            label=f"{100 * band[0]:.0f}–{100 * band[1]:.0f}% of agents",
+        )
+        ax.plot(
+            t,
+            mean[:, i],
+            color=SUBPOP_COLOURS["body_improving"],
+            lw=1.8,
+            marker="o" if single else None,
+            ms=5,
+            label="mean",
+        )
         ax.axhline(0.0, color="black", lw=0.6)
         if cap:
             for s in (-1, 1):
-                ax.axhline(100 * s * cap, color="grey", lw=0.8, ls="--",
-                           label=f"bound (±{100 * cap:.0f}%)" if s == 1 else None)
+                ax.axhline(
+                    100 * s * cap,
+                    color="grey",
+                    lw=0.8,
+                    ls="--",
+                    label=f"bound (±{100 * cap:.0f}%)" if s == 1 else None,
+                )
         ax.set_title(labels[i], fontsize=9)
         ax.tick_params(labelsize=8)
         ax.xaxis.set_major_formatter(EngFormatter(sep=""))
@@ -391,14 +442,18 @@ def plot_hparams(
     groups = np.asarray(list(subpop))
     for g in groups.tolist():
         if g not in SUBPOP_COLOURS:
-            raise ValueError(f"{where}: unknown sub-population {g!r}; expected one of "
-                             f"{', '.join(SUBPOPULATIONS)}")
+            raise ValueError(
+                f"{where}: unknown sub-population {g!r}; expected one of "
+                f"{', '.join(SUBPOPULATIONS)}"
+            )
     arrays = {}
     for name, v in values.items():
         x = np.asarray(v, dtype=np.float64)
         if x.shape != (t.shape[0], groups.shape[0]):
-            raise ValueError(f"{where}: values[{name!r}] has shape {x.shape}, expected "
-                             f"(T={t.shape[0]}, n_agents={groups.shape[0]})")
+            raise ValueError(
+                f"{where}: values[{name!r}] has shape {x.shape}, expected "
+                f"(T={t.shape[0]}, n_agents={groups.shape[0]})"
+            )
         arrays[name] = x
     if not 0.0 <= band[0] < band[1] <= 1.0:
         raise ValueError(f"{where}: band must be quantiles 0 <= lo < hi <= 1, got {band!r}")
@@ -426,11 +481,24 @@ def plot_hparams(
                 lo = np.nanquantile(x, band[0], axis=1)
                 hi = np.nanquantile(x, band[1], axis=1)
             y0, y1 = (np.repeat(lo, 2), np.repeat(hi, 2)) if single else (lo, hi)
-            ax.fill_between(xs, y0, y1, color=SUBPOP_COLOURS[g], alpha=0.2, lw=0,
-                            label=f"{SUBPOP_LABELS[g]} {100 * band[0]:.0f}–"
-                                  f"{100 * band[1]:.0f}%")
-            ax.plot(t, med, color=SUBPOP_COLOURS[g], lw=1.8, marker="o" if single else None,
-                    ms=5, label=f"{SUBPOP_LABELS[g]} median (n={int(cols.sum())})")
+            ax.fill_between(
+                xs,
+                y0,
+                y1,
+                color=SUBPOP_COLOURS[g],
+                alpha=0.2,
+                lw=0,
+                label=f"{SUBPOP_LABELS[g]} {100 * band[0]:.0f}–{100 * band[1]:.0f}%",
+            )
+            ax.plot(
+                t,
+                med,
+                color=SUBPOP_COLOURS[g],
+                lw=1.8,
+                marker="o" if single else None,
+                ms=5,
+                label=f"{SUBPOP_LABELS[g]} median (n={int(cols.sum())})",
+            )
         finite = arrays[name][np.isfinite(arrays[name])]
         if name in LOG_HPARAMS and finite.size and bool((finite > 0).all()):
             ax.set_yscale("log")
@@ -482,8 +550,13 @@ def plot_body_change(
     ax.axvline(0.0, color="black", lw=0.8)
     if cap:
         for s in (-1, 1):
-            ax.axvline(100 * s * cap, color="grey", lw=0.8, ls="--",
-                       label=f"mutation bound (±{100 * cap:.0f}%)" if s == 1 else None)
+            ax.axvline(
+                100 * s * cap,
+                color="grey",
+                lw=0.8,
+                ls="--",
+                label=f"mutation bound (±{100 * cap:.0f}%)" if s == 1 else None,
+            )
         ax.legend(loc="lower right", frameon=False, fontsize=9)
         ax.set_xlim(-100 * cap * 1.15, 100 * cap * 1.15)
     ax.xaxis.set_major_formatter(PercentFormatter(decimals=0))
@@ -528,8 +601,7 @@ def plot_shapley(
         raise ValueError(f"{where}: give both ci_low and ci_high, or neither")
     lo = None if ci_low is None else _vector(ci_low, where, "ci_low", n)
     hi = None if ci_high is None else _vector(ci_high, where, "ci_high", n)
-    same = (np.zeros(n, bool) if unchanged is None else
-            np.asarray(unchanged, dtype=bool).reshape(-1))
+    same = np.zeros(n, bool) if unchanged is None else np.asarray(unchanged, dtype=bool).reshape(-1)
     if same.shape != (n,):
         raise ValueError(f"{where}: unchanged has shape {same.shape}, expected ({n},)")
     # per parameter: [below, above] the value; NaN: no bar
@@ -543,8 +615,9 @@ def plot_shapley(
         err[1, from_ci] = np.maximum(hi - v, 0.0)[from_ci]
     err[:, same] = np.nan
     # changed parameters by descending value, then the unchanged ones (in genotype order)
-    order = np.concatenate([np.flatnonzero(~same)[np.argsort(-v[~same], kind="stable")],
-                            np.flatnonzero(same)])
+    order = np.concatenate(
+        [np.flatnonzero(~same)[np.argsort(-v[~same], kind="stable")], np.flatnonzero(same)]
+    )
     fig, ax = _axes(ax, (8, 0.27 * n + 1.6))
     y = np.arange(n)
     vals = np.where(same, 0.0, v)[order]
@@ -552,10 +625,16 @@ def plot_shapley(
     has_err = np.isfinite(err[:, order]).all(axis=0)
     ax.barh(y, vals, color=colours, height=0.7)
     if has_err.any():
-        ax.errorbar(vals[has_err], y[has_err], xerr=err[:, order][:, has_err], fmt="none",
-                    ecolor="black", elinewidth=1.0, capsize=2.5)
-    ax.set_yticks(y, [labels[i] + (" (unchanged)" if same[i] else "") for i in order],
-                  fontsize=9)
+        ax.errorbar(
+            vals[has_err],
+            y[has_err],
+            xerr=err[:, order][:, has_err],
+            fmt="none",
+            ecolor="black",
+            elinewidth=1.0,
+            capsize=2.5,
+        )
+    ax.set_yticks(y, [labels[i] + (" (unchanged)" if same[i] else "") for i in order], fontsize=9)
     for tick, i in zip(ax.get_yticklabels(), order, strict=True):
         if same[i]:
             tick.set_color(_UNCHANGED)
@@ -611,8 +690,10 @@ def plot_ablation(
                 "(n_changes, win_rate, lo, hi)"
             )
         n = _vector(curve[0], where, f"curves[{label!r}] n_changes")
-        w, lo, hi = (_vector(c, where, f"curves[{label!r}] {k}", n.shape[0])
-                     for c, k in zip(curve[1:], ("win_rate", "lo", "hi"), strict=True))
+        w, lo, hi = (
+            _vector(c, where, f"curves[{label!r}] {k}", n.shape[0])
+            for c, k in zip(curve[1:], ("win_rate", "lo", "hi"), strict=True)
+        )
         (line,) = ax.plot(n, w, marker="o", ms=3.5, lw=1.8, label=label)
         ax.fill_between(n, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
     if reference is not None:
@@ -666,17 +747,33 @@ def plot_win_rates(
     fig, ax = _axes(ax, (8, 0.55 * len(labels) + 1.8))
     y = np.arange(len(labels))
     left = np.zeros(len(labels))
-    for j, (name, colour) in enumerate((("win", "#2a9d8f"), ("draw", "#bdbdbd"),
-                                        ("loss", "#e76f51"))):
+    for j, (name, colour) in enumerate(
+        (("win", "#2a9d8f"), ("draw", "#bdbdbd"), ("loss", "#e76f51"))
+    ):
         ax.barh(y, shares[:, j], left=left, color=colour, height=0.6, label=name)
         left = left + shares[:, j]
     for i, k in enumerate(labels):
-        ax.text(0.01, y[i], f"{100 * shares[i, 0]:.0f}%", va="center", ha="left", fontsize=9,
-                color="white", fontweight="bold")
+        ax.text(
+            0.01,
+            y[i],
+            f"{100 * shares[i, 0]:.0f}%",
+            va="center",
+            ha="left",
+            fontsize=9,
+            color="white",
+            fontweight="bold",
+        )
         if intervals is not None and k in intervals:
             lo, hi = intervals[k]
-            ax.errorbar(shares[i, 0], y[i], xerr=[[shares[i, 0] - lo], [hi - shares[i, 0]]],
-                        fmt="none", ecolor="black", elinewidth=1.2, capsize=3)
+            ax.errorbar(
+                shares[i, 0],
+                y[i],
+                xerr=[[shares[i, 0] - lo], [hi - shares[i, 0]]],
+                fmt="none",
+                ecolor="black",
+                elinewidth=1.2,
+                capsize=3,
+            )
     ax.set_yticks(y, labels, fontsize=10)
     ax.invert_yaxis()
     ax.set_xlim(0.0, 1.0)

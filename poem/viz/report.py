@@ -126,9 +126,11 @@ RENDERED = ("body_fixed", "initial_bodies", "compare_bodies")
 
 ANALYSIS_FILES = ("evaluation.json", "shapley.json", "ablation.json")
 
-ABLATION_LABELS = {"shapley_descending": "Shapley value, highest first",
-                   "shapley_ascending": "Shapley value, lowest first",
-                   "magnitude": "largest change first"}
+ABLATION_LABELS = {
+    "shapley_descending": "Shapley value, highest first",
+    "shapley_ascending": "Shapley value, lowest first",
+    "magnitude": "largest change first",
+}
 """Legend labels of the orders of :mod:`poem.analysis.ablation`."""
 
 Log = Callable[[str], None]
@@ -238,14 +240,27 @@ def _load(path: Path) -> _RunData:
         except ValueError as exc:
             notes.append(f"latest checkpoint manifest unreadable: {exc}")
     return _RunData(
-        path=rd.path, config=rd.config, config_text=rd.config_path.read_text(encoding="utf-8"),
-        physics=physics, population=population, initial=initial, snapshot_frames=snaps,
-        ratings=league.ratings_history(), events=league.events(),
+        path=rd.path,
+        config=rd.config,
+        config_text=rd.config_path.read_text(encoding="utf-8"),
+        physics=physics,
+        population=population,
+        initial=initial,
+        snapshot_frames=snaps,
+        ratings=league.ratings_history(),
+        events=league.events(),
         match_reasons=dict(_sql(league, "SELECT reason, COUNT(*) FROM matches GROUP BY reason")),
-        match_pairs=_sql(league, "SELECT agent_a, agent_b, outcome, COUNT(*) FROM matches "
-                                 "GROUP BY agent_a, agent_b, outcome"),
-        metric_names=names, metrics={n: league.metrics(n) for n in names}, league=league,
-        checkpoints=checkpoints, checkpoint_meta=meta, notes=notes,
+        match_pairs=_sql(
+            league,
+            "SELECT agent_a, agent_b, outcome, COUNT(*) FROM matches "
+            "GROUP BY agent_a, agent_b, outcome",
+        ),
+        metric_names=names,
+        metrics={n: league.metrics(n) for n in names},
+        league=league,
+        checkpoints=checkpoints,
+        checkpoint_meta=meta,
+        notes=notes,
     )
 
 
@@ -278,15 +293,26 @@ def _physics(rd, notes: list[str]):
         raw = (rd.config.get("sumo") or {}).get("physics") or {}
         mirror = raw.get("mirror", "edge") if isinstance(raw, dict) else "edge"
         mirror = mirror if mirror in MIRROR_MODES else "subtree"
-        notes.append(f"config.yaml could not be resolved ({exc}); body pictures and masses use "
-                     f"the default physical constants (mirror: {mirror})")
+        notes.append(
+            f"config.yaml could not be resolved ({exc}); body pictures and masses use "
+            f"the default physical constants (mirror: {mirror})"
+        )
         return PhysicsConfig(mirror=mirror)
 
 
 # ------------------------------------------------------------------------------ the builder
 class _Builder:
-    def __init__(self, data: _RunData, out: Path, log: Log, *, render: bool,
-                 max_snapshots: int, max_grid: int, dpi: int):
+    def __init__(
+        self,
+        data: _RunData,
+        out: Path,
+        log: Log,
+        *,
+        render: bool,
+        max_snapshots: int,
+        max_grid: int,
+        dpi: int,
+    ):
         self.d = data
         self.out = out
         self.log = log
@@ -315,8 +341,11 @@ class _Builder:
         self.log(f"poem report: wrote {path}")
 
     def no_improving(self) -> str:
-        return ("no population snapshot logged yet" if self.d.population is None else
-                "the run has no body-improving agents")
+        return (
+            "no population snapshot logged yet"
+            if self.d.population is None
+            else "the run has no body-improving agents"
+        )
 
     def skip(self, key: str, why: str) -> None:
         self.missing[key] = why
@@ -368,15 +397,20 @@ class _Builder:
             self.skip("elo_histogram", "no Elo ratings logged yet")
             return
         n = {g: sum(1 for v in subpop.values() if v == g) for g in plots.SUBPOPULATIONS}
-        self.save("elo", plots.plot_elo(frames, subpop, xlabel=self.steps_label),
-                  f"Elo of every agent after each logged rating ({n['body_fixed']} body-fixed, "
-                  f"{n['body_improving']} body-improving agents); bold: sub-population means "
-                  "(paper Fig. 5a).")
+        self.save(
+            "elo",
+            plots.plot_elo(frames, subpop, xlabel=self.steps_label),
+            f"Elo of every agent after each logged rating ({n['body_fixed']} body-fixed, "
+            f"{n['body_improving']} body-improving agents); bold: sub-population means "
+            "(paper Fig. 5a).",
+        )
         final = {a: float(y[-1]) for a, (_, y) in frames.items()}
         bins = int(np.clip(len(final) // 2, 5, 20))
-        self.save("elo_histogram", plots.plot_elo_histogram(final, subpop, bins=bins),
-                  "Final Elo ratings per sub-population; dashed: the best agent of each "
-                  "(paper Fig. 5b).")
+        self.save(
+            "elo_histogram",
+            plots.plot_elo_histogram(final, subpop, bins=bins),
+            "Final Elo ratings per sub-population; dashed: the best agent of each (paper Fig. 5b).",
+        )
 
     # -- Fig. 5c / 2d
     def fig_body_parameters(self) -> None:
@@ -385,8 +419,11 @@ class _Builder:
         snaps = self.d.snapshot_frames
         improving = self.d.agents("body_improving")
         if not improving or snaps.size == 0:
-            why = ("the run has no body-improving agents" if snaps.size else
-                   "no population snapshots logged yet")
+            why = (
+                "the run has no body-improving agents"
+                if snaps.size
+                else "no population snapshots logged yet"
+            )
             self.skip("body_parameters", why)
             return
         idx = _even_indices(snaps.size, self.max_snapshots)
@@ -401,12 +438,15 @@ class _Builder:
                     rel[t, col[a.id]] = relative_change(a.genotype)
         cap = float(improving[0].genotype.cap)
         sub = "" if chosen.size == snaps.size else f" ({chosen.size} of {snaps.size} snapshots)"
-        self.save("body_parameters",
-                  plots.plot_body_parameters(self.per_agent(chosen), rel, names, cap=cap,
-                                             xlabel=self.steps_label),
-                  f"Body parameters of the {len(ids)} body-improving agents over training, "
-                  f"relative to the body-fixed values: mean and 10–90% band{sub}; dashed: the "
-                  f"±{100 * cap:.0f}% bounds (paper Fig. 5c).")
+        self.save(
+            "body_parameters",
+            plots.plot_body_parameters(
+                self.per_agent(chosen), rel, names, cap=cap, xlabel=self.steps_label
+            ),
+            f"Body parameters of the {len(ids)} body-improving agents over training, "
+            f"relative to the body-fixed values: mean and 10–90% band{sub}; dashed: the "
+            f"±{100 * cap:.0f}% bounds (paper Fig. 5c).",
+        )
 
     def fig_body_change(self) -> None:
         from poem.genotype import relative_change
@@ -416,14 +456,18 @@ class _Builder:
             self.skip("body_change", self.no_improving())
             return
         g = top.genotype
-        self.save("body_change",
-                  plots.plot_body_change(relative_change(g), g.parameter_names,
-                                         cap=float(g.cap),
-                                         title=f"Top evolved body (agent #{top.id}): change "
-                                               "per parameter"),
-                  f"Change of each body parameter of the top body-improving agent #{top.id} "
-                  f"(Elo {top.rating:.0f}, generation {top.generation}) relative to the "
-                  "body-fixed ant (paper Fig. 2d).")
+        self.save(
+            "body_change",
+            plots.plot_body_change(
+                relative_change(g),
+                g.parameter_names,
+                cap=float(g.cap),
+                title=f"Top evolved body (agent #{top.id}): change per parameter",
+            ),
+            f"Change of each body parameter of the top body-improving agent #{top.id} "
+            f"(Elo {top.rating:.0f}, generation {top.generation}) relative to the "
+            "body-fixed ant (paper Fig. 2d).",
+        )
 
     # -- pictures
     def fig_body_fixed(self) -> None:
@@ -433,14 +477,17 @@ class _Builder:
         if original is None:
             self.skip("body_fixed", "no population snapshot logged yet")
             return
-        path = save_png(render_body(original, 640, 480, physics=self.d.physics),
-                        self.out / FIGURE_FILES["body_fixed"])
+        path = save_png(
+            render_body(original, 640, 480, physics=self.d.physics),
+            self.out / FIGURE_FILES["body_fixed"],
+        )
         self.figures["body_fixed"] = path
         s = _summary(original, self.d.physics)
         self.captions["body_fixed"] = (
             f"The body-fixed ant (paper Fig. 2a): mass {s['mass']:.2f} kg, width "
             f"{s['width']:.2f} m, height {s['height']:.2f} m, centre of mass "
-            f"{s['centre_of_mass_height']:.3f} m above the platform; floor squares are 0.25 m.")
+            f"{s['centre_of_mass_height']:.3f} m above the platform; floor squares are 0.25 m."
+        )
         self.log(f"poem report: wrote {path}")
 
     def fig_initial_bodies(self) -> None:
@@ -449,20 +496,31 @@ class _Builder:
         init = self.d.initial
         agents = [] if init is None else list(init.by_subpop("body_improving"))
         if not agents:
-            self.skip("initial_bodies", "the run has no body-improving agents"
-                      if init is not None else "no population snapshot logged yet")
+            self.skip(
+                "initial_bodies",
+                "the run has no body-improving agents"
+                if init is not None
+                else "no population snapshot logged yet",
+            )
             return
         shown = agents[: self.max_grid]
         more = "" if len(shown) == len(agents) else f" (first {len(shown)} of {len(agents)})"
-        fig = body_grid([a.genotype for a in shown], [f"agent #{a.id}" for a in shown],
-                        ncols=min(4, len(shown)), physics=self.d.physics,
-                        suptitle="Initial body-improving bodies")
+        fig = body_grid(
+            [a.genotype for a in shown],
+            [f"agent #{a.id}" for a in shown],
+            ncols=min(4, len(shown)),
+            physics=self.d.physics,
+            suptitle="Initial body-improving bodies",
+        )
         frame0 = int(self.d.snapshot_frames[0])
-        self.save("initial_bodies", fig,
-                  f"The body-improving agents' bodies at the first snapshot (population frame "
-                  f"{frame0:,}, {float(self.per_agent(np.asarray(frame0))):,.0f} steps per agent)"
-                  f"{more}, sampled within the ±10% bounds (paper Fig. 4 / 7); same camera for "
-                  "all, so sizes compare.")
+        self.save(
+            "initial_bodies",
+            fig,
+            f"The body-improving agents' bodies at the first snapshot (population frame "
+            f"{frame0:,}, {float(self.per_agent(np.asarray(frame0))):,.0f} steps per agent)"
+            f"{more}, sampled within the ±10% bounds (paper Fig. 4 / 7); same camera for "
+            "all, so sizes compare.",
+        )
 
     def fig_compare(self) -> None:
         from poem.viz.bodies import compare_bodies
@@ -472,20 +530,27 @@ class _Builder:
         if top is None or original is None:
             self.skip("compare_bodies", self.no_improving())
             return
-        fig = compare_bodies(original, top.genotype,
-                             ("original (body-fixed)", f"top evolved: agent #{top.id}"),
-                             physics=self.d.physics)
-        self.save("compare_bodies", fig,
-                  f"The top body-improving agent #{top.id}'s body beside the original, same "
-                  "camera; captions give mass, width, height and the centre of mass's height "
-                  "above the platform in the rest pose, and their change (paper Fig. 2; the "
-                  "paper's evolved ant has \"a lower center of gravity\").")
+        fig = compare_bodies(
+            original,
+            top.genotype,
+            ("original (body-fixed)", f"top evolved: agent #{top.id}"),
+            physics=self.d.physics,
+        )
+        self.save(
+            "compare_bodies",
+            fig,
+            f"The top body-improving agent #{top.id}'s body beside the original, same "
+            "camera; captions give mass, width, height and the centre of mass's height "
+            "above the platform in the rest pose, and their change (paper Fig. 2; the "
+            'paper\'s evolved ant has "a lower center of gravity").',
+        )
 
     # -- analysis files
     def fig_evaluation(self, ev: Mapping[str, Any] | None) -> None:
         if ev is None:
-            self.skip("evaluation", "no evaluation.json in the run directory (run `poem "
-                      "evaluate RUN`)")
+            self.skip(
+                "evaluation", "no evaluation.json in the run directory (run `poem evaluate RUN`)"
+            )
             return
         rows = _head_to_heads(ev)
         if not rows:
@@ -493,19 +558,26 @@ class _Builder:
             return
         from poem.analysis.stats import wilson_interval
 
-        results = {r["label"]: (r["wins"], r["draws"], r["losses"]) for r in rows
-                   if r["wins"] + r["draws"] + r["losses"] > 0}
+        results = {
+            r["label"]: (r["wins"], r["draws"], r["losses"])
+            for r in rows
+            if r["wins"] + r["draws"] + r["losses"] > 0
+        }
         if not results:
             self.skip("evaluation", "evaluation.json's head-to-heads have no matches")
             return
         # the bar's error bar sits at the end of the win segment, so it is the interval of the
         # share of wins (the table's win rate counts draws as ½ and has its own interval)
-        intervals = {label: tuple(wilson_interval(w, w + d + lo_))
-                     for label, (w, d, lo_) in results.items()}
-        self.save("evaluation", plots.plot_win_rates(results, intervals),
-                  "Evaluation match-ups (§3.1): share of wins, draws and losses of the first "
-                  "contestant (X); error bars: 95% Wilson interval of X's share of wins. The "
-                  "table's win rate counts draws as ½.")
+        intervals = {
+            label: tuple(wilson_interval(w, w + d + lo_)) for label, (w, d, lo_) in results.items()
+        }
+        self.save(
+            "evaluation",
+            plots.plot_win_rates(results, intervals),
+            "Evaluation match-ups (§3.1): share of wins, draws and losses of the first "
+            "contestant (X); error bars: 95% Wilson interval of X's share of wins. The "
+            "table's win rate counts draws as ½.",
+        )
 
     def fig_shapley(self, sh: Mapping[str, Any] | None) -> None:
         if sh is None:
@@ -516,39 +588,55 @@ class _Builder:
         if s.get("agent") is not None:
             title += f" (agent #{s['agent']}"
             title += f" vs #{s['baseline']})" if s.get("baseline") is not None else ")"
-        fig = plots.plot_shapley(s["values"], s["stderr"], s["names"], ci_low=s["ci_low"],
-                                 ci_high=s["ci_high"], unchanged=s["unchanged"], title=title)
+        fig = plots.plot_shapley(
+            s["values"],
+            s["stderr"],
+            s["names"],
+            ci_low=s["ci_low"],
+            ci_high=s["ci_high"],
+            unchanged=s["unchanged"],
+            title=title,
+        )
         extra = []
         if s.get("value_empty") is not None and s.get("value_full") is not None:
-            extra.append(f"win rate of the original body {float(s['value_empty']):.3f}, of "
-                         f"the evolved body {float(s['value_full']):.3f}")
+            extra.append(
+                f"win rate of the original body {float(s['value_empty']):.3f}, of "
+                f"the evolved body {float(s['value_full']):.3f}"
+            )
         if s.get("method"):
             extra.append(f"estimator {s['method']}")
         if s.get("n_evaluations") is not None:
             extra.append(f"{int(s['n_evaluations']):,} coalition evaluations")
         if s["unknown_stderr"]:
-            extra.append(f"{s['unknown_stderr']} parameter(s) without a standard error"
-                         + (f" ({s['no_bar']} without an error bar)" if s["no_bar"] else ""))
+            extra.append(
+                f"{s['unknown_stderr']} parameter(s) without a standard error"
+                + (f" ({s['no_bar']} without an error bar)" if s["no_bar"] else "")
+            )
         if s["unchanged"] is not None and s["unchanged"].any():
             extra.append(f"grey: {int(s['unchanged'].sum())} unchanged parameter(s) (value 0)")
-        bars = ("95% intervals of shapley.json" if s["ci_low"] is not None else
-                "±1.96 standard errors")
-        self.save("shapley", fig,
-                  "Shapley value of each evolved body change: its contribution to the win "
-                  f"probability of the evolved body (paper Fig. 6a); error bars: {bars}"
-                  + (f"; {', '.join(extra)}" if extra else "") + ".")
+        bars = (
+            "95% intervals of shapley.json" if s["ci_low"] is not None else "±1.96 standard errors"
+        )
+        self.save(
+            "shapley",
+            fig,
+            "Shapley value of each evolved body change: its contribution to the win "
+            f"probability of the evolved body (paper Fig. 6a); error bars: {bars}"
+            + (f"; {', '.join(extra)}" if extra else "")
+            + ".",
+        )
 
     def fig_ablation(self, ab: Mapping[str, Any] | None) -> None:
         if ab is None:
-            self.skip("ablation", "no ablation.json in the run directory (run `poem ablation "
-                      "RUN`)")
+            self.skip("ablation", "no ablation.json in the run directory (run `poem ablation RUN`)")
             return
         curves, reference, ref_label = _ablation(ab)
         if not curves:
             self.skip("ablation", "ablation.json holds no curves")
             return
-        kw: dict[str, Any] = ({} if reference is None else
-                              {"reference": reference, "reference_label": ref_label})
+        kw: dict[str, Any] = (
+            {} if reference is None else {"reference": reference, "reference_label": ref_label}
+        )
         st = ab.get("settings") if isinstance(ab.get("settings"), Mapping) else {}
         draw_value = _draw_value(ab)
         if draw_value is not None:
@@ -557,12 +645,18 @@ class _Builder:
         if st.get("agent") is not None and st.get("baseline") is not None:
             who = f" (agent #{st['agent']}'s controller vs baseline #{st['baseline']}"
             who += f", {int(st['matches'])} matches per body)" if _num(st.get("matches")) else ")"
-        draws = ("" if draw_value is None else
-                 f"; a draw counts {plots.fraction_text(draw_value)} of a win")
-        self.save("ablation", plots.plot_ablation(curves, **kw),
-                  "Win rate against the baseline agent as the evolved parameter values are "
-                  f"applied one by one in each order{who}, with 95% confidence bands{draws} "
-                  "(paper Fig. 6b).")
+        draws = (
+            ""
+            if draw_value is None
+            else f"; a draw counts {plots.fraction_text(draw_value)} of a win"
+        )
+        self.save(
+            "ablation",
+            plots.plot_ablation(curves, **kw),
+            "Win rate against the baseline agent as the evolved parameter values are "
+            f"applied one by one in each order{who}, with 95% confidence bands{draws} "
+            "(paper Fig. 6b).",
+        )
 
     # -- evolution
     def fig_hparams(self) -> None:
@@ -587,27 +681,32 @@ class _Builder:
                             values[n][t, col[a.id]] = a.hparams[n]
         sub = "" if chosen.size == snaps.size else f" ({chosen.size} of {snaps.size} snapshots)"
         subpops = [str(a.subpop.value) for a in self.d.population]
-        self.save("hparams",
-                  plots.plot_hparams(self.per_agent(chosen), values, subpops,
-                                     xlabel=self.steps_label),
-                  "The learner hyperparameters the agents had at each population snapshot, "
-                  f"per sub-population: median and 10–90% band{sub}. They change only by "
-                  "inheritance (the donor's value, by a coin flip) and mutation "
-                  "(league.evolution.hparam_mutation).")
+        self.save(
+            "hparams",
+            plots.plot_hparams(self.per_agent(chosen), values, subpops, xlabel=self.steps_label),
+            "The learner hyperparameters the agents had at each population snapshot, "
+            f"per sub-population: median and 10–90% band{sub}. They change only by "
+            "inheritance (the donor's value, by a coin flip) and mutation "
+            "(league.evolution.hparam_mutation).",
+        )
 
     # -- training
     def fig_throughput(self) -> None:
         fps = self.d.metrics.get("throughput/frames_per_second")
-        times = {n.split("/", 1)[1]: self.d.metrics[n] for n in self.d.metric_names
-                 if n.startswith("time/") and self.d.metrics[n].value.size}
+        times = {
+            n.split("/", 1)[1]: self.d.metrics[n]
+            for n in self.d.metric_names
+            if n.startswith("time/") and self.d.metrics[n].value.size
+        }
         if (fps is None or fps.value.size == 0) and not times:
             self.skip("throughput", "no throughput or time/* metrics logged")
             return
         fig = Figure(figsize=(11, 4.2), layout="constrained")
         ax1, ax2 = fig.subplots(1, 2, width_ratios=(1.6, 1))
         if fps is not None and fps.value.size:
-            ax1.plot(self.per_agent(fps.total_frames), fps.value, color="#264653", lw=1.8,
-                     marker=".")
+            ax1.plot(
+                self.per_agent(fps.total_frames), fps.value, color="#264653", lw=1.8, marker="."
+            )
             ax1.set_ylim(bottom=0)
         ax1.xaxis.set_major_formatter(EngFormatter(sep=""))
         ax1.set_xlabel(self.steps_label)
@@ -630,13 +729,19 @@ class _Builder:
             ax2.grid(axis="x", alpha=0.3)
         else:
             ax2.set_axis_off()
-        self.save("throughput", fig,
-                  "Left: frames per second over training (throughput/frames_per_second). Right: "
-                  "cumulative seconds per part of the loop at the latest log (time/*).")
+        self.save(
+            "throughput",
+            fig,
+            "Left: frames per second over training (throughput/frames_per_second). Right: "
+            "cumulative seconds per part of the loop at the latest log (time/*).",
+        )
 
     def fig_metrics(self) -> None:
-        logged = [n for n in self.d.metric_names
-                  if n.split("/", 1)[0] in ("learner", "reward") and self.d.metrics[n].value.size]
+        logged = [
+            n
+            for n in self.d.metric_names
+            if n.split("/", 1)[0] in ("learner", "reward") and self.d.metrics[n].value.size
+        ]
         # a reward term whose weight is 0 is logged as constant 0: list it, do not plot it
         zero = [n for n in logged if np.all(np.nan_to_num(self.d.metrics[n].value) == 0.0)]
         names = [n for n in logged if n not in zero]
@@ -649,20 +754,28 @@ class _Builder:
         axes = fig.subplots(nrows, ncols, squeeze=False)
         for ax, name in zip(axes.flat, names, strict=False):
             m = self.d.metrics[name]
-            ax.plot(self.per_agent(m.total_frames), m.value, lw=1.4,
-                    color="#1f77b4" if name.startswith("learner") else "#e76f51")
+            ax.plot(
+                self.per_agent(m.total_frames),
+                m.value,
+                lw=1.4,
+                color="#1f77b4" if name.startswith("learner") else "#e76f51",
+            )
             ax.set_title(name, fontsize=10)
             ax.tick_params(labelsize=8)
             ax.xaxis.set_major_formatter(EngFormatter(sep=""))
             ax.grid(alpha=0.3)
-        for ax in list(axes.flat)[len(names):]:
+        for ax in list(axes.flat)[len(names) :]:
             ax.set_axis_off()
         fig.supxlabel(self.steps_label, fontsize=10)
         fig.suptitle("Learner and reward metrics (means over each logging interval)")
-        self.save("metrics", fig,
-                  "Learner losses, entropy and Q statistics (a diverging critic shows here) and "
-                  "the mean reward terms per logging interval"
-                  + (f"; always 0, not drawn: {', '.join(zero)}" if zero else "") + ".")
+        self.save(
+            "metrics",
+            fig,
+            "Learner losses, entropy and Q statistics (a diverging critic shows here) and "
+            "the mean reward terms per logging interval"
+            + (f"; always 0, not drawn: {', '.join(zero)}" if zero else "")
+            + ".",
+        )
 
 
 def _even_indices(n: int, k: int) -> np.ndarray:
@@ -688,8 +801,9 @@ def _read_json(path: Path, notes: list[str]) -> dict[str, Any] | None:
         notes.append(f"{path.name} is not valid JSON ({exc}); its figures and tables are left out")
         return None
     if not isinstance(data, dict):
-        notes.append(f"{path.name} does not hold a JSON object; its figures and tables are "
-                     "left out")
+        notes.append(
+            f"{path.name} does not hold a JSON object; its figures and tables are left out"
+        )
         return None
     return data
 
@@ -722,10 +836,19 @@ def _head_to_heads(ev: Mapping[str, Any]) -> list[dict[str, Any]]:
     if isinstance(pop, Mapping):  # the paper's transplant test, pooled over every pair
         n_x = len(pop.get("controllers") or [])
         n_y = len(pop.get("opponents") or [])
-        found.append(("transplant_vs_population", {
-            **pop, "x": {"label": f"{n_x} body-improving controllers in the original body"},
-            "y": {"label": f"{n_y} body-fixed agents (pooled, "
-                           f"{pop.get('matches_per_pair', '?')} matches per pair)"}}))
+        found.append(
+            (
+                "transplant_vs_population",
+                {
+                    **pop,
+                    "x": {"label": f"{n_x} body-improving controllers in the original body"},
+                    "y": {
+                        "label": f"{n_y} body-fixed agents (pooled, "
+                        f"{pop.get('matches_per_pair', '?')} matches per pair)"
+                    },
+                },
+            )
+        )
     rows = []
     seen: set[str] = set()
     for key, h in found:
@@ -741,13 +864,21 @@ def _head_to_heads(ev: Mapping[str, Any]) -> list[dict[str, Any]]:
         wins, draws, losses = (int(h.get(k, 0) or 0) for k in ("wins", "draws", "losses"))
         n = int(h.get("n_matches", wins + draws + losses) or 0)
         reasons = h.get("reasons") if isinstance(h.get("reasons"), Mapping) else {}
-        rows.append({
-            "key": key, "label": label, "wins": wins, "draws": draws, "losses": losses,
-            "n_matches": n, "win_rate": _num(h.get("win_rate")),
-            "ci_low": _num(h.get("ci_low")), "ci_high": _num(h.get("ci_high")),
-            "mean_length": _num(h.get("mean_length")),
-            "reasons": ", ".join(f"{k} {v}" for k, v in reasons.items()),
-        })
+        rows.append(
+            {
+                "key": key,
+                "label": label,
+                "wins": wins,
+                "draws": draws,
+                "losses": losses,
+                "n_matches": n,
+                "win_rate": _num(h.get("win_rate")),
+                "ci_low": _num(h.get("ci_low")),
+                "ci_high": _num(h.get("ci_high")),
+                "mean_length": _num(h.get("mean_length")),
+                "reasons": ", ".join(f"{k} {v}" for k, v in reasons.items()),
+            }
+        )
     return rows
 
 
@@ -774,21 +905,27 @@ def _shapley(sh: Mapping[str, Any]) -> dict[str, Any]:
             names = [str(k) for k in raw]
             values = _floats_or_nan(raw.values())
             se_map = d.get("stderr")
-            stderr = (_floats_or_nan(se_map.get(k) for k in raw)
-                      if isinstance(se_map, Mapping) else None)
+            stderr = (
+                _floats_or_nan(se_map.get(k) for k in raw) if isinstance(se_map, Mapping) else None
+            )
         else:
             if raw is None:
                 raise KeyError("values")
             values = _floats_or_nan(raw)
             names_raw = _first(d, "names", "parameters", "parameter_names")
-            names = ([str(n) for n in names_raw] if names_raw is not None
-                     else [f"parameter {i}" for i in range(len(values))])
+            names = (
+                [str(n) for n in names_raw]
+                if names_raw is not None
+                else [f"parameter {i}" for i in range(len(values))]
+            )
             se_raw = d.get("stderr")
             stderr = None if se_raw is None else _floats_or_nan(se_raw)
     if len(names) != len(values) or (stderr is not None and len(stderr) != len(values)):
-        raise ValueError(f"{len(names)} names, {len(values)} values and "
-                         f"{'no' if stderr is None else len(stderr)} standard errors; "
-                         "expected one of each per parameter")
+        raise ValueError(
+            f"{len(names)} names, {len(values)} values and "
+            f"{'no' if stderr is None else len(stderr)} standard errors; "
+            "expected one of each per parameter"
+        )
     unknown_se = 0
     bad = np.ones(len(values), bool)
     if stderr is not None:
@@ -796,9 +933,15 @@ def _shapley(sh: Mapping[str, Any]) -> dict[str, Any]:
         bad = ~np.isfinite(stderr)
         unknown_se = int(bad.sum())
         stderr = None if bad.all() else np.where(bad, 0.0, stderr)
-    out: dict[str, Any] = {"names": names, "values": np.nan_to_num(values, nan=0.0),
-                           "stderr": stderr, "unknown_stderr": unknown_se,
-                           "ci_low": None, "ci_high": None, "unchanged": None}
+    out: dict[str, Any] = {
+        "names": names,
+        "values": np.nan_to_num(values, nan=0.0),
+        "stderr": stderr,
+        "unknown_stderr": unknown_se,
+        "ci_low": None,
+        "ci_high": None,
+        "unchanged": None,
+    }
     lo, hi = d.get("ci_low"), d.get("ci_high")
     ci_ok = np.zeros(len(values), bool)
     if isinstance(lo, list) and isinstance(hi, list) and len(lo) == len(hi) == len(values):
@@ -816,10 +959,17 @@ def _shapley(sh: Mapping[str, Any]) -> dict[str, Any]:
         no_bar &= ~out["unchanged"]
     out["no_bar"] = int(no_bar.sum())
     settings = d.get("settings") if isinstance(d.get("settings"), Mapping) else {}
-    aliases = {"method": ("method",), "n_evaluations": ("n_evaluations", "evaluations"),
-               "n_samples": ("n_samples",), "value_empty": ("value_empty", "v_empty"),
-               "value_full": ("value_full", "v_full"), "noise_std": ("noise_std",),
-               "agent": ("agent",), "baseline": ("baseline",), "episodes": ("episodes",)}
+    aliases = {
+        "method": ("method",),
+        "n_evaluations": ("n_evaluations", "evaluations"),
+        "n_samples": ("n_samples",),
+        "value_empty": ("value_empty", "v_empty"),
+        "value_full": ("value_full", "v_full"),
+        "noise_std": ("noise_std",),
+        "agent": ("agent",),
+        "baseline": ("baseline",),
+        "episodes": ("episodes",),
+    }
     for k, keys in aliases.items():
         v = _first(d, *keys, default=_first(settings, *keys))
         if v is not None and not isinstance(v, (Mapping, list)):
@@ -833,8 +983,11 @@ def _ablation(ab: Mapping[str, Any]):
     if isinstance(raw, Mapping):
         items = [(str(k), v) for k, v in raw.items() if isinstance(v, Mapping)]
     elif isinstance(raw, list):
-        items = [(str(c.get("label", f"order {i + 1}")), c) for i, c in enumerate(raw)
-                 if isinstance(c, Mapping)]
+        items = [
+            (str(c.get("label", f"order {i + 1}")), c)
+            for i, c in enumerate(raw)
+            if isinstance(c, Mapping)
+        ]
     elif raw is None:
         raise KeyError("curves")
     curves = {}
@@ -860,14 +1013,18 @@ def _draw_value(ab: Mapping[str, Any]) -> float | None:
     if v is not None:
         return v
     curves = ab.get("curves")
-    items = curves.values() if isinstance(curves, Mapping) else (
-        curves if isinstance(curves, list) else [])
+    items = (
+        curves.values()
+        if isinstance(curves, Mapping)
+        else (curves if isinstance(curves, list) else [])
+    )
     for c in items:
         if not isinstance(c, Mapping):
             continue
         try:
-            w, d, lo, rate = (np.asarray(c[k], np.float64)
-                              for k in ("wins", "draws", "losses", "win_rate"))
+            w, d, lo, rate = (
+                np.asarray(c[k], np.float64) for k in ("wins", "draws", "losses", "win_rate")
+            )
         except (KeyError, TypeError, ValueError):
             continue
         if not w.shape == d.shape == lo.shape == rate.shape:
@@ -888,17 +1045,25 @@ def _stale(analysis: Mapping[str, Mapping[str, Any] | None], latest: str | None)
         ck = doc.get("checkpoint") if isinstance(doc, Mapping) else None
         if isinstance(ck, str) and ck and ck != latest:
             command = {"evaluation.json": "evaluate"}.get(name, name.split(".")[0])
-            out[name] = (f"{name} was computed at checkpoint {ck}, but the run's latest "
-                         f"checkpoint is {latest}: its results describe the agents of "
-                         f"{ck} (rerun `poem {command} RUN` for the latest)")
+            out[name] = (
+                f"{name} was computed at checkpoint {ck}, but the run's latest "
+                f"checkpoint is {latest}: its results describe the agents of "
+                f"{ck} (rerun `poem {command} RUN` for the latest)"
+            )
     return out
 
 
 def _ablation_orders(ab: Mapping[str, Any]) -> list[tuple[str, list[str]]]:
     raw = ab.get("curves")
-    items = (list(raw.items()) if isinstance(raw, Mapping) else
-             [(c.get("label", f"order {i + 1}"), c) for i, c in enumerate(raw or [])
-              if isinstance(c, Mapping)])
+    items = (
+        list(raw.items())
+        if isinstance(raw, Mapping)
+        else [
+            (c.get("label", f"order {i + 1}"), c)
+            for i, c in enumerate(raw or [])
+            if isinstance(c, Mapping)
+        ]
+    )
     out = []
     for label, c in items:
         order = c.get("order") if isinstance(c, Mapping) else None
@@ -948,8 +1113,9 @@ def _e(x: Any) -> str:
     return html.escape(str(x), quote=True)
 
 
-def _table(header: Sequence[str], rows: Iterable[Sequence[Any]],
-           numeric: Sequence[bool] | None = None) -> str:
+def _table(
+    header: Sequence[str], rows: Iterable[Sequence[Any]], numeric: Sequence[bool] | None = None
+) -> str:
     numeric = list(numeric) if numeric is not None else [False] * len(header)
     out = ["<table><thead><tr>", *(f"<th>{_e(h)}</th>" for h in header), "</tr></thead><tbody>"]
     for row in rows:
@@ -1003,18 +1169,24 @@ class _Page:
         if key in self.b.figures:
             src = self.b.figures[key].name
             title = _e(self.b.captions.get(key, key))
-            return (f'<figure id="fig-{key}"><img src="{_e(src)}" alt="{title}">'
-                    f"<figcaption>{title}</figcaption></figure>")
+            return (
+                f'<figure id="fig-{key}"><img src="{_e(src)}" alt="{title}">'
+                f"<figcaption>{title}</figcaption></figure>"
+            )
         why = self.b.missing.get(key)
         if why is None:
             return ""
-        return (f'<p class="note">Figure <code>{_e(FIGURE_FILES[key])}</code> not made: '
-                f"{_e(why)}</p>")
+        return (
+            f'<p class="note">Figure <code>{_e(FIGURE_FILES[key])}</code> not made: {_e(why)}</p>'
+        )
 
     def stale(self, *names: str) -> str:
         """The notes of analysis files computed at another checkpoint than the latest."""
-        return "".join(f'<p class="stale"><strong>Older checkpoint:</strong> '
-                       f"{_e(self.b.stale[n])}.</p>" for n in names if n in self.b.stale)
+        return "".join(
+            f'<p class="stale"><strong>Older checkpoint:</strong> {_e(self.b.stale[n])}.</p>'
+            for n in names
+            if n in self.b.stale
+        )
 
     # -- sections
     def overview(self) -> str:
@@ -1027,37 +1199,66 @@ class _Page:
         pop = d.population
         sizes = "–"
         if pop is not None:
-            sizes = (f"{len(pop.by_subpop('body_fixed'))} body-fixed + "
-                     f"{len(pop.by_subpop('body_improving'))} body-improving")
+            sizes = (
+                f"{len(pop.by_subpop('body_fixed'))} body-fixed + "
+                f"{len(pop.by_subpop('body_improving'))} body-improving"
+            )
         examined = len(d.events)
         selected = sum(1 for e in d.events if e.selected)
-        by_sub = {g: sum(1 for e in d.events if e.selected and e.subpop.value == g)
-                  for g in plots.SUBPOPULATIONS}
+        by_sub = {
+            g: sum(1 for e in d.events if e.selected and e.subpop.value == g)
+            for g in plots.SUBPOPULATIONS
+        }
         reasons = d.match_reasons
-        seed = (d.config.get("run") or {}).get("seed", "–") if isinstance(
-            d.config.get("run"), Mapping) else "–"
-        budget = (d.config.get("league") or {}).get("total_frames") if isinstance(
-            d.config.get("league"), Mapping) else None
+        seed = (
+            (d.config.get("run") or {}).get("seed", "–")
+            if isinstance(d.config.get("run"), Mapping)
+            else "–"
+        )
+        budget = (
+            (d.config.get("league") or {}).get("total_frames")
+            if isinstance(d.config.get("league"), Mapping)
+            else None
+        )
         ckpt = d.checkpoints[-1].name if d.checkpoints else "none"
         rows = [
             ("run directory", str(d.path)),
             ("agents", sizes),
             ("seed", seed),
-            ("environment frames", f"{frames:,}" + (f" of {int(budget):,} planned"
-                                                    if budget else "")),
+            (
+                "environment frames",
+                f"{frames:,}" + (f" of {int(budget):,} planned" if budget else ""),
+            ),
             ("wall time", _fmt_seconds(wall)),
             ("throughput", "–" if fps_last is None else f"{fps_last:,.0f} frames/s"),
-            ("matches", f"{n_match:,}" + (" (" + ", ".join(
-                f"{k} {v:,}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])) + ")"
-                if reasons else "")),
-            ("evolution events", f"{examined:,} recipients examined, {selected:,} selected "
-                                 f"(inherited from a donor: {by_sub['body_fixed']} body-fixed, "
-                                 f"{by_sub['body_improving']} body-improving)"),
+            (
+                "matches",
+                f"{n_match:,}"
+                + (
+                    " ("
+                    + ", ".join(
+                        f"{k} {v:,}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])
+                    )
+                    + ")"
+                    if reasons
+                    else ""
+                ),
+            ),
+            (
+                "evolution events",
+                f"{examined:,} recipients examined, {selected:,} selected "
+                f"(inherited from a donor: {by_sub['body_fixed']} body-fixed, "
+                f"{by_sub['body_improving']} body-improving)",
+            ),
             ("population snapshots", f"{d.snapshot_frames.size:,}"),
             ("latest checkpoint", ckpt),
         ]
-        return ('<section id="overview"><h2>Overview</h2>'
-                + _kv_table(rows) + self._crossplay() + "</section>")
+        return (
+            '<section id="overview"><h2>Overview</h2>'
+            + _kv_table(rows)
+            + self._crossplay()
+            + "</section>"
+        )
 
     def _crossplay(self) -> str:
         """Win/draw/loss of training matches by sub-population match-up."""
@@ -1076,12 +1277,22 @@ class _Page:
         rows = []
         for (sa, sb), (w, dr, lo) in sorted(counts.items()):
             n = w + dr + lo
-            rows.append((_subpop_cell(sa), _subpop_cell(sb), n, w, dr, lo,
-                         f"{100 * (w + 0.5 * dr) / n:.1f}%"))
-        return ("<h3>Training matches by sub-population</h3>"
-                + _table(("side a", "side b", "matches", "a wins", "draws", "b wins",
-                          "a's score (draw ½)"), rows,
-                         (False, False, True, True, True, True, True)))
+            rows.append(
+                (
+                    _subpop_cell(sa),
+                    _subpop_cell(sb),
+                    n,
+                    w,
+                    dr,
+                    lo,
+                    f"{100 * (w + 0.5 * dr) / n:.1f}%",
+                )
+            )
+        return "<h3>Training matches by sub-population</h3>" + _table(
+            ("side a", "side b", "matches", "a wins", "draws", "b wins", "a's score (draw ½)"),
+            rows,
+            (False, False, True, True, True, True, True),
+        )
 
     def _total_frames(self) -> int:
         d = self.d
@@ -1105,8 +1316,10 @@ class _Page:
     def agents_table(self) -> str:
         d = self.d
         if d.population is None:
-            return ('<section id="agents"><h2>Agents</h2><p class="note">No population '
-                    "snapshot logged yet.</p></section>")
+            return (
+                '<section id="agents"><h2>Agents</h2><p class="note">No population '
+                "snapshot logged yet.</p></section>"
+            )
         original = d.original()
         ref = _summary(original, d.physics)
         rows = []
@@ -1119,29 +1332,66 @@ class _Page:
             for rank, a in enumerate(members[:limit], start=1):
                 s = _summary(a.genotype, d.physics)
                 rel = {k: (s[k] / ref[k] - 1) if ref[k] > 0 else None for k in s}
-                size = (f"{s['mass']:.2f} kg ({_pct(rel['mass'])}) · {s['width']:.2f} m "
-                        f"({_pct(rel['width'])}) · {s['height']:.2f} m ({_pct(rel['height'])})")
-                parents = (f"#{a.parents[0]} ← #{a.parents[1]}" if len(a.parents) == 2 else
-                           ", ".join(f"#{p}" for p in a.parents) or "–")
-                rows.append((_subpop_cell(g), rank, f"#{a.id}", f"{a.rating:.0f}", a.generation,
-                             f"{a.frames:,}", parents, a.body_id, size))
-        note = ("" if shown_all else
-                f'<p class="note">The top {limit} agents of each sub-population.</p>')
+                size = (
+                    f"{s['mass']:.2f} kg ({_pct(rel['mass'])}) · {s['width']:.2f} m "
+                    f"({_pct(rel['width'])}) · {s['height']:.2f} m ({_pct(rel['height'])})"
+                )
+                parents = (
+                    f"#{a.parents[0]} ← #{a.parents[1]}"
+                    if len(a.parents) == 2
+                    else ", ".join(f"#{p}" for p in a.parents) or "–"
+                )
+                rows.append(
+                    (
+                        _subpop_cell(g),
+                        rank,
+                        f"#{a.id}",
+                        f"{a.rating:.0f}",
+                        a.generation,
+                        f"{a.frames:,}",
+                        parents,
+                        a.body_id,
+                        size,
+                    )
+                )
+        note = (
+            ""
+            if shown_all
+            else f'<p class="note">The top {limit} agents of each sub-population.</p>'
+        )
         frame = int(d.snapshot_frames[-1])
-        return ('<section id="agents"><h2>Best agents per sub-population</h2>'
-                f'<p class="note">Latest population snapshot (population frame {frame:,}); '
-                "body size as "
-                "mass · width · height of the rest pose (change relative to the body-fixed "
-                "ant).</p>"
-                + _table(("sub-population", "rank", "agent", "Elo", "generation", "frames",
-                          "inherited (recipient ← donor)", "body id",
-                          "body: mass · width · height"), rows,
-                         (False, True, True, True, True, True, False, False, False))
-                + note + "</section>")
+        return (
+            '<section id="agents"><h2>Best agents per sub-population</h2>'
+            f'<p class="note">Latest population snapshot (population frame {frame:,}); '
+            "body size as "
+            "mass · width · height of the rest pose (change relative to the body-fixed "
+            "ant).</p>"
+            + _table(
+                (
+                    "sub-population",
+                    "rank",
+                    "agent",
+                    "Elo",
+                    "generation",
+                    "frames",
+                    "inherited (recipient ← donor)",
+                    "body id",
+                    "body: mass · width · height",
+                ),
+                rows,
+                (False, True, True, True, True, True, False, False, False),
+            )
+            + note
+            + "</section>"
+        )
 
     def elo(self) -> str:
-        return ('<section id="elo"><h2>Elo ratings</h2>' + self.fig("elo")
-                + self.fig("elo_histogram") + "</section>")
+        return (
+            '<section id="elo"><h2>Elo ratings</h2>'
+            + self.fig("elo")
+            + self.fig("elo_histogram")
+            + "</section>"
+        )
 
     def bodies(self) -> str:
         top = self.d.top("body_improving")
@@ -1152,28 +1402,42 @@ class _Page:
             g = top.genotype
             rel = relative_change(g)
             ref = g.reference
-            rows = [(n, f"{ref[i]:.4g}", f"{g.to_vector()[i]:.4g}", _pct(float(rel[i])))
-                    for i, n in enumerate(g.parameter_names)]
-            table = (f"<details><summary>Parameters of the top evolved body (agent "
-                     f"#{top.id})</summary>"
-                     + _table(("parameter", "body-fixed", "evolved", "change"), rows,
-                              (False, True, True, True)) + "</details>")
-        return ('<section id="bodies"><h2>Bodies</h2>' + self.fig("body_parameters")
-                + self.fig("body_change") + table + self.fig("compare_bodies")
-                + '<div class="grid2">' + self.fig("body_fixed") + self.fig("initial_bodies")
-                + "</div></section>")
+            rows = [
+                (n, f"{ref[i]:.4g}", f"{g.to_vector()[i]:.4g}", _pct(float(rel[i])))
+                for i, n in enumerate(g.parameter_names)
+            ]
+            table = (
+                f"<details><summary>Parameters of the top evolved body (agent "
+                f"#{top.id})</summary>"
+                + _table(
+                    ("parameter", "body-fixed", "evolved", "change"),
+                    rows,
+                    (False, True, True, True),
+                )
+                + "</details>"
+            )
+        return (
+            '<section id="bodies"><h2>Bodies</h2>'
+            + self.fig("body_parameters")
+            + self.fig("body_change")
+            + table
+            + self.fig("compare_bodies")
+            + '<div class="grid2">'
+            + self.fig("body_fixed")
+            + self.fig("initial_bodies")
+            + "</div></section>"
+        )
 
     def evaluation(self) -> str:
         ev = self.analysis.get("evaluation.json")
-        head = '<section id="evaluation"><h2>Evaluation (§3.1)</h2>' + self.stale(
-            "evaluation.json")
+        head = '<section id="evaluation"><h2>Evaluation (§3.1)</h2>' + self.stale("evaluation.json")
         if ev is not None:
             try:
                 return head + self._evaluation(ev) + "</section>"
             except (ValueError, KeyError, TypeError, IndexError) as exc:
                 self.b.missing.setdefault(
-                    "evaluation", f"evaluation.json could not be read: {type(exc).__name__}: "
-                                  f"{exc}")
+                    "evaluation", f"evaluation.json could not be read: {type(exc).__name__}: {exc}"
+                )
         return head + self.fig("evaluation") + "</section>"
 
     def _evaluation(self, ev: Mapping[str, Any]) -> str:
@@ -1189,54 +1453,106 @@ class _Page:
             parts.append("<h3>Settings</h3>" + _kv_table(meta))
         rows = _head_to_heads(ev)
         if rows:
+
             def rate(r):
                 if r["win_rate"] is None:
                     return "–"
-                ci = (f" [{100 * r['ci_low']:.1f}, {100 * r['ci_high']:.1f}]"
-                      if r["ci_low"] is not None and r["ci_high"] is not None else "")
+                ci = (
+                    f" [{100 * r['ci_low']:.1f}, {100 * r['ci_high']:.1f}]"
+                    if r["ci_low"] is not None and r["ci_high"] is not None
+                    else ""
+                )
                 return f"{100 * r['win_rate']:.1f}%{ci}"
 
-            parts.append("<h3>Head-to-head</h3>" + _table(
-                ("match-up (X vs Y)", "matches", "X wins", "draws", "X losses",
-                 "X win rate [95% CI]", "mean length", "why matches ended"),
-                [(r["label"], r["n_matches"], r["wins"], r["draws"], r["losses"], rate(r),
-                  "–" if r["mean_length"] is None else f"{r['mean_length']:.0f}", r["reasons"])
-                 for r in rows], (False, True, True, True, True, True, True, False)))
+            parts.append(
+                "<h3>Head-to-head</h3>"
+                + _table(
+                    (
+                        "match-up (X vs Y)",
+                        "matches",
+                        "X wins",
+                        "draws",
+                        "X losses",
+                        "X win rate [95% CI]",
+                        "mean length",
+                        "why matches ended",
+                    ),
+                    [
+                        (
+                            r["label"],
+                            r["n_matches"],
+                            r["wins"],
+                            r["draws"],
+                            r["losses"],
+                            rate(r),
+                            "–" if r["mean_length"] is None else f"{r['mean_length']:.0f}",
+                            r["reasons"],
+                        )
+                        for r in rows
+                    ],
+                    (False, True, True, True, True, True, True, False),
+                )
+            )
         parts.append(self.fig("evaluation"))
         body = ev.get("body")
-        if isinstance(body, Mapping) and isinstance(body.get("original"), Mapping) and \
-                isinstance(body.get("evolved"), Mapping):
+        if (
+            isinstance(body, Mapping)
+            and isinstance(body.get("original"), Mapping)
+            and isinstance(body.get("evolved"), Mapping)
+        ):
             rel = body.get("relative") if isinstance(body.get("relative"), Mapping) else {}
             brows = []
-            for k, unit in (("width", "m"), ("height", "m"), ("mass", "kg"),
-                            ("centre_of_mass_height", "m")):
+            for k, unit in (
+                ("width", "m"),
+                ("height", "m"),
+                ("mass", "kg"),
+                ("centre_of_mass_height", "m"),
+            ):
                 o, e = _num(body["original"].get(k)), _num(body["evolved"].get(k))
                 if o is None and e is None:
                     continue  # (an evaluation.json of poem <= 0.3 has no centre of mass)
-                brows.append((k.replace("_", " "), "–" if o is None else f"{o:.3f} {unit}",
-                              "–" if e is None else f"{e:.3f} {unit}", _pct(_num(rel.get(k)))))
-            parts.append("<h3>Evolved body</h3>" + _table(
-                ("", "original", "evolved", "change"), brows, (False, True, True, True)))
+                brows.append(
+                    (
+                        k.replace("_", " "),
+                        "–" if o is None else f"{o:.3f} {unit}",
+                        "–" if e is None else f"{e:.3f} {unit}",
+                        _pct(_num(rel.get(k))),
+                    )
+                )
+            parts.append(
+                "<h3>Evolved body</h3>"
+                + _table(("", "original", "evolved", "change"), brows, (False, True, True, True))
+            )
         return "".join(parts)
 
     def shapley(self) -> str:
-        parts = ['<section id="shapley"><h2>Shapley analysis (§3.2)</h2>',
-                 self.stale("shapley.json", "ablation.json"), self.fig("shapley")]
+        parts = [
+            '<section id="shapley"><h2>Shapley analysis (§3.2)</h2>',
+            self.stale("shapley.json", "ablation.json"),
+            self.fig("shapley"),
+        ]
         sh = self.analysis.get("shapley.json")
         if sh is not None and "shapley" in self.b.figures:
             s = _shapley(sh)
-            same = (s["unchanged"] if s["unchanged"] is not None else
-                    np.zeros(len(s["values"]), bool))
+            same = (
+                s["unchanged"] if s["unchanged"] is not None else np.zeros(len(s["values"]), bool)
+            )
             # as in the figure: changed parameters by descending value, then the unchanged
-            order = np.concatenate([
-                np.flatnonzero(~same)[np.argsort(-s["values"][~same], kind="stable")],
-                np.flatnonzero(same)])
+            order = np.concatenate(
+                [
+                    np.flatnonzero(~same)[np.argsort(-s["values"][~same], kind="stable")],
+                    np.flatnonzero(same),
+                ]
+            )
             se = s["stderr"]
             rows = []
             for i in order:
                 v = float(s["values"][i])
-                if s["ci_low"] is not None and np.isfinite(s["ci_low"][i]) and \
-                        np.isfinite(s["ci_high"][i]):
+                if (
+                    s["ci_low"] is not None
+                    and np.isfinite(s["ci_low"][i])
+                    and np.isfinite(s["ci_high"][i])
+                ):
                     ci = f"[{float(s['ci_low'][i]):+.4f}, {float(s['ci_high'][i]):+.4f}]"
                 elif se is not None:
                     ci = f"[{v - 1.96 * se[i]:+.4f}, {v + 1.96 * se[i]:+.4f}]"
@@ -1245,24 +1561,46 @@ class _Page:
                 name = s["names"][i]
                 if s["unchanged"] is not None and s["unchanged"][i]:
                     name += " (unchanged)"
-                rows.append((name, f"{v:+.4f}",
-                             "–" if se is None else f"{float(se[i]):.4f}", ci))
-            scal = [(k, s[k]) for k in ("agent", "baseline", "method", "n_evaluations",
-                                        "n_samples", "episodes", "value_empty", "value_full",
-                                        "noise_std") if k in s]
+                rows.append((name, f"{v:+.4f}", "–" if se is None else f"{float(se[i]):.4f}", ci))
+            scal = [
+                (k, s[k])
+                for k in (
+                    "agent",
+                    "baseline",
+                    "method",
+                    "n_evaluations",
+                    "n_samples",
+                    "episodes",
+                    "value_empty",
+                    "value_full",
+                    "noise_std",
+                )
+                if k in s
+            ]
             if scal:
                 parts.append(_kv_table(scal))
-            parts.append("<details><summary>Shapley values per parameter</summary>"
-                         + _table(("parameter", "Shapley value", "stderr", "95% interval"),
-                                  rows, (False, True, True, True)) + "</details>")
+            parts.append(
+                "<details><summary>Shapley values per parameter</summary>"
+                + _table(
+                    ("parameter", "Shapley value", "stderr", "95% interval"),
+                    rows,
+                    (False, True, True, True),
+                )
+                + "</details>"
+            )
         parts.append(self.fig("ablation"))
         ab = self.analysis.get("ablation.json")
         if ab is not None and "ablation" in self.b.figures:
             orders = _ablation_orders(ab)
             if orders:
-                parts.append("<details><summary>Orders applied</summary>" + _table(
-                    ("curve", "parameters, in the order applied"),
-                    [(label, ", ".join(o)) for label, o in orders]) + "</details>")
+                parts.append(
+                    "<details><summary>Orders applied</summary>"
+                    + _table(
+                        ("curve", "parameters, in the order applied"),
+                        [(label, ", ".join(o)) for label, o in orders],
+                    )
+                    + "</details>"
+                )
         return "".join(parts) + "</section>"
 
     def training(self) -> str:
@@ -1273,10 +1611,18 @@ class _Page:
                 v = float(d.metrics[n].value[-1])
                 unit = " s" if n.startswith("time/") else ""
                 rows.append((n, f"{v:,.3f}{unit}" if n.startswith("time/") else f"{v:,.1f}"))
-        table = ("<h3>Latest values</h3>" + _table(("metric", "value"), rows, (False, True))
-                 if rows else "")
-        return ('<section id="training"><h2>Training</h2>' + self.fig("throughput") + table
-                + self.fig("metrics") + "</section>")
+        table = (
+            "<h3>Latest values</h3>" + _table(("metric", "value"), rows, (False, True))
+            if rows
+            else ""
+        )
+        return (
+            '<section id="training"><h2>Training</h2>'
+            + self.fig("throughput")
+            + table
+            + self.fig("metrics")
+            + "</section>"
+        )
 
     def events(self) -> str:
         sel = [e for e in self.d.events if e.selected]
@@ -1284,48 +1630,96 @@ class _Page:
             body = '<p class="note">No recipient was selected for inheritance.</p>'
         else:
             last = sel[-20:]
-            body = (("" if len(last) == len(sel) else
-                     f'<p class="note">The last {len(last)} of {len(sel)} selections.</p>')
-                    + _table(("frame", "sub-population", "recipient ← donor",
-                              "P(recipient beats donor)", "Elo before → after",
-                              "generation after", "body changed"),
-                             [(f"{e.total_frames:,}", _subpop_cell(e.subpop.value),
-                               f"#{e.recipient} ← #{e.donor}", f"{e.win_prob:.2f}",
-                               f"{e.recipient_rating:.0f} → {e.rating_after:.0f}",
-                               e.generation_after,
-                               "yes" if e.body_before != e.body_after else "no")
-                              for e in reversed(last)],
-                             (True, False, False, True, True, True, False)))
-        return ('<section id="events"><h2>Evolution events</h2>' + self.fig("hparams") + body
-                + "</section>")
+            body = (
+                ""
+                if len(last) == len(sel)
+                else f'<p class="note">The last {len(last)} of {len(sel)} selections.</p>'
+            ) + _table(
+                (
+                    "frame",
+                    "sub-population",
+                    "recipient ← donor",
+                    "P(recipient beats donor)",
+                    "Elo before → after",
+                    "generation after",
+                    "body changed",
+                ),
+                [
+                    (
+                        f"{e.total_frames:,}",
+                        _subpop_cell(e.subpop.value),
+                        f"#{e.recipient} ← #{e.donor}",
+                        f"{e.win_prob:.2f}",
+                        f"{e.recipient_rating:.0f} → {e.rating_after:.0f}",
+                        e.generation_after,
+                        "yes" if e.body_before != e.body_after else "no",
+                    )
+                    for e in reversed(last)
+                ],
+                (True, False, False, True, True, True, False),
+            )
+        return (
+            '<section id="events"><h2>Evolution events</h2>'
+            + self.fig("hparams")
+            + body
+            + "</section>"
+        )
 
     def config(self) -> str:
-        return ('<section id="config"><h2>Config</h2><details><summary>config.yaml (the '
-                "resolved experiment config)</summary><pre>" + _e(self.d.config_text)
-                + "</pre></details></section>")
+        return (
+            '<section id="config"><h2>Config</h2><details><summary>config.yaml (the '
+            "resolved experiment config)</summary><pre>"
+            + _e(self.d.config_text)
+            + "</pre></details></section>"
+        )
 
     def missing(self, notes: Sequence[str]) -> str:
-        items = [f"<li><code>{_e(FIGURE_FILES[k])}</code>: {_e(why)}</li>"
-                 for k, why in self.b.missing.items()]
+        items = [
+            f"<li><code>{_e(FIGURE_FILES[k])}</code>: {_e(why)}</li>"
+            for k, why in self.b.missing.items()
+        ]
         items += [f"<li>{_e(n)}</li>" for n in notes]
         if not items:
             return ""
-        return ('<div class="missing"><strong>Not in this report</strong><ul>'
-                + "".join(items) + "</ul></div>")
+        return (
+            '<div class="missing"><strong>Not in this report</strong><ul>'
+            + "".join(items)
+            + "</ul></div>"
+        )
 
     def render(self, notes: Sequence[str]) -> str:
         name = self.d.path.name or str(self.d.path)
         now = _dt.datetime.now().strftime("%Y-%m-%d %H:%M")
-        nav = "".join(f'<a href="#{a}">{t}</a>' for a, t in (
-            ("overview", "Overview"), ("agents", "Agents"), ("elo", "Elo"),
-            ("bodies", "Bodies"), ("evaluation", "Evaluation"), ("shapley", "Shapley"),
-            ("training", "Training"), ("events", "Evolution"), ("config", "Config")))
-        sections = "".join((self.overview(), self.agents_table(), self.elo(), self.bodies(),
-                            self.evaluation(), self.shapley(), self.training(), self.events(),
-                            self.config()))
+        nav = "".join(
+            f'<a href="#{a}">{t}</a>'
+            for a, t in (
+                ("overview", "Overview"),
+                ("agents", "Agents"),
+                ("elo", "Elo"),
+                ("bodies", "Bodies"),
+                ("evaluation", "Evaluation"),
+                ("shapley", "Shapley"),
+                ("training", "Training"),
+                ("events", "Evolution"),
+                ("config", "Config"),
+            )
+        )
+        sections = "".join(
+            (
+                self.overview(),
+                self.agents_table(),
+                self.elo(),
+                self.bodies(),
+                self.evaluation(),
+                self.shapley(),
+                self.training(),
+                self.events(),
+                self.config(),
+            )
+        )
         body = self.missing(notes) + sections  # after the sections: they may add to it
         return (
-            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
             f"<title>POEM report: {_e(name)}</title><style>{_CSS}</style></head><body>"
             f"<header><h1>POEM run report: {_e(name)}</h1><p>{_e(self.d.path)} · generated "
@@ -1366,8 +1760,15 @@ def build_report(
         target.mkdir(parents=True, exist_ok=True)
         notes = list(data.notes)
         analysis = {name: _read_json(data.path / name, notes) for name in ANALYSIS_FILES}
-        b = _Builder(data, target, log, render=render, max_snapshots=max_snapshots,
-                     max_grid=max_grid, dpi=dpi)
+        b = _Builder(
+            data,
+            target,
+            log,
+            render=render,
+            max_snapshots=max_snapshots,
+            max_grid=max_grid,
+            dpi=dpi,
+        )
         b.stale = _stale(analysis, data.latest_checkpoint())
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # tight layouts of tiny smoke runs
@@ -1390,7 +1791,12 @@ def build_report(
         index = target / REPORT_INDEX
         write_text_atomic(index, page)
         log(f"poem report: wrote {index}")
-        return Report(index=index, figures=dict(b.figures), missing=dict(b.missing),
-                      notes=tuple(notes), warnings=tuple(b.stale.values()))
+        return Report(
+            index=index,
+            figures=dict(b.figures),
+            missing=dict(b.missing),
+            notes=tuple(notes),
+            warnings=tuple(b.stale.values()),
+        )
     finally:
         data.league.close()

@@ -107,8 +107,9 @@ class TrackingCamera:
     turn_seconds: float = 2.0
     """Time constant of the azimuth turning to look across the line between the torsos, s."""
 
-    def target(self, xyz_a: np.ndarray, xyz_b: np.ndarray, fovy_deg: float,
-               aspect: float) -> tuple[np.ndarray, float, float]:
+    def target(
+        self, xyz_a: np.ndarray, xyz_b: np.ndarray, fovy_deg: float, aspect: float
+    ) -> tuple[np.ndarray, float, float]:
         """(look-at (3,), distance m, azimuth deg) that frames two torsos, before smoothing.
 
         The azimuth returned is one of the two directions perpendicular to the torso–torso line
@@ -161,8 +162,11 @@ def outcome_text(outcome: str, reason: str, labels: tuple[str, str] = DEFAULT_LA
         w, l = (0, 1) if outcome == "a_wins" else (1, 0)
         how = {"pushed_off": "pushed off", "tipped_over": "tipped over"}.get(reason, reason)
         return f"{labels[w]} wins: {labels[l]} {how}"
-    why = {"timeout": "time limit", "double": "both lost at once",
-           "unstable": "physics blow-up"}.get(reason, reason)
+    why = {
+        "timeout": "time limit",
+        "double": "both lost at once",
+        "unstable": "physics blow-up",
+    }.get(reason, reason)
     return f"draw: {why} ({labels[0]} vs {labels[1]})"
 
 
@@ -182,8 +186,10 @@ def subpop_colours(subpop_a: str, subpop_b: str) -> tuple[tuple[RGBA, str], tupl
     names = {"body_fixed": "red", "body_improving": "blue"}
     for sp in (subpop_a, subpop_b):
         if sp not in SUBPOP_COLOURS:
-            raise ValueError(f"subpop_colours: unknown sub-population {sp!r}; expected one of "
-                             f"{tuple(SUBPOP_COLOURS)}")
+            raise ValueError(
+                f"subpop_colours: unknown sub-population {sp!r}; expected one of "
+                f"{tuple(SUBPOP_COLOURS)}"
+            )
     a = (_rgba(SUBPOP_COLOURS[subpop_a]), names[subpop_a])
     if subpop_b == subpop_a:
         hex_b, name_b = SECOND_SHADE[subpop_b]
@@ -191,8 +197,9 @@ def subpop_colours(subpop_a: str, subpop_b: str) -> tuple[tuple[RGBA, str], tupl
     return a, (_rgba(SUBPOP_COLOURS[subpop_b]), names[subpop_b])
 
 
-def paint_bodies(model: mujoco.MjModel, torsos: tuple[int, int],
-                 colours: tuple[RGBA, RGBA]) -> None:
+def paint_bodies(
+    model: mujoco.MjModel, torsos: tuple[int, int], colours: tuple[RGBA, RGBA]
+) -> None:
     """Colour every geom of each body (the kinematic tree under torso ``torsos[i]``) with
     ``colours[i]``, in the compiled ``model`` (``model.geom_rgba``; the arena is unchanged)."""
     root = model.body_rootid[model.geom_bodyid]
@@ -235,8 +242,11 @@ def draw_banner(frame: np.ndarray, text: str, rgb: tuple[int, int, int] = _DRAW_
     return np.asarray(Image.alpha_composite(img, overlay).convert("RGB"))
 
 
-def draw_legend(frame: np.ndarray, labels: tuple[str, str],
-                rgbs: tuple[tuple[int, int, int], tuple[int, int, int]]) -> np.ndarray:
+def draw_legend(
+    frame: np.ndarray,
+    labels: tuple[str, str],
+    rgbs: tuple[tuple[int, int, int], tuple[int, int, int]],
+) -> np.ndarray:
     """``frame`` with a legend in its top-right corner: a colour swatch and a label per body."""
     from PIL import Image, ImageDraw
 
@@ -253,8 +263,15 @@ def draw_legend(frame: np.ndarray, labels: tuple[str, str],
         y = pad + k * (size + pad)
         right = w - pad
         tw = draw.textlength(label, font=font)
-        draw.text((right, y), label, fill=(255, 255, 255), font=font, anchor="ra",
-                  stroke_width=max(1, size // 8), stroke_fill=(0, 0, 0))
+        draw.text(
+            (right, y),
+            label,
+            fill=(255, 255, 255),
+            font=font,
+            anchor="ra",
+            stroke_width=max(1, size // 8),
+            stroke_fill=(0, 0, 0),
+        )
         x1 = right - tw - pad
         draw.rectangle([x1 - size, y, x1, y + size], fill=tuple(rgb), outline=(0, 0, 0))
     return np.asarray(img)
@@ -269,8 +286,14 @@ def draw_clock(frame: np.ndarray, seconds: float) -> np.ndarray:
     draw = ImageDraw.Draw(img)
     size = max(8, int(round(0.05 * h)))
     pad = max(2, size // 3)
-    draw.text((pad, pad), f"t = {seconds:.2f} s", fill=(255, 255, 255), font=_font(size),
-              stroke_width=max(1, size // 8), stroke_fill=(0, 0, 0))
+    draw.text(
+        (pad, pad),
+        f"t = {seconds:.2f} s",
+        fill=(255, 255, 255),
+        font=_font(size),
+        stroke_width=max(1, size // 8),
+        stroke_fill=(0, 0, 0),
+    )
     return np.asarray(img)
 
 
@@ -288,8 +311,14 @@ class _Sink:
 
             mp4.parent.mkdir(parents=True, exist_ok=True)
             self._writer = imageio_ffmpeg.write_frames(
-                str(mp4), size, fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=7,
-                macro_block_size=1, ffmpeg_log_level="error",
+                str(mp4),
+                size,
+                fps=fps,
+                codec="libx264",
+                pix_fmt_out="yuv420p",
+                quality=7,
+                macro_block_size=1,
+                ffmpeg_log_level="error",
             )
             self._writer.send(None)
 
@@ -309,8 +338,14 @@ class _Sink:
 
             self.gif.parent.mkdir(parents=True, exist_ok=True)
             images = [Image.fromarray(np.ascontiguousarray(f)) for f in self.gif_frames]
-            images[0].save(self.gif, format="GIF", save_all=True, append_images=images[1:],
-                           duration=1000.0 * self.gif_stride / self.fps, loop=0)
+            images[0].save(
+                self.gif,
+                format="GIF",
+                save_all=True,
+                append_images=images[1:],
+                duration=1000.0 * self.gif_stride / self.fps,
+                loop=0,
+            )
 
     @property
     def gif_fps(self) -> float:
@@ -405,9 +440,12 @@ def record_match(
         side_rgb = (_rgb255(colours[0]), _rgb255(colours[1]))
     renderer = make_renderer(env.model, width, height, shadow_size=1024)
     cam = _CameraState(camera, float(env.model.vis.global_.fovy), width / height)
-    sink = _Sink(out if suffix == ".mp4" else None,
-                 out.with_suffix(".gif") if (gif or suffix == ".gif") else None,
-                 (width, height), fps)
+    sink = _Sink(
+        out if suffix == ".mp4" else None,
+        out.with_suffix(".gif") if (gif or suffix == ".gif") else None,
+        (width, height),
+        fps,
+    )
     tail: deque[np.ndarray] = deque(maxlen=max(1, int(round(text_seconds * fps))))
 
     def snapshot(step: int, since_last: float) -> None:
@@ -463,11 +501,17 @@ def record_match(
     gif_fps = sink.gif_fps if sink.gif is not None else None
     gif_only = suffix == ".gif"
     return MatchRecording(
-        path=out, outcome=outcome, reason=reason, n_steps=steps,
+        path=out,
+        outcome=outcome,
+        reason=reason,
+        n_steps=steps,
         n_frames=gif_frames if gif_only else sink.count,  # type: ignore[arg-type]
         fps=gif_fps if gif_only else fps,  # type: ignore[arg-type]
-        returns=(float(returns[0]), float(returns[1])), text=text,
-        gif_path=None if gif_only else sink.gif, gif_frames=gif_frames, gif_fps=gif_fps,
+        returns=(float(returns[0]), float(returns[1])),
+        text=text,
+        gif_path=None if gif_only else sink.gif,
+        gif_frames=gif_frames,
+        gif_fps=gif_fps,
     )
 
 
@@ -476,8 +520,9 @@ def _at_least_one(seconds: float, fps: float) -> int:
     return 0 if seconds <= 0 else max(1, int(round(seconds * fps)))
 
 
-def expected_frames(n_steps: int, every: int = 1, fps: float = 40.0,
-                    hold_seconds: float = 1.0) -> int:
+def expected_frames(
+    n_steps: int, every: int = 1, fps: float = 40.0, hold_seconds: float = 1.0
+) -> int:
     """Frames :func:`record_match` writes (to an MP4, at ``fps``) for a match of ``n_steps``
     control steps."""
     return 1 + math.ceil(n_steps / every) + _at_least_one(hold_seconds, fps)
@@ -538,7 +583,11 @@ def watch_match(
                 time.sleep(max(0.0, dt / realtime - (time.perf_counter() - tick)))
             if not viewer.is_running():
                 break
-            results.append((info.get("outcome", rules.OUTCOME_NAMES[rules.DRAW]),
-                            info.get("reason", "timeout")))
+            results.append(
+                (
+                    info.get("outcome", rules.OUTCOME_NAMES[rules.DRAW]),
+                    info.get("reason", "timeout"),
+                )
+            )
     env.close()
     return results

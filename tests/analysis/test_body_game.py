@@ -59,15 +59,15 @@ def test_values_are_consistent_binomial_estimates(smoke_agents):
         assert len(r.scores) == r.n and set(r.scores) <= {0.0, 1.0}
         assert sum(r.scores) == r.wins
     # the same coalitions on other episode seeds: estimates of the same probabilities
-    other = _game(smoke_agents, cache=False, episodes=6, endpoint_episodes=12,
-                  seed=1).results(rows)
+    other = _game(smoke_agents, cache=False, episodes=6, endpoint_episodes=12, seed=1).results(rows)
     for r, q in zip(res, other, strict=True):
         a = win_rate_summary(r.wins, r.draws, r.losses, confidence=0.999)
         b = win_rate_summary(q.wins, q.draws, q.losses, confidence=0.999)
         assert a.ci_low <= b.ci_high and b.ci_low <= a.ci_high
     # common random numbers and layout independence: same seeds → identical results
-    again = _game(smoke_agents, cache=False, episodes=6, endpoint_episodes=12,
-                  batch_size=7).results(rows[::-1])
+    again = _game(
+        smoke_agents, cache=False, episodes=6, endpoint_episodes=12, batch_size=7
+    ).results(rows[::-1])
     assert again[::-1] == res
 
 
@@ -122,8 +122,9 @@ def test_cache_resumes_without_redoing_coalitions(run_copy):
         assert sorted(c.n for c in cached.values()) == [4, 4, 4, 16]
         # an entry of an older version (counts, no per-match scores) is played again
         k, old = next(iter(cached.items()))
-        log.put_coalition(k, old.value, old.n,
-                          {x: v for x, v in old.meta.items() if x != "scores2"})
+        log.put_coalition(
+            k, old.value, old.n, {x: v for x, v in old.meta.items() if x != "scores2"}
+        )
     with _game(run) as game:
         assert game.results(rows) == from_cache
         assert game.coalitions_cached == 3 and game.coalitions_simulated == 1
@@ -143,8 +144,9 @@ def test_shapley_endpoints_once_and_null_players_zero(smoke_agents):
     assert an.settings["seed_blocks"] == 4  # m = 4 episodes: 4 blocks of one seed
     assert np.all(np.isfinite(an.seed_stderr)) and np.all(an.seed_stderr[null] == 0.0)
     assert an.values.sum() == pytest.approx(r.value_full - r.value_empty)
-    assert an.noise_std == pytest.approx(max(binomial_std(r.value_empty, 8),
-                                             binomial_std(r.value_full, 8)))
+    assert an.noise_std == pytest.approx(
+        max(binomial_std(r.value_empty, 8), binomial_std(r.value_full, 8))
+    )
     assert an.to_dict(smoke_agents)["stderr"][int(game.players[0])] is None  # JSON-safe
     with pytest.raises(ValueError, match="unknown method"):
         shapley_analysis(game, method="exact")
@@ -153,8 +155,9 @@ def test_shapley_endpoints_once_and_null_players_zero(smoke_agents):
 def test_ablation_plays_other_matches_than_the_shapley_game(smoke_agents):
     """The curves that test the Shapley ranking must not reuse the matches that produced it."""
     shap = _game(smoke_agents, cache=False, episodes=16, endpoint_episodes=16)
-    abl = _game(smoke_agents, cache=False, episodes=16, endpoint_episodes=16,
-                stream=ABLATION_STREAM)
+    abl = _game(
+        smoke_agents, cache=False, episodes=16, endpoint_episodes=16, stream=ABLATION_STREAM
+    )
     assert not set(shap.seeds.tolist()) & set(abl.seeds.tolist())
     full = shap.changed.copy()
     assert shap.key(full) != abl.key(full)  # no cache entry is shared either
@@ -177,8 +180,18 @@ def test_ablation_orders_and_prefixes():
 # ---------------------------------------------------------------------------------- CLI
 @pytest.mark.slow
 def test_cli_shapley_then_ablation(poem_main, run_copy, capsys):
-    args = ["shapley", str(run_copy), "--budget", "60", "--episodes", "4", "--method",
-            "permutation", "--sample", "--quiet"]
+    args = [
+        "shapley",
+        str(run_copy),
+        "--budget",
+        "60",
+        "--episodes",
+        "4",
+        "--method",
+        "permutation",
+        "--sample",
+        "--quiet",
+    ]
     assert poem_main(args) == 0
     out = capsys.readouterr().out
     assert "Shapley value" in out and "unchanged" in out
@@ -206,10 +219,14 @@ def test_cli_shapley_then_ablation(poem_main, run_copy, capsys):
     assert ab["settings"]["draw_value"] == 0.0  # the Shapley game's
     for curve in ab["curves"].values():
         assert curve["n_changes"] == list(range(26)) and len(curve["win_rate"]) == 26
-        assert all(lo <= w <= hi for lo, w, hi in zip(curve["ci_low"], curve["win_rate"],
-                                                       curve["ci_high"], strict=True))
-        assert all(w + d + x == 2 for w, d, x in zip(curve["wins"], curve["draws"],
-                                                      curve["losses"], strict=True))
+        assert all(
+            lo <= w <= hi
+            for lo, w, hi in zip(curve["ci_low"], curve["win_rate"], curve["ci_high"], strict=True)
+        )
+        assert all(
+            w + d + x == 2
+            for w, d, x in zip(curve["wins"], curve["draws"], curve["losses"], strict=True)
+        )
     starts = {c["win_rate"][0] for c in ab["curves"].values()}
     ends = {c["win_rate"][-1] for c in ab["curves"].values()}
     assert len(starts) == 1 and len(ends) == 1  # same body, same seeds: same result
@@ -227,8 +244,9 @@ def test_cli_shapley_then_ablation(poem_main, run_copy, capsys):
     ab = json.loads((run_copy / "ablation.json").read_text())
     assert ab["settings"]["draw_value"] == 0.5
     for curve in ab["curves"].values():
-        assert curve["win_rate"] == [(w + 0.5 * d) / 2 for w, d in zip(
-            curve["wins"], curve["draws"], strict=True)]
+        assert curve["win_rate"] == [
+            (w + 0.5 * d) / 2 for w, d in zip(curve["wins"], curve["draws"], strict=True)
+        ]
 
 
 def test_cli_shapley_and_ablation_bad_inputs(poem_main, run_copy, tmp_path, capsys):

@@ -43,8 +43,9 @@ def test_policy_mean_matches_learner_act(smoke_agents):
     # sampled actions: per-row noise depends on (seed, step) only, not on the other rows
     seeds, steps = np.arange(6) + 10, np.full(6, 3)
     a = smoke_agents.act(ids, obs, deterministic=False, episode_seeds=seeds, steps=steps)
-    b = smoke_agents.act(ids[::-1], obs[::-1], deterministic=False, episode_seeds=seeds[::-1],
-                         steps=steps)
+    b = smoke_agents.act(
+        ids[::-1], obs[::-1], deterministic=False, episode_seeds=seeds[::-1], steps=steps
+    )
     np.testing.assert_allclose(a, b[::-1], atol=1e-6)
 
 
@@ -61,8 +62,9 @@ def test_head_to_head_counts_ci_sides_and_reproducibility(smoke_agents, determin
     # sides alternate: X plays side a in even matches
     assert h.x_side_a.tolist() == [j % 2 == 0 for j in range(m)]
     assert h.to_dict()["x_side_a_matches"] == m // 2
-    again = head_to_head(smoke_agents, x, y, m, seed=3, deterministic=deterministic,
-                         batch_size=7)  # another batch layout: same matches, same results
+    again = head_to_head(
+        smoke_agents, x, y, m, seed=3, deterministic=deterministic, batch_size=7
+    )  # another batch layout: same matches, same results
     assert again.to_dict() == h.to_dict()
     np.testing.assert_array_equal(again.score, h.score)
 
@@ -99,8 +101,14 @@ def test_play_matches_reports_each_match_once(smoke_agents):
     specs = [MatchSpec(0, 1, g, g, int(s)) for s in episode_seeds(1, 7)]
     seen = []
     advanced = []
-    out = play_matches(smoke_agents, specs, deterministic=False, batch_size=3,
-                       on_result=lambda i, o, r, n: seen.append(i), progress=advanced.append)
+    out = play_matches(
+        smoke_agents,
+        specs,
+        deterministic=False,
+        batch_size=3,
+        on_result=lambda i, o, r, n: seen.append(i),
+        progress=advanced.append,
+    )
     assert sorted(seen) == list(range(7)) and sum(advanced) == 7
     assert set(out.outcome.tolist()) <= {rules.A_WINS, rules.B_WINS, rules.DRAW}
     assert np.all((out.length >= 1) & (out.length <= smoke_agents.config.sumo.max_steps))
@@ -143,8 +151,11 @@ def test_an_edited_config_yaml_is_named_and_the_checkpoints_config_used(run_copy
     trained = cfg["sumo"]["max_steps"]
     cfg["sumo"]["max_steps"] = trained // 2
     cfg["run"]["physics_threads"] = 1  # keys a resumed run may change are the edited file's
-    path.write_text(yaml.safe_dump(cfg).replace(
-        f"total_frames: {cfg['league']['total_frames']}", "total_frames: 9e3"))
+    path.write_text(
+        yaml.safe_dump(cfg).replace(
+            f"total_frames: {cfg['league']['total_frames']}", "total_frames: 9e3"
+        )
+    )
     with pytest.warns(RunConfigWarning, match="sumo.max_steps") as caught:
         run = load_run(run_copy)
     assert "physics_threads" not in str(caught[0].message)
@@ -154,8 +165,19 @@ def test_an_edited_config_yaml_is_named_and_the_checkpoints_config_used(run_copy
 
 # ---------------------------------------------------------------------------------- CLI
 def test_cli_evaluate_writes_json(poem_main, run_copy, capsys):
-    rc = poem_main(["evaluate", str(run_copy), "--matches", "6", "--sample", "--all-fixed",
-                    "--population-matches", "4", "--quiet"])
+    rc = poem_main(
+        [
+            "evaluate",
+            str(run_copy),
+            "--matches",
+            "6",
+            "--sample",
+            "--all-fixed",
+            "--population-matches",
+            "4",
+            "--quiet",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0
     assert "final Elo ratings" in out and "original body" in out
@@ -180,7 +202,8 @@ def test_cli_evaluate_writes_json(poem_main, run_copy, capsys):
     fixed = [a.id for a in run.agents(SubPopulation.BODY_FIXED)]
     assert pop["controllers"] == improving and pop["opponents"] == fixed
     assert sorted((p["x"], p["y"]) for p in pop["pairs"]) == sorted(
-        (i, f) for i in improving for f in fixed)
+        (i, f) for i in improving for f in fixed
+    )
     assert pop["matches_per_pair"] == 4 and data["settings"]["population_matches"] == 4
     for k in ("wins", "draws", "losses"):
         assert pop[k] == sum(p[k] for p in pop["pairs"])
@@ -190,8 +213,13 @@ def test_cli_evaluate_writes_json(poem_main, run_copy, capsys):
     assert pop["ci_low"] <= pop["win_rate"] <= pop["ci_high"]
     # each pair is the head-to-head of that controller in the original body (same seeds)
     p0 = pop["pairs"][0]
-    h = head_to_head(run, contestant(run, p0["x"], run.original_body()),
-                     contestant(run, p0["y"]), 4, deterministic=False)
+    h = head_to_head(
+        run,
+        contestant(run, p0["x"], run.original_body()),
+        contestant(run, p0["y"]),
+        4,
+        deterministic=False,
+    )
     assert (h.wins, h.draws, h.losses) == (p0["wins"], p0["draws"], p0["losses"])
 
 

@@ -81,6 +81,7 @@ def test_intervals_cover_the_truth_under_common_random_numbers(no_bodies):
 
 def test_seed_jackknife_is_zero_without_match_noise():
     """A noiseless game (every match scores v(S)) has no seed error."""
+
     def scores(rows):
         return [np.full(8, 0.5 + 0.01 * r.sum()) for r in np.asarray(rows, bool)]
 
@@ -100,7 +101,7 @@ def test_one_changed_parameter_gets_a_finite_interval(no_bodies):
 
     def scores(coalitions):
         c = np.asarray(coalitions, bool)
-        return [(game.u[:game.endpoint_episodes] < 0.4 + w * r.sum()).astype(float) for r in c]
+        return [(game.u[: game.endpoint_episodes] < 0.4 + w * r.sum()).astype(float) for r in c]
 
     game.reduced_scores_fn = scores
     game.reduced_value_fn = lambda c: np.array([s.mean() for s in scores(c)])

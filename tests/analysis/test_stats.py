@@ -148,11 +148,13 @@ def test_poisson_binomial_tail_by_enumeration():
     for k in range(5):
         brute = sum(
             math.prod(q if x else 1 - q for q, x in zip(p, xs, strict=True))
-            for xs in itertools.product([0, 1], repeat=4) if sum(xs) >= k
+            for xs in itertools.product([0, 1], repeat=4)
+            if sum(xs) >= k
         )
         assert poisson_binomial_test_p(k, p) == pytest.approx(brute, abs=1e-12)
     assert poisson_binomial_test_p(3, [0.3] * 6) == pytest.approx(
-        binomial_test_p(3, 6, 0.3, "greater"))
+        binomial_test_p(3, 6, 0.3, "greater")
+    )
     with pytest.raises(ValueError, match="probabilities"):
         poisson_binomial_test_p(1, [0.5, 1.5])
     with pytest.raises(ValueError):

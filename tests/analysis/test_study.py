@@ -14,26 +14,42 @@ from poem.analysis.study import STUDY_KEYS, Study
 
 def _row(win, transplant, top_improving, width, share=0.5, population=0.5):
     return {
-        "run": "r", "checkpoint": "c", "total_frames": 1, "top_body_improving": 3,
-        "top_body_fixed": 1, "elo_gap": 10.0, "top_elo_is_body_improving": top_improving,
+        "run": "r",
+        "checkpoint": "c",
+        "total_frames": 1,
+        "top_body_improving": 3,
+        "top_body_fixed": 1,
+        "elo_gap": 10.0,
+        "top_elo_is_body_improving": top_improving,
         "body_improving_share": share,
-        "evolved_vs_fixed": {"win_rate": win}, "transplant_vs_fixed": {"win_rate": transplant},
+        "evolved_vs_fixed": {"win_rate": win},
+        "transplant_vs_fixed": {"win_rate": transplant},
         "transplant_vs_population": {"win_rate": population},
-        "body_relative": {"width": width, "height": 0.0, "mass": 2 * width,
-                          "centre_of_mass_height": -width},
+        "body_relative": {
+            "width": width,
+            "height": 0.0,
+            "mass": 2 * width,
+            "centre_of_mass_height": -width,
+        },
         "parameters": {"torso.radius": width},
     }
 
 
 def test_study_statistics_from_rows():
-    rows = (_row(0.8, 0.5, True, 0.1, population=0.6),
-            _row(0.6, 0.7, True, 0.2, population=0.4),
-            _row(0.4, 0.9, False, 0.3, population=0.55), _row(0.9, 0.2, True, 0.0))
+    rows = (
+        _row(0.8, 0.5, True, 0.1, population=0.6),
+        _row(0.6, 0.7, True, 0.2, population=0.4),
+        _row(0.4, 0.9, False, 0.3, population=0.55),
+        _row(0.9, 0.2, True, 0.0),
+    )
     d = Study(rows, {"matches": 10}).to_dict()
     assert set(d) == set(STUDY_KEYS) and d["n_runs"] == 4
     # the paper's three headline statistics, in order
-    assert list(d["headline"]) == ["top_elo_is_body_improving", "evolved_beats_fixed",
-                                   "transplant_vs_population"]
+    assert list(d["headline"]) == [
+        "top_elo_is_body_improving",
+        "evolved_beats_fixed",
+        "transplant_vs_population",
+    ]
     assert "paper" in d["headline"]["top_elo_is_body_improving"]
     assert "64%" in d["headline"]["transplant_vs_population"]
     e = d["evolved_beats_fixed"]
@@ -82,19 +98,37 @@ def test_cli_study_over_two_runs(poem_main, run_copy, tmp_path, capsys, monkeypa
     capsys.readouterr()
     calls = []
     real = study_mod.evaluate_run
-    monkeypatch.setattr(study_mod, "evaluate_run",
-                        lambda run, *a, **k: calls.append(run.path) or real(run, *a, **k))
+    monkeypatch.setattr(
+        study_mod, "evaluate_run", lambda run, *a, **k: calls.append(run.path) or real(run, *a, **k)
+    )
     out_dir = tmp_path / "out"
-    rc = poem_main(["study", str(run_copy), str(second), "--matches", "4", "--sample",
-                    "--quiet", "--out", str(out_dir)])
+    rc = poem_main(
+        [
+            "study",
+            str(run_copy),
+            str(second),
+            "--matches",
+            "4",
+            "--sample",
+            "--quiet",
+            "--out",
+            str(out_dir),
+        ]
+    )
     assert rc == 0
     assert calls == [second]
     out = capsys.readouterr().out
     assert "binomial test" in out and "mean evolved body" in out
     flat = " ".join(out.split())  # (rich wraps long lines)
-    at = [flat.index(t) for t in ("the paper's headline statistics (§3.1) over 2 runs:",
-                                  "1. the top-Elo agent is body-improving (the paper's",
-                                  "2. top vs top", "3. transplant test: the body-improving")]
+    at = [
+        flat.index(t)
+        for t in (
+            "the paper's headline statistics (§3.1) over 2 runs:",
+            "1. the top-Elo agent is body-improving (the paper's",
+            "2. top vs top",
+            "3. transplant test: the body-improving",
+        )
+    ]
     assert at == sorted(at)
     assert "CoM height" in out
     data = json.loads((out_dir / "study.json").read_text())

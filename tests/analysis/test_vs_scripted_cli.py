@@ -16,8 +16,24 @@ def test_cli_scripted_kinds_match_the_module():
 def test_poem_scripted_writes_rates_for_the_chosen_agents(smoke_run, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(smoke_run, run)
-    assert poem_main(["scripted", str(run), "--agents", "0", "3", "--matches", "2",
-                      "--kinds", "standing", "charger", "--quiet"]) == 0
+    assert (
+        poem_main(
+            [
+                "scripted",
+                str(run),
+                "--agents",
+                "0",
+                "3",
+                "--matches",
+                "2",
+                "--kinds",
+                "standing",
+                "charger",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "vs standing" in out and "vs charger" in out
     data = json.loads((run / "scripted.json").read_text())
@@ -36,6 +52,13 @@ def test_vs_scripted_reports_progress_match_by_match(smoke_run):
 
     run = load_run(smoke_run)
     seen: list[int] = []
-    vs_scripted(run.policy, [0, 1], run.config.sumo, kinds=["standing"], n_matches=3,
-                batch_size=4, progress=seen.append)
+    vs_scripted(
+        run.policy,
+        [0, 1],
+        run.config.sumo,
+        kinds=["standing"],
+        n_matches=3,
+        batch_size=4,
+        progress=seen.append,
+    )
     assert sum(seen) == 6 and all(k >= 1 for k in seen)

@@ -25,8 +25,11 @@ def test_ant_has_25_named_parameters_in_documented_order():
     g = ant_genotype()
     assert g.n_parameters == 25
     assert ANT_PARAMETER_NAMES[0] == "torso.radius"
-    assert ANT_PARAMETER_NAMES[1:4] == ("upper_leg.radius", "upper_leg.length",
-                                        "upper_leg.joint_limit")
+    assert ANT_PARAMETER_NAMES[1:4] == (
+        "upper_leg.radius",
+        "upper_leg.length",
+        "upper_leg.joint_limit",
+    )
     assert ANT_PARAMETER_NAMES[-1] == "knee.parent_rotation"
     assert len(set(ANT_PARAMETER_NAMES)) == 25
     # Tables 1 and 2 of the paper
@@ -59,10 +62,13 @@ def test_bounds_are_ten_percent_and_handle_negative_and_zero():
     assert (lo[k], hi[k]) == pytest.approx((0.18, 0.22))
 
 
-@pytest.mark.parametrize("bad, match", [
-    (np.zeros(24), "expected \\(25,\\)"),
-    (np.full(25, np.nan), "torso.radius"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros(24), "expected \\(25,\\)"),
+        (np.full(25, np.nan), "torso.radius"),
+    ],
+)
 def test_from_vector_rejects_bad_vectors(bad, match):
     with pytest.raises(ValueError, match=match):
         ant_genotype().from_vector(bad)
@@ -163,25 +169,31 @@ def test_json_round_trip_and_hash(tmp_path):
     assert load(p) == g
 
 
-@pytest.mark.parametrize("text, match", [
-    ("{not json", "not valid JSON"),
-    ("[1, 2]", "expected a JSON object"),
-    ('{"schema_version": 99}', "schema_version 99"),
-    ('{"schema_version": 1, "nodes": []}', "missing field"),
-])
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("{not json", "not valid JSON"),
+        ("[1, 2]", "expected a JSON object"),
+        ('{"schema_version": 99}', "schema_version 99"),
+        ('{"schema_version": 1, "nodes": []}', "missing field"),
+    ],
+)
 def test_malformed_json_is_a_clear_value_error(text, match):
     with pytest.raises(ValueError, match=match):
         loads(text)
 
 
-@pytest.mark.parametrize("edit, match", [
-    (lambda d: d["edges"][0].__setitem__("reflection", "false"), r"edges\[0\].reflection"),
-    (lambda d: d["nodes"][1].__setitem__("radius", "0.08"), r"nodes\[1\].radius: expected"),
-    (lambda d: d["nodes"][1].__setitem__("radius", True), r"nodes\[1\].radius"),
-    (lambda d: d["edges"][1].__setitem__("sclae", 1.0), "unknown field 'sclae'"),
-    (lambda d: d.pop("cap"), "missing field 'cap'"),
-    (lambda d: d.__setitem__("reference", "1,2"), "reference: expected a JSON list"),
-])
+@pytest.mark.parametrize(
+    "edit, match",
+    [
+        (lambda d: d["edges"][0].__setitem__("reflection", "false"), r"edges\[0\].reflection"),
+        (lambda d: d["nodes"][1].__setitem__("radius", "0.08"), r"nodes\[1\].radius: expected"),
+        (lambda d: d["nodes"][1].__setitem__("radius", True), r"nodes\[1\].radius"),
+        (lambda d: d["edges"][1].__setitem__("sclae", 1.0), "unknown field 'sclae'"),
+        (lambda d: d.pop("cap"), "missing field 'cap'"),
+        (lambda d: d.__setitem__("reference", "1,2"), "reference: expected a JSON list"),
+    ],
+)
 def test_json_fields_of_the_wrong_type_or_unknown_are_named(edit, match):
     d = json.loads(dumps(ant_genotype()))
     edit(d)

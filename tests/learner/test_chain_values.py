@@ -24,11 +24,23 @@ N, HORIZON, GAMMA = 6, 2, 0.9
 
 
 def _train(num_critics: int, seed: int = 0, envs: int = 16, env_steps: int = 600):
-    config = toy_config(obs_dim=N, act_dim=1, sequence_length=3, batch_size=32,
-                        min_replay_size=20, num_critics=num_critics)
-    hparams = learner.default_hparams(1, actor_lr=1e-3, critic_lr=3e-3, entropy_cost=1e-3,
-                                      discount=GAMMA, retrace_lambda=0.95,
-                                      target_update_period=20)
+    config = toy_config(
+        obs_dim=N,
+        act_dim=1,
+        sequence_length=3,
+        batch_size=32,
+        min_replay_size=20,
+        num_critics=num_critics,
+    )
+    hparams = learner.default_hparams(
+        1,
+        actor_lr=1e-3,
+        critic_lr=3e-3,
+        entropy_cost=1e-3,
+        discount=GAMMA,
+        retrace_lambda=0.95,
+        target_update_period=20,
+    )
     key = jax.random.key(seed)
     state = learner.init(key, config, 1, hparams)
     replay = learner.PopulationReplay(1, config)
@@ -39,8 +51,9 @@ def _train(num_critics: int, seed: int = 0, envs: int = 16, env_steps: int = 600
     ids = np.zeros(envs, np.int64)
     for step in range(env_steps):
         obs = eye[s]
-        action, log_prob = learner.act(learner.policy_params(state), ids, obs,
-                                       jax.random.fold_in(key, step))
+        action, log_prob = learner.act(
+            learner.policy_params(state), ids, obs, jax.random.fold_in(key, step)
+        )
         terminated = s == N - 1
         reward = terminated.astype(np.float32)
         s_next = np.minimum(s + 1, N - 1)
@@ -48,8 +61,17 @@ def _train(num_critics: int, seed: int = 0, envs: int = 16, env_steps: int = 600
         truncated = (t >= HORIZON) & ~terminated
         last = terminated | truncated
         next_obs = np.where(terminated[:, None], 0.0, eye[s_next]).astype(np.float32)
-        replay.add(np.arange(envs), ids, obs, np.asarray(action), np.asarray(log_prob), reward,
-                   np.where(terminated, 0.0, 1.0), next_obs, last)
+        replay.add(
+            np.arange(envs),
+            ids,
+            obs,
+            np.asarray(action),
+            np.asarray(log_prob),
+            reward,
+            np.where(terminated, 0.0, 1.0),
+            next_obs,
+            last,
+        )
         state = learner.update_normalizer(state, ids, obs)
         while (due := replay.updates_due()).any():
             state, _ = learner.update(state, replay.sample(rng, agents=due > 0))
@@ -61,8 +83,12 @@ def _train(num_critics: int, seed: int = 0, envs: int = 16, env_steps: int = 600
 def _q_values(state) -> np.ndarray:
     config = state.config
     agent = jax.tree.map(lambda x: x[0], state)
-    obs = normalize(agent.normalizer, np.eye(N, dtype=np.float32), clip=config.obs_clip,
-                    std_floor=config.obs_std_floor)
+    obs = normalize(
+        agent.normalizer,
+        np.eye(N, dtype=np.float32),
+        clip=config.obs_clip,
+        std_floor=config.obs_std_floor,
+    )
     actions = np.linspace(-1, 1, 5, dtype=np.float32)[:, None, None] * np.ones((1, N, 1))
     q = make_networks(config).critic(agent.critic_params, obs[None], actions)
     return np.asarray(q)  # [actions, states]

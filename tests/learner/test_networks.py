@@ -95,12 +95,13 @@ def test_unbounded_scale_without_ceiling_and_entropy_gradient_vanishes_at_it():
 
     def push_head(params, c):  # move the scale pre-activations by c
         head = dict(params["head"])
-        head["b"] = head["b"].at[CONFIG.act_dim:].add(c)
+        head["b"] = head["b"].at[CONFIG.act_dim :].add(c)
         return {**params, "head": head}
 
     free = dataclasses.replace(CONFIG, max_scale=None)
-    _, scale = make_networks(free).actor(push_head(init_actor(jax.random.PRNGKey(0), free), 50.0),
-                                         obs)
+    _, scale = make_networks(free).actor(
+        push_head(init_actor(jax.random.PRNGKey(0), free), 50.0), obs
+    )
     assert float(jnp.min(scale)) > 10.0  # softplus: no ceiling
     _, scale = capped.actor(push_head(init_actor(jax.random.PRNGKey(0), CONFIG), 50.0), obs)
     assert float(jnp.max(scale)) == pytest.approx(CONFIG.max_scale, rel=1e-5)

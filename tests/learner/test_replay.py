@@ -307,8 +307,9 @@ def test_memory_formula():
 
 def test_copy_of_several_agents_is_simultaneous():
     """``copy([a, b], [b, c])``: c gets b's buffer from before the call, not a's."""
-    cfg = LearnerConfig(obs_dim=2, act_dim=1, sequence_length=2, replay_capacity=20,
-                                min_replay_size=1, batch_size=2)
+    cfg = LearnerConfig(
+        obs_dim=2, act_dim=1, sequence_length=2, replay_capacity=20, min_replay_size=1, batch_size=2
+    )
     replay = PopulationReplay(3, cfg)
     for t in range(12):  # agent i's observations are all i; agent 2 gets half the steps
         agents = np.array([0, 1, 2]) if t % 2 == 0 else np.array([0, 1, -1])
@@ -316,8 +317,9 @@ def test_copy_of_several_agents_is_simultaneous():
         agents = agents[agents >= 0]
         obs = np.repeat(agents[:, None].astype(np.float32), 2, axis=1)
         one = np.ones(len(agents), np.float32)
-        replay.add(streams, agents, obs, obs[:, :1], one, one, one, obs,
-                   np.zeros(len(agents), bool))
+        replay.add(
+            streams, agents, obs, obs[:, :1], one, one, one, obs, np.zeros(len(agents), bool)
+        )
     sizes = replay.sizes
     replay.copy(np.array([0, 1]), np.array([1, 2]))
     assert replay.size(1) == sizes[0] and replay.size(2) == sizes[1]

@@ -47,14 +47,17 @@ def test_twin_heads_with_equal_weights_reduce_to_the_single_critic():
 
     # each head is regressed onto the same targets: twice the loss, each head the single gradient
     (l1, q1), g1 = jax.value_and_grad(losses.critic_loss, argnums=1, has_aux=True)(
-        single, critic, seq, t1.target_tm1)
+        single, critic, seq, t1.target_tm1
+    )
     (l2, q2), g2 = jax.value_and_grad(losses.critic_loss, argnums=1, has_aux=True)(
-        twin, critic2, seq, t1.target_tm1)
+        twin, critic2, seq, t1.target_tm1
+    )
     np.testing.assert_allclose(l2, 2 * l1, rtol=1e-6)
     np.testing.assert_allclose(q2, q1, rtol=1e-6, atol=1e-6)
     for head in range(2):
-        jax.tree.map(lambda a, b, h=head: np.testing.assert_allclose(b[h], a, rtol=1e-5,
-                                                                     atol=1e-7), g1, g2)
+        jax.tree.map(
+            lambda a, b, h=head: np.testing.assert_allclose(b[h], a, rtol=1e-5, atol=1e-7), g1, g2
+        )
 
 
 def test_clipped_double_q_takes_the_smaller_head():
@@ -81,7 +84,8 @@ def test_heads_start_different_and_population_update_runs():
     assert int(new.steps[0]) == 1
     shapes = learner.state_shapes(cfg, 2)
     assert jax.tree.map(lambda s: s.shape, shapes.critic_params) == jax.tree.map(
-        lambda x: x.shape, new.critic_params)
+        lambda x: x.shape, new.critic_params
+    )
 
 
 def test_num_critics_is_checked():

@@ -26,8 +26,10 @@ def _smoke(**over):
 
 def _matches(run):
     con = sqlite3.connect(run / "league.sqlite")
-    rows = con.execute("select id, agent_a, agent_b, outcome, reason, length, "
-                       "rating_a_after, rating_b_after from matches order by id").fetchall()
+    rows = con.execute(
+        "select id, agent_a, agent_b, outcome, reason, length, "
+        "rating_a_after, rating_b_after from matches order by id"
+    ).fetchall()
     con.close()
     return rows
 
@@ -56,8 +58,10 @@ def test_smoke_run_database_and_checkpoint_are_consistent(smoke_run):
     con = sqlite3.connect(out / "league.sqlite")
     # Elo is zero-sum in every logged match (unrated unstable ones change nothing), whether or
     # not agents inherited ratings since
-    deltas = con.execute("select rating_a_after - rating_a_before, rating_b_after - "
-                         "rating_b_before, reason from matches").fetchall()
+    deltas = con.execute(
+        "select rating_a_after - rating_a_before, rating_b_after - "
+        "rating_b_before, reason from matches"
+    ).fetchall()
     assert deltas and all(da + db == pytest.approx(0.0, abs=1e-9) for da, db, _ in deltas)
     assert all(da == db == 0.0 for da, db, why in deltas if why == "unstable")
     assert any(da != 0.0 for da, _, _ in deltas)
@@ -73,8 +77,9 @@ def test_smoke_run_database_and_checkpoint_are_consistent(smoke_run):
     # the resolved config is saved and loads back to the same config
     from poem import configtools
 
-    cfg = configtools.from_dict(experiment.ExperimentConfig,
-                                configtools.load_yaml(out / "config.yaml"))
+    cfg = configtools.from_dict(
+        experiment.ExperimentConfig, configtools.load_yaml(out / "config.yaml")
+    )
     assert cfg == _smoke()
 
 
@@ -93,11 +98,27 @@ def test_two_seeded_runs_are_identical(tmp_path):
 @pytest.mark.slow
 def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "poem.cli", "train", "--preset", "smoke", "--out", str(out),
-           "--quiet", "--set", "league.total_frames=40000", "--set",
-           "run.checkpoint_every_frames=1500"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            env={**os.environ, "JAX_PLATFORMS": "cpu"})
+    cmd = [
+        sys.executable,
+        "-m",
+        "poem.cli",
+        "train",
+        "--preset",
+        "smoke",
+        "--out",
+        str(out),
+        "--quiet",
+        "--set",
+        "league.total_frames=40000",
+        "--set",
+        "run.checkpoint_every_frames=1500",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "JAX_PLATFORMS": "cpu"},
+    )
     deadline = time.time() + 120
     while time.time() < deadline:
         ck = latest_checkpoint(out / "checkpoints") if (out / "checkpoints").exists() else None
@@ -130,19 +151,22 @@ def trainer_budget(out):
     return int(ck.name.split("-")[1]) + 1500
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--set", "league.bogus=1"], "league.bogus"),
-    (["--set", "league.n_matches=abc"], "league.n_matches"),
-    (["--set", "league.n_body_fixed=1", "--set", "league.n_body_improving=0"], "at least 2"),
-    (["--set", "league.evolution.threshold=1.5"], "threshold"),
-    (["--set", "nonsense"], "key.path=value"),
-    (["--set", "run.seed=-1"], "run.seed"),
-    (["--set", "hparams.discount=1.5"], "hparams.discount"),
-    (["--set", "hparams.target_update_period=150.7"], "hparams.target_update_period"),
-    (["--set", "run.physics_threads=-4"], "run.physics_threads"),
-    (["--set", "league.evolution.hparam_perturb.actr_lr=0.1"], "'actr_lr'"),
-    (["--set", "sumo.physics.joint_damping=-1"], "joint_damping"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--set", "league.bogus=1"], "league.bogus"),
+        (["--set", "league.n_matches=abc"], "league.n_matches"),
+        (["--set", "league.n_body_fixed=1", "--set", "league.n_body_improving=0"], "at least 2"),
+        (["--set", "league.evolution.threshold=1.5"], "threshold"),
+        (["--set", "nonsense"], "key.path=value"),
+        (["--set", "run.seed=-1"], "run.seed"),
+        (["--set", "hparams.discount=1.5"], "hparams.discount"),
+        (["--set", "hparams.target_update_period=150.7"], "hparams.target_update_period"),
+        (["--set", "run.physics_threads=-4"], "run.physics_threads"),
+        (["--set", "league.evolution.hparam_perturb.actr_lr=0.1"], "'actr_lr'"),
+        (["--set", "sumo.physics.joint_damping=-1"], "joint_damping"),
+    ],
+)
 def test_bad_config_fails_before_any_work(tmp_path, capsys, args, message):
     out = tmp_path / "never"
     code = main(["train", "--preset", "smoke", "--out", str(out), *args])
@@ -164,8 +188,13 @@ def test_refuses_to_overwrite_an_existing_run(smoke_run, capsys):
 def test_resume_with_saved_replay_drops_abandoned_episodes(tmp_path):
     """With run.save_replay the buffers travel with the checkpoint; the streams of matches that
     were running are cut, so the resumed run's new matches can reuse their stream ids."""
-    cfg = _smoke(**{"league.total_frames": 3000, "run.save_replay": "true",
-                    "run.checkpoint_every_frames": 1000})
+    cfg = _smoke(
+        **{
+            "league.total_frames": 3000,
+            "run.save_replay": "true",
+            "run.checkpoint_every_frames": 1000,
+        }
+    )
     Trainer.create(cfg, tmp_path / "r", quiet=True, max_frames=1500).run()
     t = Trainer.resume(tmp_path / "r", quiet=True)
     sizes_before = t.replay.sizes.copy()
@@ -176,8 +205,7 @@ def test_resume_with_saved_replay_drops_abandoned_episodes(tmp_path):
 
 
 @pytest.mark.slow
-def test_recipients_act_with_their_inherited_networks_right_after_an_event(tmp_path,
-                                                                           monkeypatch):
+def test_recipients_act_with_their_inherited_networks_right_after_an_event(tmp_path, monkeypatch):
     """After an inheritance the acting snapshot is refreshed: the step after the event acts
     with the networks just copied (not with the snapshot taken before the copy)."""
     import jax
@@ -208,8 +236,9 @@ def test_recipients_act_with_their_inherited_networks_right_after_an_event(tmp_p
     assert seen, "no inheritance happened"
     recipients, after_copy = copied[0]
     assert len(recipients)
-    for acted, copy in zip(jax.tree_util.tree_leaves(seen[0]),
-                           jax.tree_util.tree_leaves(after_copy), strict=True):
+    for acted, copy in zip(
+        jax.tree_util.tree_leaves(seen[0]), jax.tree_util.tree_leaves(after_copy), strict=True
+    ):
         np.testing.assert_array_equal(acted, copy)
 
 
@@ -288,8 +317,11 @@ def test_resume_refuses_when_every_checkpoint_is_damaged(tmp_path):
     from poem.store.checkpoint import list_checkpoints
 
     out = tmp_path / "r"
-    Trainer.create(_smoke(**{"league.total_frames": 2000, "run.checkpoint_every_frames": 1000}),
-                   out, quiet=True).run()
+    Trainer.create(
+        _smoke(**{"league.total_frames": 2000, "run.checkpoint_every_frames": 1000}),
+        out,
+        quiet=True,
+    ).run()
     before = _matches(out)
     for ck in list_checkpoints(out / "checkpoints"):
         f = ck / "learner.bin"
@@ -306,11 +338,11 @@ def test_checkpoints_sync_the_database_first(tmp_path, monkeypatch):
     order = []
     monkeypatch.setattr(LeagueLog, "sync", lambda self: order.append("sync"))
     real = loop.save_checkpoint
-    monkeypatch.setattr(loop, "save_checkpoint",
-                        lambda *a, **k: order.append("save") or real(*a, **k))
+    monkeypatch.setattr(
+        loop, "save_checkpoint", lambda *a, **k: order.append("save") or real(*a, **k)
+    )
     Trainer.create(_smoke(**{"league.total_frames": 1000}), tmp_path / "r", quiet=True).run()
-    assert order and order[0] == "sync" and all(
-        order[i] == "sync" for i in range(0, len(order), 2))
+    assert order and order[0] == "sync" and all(order[i] == "sync" for i in range(0, len(order), 2))
 
 
 def test_resume_rejects_flags_it_would_ignore(smoke_run, capsys):
@@ -319,10 +351,13 @@ def test_resume_rejects_flags_it_would_ignore(smoke_run, capsys):
     assert "--seed" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--runs", "0"], "--runs must be >= 1"),
-    (["--backend", "serial", "--address", "auto"], "--address joins a Ray cluster"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--runs", "0"], "--runs must be >= 1"),
+        (["--backend", "serial", "--address", "auto"], "--address joins a Ray cluster"),
+    ],
+)
 def test_train_flags_that_would_be_ignored_are_refused(tmp_path, capsys, args, message):
     out = tmp_path / "never"
     assert main(["train", "--preset", "smoke", "--out", str(out), *args]) == 2
@@ -332,16 +367,34 @@ def test_train_flags_that_would_be_ignored_are_refused(tmp_path, capsys, args, m
 
 def test_a_gl_backend_that_cannot_load_is_named_not_a_traceback():
     env = {**os.environ, "MUJOCO_GL": "bogus"}
-    r = subprocess.run([sys.executable, "-m", "poem.cli", "--help"], env=env,
-                       capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "poem.cli", "--help"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 2
     assert "MUJOCO_GL='bogus'" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_the_summary_of_a_resumed_run_counts_this_session(tmp_path, capsys):
     out = tmp_path / "r"
-    assert main(["train", "--preset", "smoke", "--set", "league.total_frames=1000", "--out",
-                 str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--preset",
+                "smoke",
+                "--set",
+                "league.total_frames=1000",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     first = " ".join(capsys.readouterr().out.split())
     frames = re.search(r"([\d,]+) frames in \d+ s \(", first)
     assert frames and int(frames.group(1).replace(",", "")) >= 1000  # said once, not twice
@@ -452,13 +505,24 @@ def test_a_run_whose_setup_fails_leaves_no_directory_behind(tmp_path, monkeypatc
     assert rd.discard_unstarted() is False and out.exists()
 
 
-@pytest.mark.parametrize("mode", ["copy", pytest.param("clear", marks=pytest.mark.slow),
-                                  pytest.param("keep", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(
+    "mode",
+    [
+        "copy",
+        pytest.param("clear", marks=pytest.mark.slow),
+        pytest.param("keep", marks=pytest.mark.slow),
+    ],
+)
 def test_inheritance_gives_the_recipient_the_replay_its_mode_says(tmp_path, monkeypatch, mode):
     from poem.pbt import loop
 
-    cfg = _smoke(**{"league.total_frames": 4000, "league.evolution.threshold": 0.99,
-                    "league.inherit_replay": mode})
+    cfg = _smoke(
+        **{
+            "league.total_frames": 4000,
+            "league.evolution.threshold": 0.99,
+            "league.inherit_replay": mode,
+        }
+    )
     trainer = Trainer.create(cfg, tmp_path / "r", quiet=True)
     seen = []
     real_copies = loop.network_copies
@@ -466,8 +530,9 @@ def test_inheritance_gives_the_recipient_the_replay_its_mode_says(tmp_path, monk
     def spy(events):
         recipients, donors = real_copies(events)
         if len(recipients) and not seen:
-            seen.append((recipients, donors, trainer.replay.sizes,
-                         trainer.replay._buf["obs"].copy()))
+            seen.append(
+                (recipients, donors, trainer.replay.sizes, trainer.replay._buf["obs"].copy())
+            )
         return recipients, donors
 
     monkeypatch.setattr(loop, "network_copies", spy)
@@ -495,8 +560,9 @@ def test_inheritance_gives_the_recipient_the_replay_its_mode_says(tmp_path, monk
 def test_a_batch_of_runs_continues_where_it_stopped_and_trains_no_run_twice(tmp_path, capsys):
     out = tmp_path / "batch"
     sets = ["league.total_frames=3000", "run.checkpoint_every_frames=1000"]
-    done = Trainer.create(_smoke(**dict(s.split("=") for s in sets)), out / "run-000",
-                          quiet=True).run()
+    done = Trainer.create(
+        _smoke(**dict(s.split("=") for s in sets)), out / "run-000", quiet=True
+    ).run()
     assert done.total_frames >= 3000
     # run 1 was interrupted after its first checkpoint
     cfg1 = _smoke(**dict(s.split("=") for s in sets), **{"run.seed": 1})

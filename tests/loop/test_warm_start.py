@@ -32,8 +32,9 @@ def test_demonstrations_are_the_chargers_clean_actions_in_each_body():
     # labels are the charger's action for the observation, not the noisy executed one
     charger = make_opponent("charger")
     for k in range(2):
-        expect = charger.act(d.obs[k].astype(np.float64),
-                             _steps_from_obs(d.obs[k], sumo.max_steps), None)
+        expect = charger.act(
+            d.obs[k].astype(np.float64), _steps_from_obs(d.obs[k], sumo.max_steps), None
+        )
         assert np.allclose(d.actions[k], expect, atol=1e-5)
     # the two bodies differ (foot positions at the first step)
     feet = SLICES["own/end_effectors"]
@@ -41,9 +42,12 @@ def test_demonstrations_are_the_chargers_clean_actions_in_each_body():
     # deterministic given the generator; the noise changes the trajectories, not step 0
     again = demonstrations(sumo, [ant_genotype(), other], cfg, np.random.default_rng(0))
     assert np.array_equal(d.obs, again.obs) and np.array_equal(d.actions, again.actions)
-    quiet = demonstrations(sumo, [ant_genotype(), other],
-                           WarmStartConfig(teacher="charger", steps=600, matches=4, noise=0.0),
-                           np.random.default_rng(0))
+    quiet = demonstrations(
+        sumo,
+        [ant_genotype(), other],
+        WarmStartConfig(teacher="charger", steps=600, matches=4, noise=0.0),
+        np.random.default_rng(0),
+    )
     assert np.array_equal(quiet.obs[:, :4], d.obs[:, :4])  # the first step of each match
     assert not np.allclose(quiet.obs[:, 40:], d.obs[:, 40:])
 
@@ -54,11 +58,18 @@ def test_the_noiseless_teacher_wins_its_demonstrations():
     assert wins + draws + losses >= 4 and wins >= 0.75 * (wins + draws + losses)
 
 
-@pytest.mark.parametrize("field, value, match", [
-    ("teacher", "dancer", "teacher"), ("opponent", "wall", "opponent"),
-    ("steps", 0, "steps"), ("matches", 1.5, "matches"), ("noise", -0.1, "noise"),
-    ("scale", 0.0, "scale"), ("learning_rate", 0.0, "learning_rate"),
-])
+@pytest.mark.parametrize(
+    "field, value, match",
+    [
+        ("teacher", "dancer", "teacher"),
+        ("opponent", "wall", "opponent"),
+        ("steps", 0, "steps"),
+        ("matches", 1.5, "matches"),
+        ("noise", -0.1, "noise"),
+        ("scale", 0.0, "scale"),
+        ("learning_rate", 0.0, "learning_rate"),
+    ],
+)
 def test_bad_warm_start_configs_are_named(field, value, match):
     with pytest.raises(ValueError, match=match):
         WarmStartConfig(**{"teacher": "charger", field: value})
@@ -66,17 +77,21 @@ def test_bad_warm_start_configs_are_named(field, value, match):
 
 def test_warm_start_scale_must_fit_the_learners_range():
     with pytest.raises(ValueError, match="warm_start.scale"):
-        experiment.resolve("smoke", None, ["league.warm_start.teacher=charger",
-                                           "league.warm_start.scale=0.01"])
+        experiment.resolve(
+            "smoke", None, ["league.warm_start.teacher=charger", "league.warm_start.scale=0.01"]
+        )
     with pytest.raises(ValueError, match="needs league.warm_start"):
         experiment.resolve("smoke", None, ["learner.anchor_weight=10"])
     with pytest.raises(ValueError, match="demonstrations"):
-        demonstrations(SumoConfig(), [ant_genotype()], WarmStartConfig(),
-                       np.random.default_rng(0))
+        demonstrations(SumoConfig(), [ant_genotype()], WarmStartConfig(), np.random.default_rng(0))
 
 
-WARM = ["league.warm_start.teacher=charger", "league.warm_start.steps=400",
-        "league.warm_start.matches=4", "league.warm_start.updates=60"]
+WARM = [
+    "league.warm_start.teacher=charger",
+    "league.warm_start.steps=400",
+    "league.warm_start.matches=4",
+    "league.warm_start.updates=60",
+]
 
 
 def _actors(trainer):
@@ -86,8 +101,7 @@ def _actors(trainer):
 @pytest.mark.slow
 def test_trainer_warm_starts_every_agent_once_and_deterministically(tmp_path):
     cfg = experiment.resolve("smoke", None, WARM)
-    plain = Trainer.create(experiment.resolve("smoke", None, []), tmp_path / "plain",
-                           quiet=True)
+    plain = Trainer.create(experiment.resolve("smoke", None, []), tmp_path / "plain", quiet=True)
     a = Trainer.create(cfg, tmp_path / "a", quiet=True)
     b = Trainer.create(cfg, tmp_path / "b", quiet=True)
     a.warm_start()
@@ -146,8 +160,7 @@ def test_warm_start_in_chunks_clones_every_agent(tmp_path, monkeypatch):
 
     monkeypatch.setattr(loop, "WARM_START_CHUNK", 3)  # 4 agents: chunks of 3 and 1
     cfg = experiment.resolve("smoke", None, WARM)
-    plain = Trainer.create(experiment.resolve("smoke", None, []), tmp_path / "plain",
-                           quiet=True)
+    plain = Trainer.create(experiment.resolve("smoke", None, []), tmp_path / "plain", quiet=True)
     t = Trainer.create(cfg, tmp_path / "t", quiet=True)
     t.warm_start()
     for x, y in zip(_actors(t), _actors(plain), strict=True):

@@ -18,13 +18,16 @@ from poem.sim.arena import SHAPING_TERMS, SumoConfig
 from poem.sim.scripted import SCRIPTED, make_opponent
 from poem.store.checkpoint import latest_checkpoint, load_checkpoint
 
-WARM = {"league.warmup.probability": 0.5, "league.curriculum.mode": "frames",
-        "league.curriculum.start_distance": "[1.0, 2.0]",
-        "league.curriculum.opponent_strength": "[0.5, 1.0]",
-        "league.curriculum.frames_to_final": 3000,
-        "sumo.rewards.velocity_toward": 4.0,
-        "sumo.rewards.schedules.velocity_toward.kind": "linear",
-        "sumo.rewards.schedules.velocity_toward.end_frames": 2000}
+WARM = {
+    "league.warmup.probability": 0.5,
+    "league.curriculum.mode": "frames",
+    "league.curriculum.start_distance": "[1.0, 2.0]",
+    "league.curriculum.opponent_strength": "[0.5, 1.0]",
+    "league.curriculum.frames_to_final": 3000,
+    "sumo.rewards.velocity_toward": 4.0,
+    "sumo.rewards.schedules.velocity_toward.kind": "linear",
+    "sumo.rewards.schedules.velocity_toward.end_frames": 2000,
+}
 
 
 def _cfg(**over):
@@ -33,8 +36,10 @@ def _cfg(**over):
 
 def _policy(n_agents=2, seed=0):
     cfg = experiment.preset("smoke")
-    hp = svg0.HParams(*(np.full(n_agents, v, np.float32) for v in (3e-4, 3e-4, 1e-2, 0.99, 0.95))
-                      , target_update_period=np.full(n_agents, 100, np.int32))
+    hp = svg0.HParams(
+        *(np.full(n_agents, v, np.float32) for v in (3e-4, 3e-4, 1e-2, 0.99, 0.95)),
+        target_update_period=np.full(n_agents, 100, np.int32),
+    )
     return svg0.policy_params(svg0.init(jax.random.key(seed), cfg.learner, n_agents, hp))
 
 
@@ -42,8 +47,13 @@ def _policy(n_agents=2, seed=0):
 def test_scripted_sides_are_not_learner_streams():
     ex = SerialExecutor(4, SumoConfig(max_steps=30))
     g = ant_genotype()
-    ex.start(np.arange(4), np.array([[0, 1], [1, -1], [0, -1], [1, 0]]), [(g, g)] * 4,
-             np.arange(4), StartOptions(scripted=np.array([-1, 0, 2, -1])))
+    ex.start(
+        np.arange(4),
+        np.array([[0, 1], [1, -1], [0, -1], [1, 0]]),
+        [(g, g)] * 4,
+        np.arange(4),
+        StartOptions(scripted=np.array([-1, 0, 2, -1])),
+    )
     obs0 = ex.obs.copy()
     exp = ex.step(_policy(), jax.random.key(0))
     # 2 rows for each agent match, 1 for each scripted one; streams 2·slot + side
@@ -52,9 +62,10 @@ def test_scripted_sides_are_not_learner_streams():
     assert exp.obs.shape == (6, 152) and all(v.shape == (6,) for v in exp.terms.values())
     # the standing opponent (slot 1) does not act; the charger (slot 2) acts as the charger does
     assert np.all(ex.batch._ctrl[1, ex.batch.layout.actuators[1]] == 0.0)
-    assert np.array_equal(ex.batch._ctrl[2, ex.batch.layout.actuators[1]],
-                          make_opponent("charger").act(obs0[2, 1][None], np.zeros(1),
-                                                       np.random.default_rng(0))[0])
+    assert np.array_equal(
+        ex.batch._ctrl[2, ex.batch.layout.actuators[1]],
+        make_opponent("charger").act(obs0[2, 1][None], np.zeros(1), np.random.default_rng(0))[0],
+    )
     assert np.abs(ex.batch._ctrl[2, ex.batch.layout.actuators[1]]).max() > 0.05
     while ex.running().any():
         exp = ex.step(_policy(), jax.random.key(1))
@@ -70,14 +81,22 @@ def test_start_distance_and_weights_options_reach_the_matches():
     g = ant_genotype()
     w = np.zeros((2, 2, len(SHAPING_TERMS)))
     w[1, 0, SHAPING_TERMS.index("upright")] = 2.0
-    ex.start(np.arange(2), np.array([[0, 1], [0, 1]]), [(g, g)] * 2, np.array([5, 6]),
-             StartOptions(start_distance=np.array([1.0, 1.6]), weights=w))
+    ex.start(
+        np.arange(2),
+        np.array([[0, 1], [0, 1]]),
+        [(g, g)] * 2,
+        np.array([5, 6]),
+        StartOptions(start_distance=np.array([1.0, 1.6]), weights=w),
+    )
     xy = np.stack([ex.batch._qpos[:, a : a + 2] for a in ex.batch.layout.free_qpos], axis=1)
     assert np.linalg.norm(xy[:, 0] - xy[:, 1], axis=-1) == pytest.approx([1.0, 1.6], abs=0.2)
     exp = ex.step(_policy(), jax.random.key(0))
     up = exp.terms["upright"].reshape(2, 2)
-    assert up[0].tolist() == [0.0, 0.0] and up[1, 1] == 0.0 and up[1, 0] == pytest.approx(
-        2.0, abs=0.05)
+    assert (
+        up[0].tolist() == [0.0, 0.0]
+        and up[1, 1] == 0.0
+        and up[1, 0] == pytest.approx(2.0, abs=0.05)
+    )
     assert exp.terms["approach"].tolist() == [0.0] * 4
 
 
@@ -87,8 +106,9 @@ def test_warmup_matches_train_side_a_and_are_not_rated(tmp_path):
     assert tr.counters.n_scripted > 0
     con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
     n_rows = con.execute("select count(*) from matches").fetchone()[0]
-    assert n_rows == s.matches and con.execute(
-        "select min(agent_b) from matches").fetchone()[0] >= 0  # scripted ones not in the table
+    assert (
+        n_rows == s.matches and con.execute("select min(agent_b) from matches").fetchone()[0] >= 0
+    )  # scripted ones not in the table
     names = {r[0] for r in con.execute("select distinct name from metrics")}
     con.close()
     assert any(n.startswith("scripted/") for n in names)
@@ -105,8 +125,12 @@ def test_warmup_matches_train_side_a_and_are_not_rated(tmp_path):
 
 @pytest.mark.slow
 def test_warmup_runs_are_deterministic_and_resume_the_curriculum(tmp_path):
-    over = {"league.total_frames": 2500, "league.curriculum.mode": "win_rate",
-            "league.curriculum.window": 3, "league.curriculum.win_rate": 0.3}
+    over = {
+        "league.total_frames": 2500,
+        "league.curriculum.mode": "win_rate",
+        "league.curriculum.window": 3,
+        "league.curriculum.win_rate": 0.3,
+    }
     a = Trainer.create(_cfg(**over), tmp_path / "a", quiet=True)
     a.run()
     b = Trainer.create(_cfg(**over), tmp_path / "b", quiet=True)
@@ -120,12 +144,14 @@ def test_warmup_runs_are_deterministic_and_resume_the_curriculum(tmp_path):
 
 
 def test_curriculum_progress_by_frames_and_by_win_rate():
-    c = Curriculum(CurriculumConfig(mode="frames", start_distance=(1.0, 2.0),
-                                    frames_to_final=1000), 3)
+    c = Curriculum(
+        CurriculumConfig(mode="frames", start_distance=(1.0, 2.0), frames_to_final=1000), 3
+    )
     c.update_frames(np.array([0, 500, 5000]))
     assert c.progress.tolist() == [0.0, 0.5, 1.0]
     assert c.start_distance(np.array([[0, -1], [1, -1], [1, 2]])).tolist() == pytest.approx(
-        [1.0, 1.5, 1.75])
+        [1.0, 1.5, 1.75]
+    )
     w = Curriculum(CurriculumConfig(mode="win_rate", window=4, win_rate=0.5, step=0.25), 2)
     for won in (True, True, False, False):  # 2/4 ≥ 0.5: one step
         w.record(0, won)
@@ -137,13 +163,16 @@ def test_curriculum_progress_by_frames_and_by_win_rate():
     assert off.opponent_strength(np.array([[0, 1]])).tolist() == [1.0]
 
 
-@pytest.mark.parametrize("make, word", [
-    (lambda: WarmupConfig(probability=1.5), "probability"),
-    (lambda: WarmupConfig(kinds=("walker",)), "kinds"),
-    (lambda: CurriculumConfig(mode="sometimes"), "mode"),
-    (lambda: CurriculumConfig(opponent_strength=(0.0, 2.0)), "opponent_strength"),
-    (lambda: CurriculumConfig(start_distance=(0.0, 2.0)), "start_distance"),
-])
+@pytest.mark.parametrize(
+    "make, word",
+    [
+        (lambda: WarmupConfig(probability=1.5), "probability"),
+        (lambda: WarmupConfig(kinds=("walker",)), "kinds"),
+        (lambda: CurriculumConfig(mode="sometimes"), "mode"),
+        (lambda: CurriculumConfig(opponent_strength=(0.0, 2.0)), "opponent_strength"),
+        (lambda: CurriculumConfig(start_distance=(0.0, 2.0)), "start_distance"),
+    ],
+)
 def test_bad_warmup_and_curriculum_configs_are_named(make, word):
     with pytest.raises(ValueError, match=word):
         make()
@@ -184,16 +213,22 @@ def test_platform_curriculum_moves_the_out_line_and_the_observed_corners():
 
 @pytest.mark.slow
 def test_platform_curriculum_values_and_validation(tmp_path):
-    cur = Curriculum(CurriculumConfig(mode="frames", platform_half_size=(1.5, 2.3),
-                                      frames_to_final=1000), 2)
+    cur = Curriculum(
+        CurriculumConfig(mode="frames", platform_half_size=(1.5, 2.3), frames_to_final=1000), 2
+    )
     cur.update_frames(np.array([0, 500]))
     assert cur.platform_half_size(np.array([[0, 0], [1, 1]])) == pytest.approx([1.5, 1.9])
-    assert Curriculum(CurriculumConfig(mode="frames"), 2).platform_half_size(
-        np.array([[0, 1]])) is None
+    assert (
+        Curriculum(CurriculumConfig(mode="frames"), 2).platform_half_size(np.array([[0, 1]]))
+        is None
+    )
     with pytest.raises(ValueError, match="needs a curriculum mode"):
         CurriculumConfig(platform_half_size=(1.5, 2.3))
-    ok = ["league.curriculum.mode=frames", "league.curriculum.start_distance=[1.0, 2.0]",
-          "league.curriculum.frames_to_final=3000"]
+    ok = [
+        "league.curriculum.mode=frames",
+        "league.curriculum.start_distance=[1.0, 2.0]",
+        "league.curriculum.frames_to_final=3000",
+    ]
     size = "league.curriculum.platform_half_size="
     with pytest.raises(ValueError, match="must end at"):
         experiment.resolve("smoke", None, ok + [size + "[1.5, 2.0]"])
@@ -224,21 +259,29 @@ def test_vs_scripted_rates_are_shares_and_reproducible():
 
 
 def test_periodic_scripted_evaluation_is_logged(tmp_path):
-    cfg = experiment.resolve("smoke", None, ["league.total_frames=1200",
-                                             "run.scripted_eval_every_frames=600",
-                                             "run.scripted_eval_matches=1",
-                                             "sumo.max_steps=40"])
+    cfg = experiment.resolve(
+        "smoke",
+        None,
+        [
+            "league.total_frames=1200",
+            "run.scripted_eval_every_frames=600",
+            "run.scripted_eval_matches=1",
+            "sumo.max_steps=40",
+        ],
+    )
     Trainer.create(cfg, tmp_path / "run", quiet=True).run()
     con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
-    rows = con.execute("select total_frames, value from metrics where name = "
-                       "'eval/standing/draw' order by total_frames").fetchall()
-    names = {r[0] for r in con.execute("select distinct name from metrics "
-                                       "where name like 'eval/%'")}
+    rows = con.execute(
+        "select total_frames, value from metrics where name = "
+        "'eval/standing/draw' order by total_frames"
+    ).fetchall()
+    names = {
+        r[0] for r in con.execute("select distinct name from metrics where name like 'eval/%'")
+    }
     con.close()
     assert len(rows) == 2 and rows[0][0] >= 600
     assert all(0.0 <= v <= 1.0 for _, v in rows)
-    assert {f"eval/{k}/{n}" for k in SCRIPTED for n in ("win", "draw", "loss", "best_win")} \
-        == names
+    assert {f"eval/{k}/{n}" for k in SCRIPTED for n in ("win", "draw", "loss", "best_win")} == names
 
 
 def test_rollout_worker_plays_scripted_sides_like_the_serial_executor():
@@ -246,20 +289,33 @@ def test_rollout_worker_plays_scripted_sides_like_the_serial_executor():
 
     cfg = SumoConfig(max_steps=20)
     g = ant_genotype()
-    start = (np.arange(3), np.array([[0, -1], [1, 0], [1, -1]]), [(g, g)] * 3, np.arange(3),
-             StartOptions(scripted=np.array([2, -1, 1]), start_distance=np.array([1.2, 2.0, 1.5])))
+    start = (
+        np.arange(3),
+        np.array([[0, -1], [1, 0], [1, -1]]),
+        [(g, g)] * 3,
+        np.arange(3),
+        StartOptions(scripted=np.array([2, -1, 1]), start_distance=np.array([1.2, 2.0, 1.5])),
+    )
     worker = RolloutWorker(0, 3, cfg)
     policy = _policy()
     key = jax.random.key(3)
-    steps, _, _ = worker.run(0, policy, np.asarray(jax.random.key_data(key)),
-                             str(jax.random.key_impl(key)), n_steps=25, starts=[start])
+    steps, _, _ = worker.run(
+        0,
+        policy,
+        np.asarray(jax.random.key_data(key)),
+        str(jax.random.key_impl(key)),
+        n_steps=25,
+        starts=[start],
+    )
     serial = SerialExecutor(3, cfg)
     serial.start(*start)
     from poem.runtime.ray_backend import _worker_key
 
     for j, exp in enumerate(steps):
-        ref = serial.step(policy, _worker_key(np.asarray(jax.random.key_data(key)), 0, j,
-                                              str(jax.random.key_impl(key))))
+        ref = serial.step(
+            policy,
+            _worker_key(np.asarray(jax.random.key_data(key)), 0, j, str(jax.random.key_impl(key))),
+        )
         assert np.array_equal(exp.stream_ids, ref.stream_ids)
         assert np.array_equal(exp.obs, ref.obs) and np.array_equal(exp.scripted, ref.scripted)
     assert steps[0].stream_ids.tolist() == [0, 2, 3, 4]
@@ -269,7 +325,8 @@ def test_callback_runs_at_every_interval_and_once_at_the_end(tmp_path):
     cfg = experiment.resolve("smoke", None, ["league.total_frames=1000"])
     seen = []
     Trainer.create(cfg, tmp_path / "run", quiet=True).run(
-        callback=lambda t: seen.append(t.counters.total_frames), callback_every=500)
+        callback=lambda t: seen.append(t.counters.total_frames), callback_every=500
+    )
     assert len(seen) == len(set(seen)) == 2
     assert 500 <= seen[0] < 1000 <= seen[1]
 
@@ -327,13 +384,16 @@ def test_teacher_option_clones_and_anchors_for_the_first_half_only():
     assert float(anchor_weight_at(cfg.learner, np.int32(done))) == 0.0
     assert float(anchor_weight_at(cfg.learner, np.int32(cfg.learner.actor_delay))) == 10.0
     assert configtools.to_dict(experiment.from_dict(configtools.to_dict(cfg))) == (
-        configtools.to_dict(cfg))  # the resolved teacher settings round-trip (resume)
+        configtools.to_dict(cfg)
+    )  # the resolved teacher settings round-trip (resume)
     # through resolve: sized for the final budget, and an explicit setting wins
-    r = experiment.resolve("laptop", None, ["league.total_frames=4000000",
-                                            "learner.anchor_weight=3.0"], teacher=True)
+    r = experiment.resolve(
+        "laptop", None, ["league.total_frames=4000000", "learner.anchor_weight=3.0"], teacher=True
+    )
     assert r.learner.anchor_weight == 3.0 and r.league.warm_start.enabled
     assert r.learner.actor_delay + r.learner.anchor_decay_updates <= (
-        experiment.updates_per_agent(r) / 2)
+        experiment.updates_per_agent(r) / 2
+    )
     assert r.learner.anchor_decay_updates < cfg.learner.anchor_decay_updates
 
 
@@ -343,7 +403,8 @@ def test_recipe_rewards_anneal_over_the_agent_budget():
     per_agent = 500_000
     rewards = experiment.recipe_rewards(per_agent)
     w0, w_q, w_half, w_end = shaping_weights(
-        rewards, np.array([0, per_agent / 4, per_agent / 2, per_agent]))
+        rewards, np.array([0, per_agent / 4, per_agent / 2, per_agent])
+    )
     for term, weight in experiment.RECIPE_SHAPING.items():
         i = SHAPING_TERMS.index(term)
         assert (w0[i], w_q[i], w_half[i], w_end[i]) == pytest.approx((weight, weight / 2, 0, 0))

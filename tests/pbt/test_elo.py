@@ -81,8 +81,9 @@ def test_rate_matches_records_before_and_after():
 
 def test_unrated_matches_are_recorded_and_change_nothing():
     r = [1000.0, 1000.0, 1000.0]
-    res = rate_matches(r, [0, 1, 0], [1, 2, 2], [1, 1, 0], [0, 0, 1], k=32.0,
-                       rated=[True, False, True])
+    res = rate_matches(
+        r, [0, 1, 0], [1, 2, 2], [1, 1, 0], [0, 0, 1], k=32.0, rated=[True, False, True]
+    )
     plain = rate_matches(r, [0, 0], [1, 2], [1, 0], [0, 1], k=32.0)
     np.testing.assert_allclose(res.ratings, plain.ratings)
     # the unrated match sees the ratings of its time and leaves them

@@ -179,8 +179,11 @@ def test_hparams_move_by_at_most_their_factor_in_log_space_and_respect_bounds():
         assert float(out["target_update_period"]).is_integer()
         for k in hp:
             # γ and λ move through 1 − v, the others through v
-            ratios[k].append((1 - out[k]) / (1 - hp[k]) if k in ("discount", "retrace_lambda")
-                             else out[k] / hp[k])
+            ratios[k].append(
+                (1 - out[k]) / (1 - hp[k])
+                if k in ("discount", "retrace_lambda")
+                else out[k] / hp[k]
+            )
     # a factor e^u, u ~ U(−ln(1+f), ln(1+f)): in [1/(1+f), 1+f], symmetric in log space
     r = np.log(ratios["actor_lr"])
     assert r.min() >= -math.log(1.1) - 1e-12 and r.max() <= math.log(1.1) + 1e-12
@@ -196,8 +199,9 @@ def test_hparams_move_by_at_most_their_factor_in_log_space_and_respect_bounds():
 
 def test_linear_hparam_mutation_is_the_old_rule():
     """``hparam_mutation="linear"`` (poem <= 0.3, runs saved before): U(1−f, 1+f), clipped."""
-    cfg = EvolutionConfig(hparam_mutation="linear",
-                          hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0})
+    cfg = EvolutionConfig(
+        hparam_mutation="linear", hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0}
+    )
     rng = np.random.default_rng(0)
     hp = FrozenMap({**HP, "discount": 0.999})
     ratios = {k: [] for k in hp}
@@ -212,8 +216,11 @@ def test_linear_hparam_mutation_is_the_old_rule():
     assert max(ratios["discount"]) == pytest.approx(1.0 / 0.999)  # clipped at 1
     # the draws are those of the log rule: one per name, in the mapping's order
     a = mutate_hparams(hp, cfg, np.random.default_rng(5))
-    b = mutate_hparams(hp, EvolutionConfig(hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0}),
-                       np.random.default_rng(5))
+    b = mutate_hparams(
+        hp,
+        EvolutionConfig(hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0}),
+        np.random.default_rng(5),
+    )
     assert np.sign(a["actor_lr"] - hp["actor_lr"]) == np.sign(b["actor_lr"] - hp["actor_lr"])
 
 
@@ -263,9 +270,11 @@ def test_neutral_hparam_mutation_does_not_drift():
 
 
 def test_log_mutation_reflects_at_bounds():
-    cfg = EvolutionConfig(hparam_lower={"actor_lr": 1e-4, "discount": 0.9},
-                          hparam_upper={"actor_lr": 2e-4, "discount": 0.95},
-                          hparam_perturb={"actor_lr": 0.5, "discount": 0.5})
+    cfg = EvolutionConfig(
+        hparam_lower={"actor_lr": 1e-4, "discount": 0.9},
+        hparam_upper={"actor_lr": 2e-4, "discount": 0.95},
+        hparam_perturb={"actor_lr": 0.5, "discount": 0.5},
+    )
     rng = np.random.default_rng(0)
     h = FrozenMap({"actor_lr": 1.9e-4, "discount": 0.91})
     seen_lr, seen_g = [], []
@@ -288,9 +297,11 @@ def test_log_mutation_reflects_at_bounds():
 
 
 def test_whole_number_hparams_stay_whole_inside_fractional_bounds():
-    cfg = EvolutionConfig(hparam_perturb={"target_update_period": 0.5},
-                          hparam_lower={"target_update_period": 1.5},
-                          hparam_upper={"target_update_period": 3.5})
+    cfg = EvolutionConfig(
+        hparam_perturb={"target_update_period": 0.5},
+        hparam_lower={"target_update_period": 1.5},
+        hparam_upper={"target_update_period": 3.5},
+    )
     rng = np.random.default_rng(0)
     seen = set()
     for start in (1.0, 2.0, 3.0, 4.0):
@@ -302,8 +313,9 @@ def test_whole_number_hparams_stay_whole_inside_fractional_bounds():
     # a whole-number hyperparameter without a lower bound is fine
     EvolutionConfig(hparam_lower={"discount": 0.0})
     with pytest.raises(ValueError, match="target_update_period.*no whole number"):
-        EvolutionConfig(hparam_lower={"target_update_period": 1.2},
-                        hparam_upper={"target_update_period": 1.8})
+        EvolutionConfig(
+            hparam_lower={"target_update_period": 1.2}, hparam_upper={"target_update_period": 1.8}
+        )
 
 
 def test_inherit_copies_donor_body_then_mutates_improving_only():
@@ -419,8 +431,13 @@ def test_evolve_is_deterministic():
         ({"hparam_lower": {"x": 2.0}, "hparam_upper": {"x": 1.0}}, "'x'"),
         ({"hparam_mutation": "multiply"}, "hparam_mutation"),
         ({"complement_hparams": ("actr_lr",)}, "actr_lr"),
-        ({"complement_hparams": ("target_update_period",),
-          "hparam_upper": {"target_update_period": 1.0}}, "whole number"),
+        (
+            {
+                "complement_hparams": ("target_update_period",),
+                "hparam_upper": {"target_update_period": 1.0},
+            },
+            "whole number",
+        ),
         ({"rating_on_inherit": "reset"}, "rating_on_inherit"),
         ({"eligibility_frames": -1}, "eligibility_frames"),
         ({"warmup_frames": 1.5}, "warmup_frames"),
@@ -454,8 +471,7 @@ def test_configs_saved_before_the_log_mutation_resume_with_the_old_rule():
     assert experiment.from_dict(data).league.evolution.hparam_mutation == "linear"
     data["league"]["evolution"] = {"threshold": 0.4}
     evo = experiment.from_dict(data).league.evolution
-    assert evo.hparam_mutation == "log" and evo.complement_hparams == ("discount",
-                                                                       "retrace_lambda")
+    assert evo.hparam_mutation == "log" and evo.complement_hparams == ("discount", "retrace_lambda")
 
 
 @pytest.mark.parametrize("mode", ["log", "linear"])
@@ -464,8 +480,9 @@ def test_neutral_selection_keeps_the_horizon(mode):
     inherits (threshold 0.999), 31 generations, 20 seeds. The log rule keeps the median γ
     ≥ 0.97 and λ ≥ 0.85 (measured on that run: 0.988 and 0.954); poem ≤ 0.3's rule lost them
     (γ 0.53–0.56 there)."""
-    cfg = EvolutionConfig(eligibility_frames=10, recipient_cooldown_frames=5, threshold=0.999,
-                          hparam_mutation=mode)
+    cfg = EvolutionConfig(
+        eligibility_frames=10, recipient_cooldown_frames=5, threshold=0.999, hparam_mutation=mode
+    )
     gammas, lambdas = [], []
     for seed in range(20):
         rng = np.random.default_rng(seed)

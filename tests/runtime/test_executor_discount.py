@@ -14,8 +14,9 @@ def test_time_out_is_terminal_because_the_time_left_is_observed():
     ex = SerialExecutor(1, SumoConfig(max_steps=3))
     g = ant_genotype()
     ex.start(np.array([0]), np.array([[0, 1]]), [(g, g)], np.array([7]))
-    cfg = learner.LearnerConfig(obs_dim=ex.batch.obs_size, act_dim=8, actor_hidden=(8,),
-                                critic_hidden=(8,))
+    cfg = learner.LearnerConfig(
+        obs_dim=ex.batch.obs_size, act_dim=8, actor_hidden=(8,), critic_hidden=(8,)
+    )
     policy = learner.policy_params(learner.init(jax.random.key(0), cfg, 2))
     discounts, lasts = [], []
     for t in range(3):

@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 
 ray = pytest.importorskip(
-    "ray", reason="the Ray backend tests need the optional extra: pip install -e '.[ray]'")
+    "ray", reason="the Ray backend tests need the optional extra: pip install -e '.[ray]'"
+)
 
 import poem  # noqa: E402
 from poem import experiment  # noqa: E402
@@ -50,8 +51,10 @@ def _smoke(**over):
 
 def _matches(run):
     con = sqlite3.connect(Path(run) / "league.sqlite")
-    rows = con.execute("select id, agent_a, agent_b, outcome, reason, length, "
-                       "rating_a_after, rating_b_after from matches order by id").fetchall()
+    rows = con.execute(
+        "select id, agent_a, agent_b, outcome, reason, length, "
+        "rating_a_after, rating_b_after from matches order by id"
+    ).fetchall()
     con.close()
     return rows
 
@@ -109,8 +112,9 @@ def test_experience_layout_matches_the_serial_executor(cluster):
         assert not np.allclose(a.action, b.action)
         remote.step(policy, jax.random.key(4))
         assert remote.counters["policy_versions"] == 1  # same object: sent once
-        remote.step(svg0.policy_params(svg0.init(jax.random.key(1), cfg.learner, 4)),
-                    jax.random.key(5))
+        remote.step(
+            svg0.policy_params(svg0.init(jax.random.key(1), cfg.learner, 4)), jax.random.key(5)
+        )
         assert remote.counters["policy_versions"] == 2
         assert remote.stats()["max_stale_steps"] == 0
     finally:
@@ -136,8 +140,9 @@ def test_steps_per_call_buffers_a_block_and_bounds_staleness(cluster):
     g = ant_genotype()
     ex = RayExecutor(4, cfg.sumo, n_workers=2, steps_per_call=4)
     try:
-        ex.start(np.arange(4), np.array([[0, 1], [2, 3], [1, 2], [3, 0]]), [(g, g)] * 4,
-                 np.arange(4))
+        ex.start(
+            np.arange(4), np.array([[0, 1], [2, 3], [1, 2], [3, 0]]), [(g, g)] * 4, np.arange(4)
+        )
         obs = None
         for t in range(8):
             exp = ex.step(policy if t < 2 else newer, jax.random.key(t))
@@ -164,17 +169,21 @@ def test_smoke_run_has_the_serial_run_semantics(cluster, tmp_path):
     # frames at which evolution rounds and checkpoints happen, and the agent set
     assert s_ray.total_frames == s_serial.total_frames
     assert [(a.id, a.subpop) for a in s_ray.population] == [
-        (a.id, a.subpop) for a in s_serial.population]
+        (a.id, a.subpop) for a in s_serial.population
+    ]
     # events happen only in the scheduled rounds; whether a round finds an eligible pair
     # depends on each agent's frame count, which differs (below), so a round may be empty in one
     ev = cfg.league.evolution
-    rounds = set(range(ev.warmup_frames, s_serial.total_frames + 1,
-                       cfg.league.evolution_interval_frames))
+    rounds = set(
+        range(ev.warmup_frames, s_serial.total_frames + 1, cfg.league.evolution_interval_frames)
+    )
     ray_frames, serial_frames = (set(_event_frames(tmp_path / r)) for r in ("ray", "serial"))
     assert ray_frames <= rounds and serial_frames <= rounds
     assert len(ray_frames ^ serial_frames) <= 1 and len(ray_frames & serial_frames) >= 2
-    assert (latest_checkpoint(tmp_path / "ray" / "checkpoints").name
-            == latest_checkpoint(tmp_path / "serial" / "checkpoints").name)
+    assert (
+        latest_checkpoint(tmp_path / "ray" / "checkpoints").name
+        == latest_checkpoint(tmp_path / "serial" / "checkpoints").name
+    )
     # within tolerance (acting noise differs, so match lengths and outcomes do, and with them
     # the match-making draws and every agent's frame count, hence who is eligible when)
     assert abs(s_ray.matches - s_serial.matches) <= max(3, 0.2 * s_serial.matches)
@@ -209,8 +218,7 @@ def test_more_threads_per_worker_than_a_node_has_waits_only_the_timeout(cluster)
     """A joined cluster may autoscale: warned, then the run fails after
     run.ray_ready_timeout_s naming what the cluster has (a Ray this process started itself
     fails at once: it cannot grow)."""
-    cfg = _smoke(**{"run.backend": "ray", "run.physics_threads": 4,
-                    "run.ray_ready_timeout_s": 4})
+    cfg = _smoke(**{"run.backend": "ray", "run.physics_threads": 4, "run.ray_ready_timeout_s": 4})
     t0 = time.time()
     with pytest.raises(RuntimeError, match="did not start 1 rollout workers of 4 CPU"):
         make_executor(cfg)
@@ -262,8 +270,9 @@ def test_killed_rollout_worker_is_restarted_and_the_league_stays_consistent(clus
     rows = _assert_consistent(tmp_path / "run", s)
     # every started match is recorded once, aborted (never recorded) or still running
     assert len(rows) == c["matches_finished"] == s.matches
-    assert c["matches_started"] == (c["matches_finished"] + c["matches_aborted"]
-                                    + int(ex.running().sum()))
+    assert c["matches_started"] == (
+        c["matches_finished"] + c["matches_aborted"] + int(ex.running().sum())
+    )
 
 
 _DRIVER = """
@@ -281,11 +290,18 @@ Trainer.create(cfg, sys.argv[1], quiet=True, executor=ex).run()
 
 def test_killed_driver_resumes_without_loss_or_duplicates(cluster, tmp_path):
     out = tmp_path / "killed"
-    env = {**os.environ, "JAX_PLATFORMS": "cpu",
-           "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    env = {
+        **os.environ,
+        "JAX_PLATFORMS": "cpu",
+        "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+    }
     log = tmp_path / "driver.log"
-    proc = subprocess.Popen([sys.executable, "-c", textwrap.dedent(_DRIVER), str(out), cluster],
-                            stdout=subprocess.DEVNULL, stderr=log.open("wb"), env=env)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(_DRIVER), str(out), cluster],
+        stdout=subprocess.DEVNULL,
+        stderr=log.open("wb"),
+        env=env,
+    )
     try:
         deadline = time.time() + 120
         while time.time() < deadline and proc.poll() is None:

@@ -14,15 +14,18 @@ def _status(xy, out=(False, False), tipped=(False, False), vel=None, up=(1.0, 1.
     return rules.Status(np.array([out]), np.array([tipped]), xy, vel, np.array([up], float))
 
 
-@pytest.mark.parametrize("out, tipped, steps, expect", [
-    ((False, False), (False, False), 10, (rules.ONGOING, rules.NONE)),
-    ((False, True), (False, False), 10, (rules.A_WINS, rules.PUSHED_OFF)),
-    ((False, False), (True, False), 10, (rules.B_WINS, rules.TIPPED_OVER)),
-    ((True, True), (False, False), 10, (rules.DRAW, rules.DOUBLE)),
-    ((True, False), (False, True), 10, (rules.DRAW, rules.DOUBLE)),
-    ((False, False), (False, False), 500, (rules.DRAW, rules.TIMEOUT)),
-    ((False, True), (False, False), 500, (rules.A_WINS, rules.PUSHED_OFF)),
-])
+@pytest.mark.parametrize(
+    "out, tipped, steps, expect",
+    [
+        ((False, False), (False, False), 10, (rules.ONGOING, rules.NONE)),
+        ((False, True), (False, False), 10, (rules.A_WINS, rules.PUSHED_OFF)),
+        ((False, False), (True, False), 10, (rules.B_WINS, rules.TIPPED_OVER)),
+        ((True, True), (False, False), 10, (rules.DRAW, rules.DOUBLE)),
+        ((True, False), (False, True), 10, (rules.DRAW, rules.DOUBLE)),
+        ((False, False), (False, False), 500, (rules.DRAW, rules.TIMEOUT)),
+        ((False, True), (False, False), 500, (rules.A_WINS, rules.PUSHED_OFF)),
+    ],
+)
 def test_outcomes(out, tipped, steps, expect):
     st = _status([[0, 0], [1, 0]], out, tipped)
     res, why = rules.outcome(st, np.array([steps]), 500, np.array([False]))
@@ -36,8 +39,7 @@ def test_unstable_is_a_draw_whatever_else():
 
 
 def test_reward_terms_signs_and_magnitudes():
-    cfg = RewardConfig(win=100, approach=2.0, velocity_toward=1.0, push_out=3.0,
-                       control_cost=0.5)
+    cfg = RewardConfig(win=100, approach=2.0, velocity_toward=1.0, push_out=3.0, control_cost=0.5)
     arena = ArenaConfig()
     prev = _status([[0, 0], [2, 0]])
     # a moved 0.5 towards b at 1 m/s; b was pushed 0.5 towards the edge (x 2.0 → 2.0?)
@@ -63,18 +65,25 @@ def test_draw_penalty_costs_both_sides_at_a_timeout_or_double_loss_only():
     arena = ArenaConfig()
     prev, now = _status([[0, 0], [2, 0]]), _status([[0, 0], [2, 0]])
     act = np.zeros((1, 2, 8))
-    cases = [(rules.DRAW, rules.TIMEOUT, -50.0), (rules.DRAW, rules.DOUBLE, -50.0),
-             (rules.DRAW, rules.UNSTABLE, 0.0), (rules.ONGOING, rules.NONE, 0.0),
-             (rules.A_WINS, rules.PUSHED_OFF, 0.0), (rules.B_WINS, rules.TIPPED_OVER, 0.0)]
+    cases = [
+        (rules.DRAW, rules.TIMEOUT, -50.0),
+        (rules.DRAW, rules.DOUBLE, -50.0),
+        (rules.DRAW, rules.UNSTABLE, 0.0),
+        (rules.ONGOING, rules.NONE, 0.0),
+        (rules.A_WINS, rules.PUSHED_OFF, 0.0),
+        (rules.B_WINS, rules.TIPPED_OVER, 0.0),
+    ]
     for res, why, expected in cases:
-        total, terms = rules.rewards(prev, now, act, np.array([res]), cfg, 0.025, arena,
-                                     why=np.array([why]))
+        total, terms = rules.rewards(
+            prev, now, act, np.array([res]), cfg, 0.025, arena, why=np.array([why])
+        )
         assert terms["draw"][0].tolist() == [expected, expected], (res, why)
         assert total[0] == pytest.approx(sum(t[0] for t in terms.values()))
         if res == rules.DRAW:
             assert terms["game"][0].tolist() == [0.0, 0.0]  # a draw stays a draw
-        _, terms = rules.rewards(prev, now, act, np.array([res]), RewardConfig(), 0.025, arena,
-                                 why=np.array([why]))
+        _, terms = rules.rewards(
+            prev, now, act, np.array([res]), RewardConfig(), 0.025, arena, why=np.array([why])
+        )
         assert not terms["draw"].any()  # weight 0 by default
 
 
@@ -104,8 +113,11 @@ def test_observation_layout_fixed_size_for_any_ant():
 
 
 def test_observations_are_egocentric():
-    env = SumoEnv(config=SumoConfig(arena=ArenaConfig(start_position_noise=0,
-                                                      start_yaw_noise=0, start_joint_noise=0)))
+    env = SumoEnv(
+        config=SumoConfig(
+            arena=ArenaConfig(start_position_noise=0, start_yaw_noise=0, start_joint_noise=0)
+        )
+    )
     obs, _ = env.reset(seed=3)
     sl = dict(env.observation_layout)
     for me in ("player_0", "player_1"):
@@ -130,13 +142,26 @@ def test_circular_ring_arena():
         qpos = m.qpos0.copy()
         qpos[layout.free_qpos[0] : layout.free_qpos[0] + 2] = [1.3, 1.3]
         zeros = np.zeros((1, 1, 3))
-        frame = rules.Frame(qpos[None], np.zeros((1, m.nv)), np.zeros((1, m.nv)), zeros,
-                            np.zeros((1, 1, 9)), zeros, zeros)
+        frame = rules.Frame(
+            qpos[None],
+            np.zeros((1, m.nv)),
+            np.zeros((1, m.nv)),
+            zeros,
+            np.zeros((1, 1, 9)),
+            zeros,
+            zeros,
+        )
         assert rules.status(frame, layout, c).out[0].tolist() == [out, False]
     # push_out measures the opponent's distance from the centre in the ring's metric
-    _, terms = rules.rewards(_status([[0, 0], [1.0, 0]]), _status([[0, 0], [0.9, 0.9]]),
-                             np.zeros((1, 2, 8)), np.array([rules.ONGOING]),
-                             RewardConfig(approach=0.0, push_out=1.0), 0.025, cfg.arena)
+    _, terms = rules.rewards(
+        _status([[0, 0], [1.0, 0]]),
+        _status([[0, 0], [0.9, 0.9]]),
+        np.zeros((1, 2, 8)),
+        np.array([rules.ONGOING]),
+        RewardConfig(approach=0.0, push_out=1.0),
+        0.025,
+        cfg.arena,
+    )
     assert terms["push_out"][0, 0] == pytest.approx(np.hypot(0.9, 0.9) - 1.0)
 
 

@@ -62,15 +62,20 @@ print("survived")
 
 
 def _run(code: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True,
-                          text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, timeout=120
+    )
 
 
 @pytest.mark.parametrize("value", ["np.nan", "1e9", "np.inf"])
-@pytest.mark.parametrize("script", [SUMO_ENV_MJ_STEP, SUMO_ENV_STEP, MATCH_BATCH_STEP],
-                         ids=["mj_step", "SumoEnv.step", "MatchBatch.step"])
+@pytest.mark.parametrize(
+    "script",
+    [SUMO_ENV_MJ_STEP, SUMO_ENV_STEP, MATCH_BATCH_STEP],
+    ids=["mj_step", "SumoEnv.step", "MatchBatch.step"],
+)
 def test_diverged_state_is_survived(script, value):
     proc = _run(script.format(value=value))
     assert proc.returncode == 0, (
-        f"exit status {proc.returncode} (-11/139: segfault)\n{proc.stderr[-2000:]}")
+        f"exit status {proc.returncode} (-11/139: segfault)\n{proc.stderr[-2000:]}"
+    )
     assert "survived" in proc.stdout

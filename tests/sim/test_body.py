@@ -77,8 +77,16 @@ def test_total_mass_and_joint_ranges_follow_genotype():
 
 
 def _model_signature(m):
-    return np.concatenate([m.body_pos.ravel(), m.body_quat.ravel(), m.geom_size.ravel(),
-                           m.jnt_range.ravel(), m.body_mass.ravel(), m.site_pos.ravel()])
+    return np.concatenate(
+        [
+            m.body_pos.ravel(),
+            m.body_quat.ravel(),
+            m.geom_size.ravel(),
+            m.jnt_range.ravel(),
+            m.body_mass.ravel(),
+            m.site_pos.ravel(),
+        ]
+    )
 
 
 def test_every_live_parameter_changes_the_compiled_model():
@@ -238,8 +246,9 @@ def test_mirrored_joints_move_as_documented():
             moved = tips(q)
             tip, mtip = leg + ".knee.tip", leg + "_m.knee.tip"
             assert np.linalg.norm(moved[tip] - rest[tip]) > 0.01
-            assert np.allclose((moved[tip] - rest[tip]) * mirror, moved[mtip] - rest[mtip],
-                               atol=1e-12), joint
+            assert np.allclose(
+                (moved[tip] - rest[tip]) * mirror, moved[mtip] - rest[mtip], atol=1e-12
+            ), joint
 
 
 def _points(m, q):
@@ -275,17 +284,18 @@ def test_every_mirrored_hinge_moves_as_the_mirror_image_of_its_counterpart(which
         for i, seg in enumerate(segs):
             if not seg.endswith("_m"):
                 continue
-            counterpart = ".".join(segs[:i] + [seg[:-2]] + segs[i + 1:])
+            counterpart = ".".join(segs[:i] + [seg[:-2]] + segs[i + 1 :])
             top, top_c = ".".join(segs[: i + 1]), ".".join(segs[:i] + [seg[:-2]])
             origin, frame = frames[".".join(segs[:i]) or "torso"]
             plane = frame @ np.diag([1.0, -1.0, 1.0]) @ frame.T
 
             def mirrored(pts, top=top, top_c=top_c, origin=origin, plane=plane):
                 sub = [b for b in pts if b == top or b.startswith(top + ".")]
-                return all(np.allclose(origin + plane @ (a - origin), b, atol=1e-10)
-                           for name in sub
-                           for a, b in zip(pts[name.replace(top, top_c, 1)], pts[name],
-                                           strict=True))
+                return all(
+                    np.allclose(origin + plane @ (a - origin), b, atol=1e-10)
+                    for name in sub
+                    for a, b in zip(pts[name.replace(top, top_c, 1)], pts[name], strict=True)
+                )
 
             assert mirrored(rest), joint
             sign = -1.0 if i == len(segs) - 1 else 1.0  # own hinge / below the reflected edge

@@ -23,8 +23,16 @@ def test_info_reports_every_reward_term_and_outcome():
     for _ in range(3):
         _, rew, term, trunc, info = env.step({a: np.zeros(8) for a in env.agents})
     i = info["player_0"]
-    assert set(i["reward_terms"]) == {"game", "approach", "velocity_toward", "push_out",
-                                      "contact", "upright", "control_cost", "draw"}
+    assert set(i["reward_terms"]) == {
+        "game",
+        "approach",
+        "velocity_toward",
+        "push_out",
+        "contact",
+        "upright",
+        "control_cost",
+        "draw",
+    }
     assert rew["player_0"] == pytest.approx(sum(i["reward_terms"].values()))
     assert i["outcome"] == "draw" and i["reason"] == "timeout"
     assert trunc["player_0"] and not term["player_0"] and env.agents == []
@@ -154,8 +162,7 @@ def test_extreme_bodies_and_random_actions_stay_stable():
     n = 8
     corner = lambda: g.from_vector(np.where(rng.random(25) < 0.5, lo, hi))  # noqa: E731
     mb = MatchBatch(n, SumoConfig(max_steps=200))
-    mb.reset(np.arange(n), [corner() for _ in range(n)], [corner() for _ in range(n)],
-             np.arange(n))
+    mb.reset(np.arange(n), [corner() for _ in range(n)], [corner() for _ in range(n)], np.arange(n))
     unstable = 0
     for t in range(400):
         res = mb.step(rng.uniform(-1, 1, (n, 2, 8)))

@@ -85,5 +85,6 @@ def test_body_points_are_observed_in_the_torso_frame_of_their_time():
     o = mb.step(rng.uniform(-1, 1, (1, 2, 8))).obs[0]
     assert np.any(o[0, lay["own/joint_accelerations"]] != 0)
     for me, other in ((0, 1), (1, 0)):
-        np.testing.assert_array_equal(o[me, lay["opponent/joint_accelerations"]],
-                                      o[other, lay["own/joint_accelerations"]])
+        np.testing.assert_array_equal(
+            o[me, lay["opponent/joint_accelerations"]], o[other, lay["own/joint_accelerations"]]
+        )

@@ -11,8 +11,13 @@ from poem.sim.batch import MatchBatch
 
 def _status(n):
     rng = np.random.default_rng(0)
-    return rules.Status(np.zeros((n, 2), bool), np.zeros((n, 2), bool), rng.normal(size=(n, 2, 2)),
-                        rng.normal(size=(n, 2, 2)), rng.uniform(0, 1, (n, 2)))
+    return rules.Status(
+        np.zeros((n, 2), bool),
+        np.zeros((n, 2), bool),
+        rng.normal(size=(n, 2, 2)),
+        rng.normal(size=(n, 2, 2)),
+        rng.uniform(0, 1, (n, 2)),
+    )
 
 
 def test_weights_broadcast_like_numpy_and_bad_shapes_are_named():
@@ -22,11 +27,11 @@ def test_weights_broadcast_like_numpy_and_bad_shapes_are_named():
     acts = np.random.default_rng(1).uniform(-1, 1, (n, 2, 8))
     res = np.full(n, rules.ONGOING)
     w = np.arange(1.0, 1.0 + t)
-    full, terms_full = rules.rewards(prev, now, acts, res, cfg, 0.025, arena,
-                                     np.tile(w, (n, 2, 1)))
+    full, terms_full = rules.rewards(prev, now, acts, res, cfg, 0.025, arena, np.tile(w, (n, 2, 1)))
     for shape in [(t,), (2, t), (1, 2, t)]:
-        total, terms = rules.rewards(prev, now, acts, res, cfg, 0.025, arena,
-                                     np.broadcast_to(w, shape))
+        total, terms = rules.rewards(
+            prev, now, acts, res, cfg, 0.025, arena, np.broadcast_to(w, shape)
+        )
         assert np.array_equal(total, full)
         assert all(np.array_equal(terms[k], terms_full[k]) for k in terms)
     for bad in [(n, 2, t - 1), (2, 2, t), (n, 3, t)]:
@@ -80,7 +85,15 @@ def test_the_kernel_computes_the_shaping_terms_in_their_named_order():
     st1 = st0._replace(up=np.array([[0.25, -0.5]]))
     weights = np.zeros((1, 2, len(SHAPING_TERMS)))
     weights[..., SHAPING_TERMS.index("upright")] = 2.0
-    _, terms = rules.rewards(st0, st1, np.zeros((1, 2, 8)), np.array([rules.ONGOING]),
-                             RewardConfig(), 0.025, SumoConfig().arena, weights)
+    _, terms = rules.rewards(
+        st0,
+        st1,
+        np.zeros((1, 2, 8)),
+        np.array([rules.ONGOING]),
+        RewardConfig(),
+        0.025,
+        SumoConfig().arena,
+        weights,
+    )
     assert terms["upright"].tolist() == [[0.5, -1.0]]
     assert all(not terms[k].any() for k in terms if k != "upright")

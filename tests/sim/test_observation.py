@@ -35,8 +35,11 @@ def _reference(frame, k, layout, model, arena, half_size, steps, max_steps):
 
         def joints(x):
             q = frame.qacc[k, layout.hinge_qvel[x]] * QACC_SCALE
-            return [frame.qpos[k, layout.hinge_qpos[x]], frame.qvel[k, layout.hinge_qvel[x]],
-                    np.clip(q, -10, 10)]
+            return [
+                frame.qpos[k, layout.hinge_qpos[x]],
+                frame.qvel[k, layout.hinge_qvel[x]],
+                np.clip(q, -10, 10),
+            ]
 
         tips = [frame.site_xpos[k, layout.tips[x]] for x in (s, o)]
         anchors = [frame.xanchor[k, layout.hinge_ids[x]] for x in (s, o)]
@@ -46,7 +49,8 @@ def _reference(frame, k, layout, model, arena, half_size, steps, max_steps):
             "own/up": here(np.array([0.0, 0.0, 1.0])),
             "own/linear_velocity": here(lin[0]),
             "own/angular_velocity": frame.qvel[k, av : av + 3],
-            "own/joint_angles": joints(s)[0], "own/joint_velocities": joints(s)[1],
+            "own/joint_angles": joints(s)[0],
+            "own/joint_velocities": joints(s)[1],
             "own/joint_accelerations": joints(s)[2],
             "own/end_effectors": body_points(tips[0]),
             "own/joint_positions": body_points(anchors[0]),
@@ -54,7 +58,8 @@ def _reference(frame, k, layout, model, arena, half_size, steps, max_steps):
             "opponent/torso_position": here(p_now[o] - p_now[s]),
             "opponent/linear_velocity": here(lin[1] - lin[0]),
             "opponent/up": here(r_now[o][:, 2]),
-            "opponent/joint_angles": joints(o)[0], "opponent/joint_velocities": joints(o)[1],
+            "opponent/joint_angles": joints(o)[0],
+            "opponent/joint_velocities": joints(o)[1],
             "opponent/joint_accelerations": joints(o)[2],
             "opponent/end_effectors": body_points(tips[1]),
             "opponent/joint_positions": body_points(anchors[1]),
@@ -71,8 +76,12 @@ def test_every_observation_slice_matches_its_definition(shape):
     rng = np.random.default_rng(3)
     n = 3
     mb = MatchBatch(n, cfg)
-    mb.reset(np.arange(n), [sample_uniform(g, rng) for _ in range(n)],
-             [sample_uniform(g, rng) for _ in range(n)], [1, 2, 3])
+    mb.reset(
+        np.arange(n),
+        [sample_uniform(g, rng) for _ in range(n)],
+        [sample_uniform(g, rng) for _ in range(n)],
+        [1, 2, 3],
+    )
     for _ in range(20):
         mb.step(rng.uniform(-1, 1, (n, 2, 8)))
     frame = mb.frame()
@@ -83,13 +92,19 @@ def test_every_observation_slice_matches_its_definition(shape):
     names = observation_layout(mb.layout.n_joints, mb.layout.n_tips)
     assert obs.dtype == np.float32 and obs.shape == (n, 2, names[-1][1].stop)
     for k in range(n):
-        ref = _reference(frame, k, mb.layout, mb.models[k], cfg.arena, half[k], mb.steps[k],
-                         cfg.max_steps)
+        ref = _reference(
+            frame, k, mb.layout, mb.models[k], cfg.arena, half[k], mb.steps[k], cfg.max_steps
+        )
         for s in range(2):
             for name, sl in names:
                 want = np.concatenate([np.ravel(x) for x in ref[s][name]])
-                np.testing.assert_allclose(obs[k, s, sl], want.astype(np.float32), rtol=1e-6,
-                                           atol=1e-6, err_msg=f"match {k} side {s}: {name}")
+                np.testing.assert_allclose(
+                    obs[k, s, sl],
+                    want.astype(np.float32),
+                    rtol=1e-6,
+                    atol=1e-6,
+                    err_msg=f"match {k} side {s}: {name}",
+                )
 
 
 def test_observations_do_not_depend_on_the_batch_size_or_row():
@@ -98,13 +113,22 @@ def test_observations_do_not_depend_on_the_batch_size_or_row():
     rng = np.random.default_rng(4)
     n = 5
     mb = MatchBatch(n, SumoConfig())
-    mb.reset(np.arange(n), [sample_uniform(g, rng) for _ in range(n)],
-             [sample_uniform(g, rng) for _ in range(n)], np.arange(n))
+    mb.reset(
+        np.arange(n),
+        [sample_uniform(g, rng) for _ in range(n)],
+        [sample_uniform(g, rng) for _ in range(n)],
+        np.arange(n),
+    )
     for _ in range(10):
         mb.step(rng.uniform(-1, 1, (n, 2, 8)))
     frame = mb.frame()
     whole = observe(frame, mb.layout, mb.config.arena, mb.steps, mb.config.max_steps)
     for k in range(n):
-        one = observe(frame.map(lambda x, k=k: x[[k]]), mb.layout, mb.config.arena,
-                      mb.steps[[k]], mb.config.max_steps)
+        one = observe(
+            frame.map(lambda x, k=k: x[[k]]),
+            mb.layout,
+            mb.config.arena,
+            mb.steps[[k]],
+            mb.config.max_steps,
+        )
         assert np.array_equal(one[0], whole[k])

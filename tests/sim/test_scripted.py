@@ -22,8 +22,9 @@ def _play(opponents, seeds, n_steps):
     rng = np.random.default_rng(0)
     xy, up, outcome = [], [], np.full(n, ONGOING)
     for _ in range(n_steps):
-        act = np.stack([o.act(obs[:, s], mb.steps.copy(), rng) for s, o in enumerate(opponents)],
-                       axis=1)
+        act = np.stack(
+            [o.act(obs[:, s], mb.steps.copy(), rng) for s, o in enumerate(opponents)], axis=1
+        )
         res = mb.step(act)
         obs = res.obs
         running = outcome == ONGOING
@@ -94,8 +95,9 @@ def test_random_bounds_determinism_and_strength():
 
 
 def test_standing_is_zero():
-    a = make_opponent("standing").act(np.ones((3, D), np.float32), np.arange(3),
-                                      np.random.default_rng(0))
+    a = make_opponent("standing").act(
+        np.ones((3, D), np.float32), np.arange(3), np.random.default_rng(0)
+    )
     assert a.shape == (3, 8) and not a.any()
 
 
@@ -128,8 +130,13 @@ def test_charger_gait_clock_follows_the_games_control_step():
     assert cfg.physics.control_dt == pytest.approx(0.05)
     ex = SerialExecutor(1, cfg)
     g = ant_genotype()
-    ex.start(np.array([0]), np.array([[0, -1]]), [(g, g)], np.array([3]),
-             StartOptions(scripted=np.array([SCRIPTED.index("charger")])))
+    ex.start(
+        np.array([0]),
+        np.array([[0, -1]]),
+        [(g, g)],
+        np.array([3]),
+        StartOptions(scripted=np.array([SCRIPTED.index("charger")])),
+    )
     assert ex.opponents[0].control_dt == pytest.approx(0.05)
     assert make_opponent("charger").control_dt == pytest.approx(0.025)
     # one step at 0.05 s is two at 0.025 s: the same gait phase, the same actions

@@ -21,8 +21,8 @@ def read_events(logdir):
         data = path.read_bytes()
         i = 0
         while i < len(data):
-            (length,) = struct.unpack("<Q", data[i:i + 8])
-            record = data[i + 12:i + 12 + length]  # after the length's masked CRC
+            (length,) = struct.unpack("<Q", data[i : i + 8])
+            record = data[i + 12 : i + 12 + length]  # after the length's masked CRC
             i += 12 + length + 4  # and the record's
             event = event_pb2.Event.FromString(record)
             for v in event.summary.value:
@@ -46,12 +46,10 @@ def test_the_tensorboard_sink_writes_what_it_is_given(tmp_path):
 def test_a_run_logs_the_same_metrics_to_sqlite_and_tensorboard(tmp_path):
     from poem import experiment
 
-    cfg = experiment.resolve("smoke", None, ["run.tensorboard=true",
-                                             "league.total_frames=3000"])
+    cfg = experiment.resolve("smoke", None, ["run.tensorboard=true", "league.total_frames=3000"])
     Trainer.create(cfg, tmp_path / "run", quiet=True).run()
     con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
-    table = {(n, f): v for n, f, v in con.execute(
-        "select name, total_frames, value from metrics")}
+    table = {(n, f): v for n, f, v in con.execute("select name, total_frames, value from metrics")}
     con.close()
     events = read_events(tmp_path / "run" / "tensorboard")
     finite = {k: v for k, v in table.items() if v is not None and math.isfinite(v)}

@@ -82,8 +82,9 @@ def test_save_body_png(tmp_path):
 def test_body_grid(tmp_path):
     g = ant_genotype()
     gens = [g, _bigger(g), g, _bigger(g), g]
-    fig = bodies.body_grid(gens, [f"body {i}" for i in range(5)], ncols=3, width=W, height=H,
-                           suptitle="initial bodies")
+    fig = bodies.body_grid(
+        gens, [f"body {i}" for i in range(5)], ncols=3, width=W, height=H, suptitle="initial bodies"
+    )
     assert len(fig.axes) == 6
     shown = [ax for ax in fig.axes if ax.images]
     assert len(shown) == 5
@@ -111,6 +112,8 @@ def test_compare_bodies_side_by_side(tmp_path):
     ref, big = body_summary(g), body_summary(_bigger(g))
     assert f"centre of mass {ref['centre_of_mass_height']:.3f} m" in fig.axes[0].get_xlabel()
     change = 100 * (big["centre_of_mass_height"] / ref["centre_of_mass_height"] - 1)
-    assert (f"centre of mass {big['centre_of_mass_height']:.3f} m ({change:+.0f}%)"
-            in fig.axes[1].get_xlabel())
+    assert (
+        f"centre of mass {big['centre_of_mass_height']:.3f} m ({change:+.0f}%)"
+        in fig.axes[1].get_xlabel()
+    )
     assert save_figure(fig, tmp_path / "compare.png").stat().st_size > 1000

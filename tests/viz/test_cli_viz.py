@@ -22,8 +22,7 @@ def cli_report(smoke_run, tmp_path_factory) -> tuple[Path, int, str]:
     out = tmp_path_factory.mktemp("cli-report") / "rep"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):
-        rc = cli_viz.main(["report", str(smoke_run), "--out", str(out), "--no-render",
-                           "--quiet"])
+        rc = cli_viz.main(["report", str(smoke_run), "--out", str(out), "--no-render", "--quiet"])
     return out, rc, buf.getvalue()
 
 
@@ -42,9 +41,27 @@ def test_render_writes_a_playable_mp4_and_gif_of_a_match(smoke_run, tmp_path, ca
     import imageio.v2 as imageio
 
     video = tmp_path / "match.mp4"
-    rc = cli_viz.main(["render", str(smoke_run), "--agents", "3", "0", "--out", str(video),
-                       "--seed", "2", "--width", "96", "--height", "72", "--every", "5",
-                       "--gif", "--quiet"])
+    rc = cli_viz.main(
+        [
+            "render",
+            str(smoke_run),
+            "--agents",
+            "3",
+            "0",
+            "--out",
+            str(video),
+            "--seed",
+            "2",
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--every",
+            "5",
+            "--gif",
+            "--quiet",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0, out
     n = int(re.search(r"\((\d+) frames at", out).group(1))
@@ -64,8 +81,12 @@ def test_render_genotype_writes_a_png(tmp_path, capsys, rendering):
     g = tmp_path / "ant.json"
     save(ant_genotype(), g)
     png = tmp_path / "body.png"
-    assert cli_viz.main(["render", "--genotype", str(g), "--image", str(png), "--width", "80",
-                         "--height", "60"]) == 0
+    assert (
+        cli_viz.main(
+            ["render", "--genotype", str(g), "--image", str(png), "--width", "80", "--height", "60"]
+        )
+        == 0
+    )
     assert iio.imread(png).shape == (60, 80, 3)
     assert "mass 1.54 kg" in capsys.readouterr().out
 
@@ -79,13 +100,32 @@ def test_render_genotype_builds_the_chosen_mirror(tmp_path, capsys, rendering, m
 
     seen = []
     real = bodies.picture_model
-    monkeypatch.setattr(bodies, "picture_model", lambda g, physics, rgba: (
-        seen.append(physics.mirror) or real(g, physics, rgba)))
+    monkeypatch.setattr(
+        bodies,
+        "picture_model",
+        lambda g, physics, rgba: seen.append(physics.mirror) or real(g, physics, rgba),
+    )
     g = tmp_path / "evolved.json"
     save(sample_uniform(ant_genotype(), np.random.default_rng(0)), g)
     for mirror in ("edge", "subtree"):
-        assert cli_viz.main(["render", "--genotype", str(g), "--image", str(tmp_path / "b.png"),
-                             "--width", "40", "--height", "30", "--mirror", mirror]) == 0
+        assert (
+            cli_viz.main(
+                [
+                    "render",
+                    "--genotype",
+                    str(g),
+                    "--image",
+                    str(tmp_path / "b.png"),
+                    "--width",
+                    "40",
+                    "--height",
+                    "30",
+                    "--mirror",
+                    mirror,
+                ]
+            )
+            == 0
+        )
     assert seen == ["edge", "subtree"]
 
 
@@ -95,21 +135,44 @@ def _bad_genotype(tmp_path: Path) -> str:
     return str(p)
 
 
-@pytest.mark.parametrize("argv, names", [
-    (lambda run, tmp: ["report", str(tmp / "nope")], "does not exist"),
-    (lambda run, tmp: ["report", str(tmp)], "not a poem run directory"),
-    (lambda run, tmp: ["render", str(tmp / "nope")], "does not exist"),
-    (lambda run, tmp: ["render", str(run), "--agents", "0", "99", "--out", str(tmp / "m.mp4")],
-     "agent id 99 is not in run"),
-    (lambda run, tmp: ["render", "--genotype", _bad_genotype(tmp)], "bad.json: not valid JSON"),
-    (lambda run, tmp: ["render", "--genotype", str(tmp / "missing.json")], "missing.json"),
-    (lambda run, tmp: ["render", str(run), "--width", "97"], "even width and height"),
-    (lambda run, tmp: ["render", str(run), "--out", str(tmp / "m.avi")], "m.avi"),
-    (lambda run, tmp: ["render"], "give a run directory"),
-    (lambda run, tmp: ["watch", str(tmp / "nope")], "does not exist"),
-], ids=["report-missing-run", "report-not-a-run", "render-missing-run", "render-unknown-agent",
-        "render-corrupt-genotype", "render-missing-genotype", "render-odd-width",
-        "render-bad-suffix", "render-nothing", "watch-missing-run"])
+@pytest.mark.parametrize(
+    "argv, names",
+    [
+        (lambda run, tmp: ["report", str(tmp / "nope")], "does not exist"),
+        (lambda run, tmp: ["report", str(tmp)], "not a poem run directory"),
+        (lambda run, tmp: ["render", str(tmp / "nope")], "does not exist"),
+        (
+            lambda run, tmp: [
+                "render",
+                str(run),
+                "--agents",
+                "0",
+                "99",
+                "--out",
+                str(tmp / "m.mp4"),
+            ],
+            "agent id 99 is not in run",
+        ),
+        (lambda run, tmp: ["render", "--genotype", _bad_genotype(tmp)], "bad.json: not valid JSON"),
+        (lambda run, tmp: ["render", "--genotype", str(tmp / "missing.json")], "missing.json"),
+        (lambda run, tmp: ["render", str(run), "--width", "97"], "even width and height"),
+        (lambda run, tmp: ["render", str(run), "--out", str(tmp / "m.avi")], "m.avi"),
+        (lambda run, tmp: ["render"], "give a run directory"),
+        (lambda run, tmp: ["watch", str(tmp / "nope")], "does not exist"),
+    ],
+    ids=[
+        "report-missing-run",
+        "report-not-a-run",
+        "render-missing-run",
+        "render-unknown-agent",
+        "render-corrupt-genotype",
+        "render-missing-genotype",
+        "render-odd-width",
+        "render-bad-suffix",
+        "render-nothing",
+        "watch-missing-run",
+    ],
+)
 def test_bad_input_exits_2_naming_it(smoke_run, tmp_path, capsys, argv, names):
     assert cli_viz.main(argv(smoke_run, tmp_path)) == 2
     assert names in capsys.readouterr().err
@@ -133,8 +196,14 @@ def test_poem_cli_dispatches_the_viz_commands(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
 
 
-CHROMIUM = next((shutil.which(c) for c in ("chromium", "chromium-headless-shell",
-                                           "chromium-browser") if shutil.which(c)), None)
+CHROMIUM = next(
+    (
+        shutil.which(c)
+        for c in ("chromium", "chromium-headless-shell", "chromium-browser")
+        if shutil.which(c)
+    ),
+    None,
+)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="no chromium for a headless screenshot")
@@ -143,9 +212,21 @@ def test_report_opens_in_headless_chromium(cli_report, tmp_path):
     out, rc, _ = cli_report
     assert rc == 0
     shot = tmp_path / "shot.png"
-    subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                    "--window-size=1280,2000", f"--screenshot={shot}",
-                    (out / "index.html").as_uri()], check=True, capture_output=True, timeout=60)
+    subprocess.run(
+        [
+            CHROMIUM,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=1280,2000",
+            f"--screenshot={shot}",
+            (out / "index.html").as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=60,
+    )
     import imageio.v3 as iio
 
     img = iio.imread(shot)
@@ -169,8 +250,9 @@ def test_render_help_states_the_real_defaults():
     assert _help("render", "--sample") and _help("watch", "--sample")
 
 
-def test_render_mp4_without_the_video_extra_exits_2_with_the_hint(smoke_run, tmp_path, capsys,
-                                                                   monkeypatch):
+def test_render_mp4_without_the_video_extra_exits_2_with_the_hint(
+    smoke_run, tmp_path, capsys, monkeypatch
+):
     import sys
 
     monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # not installed
@@ -214,8 +296,9 @@ def test_sampled_policies_use_poem_evaluates_noise_steps():
 
 @pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:os.fork:RuntimeWarning")
-def test_render_gif_with_sample_prints_the_gifs_frames_and_fps(smoke_run, tmp_path, capsys,
-                                                               monkeypatch, rendering):
+def test_render_gif_with_sample_prints_the_gifs_frames_and_fps(
+    smoke_run, tmp_path, capsys, monkeypatch, rendering
+):
     from poem.analysis.runs import RunAgents
 
     calls = []
@@ -227,12 +310,31 @@ def test_render_gif_with_sample_prints_the_gifs_frames_and_fps(smoke_run, tmp_pa
 
     monkeypatch.setattr(RunAgents, "controller", spy)
     gif = tmp_path / "match.gif"
-    rc = cli_viz.main(["render", str(smoke_run), "--agents", "3", "0", "--out", str(gif),
-                       "--seed", "5", "--sample", "--width", "96", "--height", "72", "--quiet"])
+    rc = cli_viz.main(
+        [
+            "render",
+            str(smoke_run),
+            "--agents",
+            "3",
+            "0",
+            "--out",
+            str(gif),
+            "--seed",
+            "5",
+            "--sample",
+            "--width",
+            "96",
+            "--height",
+            "72",
+            "--quiet",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == 0, out
-    assert calls == [(3, {"deterministic": False, "seed": 5}),
-                     (0, {"deterministic": False, "seed": 5})]
+    assert calls == [
+        (3, {"deterministic": False, "seed": 5}),
+        (0, {"deterministic": False, "seed": 5}),
+    ]
     assert "sampled actions" in out
     # the GIF's own frame rate (at most 20 fps), not the 40 fps of an MP4
     n, fps = re.search(r"wrote \S+ \((\d+) frames at ([\d.]+) fps\)", out).groups()
@@ -247,8 +349,7 @@ def test_render_gif_with_sample_prints_the_gifs_frames_and_fps(smoke_run, tmp_pa
     assert total / 1000 == pytest.approx(int(n) / 20.0, abs=0.05)
 
 
-def test_render_paints_the_bodies_in_the_figures_colours(smoke_run, tmp_path, capsys,
-                                                         monkeypatch):
+def test_render_paints_the_bodies_in_the_figures_colours(smoke_run, tmp_path, capsys, monkeypatch):
     from matplotlib.colors import to_rgba
 
     import poem.viz.video as video
@@ -258,9 +359,16 @@ def test_render_paints_the_bodies_in_the_figures_colours(smoke_run, tmp_path, ca
 
     def fake_record(ga, gb, pa, pb, **kwargs):
         seen.update(kwargs)
-        return video.MatchRecording(path=kwargs["path"], outcome="draw", reason="timeout",
-                                    n_steps=1, n_frames=2, fps=40.0, returns=(0.0, 0.0),
-                                    text=video.outcome_text("draw", "timeout", kwargs["labels"]))
+        return video.MatchRecording(
+            path=kwargs["path"],
+            outcome="draw",
+            reason="timeout",
+            n_steps=1,
+            n_frames=2,
+            fps=40.0,
+            returns=(0.0, 0.0),
+            text=video.outcome_text("draw", "timeout", kwargs["labels"]),
+        )
 
     monkeypatch.setattr(video, "record_match", fake_record)
     # default agents: the top body-improving agent on side a, the top body-fixed on side b
@@ -288,8 +396,11 @@ def test_watch_with_sample_and_with_an_unusable_display(smoke_run, capsys, monke
 
     calls, seen = [], {}
     real = RunAgents.controller
-    monkeypatch.setattr(RunAgents, "controller", lambda self, i, **kw: (
-        calls.append((i, kw)), real(self, i, **kw))[1])
+    monkeypatch.setattr(
+        RunAgents,
+        "controller",
+        lambda self, i, **kw: (calls.append((i, kw)), real(self, i, **kw))[1],
+    )
     monkeypatch.setattr(gl, "require_display", lambda what="": None)
 
     def fake_watch(ga, gb, pa, pb, **kwargs):
@@ -297,9 +408,13 @@ def test_watch_with_sample_and_with_an_unusable_display(smoke_run, capsys, monke
         return [("draw", "timeout")]
 
     monkeypatch.setattr(video, "watch_match", fake_watch)
-    assert cli_viz.main(["watch", str(smoke_run), "--agents", "3", "0", "--sample",
-                         "--seed", "4"]) == 0
-    assert calls == [(3, {"deterministic": False, "seed": 4}),
-                     (0, {"deterministic": False, "seed": 4})]
+    assert (
+        cli_viz.main(["watch", str(smoke_run), "--agents", "3", "0", "--sample", "--seed", "4"])
+        == 0
+    )
+    assert calls == [
+        (3, {"deterministic": False, "seed": 4}),
+        (0, {"deterministic": False, "seed": 4}),
+    ]
     assert seen["colours"] is not None
     assert "sampled actions" in capsys.readouterr().out

@@ -61,8 +61,9 @@ def test_unloadable_egl_raises_rendering_unavailable():
     )
     env = {**os.environ, "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "osmesa"}
     env.pop("DISPLAY", None)
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
     assert "UNAVAILABLE" in out.stdout, out.stdout + out.stderr
     assert "libegl1" in out.stdout
 
@@ -75,8 +76,11 @@ def test_a_display_that_cannot_be_opened_raises_display_unavailable(monkeypatch)
     monkeypatch.setattr(gl.sys, "platform", "linux")
     monkeypatch.setenv("DISPLAY", ":987")
     monkeypatch.setattr(glfw, "init", lambda: False)
-    with pytest.raises(gl.DisplayUnavailable, match=r"DISPLAY=:987\) cannot be opened.*poem "
-                                                    r"render"):
+    with pytest.raises(
+        gl.DisplayUnavailable,
+        match=r"DISPLAY=:987\) cannot be opened.*poem "
+        r"render",
+    ):
         gl.require_display("poem watch")
     calls = []
     monkeypatch.setattr(glfw, "init", lambda: calls.append("init") or True)

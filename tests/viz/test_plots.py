@@ -53,8 +53,10 @@ def test_plot_elo_draws_every_agent_and_the_means(tmp_path):
 
 
 def test_plot_elo_mean_on_a_common_grid_and_without_means():
-    frames = {"x": (np.array([0.0, 10.0]), np.array([1000.0, 1000.0])),
-              "y": (np.array([0.0, 5.0, 10.0]), np.array([1200.0, 1200.0, 1200.0]))}
+    frames = {
+        "x": (np.array([0.0, 10.0]), np.array([1000.0, 1000.0])),
+        "y": (np.array([0.0, 5.0, 10.0]), np.array([1200.0, 1200.0, 1200.0])),
+    }
     fig = plots.plot_elo(frames, {"x": "body_fixed", "y": "body_fixed"})
     mean = fig.axes[0].lines[-1]
     np.testing.assert_allclose(mean.get_ydata(), 1100.0)
@@ -139,8 +141,10 @@ def test_plot_hparams_medians_per_subpopulation(tmp_path):
     t = np.linspace(0, 1e6, 6)
     rng = np.random.default_rng(0)
     subpop = ["body_fixed"] * 3 + ["body_improving"] * 3
-    values = {"actor_lr": 3e-4 * np.exp(rng.normal(0, 0.3, (6, 6))),
-              "discount": 1 - 0.01 * np.exp(rng.normal(0, 0.3, (6, 6)))}
+    values = {
+        "actor_lr": 3e-4 * np.exp(rng.normal(0, 0.3, (6, 6))),
+        "discount": 1 - 0.01 * np.exp(rng.normal(0, 0.3, (6, 6))),
+    }
     values["discount"][0, 0] = np.nan  # an agent without a value at one snapshot
     fig = plots.plot_hparams(t, values, subpop)
     panels = [ax for ax in fig.axes if ax.axison]
@@ -149,10 +153,12 @@ def test_plot_hparams_medians_per_subpopulation(tmp_path):
     for ax in panels:
         assert len(ax.lines) == 2  # one median per sub-population
         assert sum(isinstance(c, PolyCollection) for c in ax.collections) == 2  # the bands
-    np.testing.assert_allclose(panels[1].lines[0].get_ydata(),
-                               np.nanmedian(values["discount"][:, :3], axis=1))
-    np.testing.assert_allclose(panels[0].lines[1].get_ydata(),
-                               np.median(values["actor_lr"][:, 3:], axis=1))
+    np.testing.assert_allclose(
+        panels[1].lines[0].get_ydata(), np.nanmedian(values["discount"][:, :3], axis=1)
+    )
+    np.testing.assert_allclose(
+        panels[0].lines[1].get_ydata(), np.median(values["actor_lr"][:, 3:], axis=1)
+    )
     assert panels[0].lines[0].get_color() == plots.SUBPOP_COLOURS["body_fixed"]
     _check_png(fig, tmp_path, "hparams.png")
     with pytest.raises(ValueError, match=r"values\['actor_lr'\] has shape"):
@@ -200,9 +206,11 @@ def test_plot_shapley_sorted_descending_with_error_bars(tmp_path):
 def test_plot_ablation_curves_with_intervals(tmp_path):
     k = np.arange(26)
     w = np.linspace(0.4, 0.7, 26)
-    curves = {"Shapley, descending": (k, w, w - 0.03, w + 0.03),
-              "Shapley, ascending": (k, w[::-1], w[::-1] - 0.03, w[::-1] + 0.03),
-              "|change|, descending": (k, w * 0.9, w * 0.9 - 0.03, w * 0.9 + 0.03)}
+    curves = {
+        "Shapley, descending": (k, w, w - 0.03, w + 0.03),
+        "Shapley, ascending": (k, w[::-1], w[::-1] - 0.03, w[::-1] + 0.03),
+        "|change|, descending": (k, w * 0.9, w * 0.9 - 0.03, w * 0.9 + 0.03),
+    }
     fig = plots.plot_ablation(curves, reference=0.5)
     ax = fig.axes[0]
     assert len(ax.lines) == 3 + 1
@@ -216,8 +224,10 @@ def test_plot_ablation_curves_with_intervals(tmp_path):
 
 
 def test_plot_win_rates_stacked_bars(tmp_path):
-    fig = plots.plot_win_rates({"improving vs fixed": (60, 10, 30), "evolved vs original": (0.5,
-                                0.2, 0.3)}, {"improving vs fixed": (0.5, 0.69)})
+    fig = plots.plot_win_rates(
+        {"improving vs fixed": (60, 10, 30), "evolved vs original": (0.5, 0.2, 0.3)},
+        {"improving vs fixed": (0.5, 0.69)},
+    )
     ax = fig.axes[0]
     bars = [p for p in ax.patches if isinstance(p, Rectangle)]
     assert len(bars) == 2 * 3
@@ -244,8 +254,7 @@ def _ticks_in_view(ax) -> np.ndarray:
 def test_one_logged_snapshot_draws_markers_on_a_sensible_axis(x0):
     # a run with one snapshot: lines through one point are invisible, and matplotlib's default
     # range around a single x (±0.05 at 0) reads "-40m..20m" with the engineering formatter
-    frames = {"x": (np.array([x0]), np.array([1200.0])),
-              "y": (np.array([x0]), np.array([1210.0]))}
+    frames = {"x": (np.array([x0]), np.array([1200.0])), "y": (np.array([x0]), np.array([1210.0]))}
     ax = plots.plot_elo(frames, {"x": "body_fixed", "y": "body_improving"}).axes[0]
     assert all(ln.get_marker() == "o" for ln in ax.lines)  # agents and both means
     lo, hi = ax.get_xlim()
@@ -283,8 +292,14 @@ def test_plot_shapley_draws_the_given_intervals_and_greys_unchanged_parameters()
     # Student-t intervals, wider than ±1.96·stderr and asymmetric about nothing in particular
     lo = np.array([0.01, -0.07, 0.0, np.nan])  # p3: no interval, falls back to ±1.96·stderr
     hi = np.array([0.10, 0.03, 0.0, np.nan])
-    fig = plots.plot_shapley(values, stderr, names, ci_low=lo, ci_high=hi,
-                             unchanged=np.array([False, False, True, False]))
+    fig = plots.plot_shapley(
+        values,
+        stderr,
+        names,
+        ci_low=lo,
+        ci_high=hi,
+        unchanged=np.array([False, False, True, False]),
+    )
     ax = fig.axes[0]
     labels = [t.get_text() for t in ax.get_yticklabels()]
     assert labels == ["p0", "p3", "p1", "p2 (unchanged)"]  # unchanged below the changed ones
@@ -295,8 +310,9 @@ def test_plot_shapley_draws_the_given_intervals_and_greys_unchanged_parameters()
     segments = ax.collections[0].get_segments()
     assert len(segments) == 3  # no error bar on the unchanged parameter
     spans = sorted((round(float(s[0][0]), 6), round(float(s[1][0]), 6)) for s in segments)
-    assert spans == sorted([(0.01, 0.10), (-0.07, 0.03),
-                            (round(0.01 - 1.96 * 0.01, 6), round(0.01 + 1.96 * 0.01, 6))])
+    assert spans == sorted(
+        [(0.01, 0.10), (-0.07, 0.03), (round(0.01 - 1.96 * 0.01, 6), round(0.01 + 1.96 * 0.01, 6))]
+    )
     assert "95% intervals" in ax.get_xlabel() and "unchanged" in ax.get_xlabel()
     with pytest.raises(ValueError, match="both ci_low and ci_high"):
         plots.plot_shapley(values, stderr, names, ci_low=lo)

@@ -18,11 +18,19 @@ from poem.genotype import ANT_PARAMETER_NAMES
 from poem.viz import report as rep
 from poem.viz.gl import RenderingUnavailable
 
-RUN_FIGURES = {"elo", "elo_histogram", "body_parameters", "body_change", "body_fixed",
-               "initial_bodies", "compare_bodies", "hparams", "throughput", "metrics"}
+RUN_FIGURES = {
+    "elo",
+    "elo_histogram",
+    "body_parameters",
+    "body_change",
+    "body_fixed",
+    "initial_bodies",
+    "compare_bodies",
+    "hparams",
+    "throughput",
+    "metrics",
+}
 ANALYSIS_FIGURES = {"evaluation", "shapley", "ablation"}
-
-
 
 
 @pytest.fixture
@@ -80,8 +88,14 @@ def test_report_of_a_smoke_run_has_every_run_figure_and_only_local_images(smoke_
     srcs = check_html(r.index)
     assert sorted(srcs) == sorted(rep.FIGURE_FILES[k] for k in r.figures)
     page = r.index.read_text(encoding="utf-8")
-    for text in ("Best agents per sub-population", "Evolution events", "frames/s",
-                 "league:", "Not in this report", "no shapley.json"):
+    for text in (
+        "Best agents per sub-population",
+        "Evolution events",
+        "frames/s",
+        "league:",
+        "Not in this report",
+        "no shapley.json",
+    ):
         assert text in page
 
 
@@ -94,53 +108,130 @@ def _fake_analysis(run: Path) -> None:
     values = rng.normal(0, 0.02, len(names))
     stderr: list[float | None] = [0.01] * len(names)
     stderr[0] = None  # an infinite stderr is written as null
-    (run / "shapley.json").write_text(json.dumps({
-        "names": names, "values": values.tolist(), "stderr": stderr,
-        "ci_low": (values - 0.02).tolist(), "ci_high": (values + 0.02).tolist(),
-        "players": names, "evaluations": 1200, "n_samples": 23, "v_empty": 0.4, "v_full": 0.6,
-        "noise_std": 0.03, "settings": {"agent": 3, "baseline": 1, "method": "antithetic",
-                                        "episodes": 64},
-        "run": str(run), "checkpoint": "ckpt-000000002000",
-    }))
+    (run / "shapley.json").write_text(
+        json.dumps(
+            {
+                "names": names,
+                "values": values.tolist(),
+                "stderr": stderr,
+                "ci_low": (values - 0.02).tolist(),
+                "ci_high": (values + 0.02).tolist(),
+                "players": names,
+                "evaluations": 1200,
+                "n_samples": 23,
+                "v_empty": 0.4,
+                "v_full": 0.6,
+                "noise_std": 0.03,
+                "settings": {"agent": 3, "baseline": 1, "method": "antithetic", "episodes": 64},
+                "run": str(run),
+                "checkpoint": "ckpt-000000002000",
+            }
+        )
+    )
     k = np.arange(len(names) + 1)
-    curve = {"order": names, "n_changes": k.tolist(), "win_rate": (0.4 + 0.008 * k).tolist(),
-             "ci_low": (0.35 + 0.008 * k).tolist(), "ci_high": (0.45 + 0.008 * k).tolist(),
-             "wins": [1] * k.size, "draws": [0] * k.size, "losses": [1] * k.size}
-    (run / "ablation.json").write_text(json.dumps({
-        "run": str(run), "checkpoint": "ckpt-000000002000",
-        "settings": {"matches": 20, "seed": 0, "agent": 3, "baseline": 1},
-        "names": names,
-        "curves": {"shapley_descending": curve,
-                   "shapley_ascending": dict(curve, win_rate=[0.4] * k.size),
-                   "magnitude": {"win_rate": [0.45] * k.size}},
-    }))
-    h2h = {"x": {"label": "top body-improving #3", "agent": 3},
-           "y": {"label": "top body-fixed #1", "agent": 1},
-           "n_matches": 20, "wins": 9, "draws": 6, "losses": 5, "win_rate": 0.6,
-           "ci_low": 0.39, "ci_high": 0.78, "mean_length": 80.5,
-           "reasons": {"timeout": 6, "pushed_off": 14}}
+    curve = {
+        "order": names,
+        "n_changes": k.tolist(),
+        "win_rate": (0.4 + 0.008 * k).tolist(),
+        "ci_low": (0.35 + 0.008 * k).tolist(),
+        "ci_high": (0.45 + 0.008 * k).tolist(),
+        "wins": [1] * k.size,
+        "draws": [0] * k.size,
+        "losses": [1] * k.size,
+    }
+    (run / "ablation.json").write_text(
+        json.dumps(
+            {
+                "run": str(run),
+                "checkpoint": "ckpt-000000002000",
+                "settings": {"matches": 20, "seed": 0, "agent": 3, "baseline": 1},
+                "names": names,
+                "curves": {
+                    "shapley_descending": curve,
+                    "shapley_ascending": dict(curve, win_rate=[0.4] * k.size),
+                    "magnitude": {"win_rate": [0.45] * k.size},
+                },
+            }
+        )
+    )
+    h2h = {
+        "x": {"label": "top body-improving #3", "agent": 3},
+        "y": {"label": "top body-fixed #1", "agent": 1},
+        "n_matches": 20,
+        "wins": 9,
+        "draws": 6,
+        "losses": 5,
+        "win_rate": 0.6,
+        "ci_low": 0.39,
+        "ci_high": 0.78,
+        "mean_length": 80.5,
+        "reasons": {"timeout": 6, "pushed_off": 14},
+    }
     # no wins at all: the draw-½ win rate's interval lies far right of the (empty) win bar
-    transplant = dict(h2h, x={"label": "#3's controller in the original body"}, wins=0,
-                      draws=20, losses=0, win_rate=0.5, ci_low=0.3, ci_high=0.7)
-    (run / "evaluation.json").write_text(json.dumps({
-        "run": str(run), "checkpoint": "ckpt-000000002000", "total_frames": 2000,
-        "settings": {"matches": 20, "seed": 0, "deterministic": True},
-        "top_body_improving": {"id": 3}, "top_body_fixed": {"id": 1},
-        "evolved_vs_fixed": h2h, "transplant_vs_fixed": transplant,
-        "transplant_vs_all_fixed": [transplant, dict(transplant, y={"label": "body-fixed #0"})],
-        "transplant_vs_population": {
-            "controllers": [2, 3], "opponents": [0, 1], "matches_per_pair": 10,
-            "n_matches": 40, "wins": 19, "draws": 6, "losses": 15, "win_rate": 0.55,
-            "ci_low": 0.4, "ci_high": 0.69, "by_controller": [], "by_opponent": [],
-            "pairs": []},
-        "elo": [],
-        "body": {"original": {"width": 1.4, "height": 0.68, "mass": 1.54,
-                              "centre_of_mass_height": 0.386},
-                 "evolved": {"width": 1.45, "height": 0.7, "mass": 1.6,
-                             "centre_of_mass_height": 0.371},
-                 "relative": {"width": 0.036, "height": 0.03, "mass": 0.04,
-                              "centre_of_mass_height": -0.039}},
-    }))
+    transplant = dict(
+        h2h,
+        x={"label": "#3's controller in the original body"},
+        wins=0,
+        draws=20,
+        losses=0,
+        win_rate=0.5,
+        ci_low=0.3,
+        ci_high=0.7,
+    )
+    (run / "evaluation.json").write_text(
+        json.dumps(
+            {
+                "run": str(run),
+                "checkpoint": "ckpt-000000002000",
+                "total_frames": 2000,
+                "settings": {"matches": 20, "seed": 0, "deterministic": True},
+                "top_body_improving": {"id": 3},
+                "top_body_fixed": {"id": 1},
+                "evolved_vs_fixed": h2h,
+                "transplant_vs_fixed": transplant,
+                "transplant_vs_all_fixed": [
+                    transplant,
+                    dict(transplant, y={"label": "body-fixed #0"}),
+                ],
+                "transplant_vs_population": {
+                    "controllers": [2, 3],
+                    "opponents": [0, 1],
+                    "matches_per_pair": 10,
+                    "n_matches": 40,
+                    "wins": 19,
+                    "draws": 6,
+                    "losses": 15,
+                    "win_rate": 0.55,
+                    "ci_low": 0.4,
+                    "ci_high": 0.69,
+                    "by_controller": [],
+                    "by_opponent": [],
+                    "pairs": [],
+                },
+                "elo": [],
+                "body": {
+                    "original": {
+                        "width": 1.4,
+                        "height": 0.68,
+                        "mass": 1.54,
+                        "centre_of_mass_height": 0.386,
+                    },
+                    "evolved": {
+                        "width": 1.45,
+                        "height": 0.7,
+                        "mass": 1.6,
+                        "centre_of_mass_height": 0.371,
+                    },
+                    "relative": {
+                        "width": 0.036,
+                        "height": 0.03,
+                        "mass": 0.04,
+                        "centre_of_mass_height": -0.039,
+                    },
+                },
+            }
+        )
+    )
 
 
 @pytest.mark.slow
@@ -152,15 +243,25 @@ def test_analysis_files_add_their_figures_and_tables(run_copy):
     srcs = check_html(r.index)
     assert {"shapley.png", "ablation.png", "evaluation.png"} <= set(srcs)
     page = r.index.read_text(encoding="utf-8")
-    for text in ("top body-improving #3 vs top body-fixed #1", "60.0% [39.0, 78.0]",
-                 "#3&#x27;s controller in the original body vs body-fixed #0",
-                 "antithetic", "Shapley values per parameter", "Orders applied",
-                 "Shapley value, highest first", "Evolved body", "+3.6%",
-                 "1 parameter(s) without a standard error",
-                 # the paper's transplant test, pooled, and the centre of mass
-                 "2 body-improving controllers in the original body vs 2 body-fixed agents "
-                 "(pooled, 10 matches per pair)", "55.0% [40.0, 69.0]",
-                 "centre of mass height", "0.371 m", "-3.9%"):
+    for text in (
+        "top body-improving #3 vs top body-fixed #1",
+        "60.0% [39.0, 78.0]",
+        "#3&#x27;s controller in the original body vs body-fixed #0",
+        "antithetic",
+        "Shapley values per parameter",
+        "Orders applied",
+        "Shapley value, highest first",
+        "Evolved body",
+        "+3.6%",
+        "1 parameter(s) without a standard error",
+        # the paper's transplant test, pooled, and the centre of mass
+        "2 body-improving controllers in the original body vs 2 body-fixed agents "
+        "(pooled, 10 matches per pair)",
+        "55.0% [40.0, 69.0]",
+        "centre of mass height",
+        "0.371 m",
+        "-3.9%",
+    ):
         assert text in page, text
     # the transplant match-up against the top body-fixed agent is listed once
     assert page.count("#3&#x27;s controller in the original body vs top body-fixed #1") == 1
@@ -168,7 +269,8 @@ def test_analysis_files_add_their_figures_and_tables(run_copy):
 
 @pytest.mark.slow
 def test_without_opengl_or_with_broken_inputs_the_rest_is_made_and_the_page_says_why(
-        run_copy, monkeypatch):
+    run_copy, monkeypatch
+):
     import poem.viz.bodies as bodies
 
     def no_gl(*args, **kwargs):
@@ -204,13 +306,20 @@ def test_missing_run_directory_and_missing_league_log_name_the_path(tmp_path):
         rep.build_report(tmp_path / "run")
 
 
-@pytest.mark.parametrize("doc", [
-    {"names": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]},
-    {"shapley": {"parameters": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]}},
-    {"values": {"a": 0.1, "b": -0.2}, "stderr": {"a": 0.01, "b": 0.02}},
-    {"parameters": [{"name": "a", "value": 0.1, "stderr": 0.01},
-                    {"name": "b", "value": -0.2, "stderr": 0.02}]},
-])
+@pytest.mark.parametrize(
+    "doc",
+    [
+        {"names": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]},
+        {"shapley": {"parameters": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]}},
+        {"values": {"a": 0.1, "b": -0.2}, "stderr": {"a": 0.01, "b": 0.02}},
+        {
+            "parameters": [
+                {"name": "a", "value": 0.1, "stderr": 0.01},
+                {"name": "b", "value": -0.2, "stderr": 0.02},
+            ]
+        },
+    ],
+)
 def test_shapley_json_layouts(doc):
     s = rep._shapley(doc)
     assert s["names"] == ["a", "b"]
@@ -281,7 +390,8 @@ def _spy(monkeypatch, name: str) -> list[tuple[tuple, dict]]:
 
 @pytest.mark.slow
 def test_shapley_bars_are_the_jsons_intervals_and_unchanged_parameters_are_marked(
-        run_copy, monkeypatch):
+    run_copy, monkeypatch
+):
     _fake_analysis(run_copy)
     sh = json.loads((run_copy / "shapley.json").read_text())
     names = sh["names"]
@@ -298,11 +408,11 @@ def test_shapley_bars_are_the_jsons_intervals_and_unchanged_parameters_are_marke
     shapley, ablation = _spy(monkeypatch, "plot_shapley"), _spy(monkeypatch, "plot_ablation")
     r = rep.build_report(run_copy, render=False)
     assert "shapley" in r.figures and "ablation" in r.figures
-    (_, kw), = shapley
+    ((_, kw),) = shapley
     np.testing.assert_allclose(kw["ci_low"], sh["ci_low"])
     np.testing.assert_allclose(kw["ci_high"], sh["ci_high"])
     np.testing.assert_array_equal(kw["unchanged"], [False] * 20 + [True] * 5)
-    (_, kw), = ablation
+    ((_, kw),) = ablation
     assert kw["draw_value"] == 0.5
     page = r.index.read_text(encoding="utf-8")
     assert f"{names[-1]} (unchanged)" in page
@@ -310,9 +420,13 @@ def test_shapley_bars_are_the_jsons_intervals_and_unchanged_parameters_are_marke
     assert "a draw counts ½ of a win" in page
     # without draw_value in the settings it is inferred from a curve's counts
     del ab["settings"]["draw_value"]
-    ab["curves"]["magnitude"] = dict(ab["curves"]["shapley_descending"],
-                                     wins=[1] * 26, draws=[2] * 26, losses=[1] * 26,
-                                     win_rate=[0.5] * 26)
+    ab["curves"]["magnitude"] = dict(
+        ab["curves"]["shapley_descending"],
+        wins=[1] * 26,
+        draws=[2] * 26,
+        losses=[1] * 26,
+        win_rate=[0.5] * 26,
+    )
     assert rep._draw_value(ab) == 0.5
 
 
@@ -328,10 +442,10 @@ def test_training_time_is_in_steps_per_agent(run_copy, monkeypatch):
     finally:
         data.league.close()
     n_agents = 4  # the smoke preset: 2 body-fixed + 2 body-improving
-    (args, kw), = elo
+    ((args, kw),) = elo
     assert max(float(t.max()) for t, _ in args[0].values()) == pytest.approx(total / n_agents)
     assert "per agent" in kw["xlabel"] and f"{n_agents} agents" in kw["xlabel"]
-    (args, kw), = body
+    ((args, kw),) = body
     np.testing.assert_allclose(args[0], snaps / n_agents)
     assert "per agent" in kw["xlabel"]
     assert {"elo", "body_parameters", "throughput", "metrics"} <= set(r.figures)
@@ -348,7 +462,7 @@ def test_hyperparameter_figure_shows_the_snapshots_values(run_copy, monkeypatch)
         last = data.league.agents_at()
     finally:
         data.league.close()
-    (args, kw), = calls
+    ((args, kw),) = calls
     frames, values, subpop = args
     np.testing.assert_allclose(frames, snaps / 4)
     assert set(values) == set(last[0].hparams) and "per agent" in kw["xlabel"]
@@ -369,8 +483,10 @@ def test_analysis_of_an_older_checkpoint_is_flagged(run_copy):
     assert len(r.warnings) == 3
     page = r.index.read_text(encoding="utf-8")
     for name in ("shapley.json", "ablation.json", "evaluation.json"):
-        assert f"{name} was computed at checkpoint ckpt-000000002000, but the run&#x27;s latest " \
-               f"checkpoint is {latest}" in page, name
+        assert (
+            f"{name} was computed at checkpoint ckpt-000000002000, but the run&#x27;s latest "
+            f"checkpoint is {latest}" in page
+        ), name
     assert page.count('class="stale"') == 3
     for name in ("shapley.json", "ablation.json", "evaluation.json"):  # up to date: no note
         doc = json.loads((run_copy / name).read_text())

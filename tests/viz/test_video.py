@@ -36,8 +36,19 @@ def recording(tmp_path_factory, rendering):
         return None  # None means zero action
 
     path = tmp_path_factory.mktemp("video") / "match.mp4"
-    rec = video.record_match(ant_genotype(), ant_genotype(), watched, zeros, CONFIG, seed=0,
-                             path=path, width=W, height=H, gif=True, text_seconds=0.5)
+    rec = video.record_match(
+        ant_genotype(),
+        ant_genotype(),
+        watched,
+        zeros,
+        CONFIG,
+        seed=0,
+        path=path,
+        width=W,
+        height=H,
+        gif=True,
+        text_seconds=0.5,
+    )
     return rec, calls
 
 
@@ -87,13 +98,23 @@ def test_gif_alongside(recording):
     assert gif.shape[1:3] == (H, W)
     stride = int(np.ceil(rec.fps / 20))  # GIFs are written at <= 20 fps
     assert _gif_seconds(rec.gif_path) == pytest.approx(
-        -(-rec.n_frames // stride) * stride / rec.fps, abs=0.05)
+        -(-rec.n_frames // stride) * stride / rec.fps, abs=0.05
+    )
 
 
 def test_every_kth_step_and_gif_only(tmp_path, rendering):
-    rec = video.record_match(ant_genotype(), ant_genotype(), zeros, zeros,
-                             SumoConfig(max_steps=9), path=tmp_path / "m.gif", width=W,
-                             height=H, every=4, hold_seconds=0.5)
+    rec = video.record_match(
+        ant_genotype(),
+        ant_genotype(),
+        zeros,
+        zeros,
+        SumoConfig(max_steps=9),
+        path=tmp_path / "m.gif",
+        width=W,
+        height=H,
+        every=4,
+        hold_seconds=0.5,
+    )
     assert rec.path.suffix == ".gif" and rec.gif_path is None
     # frames after the reset, steps 4 and 8, and the final step 9; then 0.5 s at 10 fps
     assert rec.fps == pytest.approx(10.0)
@@ -114,8 +135,9 @@ def test_bad_arguments(tmp_path):
 def test_policy_with_a_wrong_action_size_is_named(tmp_path, rendering):
     g = ant_genotype()
     with pytest.raises(ValueError, match=r"policy_b returned an action of shape \(3,\)"):
-        video.record_match(g, g, zeros, lambda obs: np.zeros(3), CONFIG,
-                           path=tmp_path / "m.mp4", width=W, height=H)
+        video.record_match(
+            g, g, zeros, lambda obs: np.zeros(3), CONFIG, path=tmp_path / "m.mp4", width=W, height=H
+        )
 
 
 def test_tracking_camera_frames_both_torsos():
@@ -158,15 +180,22 @@ def _gif_frames(path) -> list[np.ndarray]:
     return out
 
 
-def test_below_one_fps_the_outcome_banner_and_a_held_frame_remain(tmp_path, rendering,
-                                                                   monkeypatch):
+def test_below_one_fps_the_outcome_banner_and_a_held_frame_remain(tmp_path, rendering, monkeypatch):
     # every=100 at a 25 ms step: 0.4 fps, where round(1 s · fps) = 0 frames of banner and hold;
     # GIFs need no optional extra (Pillow), so block imageio as on a machine without it
     monkeypatch.setitem(sys.modules, "imageio", None)
     monkeypatch.setitem(sys.modules, "imageio.v3", None)
-    rec = video.record_match(ant_genotype(), ant_genotype(), zeros, zeros,
-                             SumoConfig(max_steps=9), path=tmp_path / "slow.gif", width=W,
-                             height=H, every=100)
+    rec = video.record_match(
+        ant_genotype(),
+        ant_genotype(),
+        zeros,
+        zeros,
+        SumoConfig(max_steps=9),
+        path=tmp_path / "slow.gif",
+        width=W,
+        height=H,
+        every=100,
+    )
     assert rec.fps == pytest.approx(0.4)
     # the reset, the final step (banner) and one held final frame (banner)
     assert rec.n_frames == 3 == video.expected_frames(9, every=100, fps=0.4)
@@ -177,9 +206,16 @@ def test_below_one_fps_the_outcome_banner_and_a_held_frame_remain(tmp_path, rend
 
 
 def test_gif_only_recording_reports_the_gifs_frames_and_fps(tmp_path, rendering):
-    rec = video.record_match(ant_genotype(), ant_genotype(), zeros, zeros,
-                             SumoConfig(max_steps=9), path=tmp_path / "m.gif", width=W,
-                             height=H)
+    rec = video.record_match(
+        ant_genotype(),
+        ant_genotype(),
+        zeros,
+        zeros,
+        SumoConfig(max_steps=9),
+        path=tmp_path / "m.gif",
+        width=W,
+        height=H,
+    )
     # 1 + 9 play frames + 40 held at 40 fps, every 2nd of them in the GIF (<= 20 fps)
     assert (rec.fps, rec.n_frames) == (pytest.approx(20.0), 25)
     assert (rec.gif_fps, rec.gif_frames) == (rec.fps, rec.n_frames)
@@ -196,10 +232,8 @@ def test_paint_bodies_colours_each_side_and_nothing_else():
     root = model.body_rootid[model.geom_bodyid]
     side_a, side_b = root == layout.torso[0], root == layout.torso[1]
     assert side_a.sum() > 5 and side_b.sum() > 5
-    np.testing.assert_allclose(model.geom_rgba[side_a], np.tile(blue, (side_a.sum(), 1)),
-                               atol=1e-6)
-    np.testing.assert_allclose(model.geom_rgba[side_b], np.tile(red, (side_b.sum(), 1)),
-                               atol=1e-6)
+    np.testing.assert_allclose(model.geom_rgba[side_a], np.tile(blue, (side_a.sum(), 1)), atol=1e-6)
+    np.testing.assert_allclose(model.geom_rgba[side_b], np.tile(red, (side_b.sum(), 1)), atol=1e-6)
     rest = ~(side_a | side_b)
     np.testing.assert_array_equal(model.geom_rgba[rest], before[rest])  # floor, platform
 
@@ -220,10 +254,19 @@ def test_subpop_colours_follow_the_figures():
 
 def test_every_frame_has_a_legend_in_the_bodies_colours(tmp_path, rendering):
     blue, red = (0.12, 0.47, 0.71, 1.0), (0.84, 0.15, 0.16, 1.0)
-    rec = video.record_match(ant_genotype(), ant_genotype(), zeros, zeros,
-                             SumoConfig(max_steps=4), path=tmp_path / "m.gif", width=W,
-                             height=H, every=2, colours=(blue, red),
-                             labels=("#3 body-improving (blue)", "#0 body-fixed (red)"))
+    rec = video.record_match(
+        ant_genotype(),
+        ant_genotype(),
+        zeros,
+        zeros,
+        SumoConfig(max_steps=4),
+        path=tmp_path / "m.gif",
+        width=W,
+        height=H,
+        every=2,
+        colours=(blue, red),
+        labels=("#3 body-improving (blue)", "#0 body-fixed (red)"),
+    )
     corner = (slice(0, H // 4), slice(W // 3, W))  # the legend, top right
     for frame in _gif_frames(rec.path):
         px = frame[corner].reshape(-1, 3)
