@@ -46,6 +46,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
     python benchmarks/learn_to_push.py --keep DIR --json J   # checkpointed: if killed, the same
     python benchmarks/learn_to_push.py --keep DIR --json J --resume   # command + --resume goes on
     python benchmarks/learn_to_push.py --quick               # within 60 s
+    python benchmarks/learn_to_push.py --diagnose DIR/arena --agent 0   # what it does
 
 Writes ``--json`` (curves) and a PNG next to it; the last line of output is one JSON object
 with each arm's final rates and the steps at which it first won ≥ 90% against the standing
@@ -433,6 +434,62 @@ def plot(arms: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
+def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[str, Any]:
+    """What agent ``agent`` of a run does against the standing opponent (policy means, on the
+    game's platform): every match's outcome and length, and over time the torso–torso
+    distance (the torsos touch at 0.5 m, the legs at ≈0.9 m), the agent's uprightness (its
+    torso's up-axis z: 1 upright, < 0 tipped) and the opponent's distance from the centre
+    (Chebyshev, as the square platform's edge counts it: out beyond 2.1 m), means over the
+    matches still running."""
+    from poem.analysis.runs import load_run
+    from poem.genotype import ant_genotype
+    from poem.sim import rules
+    from poem.sim.batch import MatchBatch
+
+    run = load_run(run_path)
+    cfg = run.config.sumo
+    batch = MatchBatch(n, cfg)
+    g = ant_genotype()
+    obs = batch.reset(np.arange(n), [g] * n, [g] * n, np.arange(n) + seed)
+    end = np.full(n, -1)
+    outcome, reason = np.zeros(n, int), np.zeros(n, int)
+    course: list[dict[str, float]] = []
+    for t in range(cfg.max_steps):
+        actions = np.zeros((n, 2, batch.n_joints))
+        actions[:, 0] = run.act(np.full(n, agent), obs[:, 0])
+        res = batch.step(actions)
+        obs = res.obs
+        newly = (res.terminated | res.truncated) & (end < 0)
+        end[newly], outcome[newly], reason[newly] = t + 1, res.outcome[newly], res.reason[newly]
+        live = end < 0
+        st = batch._status
+        if t % 20 == 0 and live.any() and st is not None:
+            d = np.linalg.norm(st.xy[live, 0] - st.xy[live, 1], axis=-1)
+            course.append(
+                {
+                    "step": t + 1,
+                    "running": int(live.sum()),
+                    "distance": round(float(d.mean()), 3),
+                    "own_up": round(float(st.up[live, 0].mean()), 3),
+                    "opponent_from_centre": round(float(np.abs(st.xy[live, 1]).max(-1).mean()), 3),
+                }
+            )
+        if not live.any():
+            break
+    names = [
+        f"{rules.OUTCOME_NAMES[o]}/{rules.REASON_NAMES[r]}"
+        for o, r in zip(outcome, reason, strict=True)
+    ]
+    return {
+        "run": str(run_path),
+        "agent": agent,
+        "matches": n,
+        "outcomes": {k: names.count(k) for k in sorted(set(names))},
+        "mean_length": float(np.mean(np.where(end < 0, cfg.max_steps, end))),
+        "course": course,
+    }
+
+
 def _value(text: str) -> Any:
     return configtools.parse_yaml(text)  # as poem train --set reads it
 
@@ -442,6 +499,13 @@ def main() -> dict[str, Any]:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--quick", action="store_true", help="spot check within 60 s")
+    ap.add_argument(
+        "--diagnose",
+        metavar="RUN",
+        help="no training: what agent --agent of this "
+        "run (e.g. a --keep directory's arm) does against the standing opponent",
+    )
+    ap.add_argument("--agent", type=int, default=0, help="with --diagnose")
     ap.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms")
     ap.add_argument("--seeds", type=int, default=2, help="agents (seeds) per arm")
     ap.add_argument("--steps", type=int, default=2_000_000, help="environment steps per agent")
@@ -467,6 +531,17 @@ def main() -> dict[str, Any]:
         "complete, continue the others from their last checkpoint",
     )
     args = ap.parse_args()
+    if args.diagnose:
+        result = {"benchmark": "learn_to_push.diagnose", **diagnose(args.diagnose, args.agent)}
+        for point in result["course"]:
+            print(json.dumps(point), file=sys.stderr)
+        print(
+            json.dumps(
+                {k: v for k, v in result.items() if k != "course"}
+                | {"course_last": result["course"][-1] if result["course"] else None}
+            )
+        )
+        return result
     args.extra = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
     if args.quick:
         args.arms, args.steps, args.eval_every, args.eval_matches = "baseline", 6_000, 3_000, 2
