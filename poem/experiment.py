@@ -25,7 +25,7 @@ from typing import Any
 
 from poem import configtools
 from poem.errors import UserError
-from poem.learner.config import LearnerConfig
+from poem.learner.config import HPARAM_SPEC, LearnerConfig
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
 from poem.pbt.warmstart import WarmStartConfig
@@ -42,35 +42,34 @@ LEGACY_OBS_DIM = 144
 class HParamsConfig:
     """Initial learner hyperparameters, the same for every agent (paper §3); PBT evolves them."""
 
-    actor_lr: float = 3e-4
+    actor_lr: float = HPARAM_SPEC["actor_lr"].default
     """Adam learning rate of the policy."""
-    critic_lr: float = 3e-4
+    critic_lr: float = HPARAM_SPEC["critic_lr"].default
     """Adam learning rate of the critic."""
-    entropy_cost: float = 1e-2
+    entropy_cost: float = HPARAM_SPEC["entropy_cost"].default
     """Weight α of the entropy bonus of the SVG(0) actor loss."""
-    discount: float = 0.99
+    discount: float = HPARAM_SPEC["discount"].default
     """Discount γ per control step."""
-    retrace_lambda: float = 0.95
+    retrace_lambda: float = HPARAM_SPEC["retrace_lambda"].default
     """Retrace λ."""
-    target_update_period: float = 100
+    target_update_period: float = HPARAM_SPEC["target_update_period"].default
     """Updates between copies of the online networks into the target networks (a whole number
     ≥ 1; PBT perturbs it multiplicatively and rounds it)."""
 
     def __post_init__(self) -> None:
-        ranges = {
-            "actor_lr": (0.0, math.inf),
-            "critic_lr": (0.0, math.inf),
-            "entropy_cost": (0.0, math.inf),
-            "discount": (0.0, 1.0),
-            "retrace_lambda": (0.0, 1.0),
-        }
-        for name, (lo, hi) in ranges.items():
+        if [f.name for f in dataclasses.fields(self)] != list(HPARAM_SPEC):
+            raise RuntimeError("HParamsConfig and poem.learner.config.HPARAM_SPEC differ")
+        for name, spec in HPARAM_SPEC.items():  # the one spec's bounds
             v = getattr(self, name)
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise UserError(f"hparams.{name} must be finite and in [{lo}, {hi}], got {v!r}")
-        t = self.target_update_period
-        if not (math.isfinite(t) and t >= 1 and float(t).is_integer()):
-            raise UserError(f"hparams.target_update_period must be a whole number >= 1, got {t!r}")
+            if spec.integer:
+                if not (math.isfinite(v) and v >= spec.low and float(v).is_integer()):
+                    raise UserError(
+                        f"hparams.{name} must be a whole number >= {spec.low:g}, got {v!r}"
+                    )
+            elif not (math.isfinite(v) and spec.low <= v <= spec.high):
+                raise UserError(
+                    f"hparams.{name} must be finite and in [{spec.low}, {spec.high}], got {v!r}"
+                )
 
 
 INHERIT_REPLAY = ("copy", "clear", "keep")

@@ -14,7 +14,8 @@ Two containers, deliberately separate:
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+import math
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 import numpy as np
@@ -217,6 +218,35 @@ class LearnerConfig:
         return cls(**values)
 
 
+class HParamSpec(NamedTuple):
+    """One learner hyperparameter: its default, bounds, integer-ness and mutation space."""
+
+    default: float
+    low: float
+    high: float
+    integer: bool = False
+    complement: bool = False
+    """Mutated (and drawn) through 1 − value: γ and λ, whose interesting range is near 1."""
+
+
+HPARAM_SPEC: dict[str, HParamSpec] = {
+    "actor_lr": HParamSpec(3e-4, 0.0, math.inf),
+    "critic_lr": HParamSpec(3e-4, 0.0, math.inf),
+    "entropy_cost": HParamSpec(1e-2, 0.0, math.inf),
+    "discount": HParamSpec(0.99, 0.0, 1.0, complement=True),
+    "retrace_lambda": HParamSpec(0.95, 0.0, 1.0, complement=True),
+    "target_update_period": HParamSpec(100, 1.0, math.inf, integer=True),
+}
+"""The one specification of the learner's hyperparameters (in :class:`HParams` order), from
+which the config's validation, PBT's mutation bounds, the learner's dtypes and the report's
+axes derive."""
+
+
+def hparam_dtype(name: str) -> Any:
+    """The learner's array dtype of hyperparameter ``name``."""
+    return jnp.int32 if HPARAM_SPEC[name].integer else jnp.float32
+
+
 class HParams(NamedTuple):
     """Per-agent learner hyperparameters evolved by PBT; each field has shape ``(P,)``.
 
@@ -242,26 +272,22 @@ class HParams(NamedTuple):
     """i32[P] number of updates between hard copies of the online networks into the targets."""
 
 
-def default_hparams(
-    num_agents: int,
-    *,
-    actor_lr: float = 3e-4,
-    critic_lr: float = 3e-4,
-    entropy_cost: float = 1e-2,
-    discount: float = 0.99,
-    retrace_lambda: float = 0.95,
-    target_update_period: int = 100,
-) -> HParams:
-    """The same hyperparameters for ``num_agents`` agents, as arrays of shape ``(num_agents,)``."""
+def default_hparams(num_agents: int, **values: float) -> HParams:
+    """The same hyperparameters for ``num_agents`` agents, as arrays of shape ``(num_agents,)``:
+    ``values`` by name, the others :data:`HPARAM_SPEC`'s defaults."""
     if num_agents < 1:
         raise ValueError(f"default_hparams: num_agents={num_agents!r}, expected >= 1")
+    unknown = sorted(set(values) - set(HPARAM_SPEC))
+    if unknown:
+        raise ValueError(
+            f"default_hparams: unknown hyperparameters {unknown}; expected some of "
+            f"{list(HPARAM_SPEC)}"
+        )
     hp = HParams(
-        actor_lr=jnp.full((num_agents,), actor_lr, jnp.float32),
-        critic_lr=jnp.full((num_agents,), critic_lr, jnp.float32),
-        entropy_cost=jnp.full((num_agents,), entropy_cost, jnp.float32),
-        discount=jnp.full((num_agents,), discount, jnp.float32),
-        retrace_lambda=jnp.full((num_agents,), retrace_lambda, jnp.float32),
-        target_update_period=jnp.full((num_agents,), target_update_period, jnp.int32),
+        **{
+            n: jnp.full((num_agents,), values.get(n, spec.default), hparam_dtype(n))
+            for n, spec in HPARAM_SPEC.items()
+        }
     )
     check_hparams(hp, num_agents)
     return hp
@@ -277,26 +303,14 @@ def check_hparams(hparams: HParams, num_agents: int) -> HParams:
                 f"HParams.{name} has shape {arr.shape}, expected ({num_agents},) (one per agent)"
             )
         out[name] = arr
-    bounds = {
-        "actor_lr": (0.0, np.inf),
-        "critic_lr": (0.0, np.inf),
-        "entropy_cost": (0.0, np.inf),
-        "discount": (0.0, 1.0),
-        "retrace_lambda": (0.0, 1.0),
-    }
-    for name, (lo, hi) in bounds.items():
+    for name, spec in HPARAM_SPEC.items():
+        lo, hi = spec.low, spec.high
+        if spec.integer and not np.issubdtype(out[name].dtype, np.integer):
+            raise ValueError(f"HParams.{name}={out[name]!r}: expected integers >= {lo:g}")
         bad = ~((out[name] >= lo) & (out[name] <= hi))
         if bad.any():
             raise ValueError(
                 f"HParams.{name}={out[name]!r}: expected values in [{lo}, {hi}] "
                 f"(agents {np.flatnonzero(bad).tolist()})"
             )
-    period = out["target_update_period"]
-    if not np.issubdtype(period.dtype, np.integer) or (period < 1).any():
-        raise ValueError(f"HParams.target_update_period={period!r}: expected integers >= 1")
-    return HParams(
-        **{
-            n: jnp.asarray(v, jnp.int32 if n == "target_update_period" else jnp.float32)
-            for n, v in out.items()
-        }
-    )
+    return HParams(**{n: jnp.asarray(v, hparam_dtype(n)) for n, v in out.items()})

@@ -74,19 +74,24 @@ from typing import Any, Literal, NamedTuple
 import numpy as np
 
 from poem.genotype import body_id, inherit, mutate
-from poem.learner.config import HParams
+from poem.learner.config import HPARAM_SPEC, HParams
 from poem.pbt.elo import expected_score
 from poem.pbt.population import SUBPOPULATIONS, Agent, FrozenMap, Population, SubPopulation
 
 RatingOnInherit = Literal["donor", "keep"]
 RATING_ON_INHERIT: tuple[str, ...] = ("donor", "keep")
 
+# from the one hyperparameter spec: rates and costs are mutated in log space and need no bound
 DEFAULT_HPARAM_LOWER: Mapping[str, float] = FrozenMap(
-    {"discount": 0.0, "retrace_lambda": 0.0, "target_update_period": 1.0}
+    {n: s.low for n, s in HPARAM_SPEC.items() if s.complement or s.integer}
 )
-DEFAULT_HPARAM_UPPER: Mapping[str, float] = FrozenMap({"discount": 1.0, "retrace_lambda": 1.0})
-DEFAULT_INTEGER_HPARAMS: tuple[str, ...] = ("target_update_period",)
-DEFAULT_COMPLEMENT_HPARAMS: tuple[str, ...] = ("discount", "retrace_lambda")
+DEFAULT_HPARAM_UPPER: Mapping[str, float] = FrozenMap(
+    {n: s.high for n, s in HPARAM_SPEC.items() if math.isfinite(s.high)}
+)
+DEFAULT_INTEGER_HPARAMS: tuple[str, ...] = tuple(n for n, s in HPARAM_SPEC.items() if s.integer)
+DEFAULT_COMPLEMENT_HPARAMS: tuple[str, ...] = tuple(
+    n for n, s in HPARAM_SPEC.items() if s.complement
+)
 
 HParamMutation = Literal["log", "linear"]
 HPARAM_MUTATIONS: tuple[str, ...] = ("log", "linear")

@@ -56,7 +56,7 @@ from poem.experiment import ExperimentConfig
 from poem.genotype import ant_genotype, body_id
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import cloning, svg0
-from poem.learner.config import HParams
+from poem.learner.config import HParams, hparam_dtype
 from poem.learner.replay import PopulationReplay
 from poem.pbt import elo, warmstart
 from poem.pbt.curriculum import Curriculum
@@ -98,12 +98,7 @@ def hparams_arrays(pop: Population) -> HParams:
     """The learner's per-agent hyperparameter arrays from the population's mappings."""
 
     cols = {n: [a.hparams[n] for a in pop] for n in HPARAM_NAMES}
-    return HParams(
-        **{
-            n: jnp.asarray(v, jnp.int32 if n == "target_update_period" else jnp.float32)
-            for n, v in cols.items()
-        }
-    )
+    return HParams(**{n: jnp.asarray(v, hparam_dtype(n)) for n, v in cols.items()})
 
 
 @dataclass

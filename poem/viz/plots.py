@@ -37,6 +37,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter, MaxNLocator, PercentFormatter
 
+from poem.learner.config import HPARAM_SPEC
+
 SUBPOPULATIONS = ("body_fixed", "body_improving")
 """Sub-population names, in drawing order."""
 SUBPOP_COLOURS = {"body_fixed": "#d62728", "body_improving": "#1f77b4"}
@@ -408,7 +410,7 @@ def plot_body_parameters(
     return fig
 
 
-LOG_HPARAMS = ("actor_lr", "critic_lr", "entropy_cost", "target_update_period")
+LOG_HPARAMS = tuple(n for n, s in HPARAM_SPEC.items() if not s.complement)
 """Hyperparameters drawn on a log axis by :func:`plot_hparams` (those mutated in log space)."""
 
 

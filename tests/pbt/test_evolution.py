@@ -499,3 +499,29 @@ def test_neutral_selection_keeps_the_horizon(mode):
         assert max(gammas) < 1.0 and max(lambdas) < 1.0
     else:
         assert np.median(gammas) < 0.97 and np.median(lambdas) < 0.85
+
+
+def test_one_hyperparameter_spec_feeds_every_site():
+    from poem.experiment import HParamsConfig
+    from poem.learner.config import HPARAM_SPEC, HParams, default_hparams
+    from poem.pbt import evolution
+    from poem.viz.plots import LOG_HPARAMS
+
+    assert list(HPARAM_SPEC) == list(HParams._fields)
+    assert [f for f in HParamsConfig.__dataclass_fields__] == list(HPARAM_SPEC)
+    assert dict(evolution.DEFAULT_HPARAM_LOWER) == {
+        "discount": 0.0,
+        "retrace_lambda": 0.0,
+        "target_update_period": 1.0,
+    }
+    assert dict(evolution.DEFAULT_HPARAM_UPPER) == {"discount": 1.0, "retrace_lambda": 1.0}
+    assert evolution.DEFAULT_INTEGER_HPARAMS == ("target_update_period",)
+    assert evolution.DEFAULT_COMPLEMENT_HPARAMS == ("discount", "retrace_lambda")
+    assert set(LOG_HPARAMS) == {"actor_lr", "critic_lr", "entropy_cost", "target_update_period"}
+    hp = default_hparams(3, discount=0.9)
+    assert str(hp.target_update_period.dtype) == "int32" and float(hp.discount[0]) == pytest.approx(
+        0.9
+    )
+    assert float(hp.entropy_cost[1]) == pytest.approx(HPARAM_SPEC["entropy_cost"].default)
+    with pytest.raises(ValueError, match="unknown hyperparameters"):
+        default_hparams(2, discout=0.9)
