@@ -39,6 +39,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena        a platform growing from 1.2 to 2.3 m half size, velocity 400, push-out 200
   arena_g998   arena with discount 0.998
   potential_rr  potential with 64x64 networks at replay ratio 128
+  arena_explore  arena with a policy-scale floor of 0.15 and entropy cost 1e-3
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -199,6 +200,9 @@ ARMS["arena"] = {
     "league.curriculum.platform_half_size": [1.2, 2.3],
 }
 ARMS["arena_g998"] = {**ARMS["arena"], "hparams.discount": 0.998}
+# "arena_explore": every round-2 arm's policy scale sat at its floor (0.05) from ≈60k steps on,
+# while the agents stood at leg contact (--diagnose); a floor of 0.15 and 10x the entropy cost
+ARMS["arena_explore"] = {**ARMS["arena"], "hparams.entropy_cost": 1e-3, "learner.min_scale": 0.15}
 # "potential_rr": the potential arm's rewards (Ant-v5's ratio of velocity reward to the cost
 # of a fall) with 4x the updates per environment step at about the same cost: 64x64
 # networks at replay ratio 128 (0.4 updates per step of an agent; SAC does 1 at batch 256)
