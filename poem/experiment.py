@@ -18,10 +18,12 @@ paper    64 + 64        the paper's frame counts (eligibility 1e8, cooldown 4e6)
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
+import typing
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from poem import configtools
 from poem.errors import UserError
@@ -492,49 +494,64 @@ def resolve(
     return config
 
 
-def from_dict(data: dict) -> ExperimentConfig:
-    """The config of a nested dict (a preset's, or a run's saved ``config.yaml``).
+class Migration(NamedTuple):
+    """A config key added after runs were saved without it, and the value that reproduces how
+    those runs trained."""
 
-    Saved configs from before ``learner.max_scale`` existed had an unbounded policy scale; they
-    load as ``max_scale: null``, and those from before ``sumo.physics.mirror`` (poem ≤ 0.2)
-    expressed reflected edges with ``mirror: edge`` (:mod:`poem.sim.body`), as which they load;
-    those from before ``league.evolution.hparam_mutation`` (poem ≤ 0.3) mutated hyperparameters
-    by ``U(1−f, 1+f)`` and load with ``hparam_mutation: linear``, and those from before
-    ``league.inherit_replay`` kept the recipient's replay and load with ``keep``: old runs resume
-    and replay as they trained (but for the learner's time-outs, now terminal).
-    """
-    learner = data.get("learner") if isinstance(data, dict) else None
-    if isinstance(learner, dict) and "max_scale" not in learner:
-        data = {**data, "learner": {**learner, "max_scale": None}}
-    sumo = data.get("sumo") if isinstance(data, dict) else None
-    sumo = sumo if isinstance(sumo, dict) else {}
-    physics = sumo.get("physics")
-    before_mirror = {f.name for f in dataclasses.fields(PhysicsConfig)} - {"mirror"}
-    # (a complete physics section without the key is a saved 0.2 config; a partial one is not)
-    if isinstance(physics, dict) and "mirror" not in physics and before_mirror <= set(physics):
-        data = {**data, "sumo": {**sumo, "physics": {**physics, "mirror": "edge"}}}
-    # likewise a complete evolution section without hparam_mutation is poem <= 0.3's, whose
-    # hyperparameters were multiplied by U(1-f, 1+f) and clipped ("linear")
-    league = data.get("league") if isinstance(data, dict) else None
-    league = league if isinstance(league, dict) else {}
-    evo = league.get("evolution")
-    before_log = {f.name for f in dataclasses.fields(EvolutionConfig)} - {
-        "hparam_mutation",
-        "complement_hparams",
-    }
-    if isinstance(evo, dict) and "hparam_mutation" not in evo and before_log <= set(evo):
-        data = {**data, "league": {**league, "evolution": {**evo, "hparam_mutation": "linear"}}}
-    # and a complete league section without inherit_replay is poem <= 0.3's, which kept the
-    # recipient's replay
-    league = data.get("league") if isinstance(data, dict) else None
-    before_inherit = {f.name for f in dataclasses.fields(LeagueConfig)} - {"inherit_replay"}
-    if (
-        isinstance(league, dict)
-        and "inherit_replay" not in league
-        and before_inherit <= set(league)
-    ):
-        data = {**data, "league": {**league, "inherit_replay": "keep"}}
-    return configtools.from_dict(ExperimentConfig, data)
+    key: str
+    """Dotted key of the added field."""
+    old_value: Any
+    """The value an old run gets."""
+    version: str
+    """The last poem version without the key."""
+    added_with: tuple[str, ...] = ()
+    """Other fields of the same section added with it: when ``complete`` they may be absent."""
+    complete: bool = True
+    """Apply only to a section that holds every other field (a complete saved section, not a
+    partial user file that relies on the defaults)."""
+
+
+MIGRATIONS = (
+    # the policy scale was unbounded (softplus) before max_scale
+    Migration("learner.max_scale", None, "0.2", complete=False),
+    # reflected edges were expressed edge by edge (poem.sim.body)
+    Migration("sumo.physics.mirror", "edge", "0.2"),
+    # hyperparameters were multiplied by U(1-f, 1+f) and clipped
+    Migration(
+        "league.evolution.hparam_mutation", "linear", "0.3", added_with=("complement_hparams",)
+    ),
+    # a recipient kept its own replay when it inherited
+    Migration("league.inherit_replay", "keep", "0.3"),
+)
+"""How configs saved by older versions load: each key they lack gets its old value, so that old
+runs resume and replay as they trained (but for the learner's time-outs, now terminal)."""
+
+
+def migrate(data: dict) -> dict:
+    """``data`` (a saved config as a nested dict) with :data:`MIGRATIONS` applied; a new dict."""
+    if not isinstance(data, dict):
+        return data
+    out = copy.deepcopy(data)
+    for m in MIGRATIONS:
+        *parents, leaf = m.key.split(".")
+        node: Any = out
+        cls: Any = ExperimentConfig
+        for p in parents:
+            node = node.get(p) if isinstance(node, dict) else None
+            cls = typing.get_type_hints(cls)[p]
+        if not isinstance(node, dict) or leaf in node:
+            continue
+        others = {f.name for f in dataclasses.fields(cls)} - {leaf, *m.added_with}
+        if m.complete and not others <= set(node):
+            continue
+        node[leaf] = m.old_value
+    return out
+
+
+def from_dict(data: dict) -> ExperimentConfig:
+    """The config of a nested dict (a preset's, or a run's saved ``config.yaml``, migrated from
+    its version by :func:`migrate`)."""
+    return configtools.from_dict(ExperimentConfig, migrate(data))
 
 
 __all__ = [
@@ -547,6 +564,7 @@ __all__ = [
     "RewardConfig",
     "RunConfig",
     "from_dict",
+    "migrate",
     "preset",
     "resolve",
 ]

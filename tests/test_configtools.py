@@ -70,3 +70,27 @@ def test_a_saved_league_without_inherit_replay_loads_as_poem_0_3_kept_it():
     assert experiment.from_dict(data).league.inherit_replay == "copy"
     del data["league"]["inherit_replay"]
     assert experiment.from_dict(data).league.inherit_replay == "keep"
+
+
+def test_migrations_give_old_configs_their_old_values_and_leave_the_input_alone():
+    from poem import configtools, experiment
+
+    saved = configtools.to_dict(experiment.preset("smoke"))
+    del saved["learner"]["max_scale"], saved["sumo"]["physics"]["mirror"]
+    del saved["league"]["evolution"]["hparam_mutation"]
+    del saved["league"]["evolution"]["complement_hparams"], saved["league"]["inherit_replay"]
+    before = configtools.merge(saved, {})
+    cfg = experiment.from_dict(saved)
+    assert cfg.learner.max_scale is None and cfg.sumo.physics.mirror == "edge"
+    assert cfg.league.evolution.hparam_mutation == "linear"
+    assert cfg.league.inherit_replay == "keep"
+    assert saved == before and "mirror" not in saved["sumo"]["physics"]
+    # a partial user file relies on today's defaults instead
+    partial = experiment.from_dict({"league": {"n_matches": 8}, "sumo": {"physics": {}}})
+    assert partial.sumo.physics.mirror == "subtree" and partial.league.inherit_replay == "copy"
+    assert [m.key for m in experiment.MIGRATIONS] == [
+        "learner.max_scale",
+        "sumo.physics.mirror",
+        "league.evolution.hparam_mutation",
+        "league.inherit_replay",
+    ]
