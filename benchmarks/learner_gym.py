@@ -17,6 +17,7 @@ Settings (``--settings``, comma-separated; each a set of LearnerConfig / HParams
   recipe      the from-scratch sumo arms' learner (``poem.experiment.RECIPE_LEARNER``: twin
               critics, 128×128, batch 32 × k = 10, 2 value samples, samples per insert 32,
               entropy cost 1e-4)
+  recipe_tanh ``recipe`` with ``squash: tanh`` (SAC's squashed Gaussian) and entropy cost 1e-2
   issue16     the loop measured in issue 16: as ``preset`` with samples per insert 256 and
               entropy cost 1e-2
   twin        ``issue16`` with twin critics (clipped double-Q, ``num_critics = 2``)
@@ -45,6 +46,7 @@ import numpy as np
 
 from poem import learner
 from poem.experiment import RECIPE_LEARNER, preset
+from poem.learner.networks import squash_action
 
 ISSUE16_SIZES = {
     "actor_hidden": (256, 256),
@@ -57,6 +59,9 @@ ISSUE16_SIZES = {
 SETTINGS: dict[str, dict] = {
     "preset": {**RECIPE_LEARNER, "samples_per_insert": 8.0, "entropy_cost": 1e-4},
     "recipe": {**RECIPE_LEARNER, "entropy_cost": 1e-4},
+    # the recipe's learner with SAC's squashed Gaussian (tanh of the sample, the executed
+    # action's entropy) at entropy cost 1e-2 (with reward scale 1: ≈ SAC's α per reward)
+    "recipe_tanh": {**RECIPE_LEARNER, "entropy_cost": 1e-2, "squash": "tanh"},
     "issue16": {"samples_per_insert": 256.0, "entropy_cost": 1e-2},
     "twin": {"samples_per_insert": 256.0, "entropy_cost": 1e-2, "num_critics": 2},
     "twin_small": {
@@ -115,7 +120,9 @@ def evaluate(task: str, state: learner.LearnerState, episodes: int, seed: int) -
         action, _ = learner.act(state, ids, obs.astype(np.float32), key, deterministic=True)
         action = np.asarray(action)
         for i in np.flatnonzero(alive):
-            o, r, term, trunc, _ = envs[i].step(np.clip(action[i], -1, 1))
+            o, r, term, trunc, _ = envs[i].step(
+                squash_action(state.config.squash, np.asarray(action[i]))
+            )
             obs[i] = o
             total[i] += r
             alive[i] = not (term or trunc)
@@ -170,7 +177,7 @@ def run(
         terminated = np.zeros(seeds, bool)
         truncated = np.zeros(seeds, bool)
         for i, env in enumerate(envs):
-            o, r, terminated[i], truncated[i], _ = env.step(np.clip(action[i], -1, 1))
+            o, r, terminated[i], truncated[i], _ = env.step(squash_action(config.squash, action[i]))
             next_obs[i], reward[i] = o, r
         last = terminated | truncated
         replay.add(

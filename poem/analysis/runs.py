@@ -36,6 +36,7 @@ from poem.experiment import ExperimentConfig
 from poem.genotype import Genotype
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
+from poem.learner.networks import squash_action
 from poem.pbt.population import Agent, Population, SubPopulation, population_from_dict
 from poem.runtime.acting import mean_scale_blocks
 from poem.store.checkpoint import (
@@ -130,7 +131,8 @@ class RunAgents:
         ``fold_in(fold_in(key(0), episode_seeds[n]), steps[n])``: the noise of a row depends
         only on its match's episode seed and the control step, never on which other matches
         share the batch, so sampled evaluations are reproducible and common random numbers
-        hold across body variants. Actions are unclipped (the env clips to [−1, 1]).
+        hold across body variants. Actions are the executed ones, in [−1, 1] (the Gaussian
+        sample squashed as the learner's ``squash`` says).
         """
         agent_ids = np.asarray(agent_ids)
         if agent_ids.size and (agent_ids.min() < 0 or agent_ids.max() >= self.policy.num_agents):
@@ -139,14 +141,15 @@ class RunAgents:
         if not deterministic and (episode_seeds is None or steps is None):
             raise UserError("act: sampling (deterministic=False) needs episode_seeds and steps")
         mean, scale = mean_scale_blocks(self.policy, agent_ids, np.asarray(obs, np.float32))
+        squash = self.policy.config.squash
         if deterministic:
-            return mean
+            return squash_action(squash, np.asarray(mean))
         noise = _row_noise(
             jnp.asarray(np.asarray(episode_seeds, np.uint32)),
             jnp.asarray(np.asarray(steps, np.uint32)),
             mean.shape[-1],
         )
-        return np.asarray(mean + scale * noise)
+        return squash_action(squash, np.asarray(mean + scale * noise))
 
     def controller(
         self, agent_id: int, *, deterministic: bool = True, seed: int = 0

@@ -19,7 +19,8 @@ Training loop (one process; ``P`` agents, ``M`` streams)::
     replay = learner.PopulationReplay(P, config)
     policy = learner.policy_params(state)               # frozen snapshot for acting
     while training:
-        action, log_prob = learner.act(policy, agent_ids, obs, key)   # env clips to [-1, 1]
+        action, log_prob = learner.act(policy, agent_ids, obs, key)   # the Gaussian sample u
+        executed = squash_action(config.squash, action)              # what the env gets
         ... step the matches with the actions ...
         replay.add(stream_ids, agent_ids, obs, action, log_prob, reward, discount, next_obs, last)
         state = learner.update_normalizer(state, agent_ids, obs)

@@ -26,7 +26,7 @@ import numpy as np
 import optax
 
 from poem.learner.config import LearnerConfig
-from poem.learner.networks import make_networks
+from poem.learner.networks import make_networks, squash_action
 from poem.learner.normalization import NormalizerState, normalize
 from poem.learner.svg0 import LearnerState, _adam, _raw_key
 
@@ -60,7 +60,9 @@ def _fit(
 
         def loss_fn(p, x, a):
             mean, scale = nets.actor(p, x)
-            return jnp.mean(jnp.square(mean - a)) + jnp.mean(jnp.square(jnp.log(scale) - log_scale))
+            return jnp.mean(jnp.square(squash_action(config.squash, mean) - a)) + jnp.mean(
+                jnp.square(jnp.log(scale) - log_scale)
+            )
 
         def step(carry, k):
             p, s = carry
@@ -73,7 +75,7 @@ def _fit(
             step, (params, opt.init(params)), jax.random.split(key, updates)
         )
         mean, _ = nets.actor(params, x_all)
-        return params, losses, jnp.mean(jnp.square(mean - actions))
+        return params, losses, jnp.mean(jnp.square(squash_action(config.squash, mean) - actions))
 
     return jax.vmap(one)(actor_params, normalizer, obs, actions, keys)
 

@@ -20,6 +20,9 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+SQUASHES = ("clip", "tanh")
+"""The ways a Gaussian sample becomes an executed action (``LearnerConfig.squash``)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class LearnerConfig:
@@ -58,6 +61,15 @@ class LearnerConfig:
     Without one, the entropy bonus widens the Gaussian without bound once samples are clipped by
     the environment (measured: scale ≈ 190 after 300k steps of sumo at entropy cost 1e-2, i.e.
     bang-bang random actions and an ant that throws itself off the platform)."""
+
+    squash: str = "clip"
+    """How the Gaussian sample ``u`` becomes the executed action in ``[-1, 1]``: ``"clip"``
+    (poem ≤ 0.4: ``clip(u)``, the mean itself a tanh, the entropy that of the Gaussian) or
+    ``"tanh"`` (SAC's squashed Gaussian: ``tanh(u)``, an unbounded mean, and the entropy of the
+    executed action, ``H[u] + E Σ log(1 − tanh² u)``, which penalises saturation). Under
+    ``"clip"`` the tanh of the mean saturates and its gradient vanishes: measured, 50–70% of
+    the mean actions of the round-2 sumo agents beyond ±0.99 (bang-bang). The replay stores
+    ``u`` either way, so Retrace's ratios are the Gaussian's."""
 
     actor_delay: int = 0
     """Updates of each agent during which only its critic learns: the actor, its Adam moments
@@ -165,6 +177,7 @@ class LearnerConfig:
             "an int >= 1",
         )
         need(self.min_scale > 0.0, "min_scale", "> 0")
+        need(self.squash in SQUASHES, "squash", f"one of {SQUASHES}")
         need(self.init_scale > self.min_scale, "init_scale", f"> min_scale={self.min_scale}")
         need(
             self.max_scale is None or self.max_scale > self.init_scale,

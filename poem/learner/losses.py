@@ -28,7 +28,13 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from poem.learner.networks import Networks, Params, gaussian_entropy, gaussian_log_prob
+from poem.learner.networks import (
+    Networks,
+    Params,
+    gaussian_entropy,
+    gaussian_log_prob,
+    tanh_log_det,
+)
 from poem.learner.retrace import retrace_continuous
 from poem.learner.types import Sequences
 
@@ -175,6 +181,8 @@ def actor_loss(
     action = mean + scale * eps
     q = networks.critic(jax.lax.stop_gradient(critic_params), obs, action)
     entropy = gaussian_entropy(scale)
+    if networks.squash == "tanh":  # the executed action's entropy (one-sample Jacobian term)
+        entropy = entropy + tanh_log_det(action)
     loss = -masked_mean(q + entropy_cost * entropy, mask)
     if anchor_params is None:
         anchor = jnp.zeros((), mean.dtype)

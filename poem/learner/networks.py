@@ -33,12 +33,27 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from poem.learner.config import LearnerConfig
 
 Params = Any  # nested dict/list of arrays
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _LN_EPS = 1e-5
+
+
+def squash_action(squash: str, u: Any) -> Any:
+    """The executed action in ``[-1, 1]`` of Gaussian sample(s) ``u`` (``LearnerConfig.squash``:
+    ``"clip"`` or ``"tanh"``); numpy arrays stay numpy, jax arrays jax."""
+    xp = jnp if isinstance(u, jax.Array) else np
+    return xp.tanh(u) if squash == "tanh" else xp.clip(u, -1.0, 1.0)
+
+
+def tanh_log_det(u: jnp.ndarray) -> jnp.ndarray:
+    """``Σ_i log(1 − tanh² u_i)`` over the last axis, computed stably as
+    ``2·(log 2 − u − softplus(−2u))``: the log-Jacobian of the squash, so that the entropy of
+    ``tanh(u)`` is ``H[u] + E[tanh_log_det(u)]``."""
+    return jnp.sum(2.0 * (math.log(2.0) - u - jax.nn.softplus(-2.0 * u)), axis=-1)
 
 
 class Networks(NamedTuple):
@@ -53,6 +68,8 @@ class Networks(NamedTuple):
     actor: Callable[[Params, jnp.ndarray], tuple[jnp.ndarray, jnp.ndarray]]
     critic: Callable[[Params, jnp.ndarray, jnp.ndarray], jnp.ndarray]
     critic_heads: Callable[[Params, jnp.ndarray, jnp.ndarray], jnp.ndarray]
+    squash: str = "clip"
+    """``LearnerConfig.squash``: how a Gaussian sample becomes the executed action."""
 
 
 def _dense_init(key: jax.Array, fan_in: int, fan_out: int, scale: float = 1.0) -> dict:
@@ -111,6 +128,7 @@ def init_critic(key: jax.Array, config: LearnerConfig) -> Params:
 def make_networks(config: LearnerConfig) -> Networks:
     """Apply functions for ``config`` (see the module docstring for the architecture)."""
     act_dim = config.act_dim
+    squash = config.squash
     min_scale, max_scale = config.min_scale, config.max_scale
     if max_scale is None:
         # softplus(offset) + min_scale == init_scale
@@ -124,7 +142,8 @@ def make_networks(config: LearnerConfig) -> Networks:
     def actor(params: Params, obs: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
         h = _apply_torso(params["torso"], obs)
         out = h @ params["head"]["w"] + params["head"]["b"]
-        mean = jnp.tanh(out[..., :act_dim])
+        # "clip": a tanh-bounded mean; "tanh": the mean of u, bounded by the squash after it
+        mean = out[..., :act_dim] if squash == "tanh" else jnp.tanh(out[..., :act_dim])
         pre = out[..., act_dim:] + offset
         if max_scale is None:
             scale = min_scale + jax.nn.softplus(pre)
@@ -133,7 +152,7 @@ def make_networks(config: LearnerConfig) -> Networks:
         return mean, scale
 
     def one_critic(params: Params, obs: jnp.ndarray, action: jnp.ndarray) -> jnp.ndarray:
-        action = jnp.clip(action, -1.0, 1.0)
+        action = squash_action(squash, action)
         x = jnp.concatenate(_broadcast_leading(obs, action), axis=-1)
         h = _apply_torso(params["torso"], x)
         return (h @ params["head"]["w"] + params["head"]["b"])[..., 0]
@@ -152,7 +171,7 @@ def make_networks(config: LearnerConfig) -> Networks:
         def critic(params: Params, obs: jnp.ndarray, action: jnp.ndarray) -> jnp.ndarray:
             return jnp.min(critic_heads(params, obs, action), axis=0)
 
-    return Networks(actor=actor, critic=critic, critic_heads=critic_heads)
+    return Networks(actor=actor, critic=critic, critic_heads=critic_heads, squash=squash)
 
 
 def _broadcast_leading(obs: jnp.ndarray, action: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:

@@ -529,8 +529,9 @@ def act(
       deterministic: return the policy mean instead of a sample.
 
     Returns:
-      ``action`` f32[B, A], the *unclipped* Gaussian sample (the environment clips to
-      ``[-1, 1]``; store this unclipped action in the replay), and ``log_prob`` f32[B], its
+      ``action`` f32[B, A], the Gaussian sample ``u`` (store it in the replay; the environment
+      gets ``networks.squash_action(config.squash, u)``, in ``[-1, 1]``), and ``log_prob``
+      f32[B], its
       Gaussian log-density ``log π(action | obs)`` (at the mean if ``deterministic``).
     """
     if isinstance(policy, LearnerState):

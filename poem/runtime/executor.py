@@ -18,6 +18,7 @@ import numpy as np
 
 from poem.genotype import Genotype
 from poem.learner import svg0
+from poem.learner.networks import squash_action
 from poem.runtime.acting import act_grouped
 from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
@@ -34,7 +35,7 @@ class Experience(NamedTuple):
     stream_ids: np.ndarray  # int[M]
     agent_ids: np.ndarray  # int[M]
     obs: np.ndarray  # f32[M, D] observation the action was taken on
-    action: np.ndarray  # f32[M, A] unclipped action (the env clips)
+    action: np.ndarray  # f32[M, A] the Gaussian sample u (the env got squash_action(u))
     log_prob: np.ndarray  # f32[M]
     reward: np.ndarray  # f32[M]
     discount: np.ndarray  # f32[M]: 0 where the match ended (time-outs included), else 1
@@ -192,7 +193,7 @@ class SerialExecutor:
         )
         full = np.zeros((self.n_matches, 2, action.shape[-1]))
         sub = np.zeros((len(slots) * 2, action.shape[-1]))
-        sub[learner] = action
+        sub[learner] = squash_action(policy.config.squash, action)  # the replay keeps u
         scripted = slots[self.scripted[slots] >= 0]
         if len(scripted):
             sub.reshape(len(slots), 2, -1)[self.scripted[slots] >= 0, 1] = self._scripted_actions(

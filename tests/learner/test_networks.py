@@ -15,6 +15,8 @@ from poem.learner.networks import (
     init_actor,
     init_critic,
     make_networks,
+    squash_action,
+    tanh_log_det,
 )
 
 CONFIG = LearnerConfig(
@@ -29,7 +31,9 @@ CONFIG = LearnerConfig(
 
 def test_shapes_and_bounds():
     base = make_networks(CONFIG)
-    nets = type(base)(*(jax.jit(f) for f in base))
+    nets = base._replace(
+        **{k: jax.jit(getattr(base, k)) for k in ("actor", "critic", "critic_heads")}
+    )
     actor = init_actor(jax.random.PRNGKey(0), CONFIG)
     critic = init_critic(jax.random.PRNGKey(1), CONFIG)
     obs = 10.0 * jax.random.normal(jax.random.PRNGKey(2), (7, 5, 3))
@@ -110,3 +114,78 @@ def test_unbounded_scale_without_ceiling_and_entropy_gradient_vanishes_at_it():
     g_init = jax.grad(lambda c: entropy(push_head(at_init, c)))(0.0)
     g_high = jax.grad(lambda c: entropy(push_head(at_init, c)))(20.0)
     assert float(g_init) > 0.1 and abs(float(g_high)) < 1e-6
+
+
+TANH = dataclasses.replace(CONFIG, squash="tanh")
+
+
+def test_tanh_log_det_is_the_log_jacobian_and_stable():
+    u = jnp.array([[-30.0, -2.0, 0.0, 0.5, 3.0, 30.0]])
+    want = np.sum(np.log1p(-(np.tanh(np.array(u[:, 1:5], np.float64)) ** 2)))
+    got = tanh_log_det(u[:, 1:5])
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+    assert np.isfinite(np.asarray(tanh_log_det(u))).all()  # no log(0) at ±30
+    # the entropy of tanh(u), estimated from a histogram of samples (no formula involved),
+    # against H[u] + E[tanh_log_det(u)]
+    mean, scale = 0.6, 0.8
+    u1 = mean + scale * np.random.default_rng(0).standard_normal(2_000_000)
+    a = np.tanh(u1)
+    counts, edges = np.histogram(a, bins=4000, range=(-1, 1))
+    p, width = counts / counts.sum(), edges[1] - edges[0]
+    p = p[p > 0]
+    h_histogram = -np.sum(p * np.log(p / width))
+    h_formula = float(gaussian_entropy(jnp.array([scale]))) + float(
+        jnp.mean(tanh_log_det(jnp.asarray(u1[:200_000, None], jnp.float32)))
+    )
+    assert h_histogram == pytest.approx(h_formula, abs=0.01)
+    assert np.abs(a).max() < 1.0
+
+
+def test_squash_modes_execute_in_the_box_and_the_critic_sees_the_executed_action():
+    u = np.array([-3.0, -0.5, 0.0, 0.7, 2.0])
+    np.testing.assert_allclose(squash_action("clip", u), np.clip(u, -1, 1))
+    np.testing.assert_allclose(squash_action("tanh", u), np.tanh(u))
+    assert isinstance(squash_action("tanh", u), np.ndarray)
+    assert isinstance(squash_action("tanh", jnp.asarray(u)), jax.Array)
+    nets = make_networks(TANH)
+    critic = init_critic(jax.random.PRNGKey(1), TANH)
+    obs = jnp.ones((3,))
+    u2 = jnp.array([0.4, -2.5])
+    # Q(o, u) = Q of the executed tanh(u): feeding u or atanh(tanh(u)) gives the same value
+    np.testing.assert_allclose(
+        nets.critic(critic, obs, u2), nets.critic(critic, obs, jnp.arctanh(jnp.tanh(u2))), rtol=1e-5
+    )
+    # the tanh policy's mean is not bounded (the squash bounds the action)
+    actor = init_actor(jax.random.PRNGKey(0), TANH)
+    actor["head"]["b"] = actor["head"]["b"].at[0].set(5.0)
+    mean, _ = nets.actor(actor, obs)
+    assert float(mean[0]) > 4.9
+    clip_mean, _ = make_networks(CONFIG).actor(actor, obs)
+    assert float(clip_mean[0]) < 1.0
+
+
+def test_the_tanh_actor_loss_penalises_saturation_and_clip_keeps_its_old_loss():
+    from poem.learner.losses import actor_loss
+
+    obs = jnp.zeros((64, 3))
+    mask = jnp.ones((64,), bool)
+    critic = init_critic(jax.random.PRNGKey(1), CONFIG)
+    actor = init_actor(jax.random.PRNGKey(0), CONFIG)
+    key = jax.random.PRNGKey(3)
+    # clip: the loss is -(Q + alpha * Gaussian entropy), as before the option existed
+    loss, aux = actor_loss(make_networks(CONFIG), actor, critic, obs, mask, key, entropy_cost=0.1)
+    mean, scale = make_networks(CONFIG).actor(actor, obs)
+    np.testing.assert_allclose(aux.entropy, jnp.mean(gaussian_entropy(scale)), rtol=1e-6)
+    # tanh: a saturating mean lowers the executed action's entropy, so the loss rises
+    nets = make_networks(TANH)
+    centred = init_actor(jax.random.PRNGKey(0), TANH)
+    saturated = jax.tree.map(lambda x: x, centred)
+    saturated["head"]["b"] = saturated["head"]["b"].at[:2].set(4.0)
+    l0, a0 = actor_loss(nets, centred, critic, obs, mask, key, entropy_cost=1.0)
+    l1, a1 = actor_loss(nets, saturated, critic, obs, mask, key, entropy_cost=1.0)
+    assert float(a1.entropy) < float(a0.entropy) - 5.0
+    # and its gradient pulls the mean back towards the middle of the box
+    g = jax.grad(lambda p: actor_loss(nets, p, critic, obs, mask, key, entropy_cost=1.0)[0])(
+        saturated
+    )
+    assert (np.asarray(g["head"]["b"][:2]) > 0).all()
