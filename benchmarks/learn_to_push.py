@@ -40,6 +40,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_g998   arena with discount 0.998
   potential_rr  potential with 64x64 networks at replay ratio 128
   arena_explore  arena with a policy-scale floor of 0.15 and entropy cost 1e-3
+  arena_tanh   arena with SAC's squashed Gaussian (learner.squash tanh), entropy cost 1e-3
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -202,6 +203,10 @@ ARMS["arena"] = {
 ARMS["arena_g998"] = {**ARMS["arena"], "hparams.discount": 0.998}
 # "arena_explore": every round-2 arm's policy scale sat at its floor (0.05) from ≈60k steps on,
 # while the agents stood at leg contact (--diagnose); a floor of 0.15 and 10x the entropy cost
+# "arena_tanh": the mean actions of every round-2 agent were bang-bang (50-70% beyond +-0.99):
+# the clip learner's tanh mean saturates and its gradient vanishes. SAC's squashed Gaussian
+# (learner.squash tanh) with the executed action's entropy at 1e-3 (≈ SAC's α per reward)
+ARMS["arena_tanh"] = {**ARMS["arena"], "learner.squash": "tanh", "hparams.entropy_cost": 1e-3}
 ARMS["arena_explore"] = {**ARMS["arena"], "hparams.entropy_cost": 1e-3, "learner.min_scale": 0.15}
 # "potential_rr": the potential arm's rewards (Ant-v5's ratio of velocity reward to the cost
 # of a fall) with 4x the updates per environment step at about the same cost: 64x64
