@@ -64,12 +64,11 @@ class LearnerConfig:
 
     squash: str = "clip"
     """How the Gaussian sample ``u`` becomes the executed action in ``[-1, 1]``: ``"clip"``
-    (poem ≤ 0.4: ``clip(u)``, the mean itself a tanh, the entropy that of the Gaussian) or
-    ``"tanh"`` (SAC's squashed Gaussian: ``tanh(u)``, an unbounded mean, and the entropy of the
-    executed action, ``H[u] + E Σ log(1 − tanh² u)``, which penalises saturation). Under
-    ``"clip"`` the tanh of the mean saturates and its gradient vanishes: measured, 50–70% of
-    the mean actions of the round-2 sumo agents beyond ±0.99 (bang-bang). The replay stores
-    ``u`` either way, so Retrace's ratios are the Gaussian's."""
+    (poem ≤ 0.4: ``clip(u)``, the mean itself a tanh, the entropy that of the Gaussian; a
+    saturated mean has no gradient back) or ``"tanh"`` (SAC's squashed Gaussian: ``tanh(u)``,
+    an unbounded mean, and the entropy of the executed action, ``H[u] + E Σ log(1 − tanh² u)``,
+    which penalises saturation). The replay stores ``u`` either way, so Retrace's ratios are
+    the Gaussian's."""
 
     actor_delay: int = 0
     """Updates of each agent during which only its critic learns: the actor, its Adam moments
