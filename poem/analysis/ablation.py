@@ -29,6 +29,7 @@ import numpy as np
 
 from poem.analysis.body_game import BodyGame
 from poem.analysis.stats import win_rate_summary
+from poem.errors import UserError
 from poem.genotype import relative_change
 
 ABLATION_NAME = "ablation.json"
@@ -93,13 +94,13 @@ def ablation_curves(game: BodyGame, shapley_values: np.ndarray) -> dict[str, Abl
     matches; ``shapley_values`` (n_players,) orders the Shapley curves.
     """
     if game.episodes != game.endpoint_episodes:
-        raise ValueError(
+        raise UserError(
             "ablation_curves: the game must use the same number of episodes for "
             "every variant (episodes == endpoint_episodes)"
         )
     values = np.asarray(shapley_values, np.float64)
     if values.shape != (game.n_players,):
-        raise ValueError(f"shapley_values has shape {values.shape}, expected ({game.n_players},)")
+        raise UserError(f"shapley_values has shape {values.shape}, expected ({game.n_players},)")
     orders = ablation_orders(values, relative_change(game.evolved, game.original))
     rows = {name: prefix_coalitions(order) for name, order in orders.items()}
     results = game.results(np.concatenate(list(rows.values())))

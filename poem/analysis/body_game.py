@@ -70,6 +70,7 @@ from poem.analysis.evaluate import (
 )
 from poem.analysis.runs import RunAgents
 from poem.analysis.shapley import METHODS, ShapleyResult, estimate_shapley
+from poem.errors import UserError
 from poem.genotype import Genotype, hybrid, relative_change
 from poem.pbt.population import SubPopulation
 from poem.sim import rules
@@ -196,18 +197,18 @@ class BodyGame:
             or not isinstance(draw_value, int | float)
             or not (0.0 <= draw_value <= 1.0)
         ):
-            raise ValueError(f"draw_value must be a number in [0, 1], got {draw_value!r}")
+            raise UserError(f"draw_value must be a number in [0, 1], got {draw_value!r}")
         self.draw_value = float(draw_value)
         if (
             isinstance(episodes, bool)
             or not isinstance(episodes, int | np.integer)
             or (episodes < 1)
         ):
-            raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+            raise UserError(f"episodes must be an integer >= 1, got {episodes!r}")
         if endpoint_episodes is None:
             endpoint_episodes = 4 * int(episodes)
         if endpoint_episodes < episodes:
-            raise ValueError(
+            raise UserError(
                 f"endpoint_episodes ({endpoint_episodes}) must be >= episodes ({episodes})"
             )
         self.run = run
@@ -219,7 +220,7 @@ class BodyGame:
         self.original: Genotype = run.original_body()
         self.evolved: Genotype = agent.genotype
         if not self.original.same_graph(self.evolved):
-            raise ValueError(f"agent {agent.id}'s body does not have the original body's graph")
+            raise UserError(f"agent {agent.id}'s body does not have the original body's graph")
         self.names: tuple[str, ...] = self.evolved.parameter_names
         self.changed = self.evolved.to_vector() != self.original.to_vector()  # bool[n]
         self.players = np.flatnonzero(self.changed)
@@ -275,7 +276,7 @@ class BodyGame:
         """Coalitions of the reduced game, bool[k, n_changed], as bool[k, n_players]."""
         reduced = np.asarray(reduced, bool)
         if reduced.ndim != 2 or reduced.shape[1] != self.n_changed:
-            raise ValueError(
+            raise UserError(
                 f"reduced coalitions must have shape (k, {self.n_changed}), got {reduced.shape}"
             )
         full = np.zeros((reduced.shape[0], self.n_players), bool)
@@ -545,10 +546,10 @@ def shapley_analysis(
     method/budget (named).
     """
     if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+        raise UserError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     n = game.n_changed
     if n == 0:
-        raise ValueError(
+        raise UserError(
             f"agent {game.agent.id} has the original body (no parameter changed): there are no "
             f"body changes to attribute; pick a body-improving agent with --agent"
         )

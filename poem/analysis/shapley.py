@@ -66,6 +66,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats as scipy_stats
 
+from poem.errors import UserError
+
 ValueFn = Callable[[np.ndarray], np.ndarray]
 """Maps coalitions, shape (k, n_players) bool, to values, shape (k,) float."""
 
@@ -149,7 +151,7 @@ class ShapleyResult:
         when dof is 0.
         """
         if not 0.0 < confidence < 1.0:
-            raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+            raise UserError(f"confidence must be in (0, 1), got {confidence!r}")
         if self.dof < 1:
             q = np.inf
         else:
@@ -492,12 +494,12 @@ def estimate_shapley(
     """
     n = _check_n_players(n_players)
     if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+        raise UserError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     if isinstance(budget, bool) or not isinstance(budget, int | np.integer):
-        raise ValueError(f"budget must be an int, got {budget!r}")
+        raise UserError(f"budget must be an int, got {budget!r}")
     _check_max_batch_rows(max_batch_rows)
     if noise_std is not None and not (np.isfinite(noise_std) and noise_std >= 0.0):
-        raise ValueError(f"noise_std must be a finite number >= 0 or None, got {noise_std!r}")
+        raise UserError(f"noise_std must be a finite number >= 0 or None, got {noise_std!r}")
     endpoint_var = 0.0 if noise_std is None else float(noise_std) ** 2
     need = _min_budget(method, n)
     if budget < need:
@@ -506,7 +508,7 @@ def estimate_shapley(
             "antithetic": f"one permutation/reverse pair of {2 * (n - 1)} rows",
             "kernel": "one coalition/complement pair of 2 rows",
         }[method]
-        raise ValueError(
+        raise UserError(
             f"budget={budget} is too small for method={method!r} with n_players={n}: need at "
             f"least {need} rows (v(∅), v(N) and {what if n > 1 else 'nothing else'})"
         )

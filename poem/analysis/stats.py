@@ -24,6 +24,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats as scipy_stats
 
+from poem.errors import UserError
+
 ALTERNATIVES = ("greater", "less", "two-sided")
 """The alternatives accepted by ``binomial_test_p``."""
 
@@ -203,7 +205,7 @@ def win_rate_summary(
     if n == 0:
         raise ValueError("win_rate_summary: no matches (wins + draws + losses == 0)")
     if not (isinstance(draw_value, Real) and 0.0 <= draw_value <= 1.0):
-        raise ValueError(f"draw_value must be in [0, 1], got {draw_value!r}")
+        raise UserError(f"draw_value must be in [0, 1], got {draw_value!r}")
     confidence = _check_confidence(confidence)
     rate = (w + float(draw_value) * d) / n
     ci = wilson_bounds(rate, n, confidence)

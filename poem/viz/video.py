@@ -43,6 +43,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from poem.errors import UserError
 from poem.genotype import Genotype
 from poem.sim import rules
 from poem.sim.arena import SumoConfig
@@ -410,22 +411,22 @@ def record_match(
     out = Path(path)
     suffix = out.suffix.lower()
     if suffix not in (".mp4", ".gif"):
-        raise ValueError(f"record_match: path {str(out)!r} must end in .mp4 or .gif")
+        raise UserError(f"record_match: path {str(out)!r} must end in .mp4 or .gif")
     if every < 1:
-        raise ValueError(f"record_match: every must be >= 1, got {every!r}")
+        raise UserError(f"record_match: every must be >= 1, got {every!r}")
     if suffix == ".mp4" and (width % 2 or height % 2):
-        raise ValueError(
+        raise UserError(
             f"record_match: width and height must be even for H.264 MP4, got {width}x{height}"
         )
     if text_seconds < 0 or hold_seconds < 0:
-        raise ValueError(
+        raise UserError(
             f"record_match: text_seconds and hold_seconds must be >= 0, got "
             f"{text_seconds!r}, {hold_seconds!r}"
         )
     dt = config.physics.control_dt
     fps = float(fps) if fps is not None else 1.0 / (dt * every)
     if not (math.isfinite(fps) and fps > 0):
-        raise ValueError(f"record_match: fps must be > 0, got {fps!r}")
+        raise UserError(f"record_match: fps must be > 0, got {fps!r}")
 
     env = SumoEnv(genotypes=(genotype_a, genotype_b), config=config)
     obs, _ = env.reset(seed=seed)
@@ -554,7 +555,7 @@ def watch_match(
     import mujoco.viewer
 
     if realtime <= 0:
-        raise ValueError(f"watch_match: realtime must be > 0, got {realtime!r}")
+        raise UserError(f"watch_match: realtime must be > 0, got {realtime!r}")
     env = SumoEnv(genotypes=(genotype_a, genotype_b), config=config)
     dt = config.physics.control_dt
     results: list[tuple[str, str]] = []
