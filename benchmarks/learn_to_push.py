@@ -41,6 +41,9 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   potential_rr  potential with 64x64 networks at replay ratio 128
   arena_explore  arena with a policy-scale floor of 0.15 and entropy cost 1e-3
   arena_tanh   arena with SAC's squashed Gaussian (learner.squash tanh), entropy cost 1e-3
+  arena_tanh_floor  arena_tanh with the shaping annealed to a quarter of its weight, not to 0
+  arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
+               shaping, as in RoboSumo)
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
@@ -76,7 +79,7 @@ from poem.analysis.vs_scripted import vs_scripted
 from poem.experiment import RECIPE_LEARNER, ExperimentConfig, preset
 from poem.experiment import RECIPE_SHAPING as RECIPE_SHAPING_POTENTIAL
 from poem.learner import svg0
-from poem.pbt.loop import Trainer
+from poem.train.loop import Trainer
 from poem.sim.arena import RewardConfig
 from poem.sim.scripted import SCRIPTED
 
@@ -208,6 +211,22 @@ ARMS["arena_g998"] = {**ARMS["arena"], "hparams.discount": 0.998}
 # (learner.squash tanh) with the executed action's entropy at 1e-3 (≈ SAC's α per reward)
 ARMS["arena_tanh"] = {**ARMS["arena"], "learner.squash": "tanh", "hparams.entropy_cost": 1e-3}
 ARMS["arena_explore"] = {**ARMS["arena"], "hparams.entropy_cost": 1e-3, "learner.min_scale": 0.15}
+# "arena_tanh" pushed the standing opponent out at 400k steps (0.28) and stopped once the
+# shaping had annealed to 0 (500k). "arena_tanh_floor": every annealed term ends at a quarter
+# of its weight instead of 0 (velocity 100, push-out 50 per metre from 500k steps on);
+# "arena_tanh_win": the game outweighs the shaping, as in RoboSumo (win +2000, draw -1000
+# against about 25 of velocity reward per match): win 1000 and a draw costing as much as a loss
+ARMS["arena_tanh_floor"] = {
+    **ARMS["arena_tanh"],
+    **{
+        f"sumo.rewards.schedules.{t}.end": 0.25 for t in ("approach", "velocity_toward", "push_out")
+    },
+}
+ARMS["arena_tanh_win"] = {
+    **ARMS["arena_tanh"],
+    "sumo.rewards.win": 1000.0,
+    "sumo.rewards.draw": 1000.0,
+}
 # "potential_rr": the potential arm's rewards (Ant-v5's ratio of velocity reward to the cost
 # of a fall) with 4x the updates per environment step at about the same cost: 64x64
 # networks at replay ratio 128 (0.4 updates per step of an agent; SAC does 1 at batch 256)

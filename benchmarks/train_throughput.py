@@ -62,7 +62,7 @@ def main() -> dict:
     args = ap.parse_args()
 
     from poem import experiment
-    from poem.pbt.loop import Trainer
+    from poem.train.loop import Trainer
 
     warm = 20_000 if args.quick else 60_000
     frames = args.frames or (10_000 if args.quick else 150_000)

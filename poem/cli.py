@@ -16,7 +16,7 @@ from poem.errors import UserError
 
 def _train(args: argparse.Namespace) -> int:
     from poem import experiment
-    from poem.pbt.loop import Trainer
+    from poem.train.loop import Trainer
 
     if args.resume:
         if (
@@ -98,7 +98,8 @@ def _train_many(cfg, out: Path, runs: int, quiet: bool, address: str | None = No
     import dataclasses
 
     from poem import configtools, experiment
-    from poem.pbt.loop import Trainer, config_changes
+    from poem.train.loop import Trainer
+    from poem.train.resume import config_changes
 
     for k in range(runs):
         run_cfg = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=cfg.run.seed + k))

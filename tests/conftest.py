@@ -15,7 +15,7 @@ def smoke_run(tmp_path_factory) -> Path:
     copy of it.
     """
     from poem import experiment
-    from poem.pbt.loop import Trainer
+    from poem.train.loop import Trainer
 
     out = tmp_path_factory.mktemp("shared") / "smoke"
     Trainer.create(experiment.resolve("smoke", None, []), out, quiet=True).run()

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import functools
 import os
-import tempfile
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -34,10 +33,9 @@ from poem import experiment
 from poem.errors import UserError
 from poem.experiment import ExperimentConfig
 from poem.genotype import Genotype
-from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.learner.networks import squash_action
-from poem.pbt.population import Agent, Population, SubPopulation, population_from_dict
+from poem.pbt.population import Agent, Population, SubPopulation
 from poem.runtime.acting import mean_scale_blocks
 from poem.store.checkpoint import (
     latest_checkpoint,
@@ -46,8 +44,9 @@ from poem.store.checkpoint import (
     read_manifest,
 )
 from poem.store.rundir import RunDir
+from poem.train.state import AGENT_ENTRIES, decode_agents
 
-ANALYSIS_ENTRIES = ("learner", "population", "config")
+ANALYSIS_ENTRIES = AGENT_ENTRIES
 """The checkpoint entries an analysis reads (and verifies): never the replay buffer."""
 
 
@@ -206,7 +205,7 @@ def trained_config(
     otherwise. ``config``/``saved``: the resolved ``config.yaml`` and the checkpoint's copy, if
     already at hand. Checkpoints of versions that kept no copy: ``config.yaml``'s."""
     from poem import configtools
-    from poem.pbt.loop import RESUME_MAY_CHANGE, config_changes
+    from poem.train.resume import RESUME_MAY_CHANGE, config_changes
 
     if config is None:
         config = experiment.from_dict(dict(run_dir.config))
@@ -277,15 +276,6 @@ def load_run(path: str | os.PathLike[str]) -> RunAgents:
             raise UserError(f"checkpoint {str(ckpt)!r} has no {entry!r} entry")
     if "config" in entries:
         config = trained_config(run_dir, ckpt, config, entries["config"])
-    with tempfile.TemporaryDirectory() as tmp:
-        f = Path(tmp) / "learner.npz"
-        f.write_bytes(entries["learner"])
-        learner = learner_ckpt.load(f, config.learner)
-    population = population_from_dict(entries["population"], source=f"{ckpt}/population")
-    if learner.num_agents != len(population):
-        raise UserError(
-            f"checkpoint {str(ckpt)!r}: the learner holds {learner.num_agents} agents but the "
-            f"population {len(population)}"
-        )
+    learner, population = decode_agents(entries, config, str(ckpt))
     frames = int(manifest.get("meta", {}).get("total_frames", manifest.get("step", -1)))
     return RunAgents(run_dir, config, population, svg0.policy_params(learner), ckpt, frames)

@@ -14,6 +14,7 @@ bit flips).
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import zipfile
@@ -36,10 +37,9 @@ def _leaves_with_paths(state: LearnerState) -> tuple[list[str], list, object]:
     return paths, [leaf for _, leaf in flat], treedef
 
 
-def save(state: LearnerState, path: str | os.PathLike) -> Path:
-    """Writes ``state`` (parameters, targets, optimiser states, normalisers, counters, keys,
-    hyperparameters) atomically to ``path``; returns the path."""
-    path = Path(path)
+def to_bytes(state: LearnerState) -> bytes:
+    """``state`` (parameters, targets, optimiser states, normalisers, counters, keys,
+    hyperparameters) as the bytes of the ``.npz`` format above."""
     paths, leaves, _ = _leaves_with_paths(state)
     arrays = {f"leaf_{i:05d}": np.asarray(leaf) for i, leaf in enumerate(leaves)}
     meta = {
@@ -53,9 +53,17 @@ def save(state: LearnerState, path: str | os.PathLike) -> Path:
         ],
     }
     arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode("utf-8"), np.uint8)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)  # type: ignore[arg-type]  # numpy's stub types allow_pickle
+    return buf.getvalue()
+
+
+def save(state: LearnerState, path: str | os.PathLike) -> Path:
+    """Writes ``state`` (:func:`to_bytes`) atomically to ``path``; returns the path."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_writer(path) as f:
-        np.savez(f, **arrays)  # type: ignore[arg-type]  # numpy's stub types allow_pickle
+        f.write(to_bytes(state))
     return path
 
 
@@ -74,16 +82,24 @@ def load(path: str | os.PathLike, config: LearnerConfig | None = None) -> Learne
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"learner checkpoint {str(path)!r} does not exist")
+    return from_bytes(path.read_bytes(), config, source=str(path))
+
+
+def from_bytes(
+    data: bytes, config: LearnerConfig | None = None, source: str = "<bytes>"
+) -> LearnerState:
+    """The state in ``data`` (:func:`to_bytes`); errors as :func:`load`'s, naming ``source``."""
+    path = source
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(bytes(data["__meta__"]).decode("utf-8"))
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            meta = json.loads(bytes(npz["__meta__"]).decode("utf-8"))
             if meta.get("format") != FORMAT_NAME:
                 raise ValueError(f"not a learner checkpoint (format {meta.get('format')!r})")
             if meta.get("version") != FORMAT_VERSION:
                 raise ValueError(
                     f"format version {meta.get('version')!r}, this code reads {FORMAT_VERSION}"
                 )
-            arrays = [data[f"leaf_{i:05d}"] for i in range(len(meta["leaves"]))]
+            arrays = [npz[f"leaf_{i:05d}"] for i in range(len(meta["leaves"]))]
         stored_config = LearnerConfig.from_dict(meta["config"])
         num_agents = int(meta["num_agents"])
     except (
@@ -96,23 +112,23 @@ def load(path: str | os.PathLike, config: LearnerConfig | None = None) -> Learne
         json.JSONDecodeError,
         UnicodeDecodeError,
     ) as err:
-        raise ValueError(f"corrupt or unreadable learner checkpoint {str(path)!r}: {err}") from err
+        raise ValueError(f"corrupt or unreadable learner checkpoint {path!r}: {err}") from err
     if config is not None and config != stored_config:
         raise ValueError(
-            f"learner checkpoint {str(path)!r} was written with {stored_config}, expected {config}"
+            f"learner checkpoint {path!r} was written with {stored_config}, expected {config}"
         )
     template = state_shapes(stored_config, num_agents)
     paths, leaves, treedef = _leaves_with_paths(template)
     stored_paths = [leaf["path"] for leaf in meta["leaves"]]
     if stored_paths != paths:
         raise ValueError(
-            f"learner checkpoint {str(path)!r}: pytree structure differs from this code's "
+            f"learner checkpoint {path!r}: pytree structure differs from this code's "
             f"LearnerState ({len(stored_paths)} stored leaves, {len(paths)} expected)"
         )
     for p, want, got in zip(paths, leaves, arrays, strict=True):
         if tuple(got.shape) != tuple(want.shape) or got.dtype != want.dtype:
             raise ValueError(
-                f"learner checkpoint {str(path)!r}: leaf {p} has {got.dtype}{list(got.shape)}, "
+                f"learner checkpoint {path!r}: leaf {p} has {got.dtype}{list(got.shape)}, "
                 f"expected {want.dtype}{list(want.shape)}"
             )
     return jax.tree_util.tree_unflatten(treedef, [jax.numpy.asarray(a) for a in arrays])

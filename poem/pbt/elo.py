@@ -23,6 +23,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike
 
+from poem.sim import rules
+
 ELO_SCALE = 400.0
 """Rating difference at which the stronger player's odds are 10:1 (Algorithm 3)."""
 
@@ -173,3 +175,26 @@ def apply_results(
 ) -> np.ndarray:
     """The (N,) ratings after applying M matches in order; see :func:`rate_matches`."""
     return rate_matches(ratings, i, j, s_i, s_j, k).ratings
+
+
+def rate_finished(
+    ratings: ArrayLike,
+    a: ArrayLike,
+    b: ArrayLike,
+    outcomes: ArrayLike,
+    reasons: ArrayLike,
+    k: float,
+) -> RatedMatches:
+    """:func:`rate_matches` for finished matches between agents ``a[m]`` and ``b[m]``, with
+    their results as :mod:`poem.sim.rules` codes: ``outcomes`` (``A_WINS``, ``B_WINS``,
+    ``DRAW``) and ``reasons``; a physics blow-up (``UNSTABLE``) is recorded and not rated."""
+    res = np.asarray(outcomes)
+    return rate_matches(
+        ratings,
+        a,
+        b,
+        (res == rules.A_WINS).astype(np.float64),
+        (res == rules.B_WINS).astype(np.float64),
+        k,
+        rated=np.asarray(reasons) != rules.UNSTABLE,
+    )

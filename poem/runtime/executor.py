@@ -1,7 +1,7 @@
 """The executor protocol: where matches are played (DESIGN.md ``runtime/``).
 
 The league (population, Elo, match-making, evolution, logging) lives in the driver,
-:class:`poem.pbt.loop.Trainer`. An executor owns the concurrent matches: the driver tells it
+:class:`poem.train.loop.Trainer`. An executor owns the concurrent matches: the driver tells it
 which agents and bodies to put in which match slot, sends the current policy, and gets back
 one control step of experience of every running match. :class:`SerialExecutor` (the default)
 plays them in-process in one :class:`poem.sim.batch.MatchBatch`; the Ray backend

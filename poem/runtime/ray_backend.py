@@ -6,7 +6,7 @@ so ``import poem.runtime.ray_backend`` works without Ray installed; only buildin
 
 Architecture
     The league (population, Elo, match-making, evolution, SQLite log, checkpoints) and the
-    population learner stay in the driver, :class:`poem.pbt.loop.Trainer`, exactly as with the
+    population learner stay in the driver, :class:`poem.train.loop.Trainer`, exactly as with the
     serial backend. :class:`RayExecutor` replaces only the match slots: ``n_workers`` rollout
     workers (Ray actors, ``num_cpus=threads_per_worker`` each), worker ``w`` owning a contiguous
     share of the ``n_matches`` slots in its own :class:`poem.sim.batch.MatchBatch` (through an

@@ -197,7 +197,7 @@ class SumoEnv(ParallelEnv):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from poem.viz.gl import make_renderer
+        from poem.sim.gl import make_renderer
 
         if self._renderer is None:
             self._renderer = make_renderer(self.model, *self._size)

@@ -4,11 +4,11 @@
   ablation curves, win rates); no run-directory I/O.
 * :mod:`poem.viz.bodies` — still pictures of genotypes from one fixed camera (sizes compare).
 * :mod:`poem.viz.video`  — record a match to MP4/GIF with a tracking camera; interactive viewer.
-* :mod:`poem.viz.gl`     — headless OpenGL (EGL) for MuJoCo's offscreen renderer.
 * :mod:`poem.viz.extras` — which ImportError means "install the optional video extra" (MP4).
 
-Names are imported lazily, so ``import poem.viz.gl`` (used by ``SumoEnv.render``) does not pull
-in matplotlib or the video writer.
+Headless OpenGL (EGL) for MuJoCo's offscreen renderer is :mod:`poem.sim.gl` (``SumoEnv.render``
+uses it too). Names are imported lazily, so importing the package pulls in neither matplotlib
+nor the video writer.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "RenderingUnavailable": "gl",
-    "DisplayUnavailable": "gl",
-    "make_renderer": "gl",
+    "RenderingUnavailable": "poem.sim.gl",
+    "DisplayUnavailable": "poem.sim.gl",
+    "make_renderer": "poem.sim.gl",
     "plot_elo": "plots",
     "plot_elo_histogram": "plots",
     "plot_body_parameters": "plots",
@@ -47,7 +47,7 @@ def __getattr__(name: str) -> Any:
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'poem.viz' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"poem.viz.{module}"), name)
+    return getattr(importlib.import_module(module if "." in module else f"poem.viz.{module}"), name)
 
 
 def __dir__() -> list[str]:

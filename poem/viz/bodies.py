@@ -12,7 +12,7 @@ scale reference. The scene is built from the same parts as :func:`poem.sim.body.
     fig = compare_bodies(ant_genotype(), evolved)          # side by side, with size changes
     fig = body_grid(initial_bodies, ncols=4)               # Fig. 4 / Fig. 7
 
-Raises :class:`poem.viz.gl.RenderingUnavailable` (naming ``libegl1``) where no OpenGL backend
+Raises :class:`poem.sim.gl.RenderingUnavailable` (naming ``libegl1``) where no OpenGL backend
 can be loaded.
 """
 
@@ -29,7 +29,7 @@ from matplotlib.figure import Figure
 from poem.analysis.morphology import body_summary
 from poem.genotype import Genotype
 from poem.sim.body import PhysicsConfig, add_body, new_spec, standing_height
-from poem.viz.gl import make_renderer
+from poem.sim.gl import make_renderer
 
 DEFAULT_PHYSICS = PhysicsConfig()
 """The physical constants pictures are built with by default (``PhysicsConfig()``)."""

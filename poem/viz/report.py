@@ -100,7 +100,7 @@ from poem.atomic import write_text_atomic
 from poem.errors import UserError
 from poem.viz import plots
 from poem.viz.extras import missing_video_extra
-from poem.viz.gl import RenderingUnavailable
+from poem.sim.gl import RenderingUnavailable
 
 REPORT_INDEX = "index.html"
 

@@ -27,7 +27,7 @@ smoothed so the picture does not shake.
 MP4 is written with imageio-ffmpeg (H.264, yuv420p: plays in browsers and common players; width
 and height must be even; the optional ``video`` extra, ``pip install 'poem[video]'``); a GIF
 (Pillow, a core dependency; at most 20 fps) optionally or instead. Raises
-:class:`poem.viz.gl.RenderingUnavailable` (naming ``libegl1``) where no OpenGL backend loads.
+:class:`poem.sim.gl.RenderingUnavailable` (naming ``libegl1``) where no OpenGL backend loads.
 :func:`watch_match` opens MuJoCo's interactive viewer instead, where a display exists.
 """
 
@@ -48,7 +48,7 @@ from poem.genotype import Genotype
 from poem.sim import rules
 from poem.sim.arena import SumoConfig
 from poem.sim.env import AGENTS, SumoEnv
-from poem.viz.gl import make_renderer, require_display
+from poem.sim.gl import make_renderer, require_display
 
 Policy = Callable[[np.ndarray], "np.ndarray | None"]
 """obs (D,) float32 → action (J,) in [−1, 1], or None for zero action."""
@@ -548,7 +548,7 @@ def watch_match(
     viewer's free camera tracks the match (pick a fixed camera in the viewer to stop that).
     ``colours`` paints the bodies as in :func:`record_match`.
     Returns the (outcome, reason) of each match played (fewer if the window is closed early). Raises
-    :class:`poem.viz.gl.DisplayUnavailable` without a display (record with ``poem render`` /
+    :class:`poem.sim.gl.DisplayUnavailable` without a display (record with ``poem render`` /
     :func:`record_match` instead). On macOS run it under ``mjpython``.
     """
     require_display("watch_match (MuJoCo's interactive viewer)")

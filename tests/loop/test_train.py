@@ -14,9 +14,9 @@ import pytest
 from poem import experiment
 from poem.cli import main
 from poem.genotype import ant_genotype
-from poem.pbt.loop import Trainer
 from poem.pbt.population import SubPopulation
 from poem.store.checkpoint import latest_checkpoint
+from poem.train.loop import Trainer
 
 
 def _smoke(**over):
@@ -332,8 +332,8 @@ def test_resume_refuses_when_every_checkpoint_is_damaged(tmp_path):
 
 
 def test_checkpoints_sync_the_database_first(tmp_path, monkeypatch):
-    from poem.pbt import loop
     from poem.store.league import LeagueLog
+    from poem.train import loop
 
     order = []
     monkeypatch.setattr(LeagueLog, "sync", lambda self: order.append("sync"))
@@ -446,7 +446,7 @@ def test_one_training_process_per_run_directory(tmp_path):
 def test_the_final_checkpoint_is_not_rewritten_at_the_same_frame(tmp_path, monkeypatch):
     """A budget that ends on a periodic checkpoint does not write (swap in) the same
     checkpoint again at the end."""
-    from poem.pbt import loop
+    from poem.train import loop
 
     frames = []
     real = loop.save_checkpoint
@@ -463,7 +463,7 @@ def test_the_final_checkpoint_is_not_rewritten_at_the_same_frame(tmp_path, monke
 
 def test_config_changes_ignores_version_differences_and_the_allowed_keys():
     from poem import configtools
-    from poem.pbt.loop import config_changes
+    from poem.train.resume import config_changes
 
     cfg = _smoke()
     saved = configtools.to_dict(cfg)
@@ -479,7 +479,7 @@ def test_config_changes_ignores_version_differences_and_the_allowed_keys():
 def test_a_run_whose_setup_fails_leaves_no_directory_behind(tmp_path, monkeypatch):
     """Setup failing after the run directory was made (here: the executor) removes it again,
     so that the same --out can be used at once; a run with a checkpoint is never removed."""
-    import poem.pbt.loop as loop_mod
+    import poem.train.loop as loop_mod
 
     def broken(*a, **k):
         raise RuntimeError("no executor today")
@@ -514,7 +514,7 @@ def test_a_run_whose_setup_fails_leaves_no_directory_behind(tmp_path, monkeypatc
     ],
 )
 def test_inheritance_gives_the_recipient_the_replay_its_mode_says(tmp_path, monkeypatch, mode):
-    from poem.pbt import loop
+    from poem.train import loop
 
     cfg = _smoke(
         **{

@@ -9,11 +9,11 @@ import pytest
 from poem import experiment
 from poem.genotype import ant_genotype, sample_uniform
 from poem.learner import svg0
-from poem.pbt.loop import Trainer
 from poem.pbt.warmstart import WarmStartConfig, demonstrations
 from poem.sim.arena import SumoConfig
 from poem.sim.rules import observation_layout
 from poem.sim.scripted import make_opponent
+from poem.train.loop import Trainer
 
 SLICES = dict(observation_layout(8, 4))
 CHARGER = WarmStartConfig(teacher="charger", steps=2400, matches=4, noise=0.0)
@@ -156,9 +156,9 @@ def test_a_resumed_run_keeps_its_cloned_actors_and_does_not_clone_again(tmp_path
 
 @pytest.mark.slow
 def test_warm_start_in_chunks_clones_every_agent(tmp_path, monkeypatch):
-    import poem.pbt.loop as loop
+    import poem.train.warm as warm
 
-    monkeypatch.setattr(loop, "WARM_START_CHUNK", 3)  # 4 agents: chunks of 3 and 1
+    monkeypatch.setattr(warm, "WARM_START_CHUNK", 3)  # 4 agents: chunks of 3 and 1
     cfg = experiment.resolve("smoke", None, WARM)
     plain = Trainer.create(experiment.resolve("smoke", None, []), tmp_path / "plain", quiet=True)
     t = Trainer.create(cfg, tmp_path / "t", quiet=True)

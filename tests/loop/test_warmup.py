@@ -11,12 +11,12 @@ from poem.analysis.vs_scripted import vs_scripted
 from poem.genotype import ant_genotype
 from poem.learner import svg0
 from poem.pbt.curriculum import Curriculum, CurriculumConfig, WarmupConfig
-from poem.pbt.loop import Trainer
 from poem.runtime.executor import SerialExecutor, StartOptions
 from poem.sim import rules
 from poem.sim.arena import SHAPING_TERMS, SumoConfig
 from poem.sim.scripted import SCRIPTED, make_opponent
 from poem.store.checkpoint import latest_checkpoint, load_checkpoint
+from poem.train.loop import Trainer
 
 WARM = {
     "league.warmup.probability": 0.5,

@@ -114,3 +114,28 @@ def test_apply_results_rejects_bad_indices(i, j, msg):
 def test_rejects_bad_k(k):
     with pytest.raises(ValueError, match="k must be"):
         update_ratings(1000.0, 1000.0, 1.0, 0.0, k)
+
+
+def test_rate_finished_scores_the_rules_outcomes_and_skips_blow_ups():
+    from poem.pbt import elo
+    from poem.sim import rules
+
+    ratings = np.array([1000.0, 1100.0, 900.0])
+    a, b = np.array([0, 1, 2, 0]), np.array([1, 2, 0, 2])
+    outcomes = np.array([rules.A_WINS, rules.B_WINS, rules.DRAW, rules.DRAW])
+    reasons = np.array([rules.PUSHED_OFF, rules.TIPPED_OVER, rules.TIMEOUT, rules.UNSTABLE])
+    got = elo.rate_finished(ratings, a, b, outcomes, reasons, 32.0)
+    want = elo.rate_matches(
+        ratings,
+        a,
+        b,
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        32.0,
+        rated=[True, True, True, False],
+    )
+    assert np.array_equal(got.ratings, want.ratings)
+    assert np.array_equal(got.after_i, want.after_i)
+    assert got.after_i[3] == got.before_i[3]  # the blow-up changes nothing
+    # a draw between unequal players moves them (so the draw was rated as a draw, not skipped)
+    assert got.after_i[2] != got.before_i[2]

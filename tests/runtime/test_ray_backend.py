@@ -26,7 +26,7 @@ import poem  # noqa: E402
 from poem import experiment  # noqa: E402
 from poem.genotype import ant_genotype  # noqa: E402
 from poem.learner import svg0  # noqa: E402
-from poem.pbt.loop import Trainer  # noqa: E402
+from poem.train.loop import Trainer  # noqa: E402
 from poem.runtime.executor import SerialExecutor  # noqa: E402
 from poem.runtime.ray_backend import RayExecutor, make_executor  # noqa: E402
 from poem.store.checkpoint import latest_checkpoint  # noqa: E402
@@ -278,7 +278,7 @@ def test_killed_rollout_worker_is_restarted_and_the_league_stays_consistent(clus
 _DRIVER = """
 import sys
 from poem import experiment
-from poem.pbt.loop import Trainer
+from poem.train.loop import Trainer
 from poem.runtime.ray_backend import RayExecutor
 cfg = experiment.resolve("smoke", None, ["league.total_frames=40000",
                                          "run.checkpoint_every_frames=1500",

@@ -6,7 +6,7 @@ import struct
 
 import pytest
 
-from poem.pbt.loop import Trainer
+from poem.train.loop import Trainer
 from poem.store.metrics import MetricsLogger, TensorBoardSink
 
 pytest.importorskip("tensorboardX")

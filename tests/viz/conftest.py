@@ -11,7 +11,7 @@ import os
 import mujoco
 import pytest
 
-from poem.viz.gl import RenderingUnavailable, make_renderer
+from poem.sim.gl import RenderingUnavailable, make_renderer
 
 
 @pytest.fixture(scope="session")

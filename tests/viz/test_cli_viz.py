@@ -383,7 +383,7 @@ def test_render_paints_the_bodies_in_the_figures_colours(smoke_run, tmp_path, ca
 
 
 def test_watch_with_sample_and_with_an_unusable_display(smoke_run, capsys, monkeypatch):
-    import poem.viz.gl as gl
+    import poem.sim.gl as gl
     import poem.viz.video as video
     from poem.analysis.runs import RunAgents
 

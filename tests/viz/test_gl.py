@@ -5,7 +5,7 @@ from __future__ import annotations
 import mujoco
 import pytest
 
-from poem.viz import gl
+from poem.sim import gl
 
 
 def _model() -> mujoco.MjModel:
@@ -51,7 +51,7 @@ def test_unloadable_egl_raises_rendering_unavailable():
     import sys
 
     code = (
-        "from poem.viz.gl import make_renderer, RenderingUnavailable\n"
+        "from poem.sim.gl import make_renderer, RenderingUnavailable\n"
         "import mujoco\n"
         "m = mujoco.MjModel.from_xml_string('<mujoco/>')\n"
         "try:\n"

@@ -16,7 +16,7 @@ import pytest
 
 from poem.genotype import ANT_PARAMETER_NAMES
 from poem.viz import report as rep
-from poem.viz.gl import RenderingUnavailable
+from poem.sim.gl import RenderingUnavailable
 
 RUN_FIGURES = {
     "elo",

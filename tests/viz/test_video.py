@@ -12,7 +12,8 @@ from PIL import Image
 
 from poem.genotype import ant_genotype
 from poem.sim.arena import SumoConfig
-from poem.viz import gl, video
+from poem.sim import gl
+from poem.viz import video
 
 W, H = 160, 120
 CONFIG = SumoConfig(max_steps=40)

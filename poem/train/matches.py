@@ -1,0 +1,168 @@
+"""The matches a run plays: random match-making for free executor slots (paper §2.1.2, with the
+scripted warm-up opponents, curriculum and shaping schedules) and the rated, logged records of
+finished ones (Algorithm 3)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from poem.experiment import ExperimentConfig
+from poem.genotype import ant_genotype, body_id
+from poem.pbt import elo
+from poem.pbt.curriculum import Curriculum
+from poem.pbt.matchmaking import sample_matches
+from poem.pbt.population import Population
+from poem.runtime.executor import Executor, Experience, StartOptions
+from poem.sim import rules
+from poem.sim.arena import shaping_weights
+from poem.sim.scripted import SCRIPTED
+from poem.store.league import MatchRow
+
+OUTCOME_CODE = {rules.A_WINS: 1, rules.B_WINS: -1}
+"""Side a's match outcome as logged (+1 a won, −1 b won; anything else 0, a draw)."""
+SCRIPTED_BODY = ant_genotype()
+"""The body scripted opponents play in (the body-fixed ant)."""
+
+
+class Slots:
+    """What runs in each executor slot: its two agents (−1: a scripted side), the scripted
+    opponent's index in :data:`~poem.sim.scripted.SCRIPTED` (−1: none) and both body ids."""
+
+    def __init__(self, n: int):
+        self.agents = np.full((n, 2), -1, dtype=np.int64)
+        self.scripted = np.full(n, -1, dtype=np.int64)
+        self.bodies: list[tuple[str, str]] = [("", "")] * n
+
+    def start(
+        self,
+        executor: Executor,
+        free: np.ndarray,
+        config: ExperimentConfig,
+        population: Population,
+        rngs: dict[str, np.random.Generator],
+        curriculum: Curriculum,
+    ) -> None:
+        """Random match-making for the ``free`` slots, started on ``executor``."""
+        if len(free) == 0:
+            return
+        lc = config.league
+        pairs = sample_matches(len(population), len(free), rngs["matchmaking"])
+        seeds = rngs["episodes"].integers(0, 2**31 - 1, size=len(free))
+        frames = population.frames()
+        scripted = np.full(len(free), -1, dtype=np.int64)
+        warm = lc.warmup.active(frames[pairs[:, 0]])
+        if warm.any():
+            rng = rngs["matchmaking"]
+            use = warm & (rng.random(len(free)) < lc.warmup.probability)
+            kinds = np.array([SCRIPTED.index(k) for k in lc.warmup.kinds])
+            scripted[use] = kinds[rng.integers(0, len(kinds), size=int(use.sum()))]
+            pairs = pairs.copy()
+            pairs[use, 1] = -1
+        genos = [
+            (population[int(a)].genotype, SCRIPTED_BODY if b < 0 else population[int(b)].genotype)
+            for a, b in pairs
+        ]
+        curriculum.update_frames(frames)
+        on = lc.curriculum.mode != "off"
+        weights = shaping_weights(config.sumo.rewards, frames[np.maximum(pairs, 0)])
+        weights[pairs < 0] = 0.0  # scripted sides are not learners
+        options = StartOptions(
+            start_distance=curriculum.start_distance(pairs) if on else None,
+            platform_half_size=curriculum.platform_half_size(pairs) if on else None,
+            weights=weights,
+            scripted=scripted,
+            strength=curriculum.opponent_strength(pairs) if on else None,
+        )
+        executor.start(free, pairs, genos, seeds, options)
+        self.agents[free] = pairs
+        self.scripted[free] = scripted
+        for s, (ga, gb) in zip(free, genos, strict=True):
+            self.bodies[int(s)] = (body_id(ga), body_id(gb))
+
+
+@dataclass(frozen=True)
+class Finished:
+    """The matches that finished in one step.
+
+    Attributes:
+      population: the population with the ratings after them.
+      rows: the matches between agents, rated, in order (ids from the caller's next id).
+      scripted: (opponent kind, a's outcome +1/0/−1) of each stable warm-up match (not rated).
+      unstable: matches that ended in a physics blow-up (logged, never rated).
+    """
+
+    population: Population
+    rows: list[MatchRow]
+    scripted: list[tuple[str, int]]
+    unstable: int
+
+
+def finish(
+    exp: Experience,
+    slots: Slots,
+    population: Population,
+    curriculum: Curriculum,
+    elo_k: float,
+    step: int,
+    total_frames: int,
+    next_match_id: int,
+) -> Finished:
+    """Rate (:func:`poem.pbt.elo.rate_finished`) and record the matches of ``exp`` that
+    finished; each stable result also goes to the curriculum."""
+    idx, scripted, unstable = [], [], 0  # idx: the finished matches between two agents
+    for i, (slot, res, why) in enumerate(
+        zip(exp.finished_slots, exp.outcome, exp.reason, strict=True)
+    ):
+        a, b = (int(x) for x in slots.agents[slot])
+        code = OUTCOME_CODE.get(int(res), 0)
+        stable = why != rules.UNSTABLE
+        unstable += int(not stable)
+        if stable:  # a physics fault says nothing about skill
+            curriculum.record(a, code > 0)
+        if b < 0:  # a warm-up match against a scripted opponent: metrics only, never rated
+            if stable:
+                scripted.append((SCRIPTED[int(slots.scripted[slot])], code))
+            continue
+        if stable:
+            curriculum.record(b, code < 0)
+        idx.append(i)
+    pairs = slots.agents[np.asarray(exp.finished_slots, dtype=np.int64)[idx]].reshape(-1, 2)
+    a_ids, b_ids = pairs[:, 0], pairs[:, 1]
+    rated = elo.rate_finished(
+        population.ratings(),
+        a_ids,
+        b_ids,
+        np.asarray(exp.outcome)[idx],
+        np.asarray(exp.reason)[idx],
+        elo_k,
+    )
+    rows = []
+    for m, i in enumerate(idx):
+        slot = int(exp.finished_slots[i])
+        ret = exp.returns[i]
+        body_a, body_b = slots.bodies[slot]
+        rows.append(
+            MatchRow(
+                id=next_match_id + m,
+                step=step,
+                total_frames=total_frames,
+                wall_time=time.time(),
+                agent_a=int(a_ids[m]),
+                agent_b=int(b_ids[m]),
+                body_a=body_a,
+                body_b=body_b,
+                outcome=OUTCOME_CODE.get(int(exp.outcome[i]), 0),
+                reason=rules.REASON_NAMES[int(exp.reason[i])],
+                length=int(exp.length[i]),
+                return_a=float(ret[0]),
+                return_b=float(ret[1]),
+                rating_a_before=float(rated.before_i[m]),
+                rating_a_after=float(rated.after_i[m]),
+                rating_b_before=float(rated.before_j[m]),
+                rating_b_after=float(rated.after_j[m]),
+            )
+        )
+    return Finished(population.with_ratings(rated.ratings), rows, scripted, unstable)
