@@ -38,9 +38,9 @@ from poem.learner import losses
 from poem.learner.networks import make_networks
 from poem.learner.normalization import normalize
 from poem.learner.types import Sequences
+from poem.pbt.population import SubPopulation
 from poem.train import loop
 from poem.train.loop import Trainer
-from poem.pbt.population import SubPopulation
 
 MODES = ("copy", "clear", "keep")
 

@@ -79,9 +79,9 @@ from poem.analysis.vs_scripted import vs_scripted
 from poem.experiment import RECIPE_LEARNER, ExperimentConfig, preset
 from poem.experiment import RECIPE_SHAPING as RECIPE_SHAPING_POTENTIAL
 from poem.learner import svg0
-from poem.train.loop import Trainer
 from poem.sim.arena import RewardConfig
 from poem.sim.scripted import SCRIPTED
+from poem.train.loop import Trainer
 
 ARMS: dict[str, dict[str, Any]] = {
     "baseline": {},

@@ -262,8 +262,8 @@ def trainer_run(cfg, backend: str, frames: int, k: int) -> dict[str, Any]:
     """One Trainer run of ``frames`` frames with ``backend`` (serial or a Ray variant)."""
     import dataclasses
 
-    from poem.train.loop import Trainer
     from poem.runtime.ray_backend import RayExecutor
+    from poem.train.loop import Trainer
 
     lc = dataclasses.replace(cfg.league, total_frames=frames)
     run = dataclasses.replace(

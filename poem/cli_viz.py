@@ -297,8 +297,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     a, b = _pick_agents(run, args.agents)
     if out is None:
         out = run.path / "report" / f"match-{a}-vs-{b}-seed{args.seed}.mp4"
-    from poem.viz.extras import missing_video_extra
     from poem.sim.gl import RenderingUnavailable
+    from poem.viz.extras import missing_video_extra
     from poem.viz.video import record_match, subpop_colours
 
     (rgba_a, name_a), (rgba_b, name_b) = subpop_colours(
@@ -370,8 +370,8 @@ def _render_genotype(args: argparse.Namespace) -> int:
     if image.suffix.lower() != ".png":
         raise UserError(f"--image {str(image)!r} must end in .png")
     from poem.sim.body import PhysicsConfig, body_summary
-    from poem.viz.bodies import TOP_VIEW, BodyCamera, save_body_png
     from poem.sim.gl import RenderingUnavailable
+    from poem.viz.bodies import TOP_VIEW, BodyCamera, save_body_png
 
     physics = PhysicsConfig(mirror=args.mirror)
     try:
@@ -390,8 +390,8 @@ def _render_genotype(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------------ watch
 def cmd_watch(args: argparse.Namespace) -> int:
-    from poem.store.rundir import RunDir
     from poem.sim.gl import DisplayUnavailable, RenderingUnavailable, require_display
+    from poem.store.rundir import RunDir
 
     RunDir.open(args.run)
     if args.matches < 1:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
+from enum import IntEnum
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -28,19 +29,46 @@ if SHAPING_TERMS != _kernels.SHAPING_ORDER:  # the kernel computes the terms in 
         f"order {_kernels.SHAPING_ORDER} differ; update poem/sim/_kernels.py"
     )
 
-# Outcome codes of a match (per step; ONGOING until it ends).
-ONGOING, A_WINS, B_WINS, DRAW = 0, 1, 2, 3
-OUTCOME_NAMES = {ONGOING: "ongoing", A_WINS: "a_wins", B_WINS: "b_wins", DRAW: "draw"}
-# Why it ended.
-NONE, PUSHED_OFF, TIPPED_OVER, TIMEOUT, DOUBLE, UNSTABLE = 0, 1, 2, 3, 4, 5
-REASON_NAMES = {
-    NONE: "none",
-    PUSHED_OFF: "pushed_off",
-    TIPPED_OVER: "tipped_over",
-    TIMEOUT: "timeout",
-    DOUBLE: "double",
-    UNSTABLE: "unstable",
-}
+
+class Outcome(IntEnum):
+    """A match's result, per step (ONGOING until it ends); the one outcome vocabulary."""
+
+    ONGOING = 0
+    A_WINS = 1
+    B_WINS = 2
+    DRAW = 3
+
+    @property
+    def score(self) -> int:
+        """Side a's result as logged and rated: +1 a won, −1 b won, 0 otherwise (a draw)."""
+        return {Outcome.A_WINS: 1, Outcome.B_WINS: -1}.get(self, 0)
+
+
+class Reason(IntEnum):
+    """Why a match ended: the loser's torso left the platform / it was tipped over; the time
+    limit; both lost at once; the simulation became numerically unstable (a draw)."""
+
+    NONE = 0
+    PUSHED_OFF = 1
+    TIPPED_OVER = 2
+    TIMEOUT = 3
+    DOUBLE = 4
+    UNSTABLE = 5
+
+
+# the codes as plain ints, for array code
+ONGOING, A_WINS, B_WINS, DRAW = (int(o) for o in Outcome)
+NONE, PUSHED_OFF, TIPPED_OVER, TIMEOUT, DOUBLE, UNSTABLE = (int(r) for r in Reason)
+OUTCOME_NAMES = {int(o): o.name.lower() for o in Outcome}
+REASON_NAMES = {int(r): r.name.lower() for r in Reason}
+ENDED_REASONS = tuple(REASON_NAMES[r] for r in Reason if r != Reason.NONE)
+"""The reasons a finished match can have, by name."""
+
+
+def outcome_score(code: int) -> int:
+    """:attr:`Outcome.score` of an outcome code."""
+    return Outcome(int(code)).score
+
 
 QACC_SCALE = 0.01
 """Joint accelerations are observed ×0.01 and clipped to ±10 (they are heavy-tailed at contacts)."""

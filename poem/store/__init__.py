@@ -23,7 +23,6 @@ from poem.store.league import (
     LeagueLog,
     MatchRow,
     MetricSeries,
-    Outcome,
     RatingsHistory,
 )
 from poem.store.rundir import RunDir, plain
@@ -36,7 +35,6 @@ __all__ = [
     "LeagueLog",
     "MatchRow",
     "MetricSeries",
-    "Outcome",
     "RatingsHistory",
     "RunDir",
     "checkpoint_path",

@@ -24,6 +24,7 @@ a duplicate match id is an error.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -32,7 +33,6 @@ import time
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from enum import IntEnum
 from pathlib import Path
 from types import TracebackType
 from typing import Any, NamedTuple
@@ -44,20 +44,12 @@ from poem.errors import UserError
 from poem.genotype import Genotype, body_id, from_dict, to_dict
 from poem.pbt.evolution import EvolutionEvent
 from poem.pbt.population import Agent, FrozenMap, Population, SubPopulation
+from poem.sim.rules import ENDED_REASONS
 
 SCHEMA_VERSION = 1
 
-REASONS: tuple[str, ...] = ("pushed_off", "tipped_over", "timeout", "double", "unstable")
-"""Why a match ended: the loser's torso left the platform / it was tipped over; the time limit;
-both lost at once; the simulation became numerically unstable (scored as a draw by the sim)."""
-
-
-class Outcome(IntEnum):
-    """Match outcome from agent a's side: ``sign(score_a − score_b)``."""
-
-    B_WINS = -1
-    DRAW = 0
-    A_WINS = 1
+REASONS: tuple[str, ...] = ENDED_REASONS
+"""Why a match ended (:class:`poem.sim.rules.Reason`, by name)."""
 
 
 SCHEMA = """
@@ -181,7 +173,8 @@ class MatchRow:
       step: the loop's step when the match finished; total_frames: the run's frame clock.
       wall_time: seconds since the epoch.
       agent_a, agent_b: agent ids; body_a, body_b: their body ids at the time.
-      outcome: :class:`Outcome` code from a's side (+1 a won, 0 draw, −1 b won).
+      outcome: side a's score (:attr:`poem.sim.rules.Outcome.score`: +1 a won, 0 draw, −1 b
+        won).
       reason: one of :data:`REASONS`.
       length: control steps played.
       return_a, return_b: undiscounted episode returns.
@@ -219,11 +212,7 @@ class MatchRow:
     @property
     def winner(self) -> int | None:
         """The winning agent's id, or None for a draw."""
-        if self.outcome == Outcome.A_WINS:
-            return self.agent_a
-        if self.outcome == Outcome.B_WINS:
-            return self.agent_b
-        return None
+        return {1: self.agent_a, -1: self.agent_b}.get(self.outcome)
 
 
 class RatingsHistory(NamedTuple):
@@ -252,46 +241,33 @@ class CoalitionValue(NamedTuple):
     meta: dict[str, Any]
 
 
-MATCH_COLUMNS: tuple[str, ...] = (
-    "id",
-    "step",
-    "total_frames",
-    "wall_time",
-    "agent_a",
-    "agent_b",
-    "body_a",
-    "body_b",
-    "outcome",
-    "winner",
-    "reason",
-    "length",
-    "return_a",
-    "return_b",
-    "rating_a_before",
-    "rating_a_after",
-    "rating_b_before",
-    "rating_b_after",
-)
-_MATCH_DTYPES: dict[str, Any] = {
-    "id": np.int64,
-    "step": np.int64,
-    "total_frames": np.int64,
-    "wall_time": np.float64,
-    "agent_a": np.int64,
-    "agent_b": np.int64,
-    "body_a": object,
-    "body_b": object,
-    "outcome": np.int64,
-    "winner": np.int64,
-    "reason": object,
-    "length": np.int64,
-    "return_a": np.float64,
-    "return_b": np.float64,
-    "rating_a_before": np.float64,
-    "rating_a_after": np.float64,
-    "rating_b_before": np.float64,
-    "rating_b_after": np.float64,
-}
+_COLUMN_TYPES: dict[str, Any] = {"int": np.int64, "float": np.float64, "str": object}
+
+
+def _match_columns() -> dict[str, Any]:
+    """The ``matches`` table's columns and their numpy dtypes: :class:`MatchRow`'s fields, and
+    after ``outcome`` the derived ``winner`` (:attr:`MatchRow.winner`; NULL for a draw)."""
+    cols: dict[str, Any] = {}
+    for f in dataclasses.fields(MatchRow):
+        cols[f.name] = _COLUMN_TYPES[str(f.type)]
+        if f.name == "outcome":
+            cols["winner"] = np.int64
+    return cols
+
+
+_MATCH_DTYPES = _match_columns()
+MATCH_COLUMNS: tuple[str, ...] = tuple(_MATCH_DTYPES)
+"""The columns of the ``matches`` table, in order."""
+_CASTS = {np.int64: int, np.float64: float, object: str}
+
+
+def _match_values(row: MatchRow) -> tuple[Any, ...]:
+    """``row`` as the values of :data:`MATCH_COLUMNS`, as SQLite takes them."""
+    values = []
+    for name, dtype in _MATCH_DTYPES.items():
+        v = getattr(row, name)
+        values.append(None if v is None else _CASTS[dtype](v))
+    return tuple(values)
 
 
 def _json(obj: Any) -> str:
@@ -389,29 +365,7 @@ class LeagueLog:
         for r in rows:
             if not isinstance(r, MatchRow):
                 raise UserError(f"log_matches expects MatchRow items, got {type(r).__name__}")
-        values = [
-            (
-                int(r.id),
-                int(r.step),
-                int(r.total_frames),
-                float(r.wall_time),
-                int(r.agent_a),
-                int(r.agent_b),
-                str(r.body_a),
-                str(r.body_b),
-                int(r.outcome),
-                r.winner,
-                r.reason,
-                int(r.length),
-                float(r.return_a),
-                float(r.return_b),
-                float(r.rating_a_before),
-                float(r.rating_a_after),
-                float(r.rating_b_before),
-                float(r.rating_b_after),
-            )
-            for r in rows
-        ]
+        values = [_match_values(r) for r in rows]
         placeholders = ",".join("?" * len(MATCH_COLUMNS))
         try:
             with self._conn:

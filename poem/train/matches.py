@@ -21,8 +21,6 @@ from poem.sim.arena import shaping_weights
 from poem.sim.scripted import SCRIPTED
 from poem.store.league import MatchRow
 
-OUTCOME_CODE = {rules.A_WINS: 1, rules.B_WINS: -1}
-"""Side a's match outcome as logged (+1 a won, −1 b won; anything else 0, a draw)."""
 SCRIPTED_BODY = ant_genotype()
 """The body scripted opponents play in (the body-fixed ant)."""
 
@@ -117,7 +115,7 @@ def finish(
         zip(exp.finished_slots, exp.outcome, exp.reason, strict=True)
     ):
         a, b = (int(x) for x in slots.agents[slot])
-        code = OUTCOME_CODE.get(int(res), 0)
+        code = rules.outcome_score(res)
         stable = why != rules.UNSTABLE
         unstable += int(not stable)
         if stable:  # a physics fault says nothing about skill
@@ -154,7 +152,7 @@ def finish(
                 agent_b=int(b_ids[m]),
                 body_a=body_a,
                 body_b=body_b,
-                outcome=OUTCOME_CODE.get(int(exp.outcome[i]), 0),
+                outcome=rules.outcome_score(exp.outcome[i]),
                 reason=rules.REASON_NAMES[int(exp.reason[i])],
                 length=int(exp.length[i]),
                 return_a=float(ret[0]),

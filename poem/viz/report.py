@@ -98,9 +98,9 @@ from matplotlib.ticker import EngFormatter
 
 from poem.atomic import write_text_atomic
 from poem.errors import UserError
+from poem.sim.gl import RenderingUnavailable
 from poem.viz import plots
 from poem.viz.extras import missing_video_extra
-from poem.sim.gl import RenderingUnavailable
 
 REPORT_INDEX = "index.html"
 

@@ -23,7 +23,9 @@ def _equal(a: TrainingState, b: TrainingState) -> None:
     assert {n: a.rngs[n] for n in STREAMS} == {n: b.rngs[n] for n in STREAMS}
     assert np.array_equal(a.key_act, b.key_act)
     assert a.warm_started == b.warm_started and a.wall_time == b.wall_time
-    assert all(np.array_equal(x, y) for x, y in zip(_leaves(a.learner), _leaves(b.learner)))
+    assert all(
+        np.array_equal(x, y) for x, y in zip(_leaves(a.learner), _leaves(b.learner), strict=True)
+    )
 
 
 def test_a_new_state_survives_the_checkpoint_format(tmp_path):

@@ -26,10 +26,10 @@ import poem  # noqa: E402
 from poem import experiment  # noqa: E402
 from poem.genotype import ant_genotype  # noqa: E402
 from poem.learner import svg0  # noqa: E402
-from poem.train.loop import Trainer  # noqa: E402
 from poem.runtime.executor import SerialExecutor  # noqa: E402
 from poem.runtime.ray_backend import RayExecutor, make_executor  # noqa: E402
 from poem.store.checkpoint import latest_checkpoint  # noqa: E402
+from poem.train.loop import Trainer  # noqa: E402
 
 pytestmark = [pytest.mark.ray, pytest.mark.xdist_group("ray")]  # one local Ray per process
 REPO = Path(poem.__file__).resolve().parent.parent

@@ -9,7 +9,8 @@ import pytest
 
 from poem.pbt.evolution import EvolutionConfig, evolve
 from poem.pbt.population import init_population
-from poem.store import LeagueLog, MatchRow, Outcome
+from poem.sim.rules import Outcome
+from poem.store import LeagueLog, MatchRow
 
 HP = {"actor_lr": 3e-4, "discount": 0.99, "target_update_period": 100.0}
 
@@ -110,7 +111,23 @@ def test_match_row_validation(kwargs, msg):
 
 
 def test_outcome_codes():
-    assert (Outcome.A_WINS, Outcome.DRAW, Outcome.B_WINS) == (1, 0, -1)
+    assert (Outcome.A_WINS.score, Outcome.DRAW.score, Outcome.B_WINS.score) == (1, 0, -1)
+    assert Outcome.ONGOING.score == 0
+
+
+def test_the_match_columns_are_the_row_type_and_the_table(tmp_path):
+    import sqlite3
+
+    from poem.store.league import MATCH_COLUMNS
+
+    fields = [f.name for f in dataclasses.fields(MatchRow)]
+    assert [c for c in MATCH_COLUMNS if c != "winner"] == fields
+    with LeagueLog(tmp_path / "l.sqlite") as log:
+        log.log_matches([match(0, 1)])
+    con = sqlite3.connect(tmp_path / "l.sqlite")
+    table = [r[1] for r in con.execute("PRAGMA table_info(matches)")]
+    assert sorted(table) == sorted(MATCH_COLUMNS)
+    assert con.execute("select winner from matches").fetchone()[0] == match(0, 1).winner
 
 
 def test_ratings_history(tmp_path):

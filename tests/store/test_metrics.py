@@ -6,8 +6,8 @@ import struct
 
 import pytest
 
-from poem.train.loop import Trainer
 from poem.store.metrics import MetricsLogger, TensorBoardSink
+from poem.train.loop import Trainer
 
 pytest.importorskip("tensorboardX")
 

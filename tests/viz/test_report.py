@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from poem.genotype import ANT_PARAMETER_NAMES
-from poem.viz import report as rep
 from poem.sim.gl import RenderingUnavailable
+from poem.viz import report as rep
 
 RUN_FIGURES = {
     "elo",

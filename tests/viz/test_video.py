@@ -11,8 +11,8 @@ import pytest
 from PIL import Image
 
 from poem.genotype import ant_genotype
-from poem.sim.arena import SumoConfig
 from poem.sim import gl
+from poem.sim.arena import SumoConfig
 from poem.viz import video
 
 W, H = 160, 120
