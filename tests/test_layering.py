@@ -6,8 +6,7 @@ from pathlib import Path
 import poem
 
 PURE = ("genotype", "learner", "pbt", "sim")
-SHELL = ("store", "runtime", "analysis", "viz", "cli", "cli_viz", "cli_analysis", "experiment")
-SHELL += ("train",)
+SHELL = ("store", "runtime", "analysis", "viz", "cli", "experiment", "train")
 
 
 def _imports(path: Path) -> list[str]:

@@ -13,8 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from poem import cli, cli_analysis
+from poem import cli
 from poem.analysis.runs import RunAgents, load_run
+from poem.cli import analysis as cli_analysis
 
 
 @pytest.fixture(scope="session")

@@ -160,9 +160,9 @@ def test_cli_study_bad_inputs(poem_main, smoke_run, tmp_path, capsys):
 
 
 def test_cli_methods_match_the_estimators():
-    from poem import cli_analysis
     from poem.analysis.evaluate import DEFAULT_POPULATION_MATCHES
     from poem.analysis.shapley import METHODS
+    from poem.cli import analysis as cli_analysis
 
     assert cli_analysis.METHODS == METHODS
     assert cli_analysis.POPULATION_MATCHES == DEFAULT_POPULATION_MATCHES

@@ -7,7 +7,7 @@ from poem.cli import main as poem_main
 
 
 def test_cli_scripted_kinds_match_the_module():
-    from poem import cli_analysis
+    from poem.cli import analysis as cli_analysis
     from poem.sim.scripted import SCRIPTED
 
     assert cli_analysis.SCRIPTED == SCRIPTED

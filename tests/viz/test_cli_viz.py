@@ -1,4 +1,4 @@
-"""``poem report`` / ``poem render`` / ``poem watch`` (``poem.cli_viz``) on a smoke run."""
+"""``poem report`` / ``poem render`` / ``poem watch`` (``poem.cli.viz``) on a smoke run."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from poem import cli_viz
+from poem.cli import viz as cli_viz
 from poem.genotype import ant_genotype, save
 from tests.viz.test_report import RUN_FIGURES, check_html
 

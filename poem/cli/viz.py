@@ -35,8 +35,8 @@ render``), or an MP4 without the ``video`` extra (the message says ``pip install
 'poem[video]'``). Progress of ``render`` is a
 rich progress bar on stderr, shown only when stderr is a terminal and ``--quiet`` is not given.
 
-Wire into ``poem.cli.build_parser`` with ``add_subcommands(sub)``; ``python -m poem.cli_viz``
-runs these commands alone (same error handling as ``poem``).
+:func:`poem.cli.build_parser` registers them with ``add_subcommands(sub)``; ``python -m
+poem.cli.viz`` runs these commands alone (same error handling as ``poem``).
 """
 
 from __future__ import annotations
@@ -441,7 +441,7 @@ def cmd_watch(args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------------ standalone
 def build_parser() -> argparse.ArgumentParser:
-    """A parser of just these commands (``python -m poem.cli_viz``; tests)."""
+    """A parser of just these commands (``python -m poem.cli.viz``; tests)."""
     p = argparse.ArgumentParser(prog="poem", description="poem report / render / watch")
     add_subcommands(p.add_subparsers(dest="command", required=True))
     return p

@@ -1,6 +1,6 @@
 """The analysis commands of ``poem``: evaluate, study, shapley, ablation (paper §3.1, §3.2).
 
-``poem.cli.build_parser`` registers them with ``cli_analysis.add_subcommands(sub)``. Each
+:func:`poem.cli.build_parser` registers them with ``add_subcommands(sub)``. Each
 command validates its input before any match is played — a missing run directory, a run
 without a complete checkpoint, an unknown agent id or a missing ``shapley.json`` is reported
 as ``poem <command>: error: …`` naming it, with exit status 2 (by ``poem.cli.main``).

@@ -1,15 +1,11 @@
-"""``poem``: the command line — train, evaluate, scripted, study, shapley, ablation, report,
-render, watch (``poem COMMAND --help`` for each).
-
-Every command validates its input before any work starts and names what is wrong.
-"""
+"""``poem train`` and ``poem config``."""
 
 from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from poem.errors import UserError
 
@@ -178,12 +174,10 @@ def _print_summary(s) -> None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from poem import cli_analysis, cli_viz
+def add_subcommands(sub: Any) -> None:
+    """Register ``train`` and ``config`` on the ``poem`` parser's subparsers ``sub``."""
     from poem.experiment import PRESETS
 
-    p = argparse.ArgumentParser(prog="poem", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train a POEM population (default preset: laptop)")
     t.add_argument("--preset", choices=PRESETS, default=None, help="scale preset (default laptop)")
     t.add_argument("--config", help="YAML file merged over the preset")
@@ -232,69 +226,3 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--teacher", action="store_true", help="with the teacher option")
     c.add_argument("--run", metavar="RUN_DIR", help="a run's own config.yaml instead")
     c.set_defaults(func=_config)
-    cli_analysis.add_subcommands(sub)
-    cli_viz.add_subcommands(sub)
-    return p
-
-
-def _mujoco_loads() -> str | None:
-    """None if MuJoCo imports; else what is wrong (``MUJOCO_GL`` naming a GL backend that cannot
-    load makes the import itself fail)."""
-    import os
-
-    try:
-        import mujoco  # noqa: F401
-    except Exception as exc:  # noqa: BLE001 (any failure of the GL backend's loader)
-        gl = os.environ.get("MUJOCO_GL")
-        if gl is None:
-            return f"MuJoCo cannot be imported: {type(exc).__name__}: {exc}"
-        return (
-            f"MuJoCo cannot load the GL backend MUJOCO_GL={gl!r} ({type(exc).__name__}: "
-            f"{exc}); for MUJOCO_GL=egl install libegl1 (Debian: apt install libegl1), or "
-            "unset MUJOCO_GL (only rendering needs it)"
-        )
-    return None
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    problem = _mujoco_loads()
-    if problem is not None:
-        print(f"poem: error: {problem}", file=sys.stderr)
-        return 2
-    import warnings
-
-    from poem.analysis.runs import RunConfigWarning
-    from poem.store.checkpoint import CheckpointWarning
-
-    shown = warnings.showwarning
-
-    def plain(message, category, filename, lineno, file=None, line=None):
-        if issubclass(category, CheckpointWarning | RunConfigWarning):
-            print(f"poem: warning: {message}", file=sys.stderr)
-        else:
-            shown(message, category, filename, lineno, file, line)
-
-    args = build_parser().parse_args(argv)
-    warnings.showwarning = plain
-    try:
-        return run_command(args)
-    finally:
-        warnings.showwarning = shown
-
-
-def run_command(args: argparse.Namespace) -> int:
-    """``args.func(args)``; a :class:`~poem.errors.UserError` (or a missing or existing file
-    named by the user) prints ``poem <command>: error: <message>`` and exits 2, Ctrl-C exits
-    130, and any other exception is a bug and propagates with its traceback."""
-    try:
-        return int(args.func(args))
-    except (UserError, FileExistsError, FileNotFoundError) as exc:
-        print(f"poem {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"poem {args.command}: interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
