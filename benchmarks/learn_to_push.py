@@ -42,6 +42,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_explore  arena with a policy-scale floor of 0.15 and entropy cost 1e-3
   arena_tanh   arena with SAC's squashed Gaussian (learner.squash tanh), entropy cost 1e-3
   arena_tanh_floor  arena_tanh with the shaping annealed to a quarter of its weight, not to 0
+  arena_tanh_auto  arena_tanh with SAC's learned entropy cost (learner.target_entropy -8)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -222,6 +223,10 @@ ARMS["arena_tanh_floor"] = {
         f"sumo.rewards.schedules.{t}.end": 0.25 for t in ("approach", "velocity_toward", "push_out")
     },
 }
+# "arena_tanh_auto": in arena_tanh the policy scale grew (0.53 -> 0.66) as the shaping annealed:
+# a fixed entropy cost outweighs rewards that shrink. SAC's learned temperature holds the
+# entropy at a target instead (-8 nats, SAC's -|A|), starting from alpha 1e-3
+ARMS["arena_tanh_auto"] = {**ARMS["arena_tanh"], "learner.target_entropy": -8.0}
 ARMS["arena_tanh_win"] = {
     **ARMS["arena_tanh"],
     "sumo.rewards.win": 1000.0,

@@ -70,6 +70,13 @@ class LearnerConfig:
     which penalises saturation). The replay stores ``u`` either way, so Retrace's ratios are
     the Gaussian's."""
 
+    target_entropy: float | None = None
+    """SAC's automatic temperature: with a target (nats; SAC's is ``-act_dim``), each agent's
+    entropy cost α is learned, by Adam at the actor's learning rate on ``log α · (H − target)``,
+    so that the entropy ``H`` of its policy (of the executed action under ``squash: tanh``)
+    tracks the target whatever the rewards' size; ``hparams.entropy_cost`` is then only the
+    initial α. None: α is ``hparams.entropy_cost``, fixed."""
+
     actor_delay: int = 0
     """Updates of each agent during which only its critic learns: the actor, its Adam moments
     and its target stay as they are. For warm-started actors (:mod:`poem.learner.cloning`):
@@ -206,6 +213,11 @@ class LearnerConfig:
         need(self.reward_scale > 0.0, "reward_scale", "> 0")
         need(self.max_grad_norm > 0.0, "max_grad_norm", "> 0")
         need(self.agents_per_chunk >= 0, "agents_per_chunk", "an int >= 0 (0: all agents)")
+        need(
+            self.target_entropy is None or math.isfinite(self.target_entropy),
+            "target_entropy",
+            "a finite number of nats or None",
+        )
 
     @property
     def time_steps(self) -> int:

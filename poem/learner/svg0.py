@@ -71,6 +71,8 @@ from poem.learner.types import Batch, Sequences
         "hparams",
         "anchor_params",
         "anchor_normalizer",
+        "log_alpha",
+        "alpha_opt_state",
     ],
     meta_fields=["config"],
 )
@@ -108,6 +110,8 @@ class LearnerState:
     config: LearnerConfig
     anchor_params: Params | None = None
     anchor_normalizer: NormalizerState | None = None
+    log_alpha: jnp.ndarray | None = None
+    alpha_opt_state: Any = None
 
     @property
     def num_agents(self) -> int:
@@ -148,6 +152,7 @@ class Metrics(NamedTuple):
     actor_grad_norm: jnp.ndarray  # global norm before clipping
     nonfinite: jnp.ndarray  # 1.0 if a non-finite loss/gradient made this agent skip the step
     anchor_distance: jnp.ndarray  # mean ‖μ − μ_anchor‖²/A (0 without an anchor)
+    entropy_cost: jnp.ndarray  # α of this update (hparams.entropy_cost, or the learned one)
 
 
 # --------------------------------------------------------------------------------------------
@@ -174,8 +179,11 @@ def _adam(config: LearnerConfig) -> optax.GradientTransformation:
 def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams: HParams):
     adam = _adam(config)
 
-    def one(agent_key):
+    auto_alpha = config.target_entropy is not None
+
+    def one(agent_key, entropy_cost):
         k_actor, k_critic, k_rng = jax.random.split(agent_key, 3)
+        log_alpha = jnp.log(jnp.maximum(jnp.asarray(entropy_cost, jnp.float32), 1e-12))
         actor = init_actor(k_actor, config)
         critic = init_critic(k_critic, config)
         return dict(
@@ -190,9 +198,11 @@ def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams
             rng=k_rng,
             anchor_params=actor if config.anchor_weight > 0 else None,
             anchor_normalizer=init_normalizer(config.obs_dim) if config.anchor_weight > 0 else None,
+            log_alpha=log_alpha if auto_alpha else None,
+            alpha_opt_state=adam.init(log_alpha) if auto_alpha else None,
         )
 
-    fields = jax.vmap(one)(jax.random.split(key, num_agents))
+    fields = jax.vmap(one)(jax.random.split(key, num_agents), hparams.entropy_cost)
     return LearnerState(**fields, hparams=hparams, config=config)
 
 
@@ -304,6 +314,8 @@ def _agent_update(
             std_floor=config.obs_std_floor,
         )
 
+    entropy_cost = hp.entropy_cost if state.log_alpha is None else jnp.exp(state.log_alpha)
+
     def actor_objective(actor_params):
         return losses.actor_loss(
             nets,
@@ -312,7 +324,7 @@ def _agent_update(
             obs[:, :num_steps],
             step_mask,
             key_actor,
-            entropy_cost=hp.entropy_cost,
+            entropy_cost=entropy_cost,
             anchor_params=state.anchor_params,
             anchor_weight=anchor_weight,
             anchor_obs=anchor_obs,
@@ -334,12 +346,17 @@ def _agent_update(
     actor_dir, actor_opt_state = adam.update(actor_grads, state.actor_opt_state)
     critic_params = jax.tree.map(lambda p, u: p - hp.critic_lr * u, state.critic_params, critic_dir)
     actor_params = jax.tree.map(lambda p, u: p - hp.actor_lr * u, state.actor_params, actor_dir)
+    log_alpha, alpha_opt_state = state.log_alpha, state.alpha_opt_state
+    if log_alpha is not None:  # SAC's temperature loss log α · (H − target), H held fixed
+        alpha_grad = jax.lax.stop_gradient(actor_aux.entropy) - config.target_entropy
+        alpha_dir, alpha_opt_state = adam.update(alpha_grad, alpha_opt_state)
+        log_alpha = log_alpha - hp.actor_lr * alpha_dir
     if config.actor_delay:  # the critic learns alone for the first actor_delay updates
         actor_on = state.steps >= config.actor_delay
-        actor_params, actor_opt_state = jax.tree.map(
+        actor_params, actor_opt_state, log_alpha, alpha_opt_state = jax.tree.map(
             lambda new, old: jnp.where(actor_on, new, old),
-            (actor_params, actor_opt_state),
-            (state.actor_params, state.actor_opt_state),
+            (actor_params, actor_opt_state, log_alpha, alpha_opt_state),
+            (state.actor_params, state.actor_opt_state, state.log_alpha, state.alpha_opt_state),
         )
 
     steps = state.steps + 1
@@ -361,6 +378,8 @@ def _agent_update(
         critic_opt_state=critic_opt_state,
         steps=steps,
         rng=rng,
+        log_alpha=log_alpha,
+        alpha_opt_state=alpha_opt_state,
     )
     # A non-finite loss or gradient (e.g. a diverged critic) skips the step instead of
     # poisoning the parameters and Adam moments for good; Metrics.nonfinite reports it.
@@ -387,6 +406,7 @@ def _agent_update(
         actor_grad_norm=actor_grad_norm,
         nonfinite=(~finite).astype(jnp.float32),
         anchor_distance=actor_aux.anchor,
+        entropy_cost=jnp.asarray(entropy_cost, jnp.float32),
     )
     metrics = jax.tree.map(lambda m: jnp.where(ready, m.astype(jnp.float32), nan), metrics)
     return new_state, metrics

@@ -1,0 +1,63 @@
+"""SAC's automatic entropy temperature (``LearnerConfig.target_entropy``)."""
+
+import jax
+import numpy as np
+import pytest
+
+from poem.learner import checkpoint as learner_ckpt
+from poem.learner import svg0
+
+from .toy import random_batch, toy_config, toy_hparams
+
+
+def _run(target, updates=10, squash="tanh"):
+    cfg = toy_config(target_entropy=target, squash=squash)
+    state = svg0.init(jax.random.key(0), cfg, 2, toy_hparams(2))
+    rng = np.random.default_rng(0)
+    metrics = []
+    for _ in range(updates):
+        state, m = svg0.update(state, random_batch(rng, cfg, 2))
+        metrics.append(m)
+    return state, metrics
+
+
+@pytest.fixture(scope="module")
+def up():
+    return _run(50.0)
+
+
+def test_alpha_starts_at_the_entropy_cost_and_follows_the_target(up):
+    cfg = toy_config(target_entropy=0.0)
+    state = svg0.init(jax.random.key(0), cfg, 2, toy_hparams(2))
+    assert np.allclose(np.exp(np.asarray(state.log_alpha)), 1e-3)
+    # a target above any entropy the policy has raises α; one below lowers it
+    up, m_up = up
+    down, _ = _run(-50.0)
+    assert np.all(np.asarray(up.log_alpha) > np.log(1e-3) + 0.005)
+    assert np.all(np.asarray(down.log_alpha) < np.log(1e-3) - 0.005)
+    # the metric is the α each update used: the first is the initial one
+    assert np.allclose(np.asarray(m_up[0].entropy_cost), 1e-3)
+    assert np.all(np.asarray(m_up[-1].entropy_cost) > 1e-3)
+
+
+def test_without_a_target_alpha_is_the_hyperparameter_and_adds_no_leaves():
+    state, metrics = _run(None, updates=2)
+    assert state.log_alpha is None and state.alpha_opt_state is None
+    auto = svg0.state_shapes(toy_config(target_entropy=-1.0, squash="tanh"), 2)
+    plain = svg0.state_shapes(toy_config(squash="tanh"), 2)
+    extra = len(jax.tree.leaves(auto)) - len(jax.tree.leaves(plain))
+    assert extra == 4  # log α and its Adam state (count, μ, ν)
+    assert np.allclose(np.asarray(metrics[-1].entropy_cost), 1e-3)
+
+
+def test_the_learned_alpha_survives_a_checkpoint(up):
+    state, _ = up
+    back = learner_ckpt.from_bytes(learner_ckpt.to_bytes(state), state.config)
+    assert np.array_equal(np.asarray(back.log_alpha), np.asarray(state.log_alpha))
+    with pytest.raises(ValueError, match="pytree structure differs|was written with"):
+        learner_ckpt.from_bytes(learner_ckpt.to_bytes(state), toy_config(squash="tanh"))
+
+
+def test_a_non_finite_target_is_refused():
+    with pytest.raises(ValueError, match="target_entropy"):
+        toy_config(target_entropy=float("nan"))
