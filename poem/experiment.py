@@ -527,11 +527,48 @@ MIGRATIONS = (
 runs resume and replay as they trained (but for the learner's time-outs, now terminal)."""
 
 
+REMOVED: dict[str, Any] = {
+    "league.warmup.until_frames": 0,
+    "league.curriculum.opponent_strength": [1.0, 1.0],
+    "league.curriculum.win_rate": 0.6,
+    "league.curriculum.window": 20,
+    "league.curriculum.step": 0.1,
+}
+"""Keys removed in poem 0.5 (levers no recorded recipe used) and the value under which a saved
+config behaves as without them: a config holding one at that value loads without it; at another
+value it is refused (so is ``league.curriculum.mode: win_rate``)."""
+
+
+def _drop_removed(out: dict) -> None:
+    for key, inert in REMOVED.items():
+        *parents, leaf = key.split(".")
+        node: Any = out
+        for p in parents:
+            node = node.get(p) if isinstance(node, dict) else None
+        if not isinstance(node, dict) or leaf not in node:
+            continue
+        value = node.pop(leaf)
+        same = list(value) == inert if isinstance(value, (list, tuple)) else value == inert
+        if not same:
+            raise UserError(
+                f"{key}: {value!r} is a setting poem 0.5 removed (no recorded recipe used it); "
+                "train or resume this run with poem <= 0.4"
+            )
+    mode = (out.get("league") or {}).get("curriculum", {}).get("mode")
+    if mode == "win_rate":
+        raise UserError(
+            "league.curriculum.mode: 'win_rate' was removed in poem 0.5 (no recorded recipe "
+            "used it); use 'frames', or poem <= 0.4 for this run"
+        )
+
+
 def migrate(data: dict) -> dict:
-    """``data`` (a saved config as a nested dict) with :data:`MIGRATIONS` applied; a new dict."""
+    """``data`` (a saved config as a nested dict) with :data:`REMOVED` keys dropped and
+    :data:`MIGRATIONS` applied; a new dict."""
     if not isinstance(data, dict):
         return data
     out = copy.deepcopy(data)
+    _drop_removed(out)
     for m in MIGRATIONS:
         *parents, leaf = m.key.split(".")
         node: Any = out

@@ -419,7 +419,6 @@ class Trainer:
             exp,
             self.slots,
             self.population,
-            self.curriculum,
             self.config.league.elo_k,
             c.step,
             c.total_frames,

@@ -72,7 +72,6 @@ class Slots:
             platform_half_size=curriculum.platform_half_size(pairs) if on else None,
             weights=weights,
             scripted=scripted,
-            strength=curriculum.opponent_strength(pairs) if on else None,
         )
         executor.start(free, pairs, genos, seeds, options)
         self.agents[free] = pairs
@@ -102,14 +101,13 @@ def finish(
     exp: Experience,
     slots: Slots,
     population: Population,
-    curriculum: Curriculum,
     elo_k: float,
     step: int,
     total_frames: int,
     next_match_id: int,
 ) -> Finished:
     """Rate (:func:`poem.pbt.elo.rate_finished`) and record the matches of ``exp`` that
-    finished; each stable result also goes to the curriculum."""
+    finished."""
     idx, scripted, unstable = [], [], 0  # idx: the finished matches between two agents
     for i, (slot, res, why) in enumerate(
         zip(exp.finished_slots, exp.outcome, exp.reason, strict=True)
@@ -118,14 +116,10 @@ def finish(
         code = rules.outcome_score(res)
         stable = why != rules.UNSTABLE
         unstable += int(not stable)
-        if stable:  # a physics fault says nothing about skill
-            curriculum.record(a, code > 0)
         if b < 0:  # a warm-up match against a scripted opponent: metrics only, never rated
             if stable:
                 scripted.append((SCRIPTED[int(slots.scripted[slot])], code))
             continue
-        if stable:
-            curriculum.record(b, code < 0)
         idx.append(i)
     pairs = slots.agents[np.asarray(exp.finished_slots, dtype=np.int64)[idx]].reshape(-1, 2)
     a_ids, b_ids = pairs[:, 0], pairs[:, 1]

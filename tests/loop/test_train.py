@@ -34,16 +34,8 @@ def _matches(run):
     return rows
 
 
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs") / "smoke"
-    trainer = Trainer.create(_smoke(), out, quiet=True)
-    summary = trainer.run()
-    return out, summary
-
-
-def test_smoke_run_database_and_checkpoint_are_consistent(smoke_run):
-    out, s = smoke_run
+def test_smoke_run_database_and_checkpoint_are_consistent(smoke_trained):
+    out, s = smoke_trained
     assert s.total_frames >= 6000 and s.matches > 0
     rows = _matches(out)
     assert [r[0] for r in rows] == list(range(s.matches))  # contiguous, no duplicates
@@ -181,7 +173,7 @@ def test_missing_run_dir_for_resume(tmp_path, capsys):
 
 
 def test_refuses_to_overwrite_an_existing_run(smoke_run, capsys):
-    out, _ = smoke_run
+    out = smoke_run
     assert main(["train", "--preset", "smoke", "--out", str(out)]) == 2
 
 
@@ -346,7 +338,7 @@ def test_checkpoints_sync_the_database_first(tmp_path, monkeypatch):
 
 
 def test_resume_rejects_flags_it_would_ignore(smoke_run, capsys):
-    out, _ = smoke_run
+    out = smoke_run
     assert main(["train", "--resume", str(out), "--seed", "3"]) == 2
     assert "--seed" in capsys.readouterr().err
 

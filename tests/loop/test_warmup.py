@@ -22,7 +22,6 @@ WARM = {
     "league.warmup.probability": 0.5,
     "league.curriculum.mode": "frames",
     "league.curriculum.start_distance": "[1.0, 2.0]",
-    "league.curriculum.opponent_strength": "[0.5, 1.0]",
     "league.curriculum.frames_to_final": 3000,
     "sumo.rewards.velocity_toward": 4.0,
     "sumo.rewards.schedules.velocity_toward.kind": "linear",
@@ -125,12 +124,7 @@ def test_warmup_matches_train_side_a_and_are_not_rated(tmp_path):
 
 @pytest.mark.slow
 def test_warmup_runs_are_deterministic_and_resume_the_curriculum(tmp_path):
-    over = {
-        "league.total_frames": 2500,
-        "league.curriculum.mode": "win_rate",
-        "league.curriculum.window": 3,
-        "league.curriculum.win_rate": 0.3,
-    }
+    over = {"league.total_frames": 2500}
     a = Trainer.create(_cfg(**over), tmp_path / "a", quiet=True)
     a.run()
     b = Trainer.create(_cfg(**over), tmp_path / "b", quiet=True)
@@ -140,10 +134,9 @@ def test_warmup_runs_are_deterministic_and_resume_the_curriculum(tmp_path):
     assert np.array_equal(a.population.ratings(), b.population.ratings())
     r = Trainer.resume(tmp_path / "a", quiet=True)
     assert np.array_equal(r.curriculum.progress, a.curriculum.progress)
-    assert np.array_equal(r.curriculum.wins, a.curriculum.wins)
 
 
-def test_curriculum_progress_by_frames_and_by_win_rate():
+def test_curriculum_progress_by_frames():
     c = Curriculum(
         CurriculumConfig(mode="frames", start_distance=(1.0, 2.0), frames_to_final=1000), 3
     )
@@ -152,15 +145,12 @@ def test_curriculum_progress_by_frames_and_by_win_rate():
     assert c.start_distance(np.array([[0, -1], [1, -1], [1, 2]])).tolist() == pytest.approx(
         [1.0, 1.5, 1.75]
     )
-    w = Curriculum(CurriculumConfig(mode="win_rate", window=4, win_rate=0.5, step=0.25), 2)
-    for won in (True, True, False, False):  # 2/4 ≥ 0.5: one step
-        w.record(0, won)
-    for won in (True, False, False, False):  # 1/4 < 0.5: none
-        w.record(1, won)
-    assert w.progress.tolist() == [0.25, 0.0]
-    assert w.played.tolist() == [0, 0]
     off = Curriculum(CurriculumConfig(), 2)
-    assert off.opponent_strength(np.array([[0, 1]])).tolist() == [1.0]
+    off.update_frames(np.array([0, 10]))
+    assert off.progress.tolist() == [1.0, 1.0]  # no curriculum: the final values throughout
+    # a checkpoint of poem <= 0.4 also held the win counters of the removed "win_rate" mode
+    c.load_state_dict({"progress": [0.1, 0.2, 0.3], "wins": [0, 0, 0], "played": [1, 2, 3]})
+    assert c.state_dict() == {"progress": [0.1, 0.2, 0.3]}
 
 
 @pytest.mark.parametrize(
@@ -169,7 +159,7 @@ def test_curriculum_progress_by_frames_and_by_win_rate():
         (lambda: WarmupConfig(probability=1.5), "probability"),
         (lambda: WarmupConfig(kinds=("walker",)), "kinds"),
         (lambda: CurriculumConfig(mode="sometimes"), "mode"),
-        (lambda: CurriculumConfig(opponent_strength=(0.0, 2.0)), "opponent_strength"),
+        (lambda: CurriculumConfig(mode="win_rate"), "mode"),
         (lambda: CurriculumConfig(start_distance=(0.0, 2.0)), "start_distance"),
     ],
 )
@@ -418,3 +408,27 @@ def test_ray_settings_are_config_keys():
     assert (cfg.run.ray_steps_per_call, cfg.run.ray_workers) == (16, 3)
     with pytest.raises(ValueError, match="ray_steps_per_call"):
         experiment.resolve("smoke", None, ["run.ray_steps_per_call=0"])
+
+
+def test_configs_holding_removed_levers_load_only_at_their_inert_values():
+    from poem import configtools
+    from poem.errors import UserError
+
+    saved = configtools.to_dict(experiment.resolve("smoke", None, []))
+    old = {**saved, "league": {**saved["league"]}}
+    old["league"]["warmup"] = {**saved["league"]["warmup"], "until_frames": 0}
+    old["league"]["curriculum"] = {
+        **saved["league"]["curriculum"],
+        "opponent_strength": [1.0, 1.0],
+        "win_rate": 0.6,
+        "window": 20,
+        "step": 0.1,
+    }
+    assert configtools.to_dict(experiment.from_dict(old)) == saved
+    old["league"]["warmup"]["until_frames"] = 5000
+    with pytest.raises(UserError, match="league.warmup.until_frames: 5000 .* poem <= 0.4"):
+        experiment.from_dict(old)
+    old["league"]["warmup"]["until_frames"] = 0
+    old["league"]["curriculum"]["mode"] = "win_rate"
+    with pytest.raises(UserError, match="'win_rate' was removed"):
+        experiment.from_dict(old)
