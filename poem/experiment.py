@@ -290,17 +290,12 @@ def _paper_ratio_evolution(frames_per_agent: float, **kw: Any) -> EvolutionConfi
 
 
 RECIPE_SHAPING = {"approach": 20.0, "velocity_toward": 40.0, "push_out": 100.0}
-"""Shaping weights of the training recipe (``benchmarks/learn_to_push.py`` arm ``potential``,
-README "Training recipe"): mostly potential-based terms, approach (per metre closed) and push-out
-(per metre the opponent moves from the centre), which sum to net displacements and cannot be
-farmed, and the velocity towards the opponent at ×10 RoboSumo's (≈ the game's ±100 per match).
-Round 2's ×100 weights with a contact term (velocity 400, push-out 100, contact 1) made agents
-walk at the opponent within 60k steps and then hug it until the time-out, since the shaping
-outpaid the game tenfold (benchmarks/RESULTS.md, "Learning to push from random weights, round
-2")."""
+"""Shaping weights of the training recipe (``benchmarks/learn_to_push.py`` arm ``potential``;
+README "Training recipe"): approach (per metre closed) and push-out (per metre the opponent moves
+from the centre), potential-based, so they sum to net displacements; and the velocity towards the
+opponent at ×10 RoboSumo's (≈ the game's ±100 per match)."""
 RECIPE_ENTROPY_COST = 1e-4
-"""Initial entropy cost of the recipe (evolved by PBT from there): at 1e-2 the policy sits at its
-scale ceiling (flailing), at 3e-4 it tips itself over more often than at 1e-4."""
+"""Initial entropy cost of the recipe (evolved by PBT from there; benchmarks/RESULTS.md)."""
 
 
 TEACHER_WARM_START = WarmStartConfig(teacher="charger")
@@ -335,8 +330,7 @@ def with_teacher(config: ExperimentConfig) -> ExperimentConfig:
 
 RECIPE_DRAW_PENALTY = 100.0
 """The recipe's draw penalty (``sumo.rewards.draw``, constant): a time-out costs as much as a
-loss, so that standing still until the time limit is no longer the safe optimum it was from
-random weights (benchmarks/RESULTS.md, "Learning to push")."""
+loss, so that standing still until the time limit is not a safe optimum."""
 RECIPE_LEARNER: dict[str, Any] = {
     "num_critics": 2,
     "actor_hidden": (128, 128),
@@ -346,8 +340,7 @@ RECIPE_LEARNER: dict[str, Any] = {
     "samples_per_insert": 32.0,
 }
 """The recipe's learner (from random weights): twin critics (clipped double-Q), 128×128
-networks, batch 32 sequences × k = 10 and 2 value samples (≈ 4× the agent-updates/s of
-256×256 × 64 with 4 samples on 2 cores), at replay ratio 32 (benchmarks/RESULTS.md,
+networks, batch 32 sequences × k = 10, 2 value samples, replay ratio 32 (benchmarks/RESULTS.md,
 "Learner settings per CPU-second")."""
 
 

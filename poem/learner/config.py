@@ -57,10 +57,8 @@ class LearnerConfig:
     max_scale: float | None = 1.0
     """Ceiling of the policy's per-dimension standard deviation, or None for none. With a ceiling
     the log-scale is squashed into ``[log min_scale, log max_scale]`` by a sigmoid (SAC's bounded
-    log-std) instead of the softplus.
-    Without one, the entropy bonus widens the Gaussian without bound once samples are clipped by
-    the environment (measured: scale ≈ 190 after 300k steps of sumo at entropy cost 1e-2, i.e.
-    bang-bang random actions and an ant that throws itself off the platform)."""
+    log-std) instead of the softplus. Without one, the entropy bonus can widen the Gaussian
+    without bound once the environment clips the samples (benchmarks/RESULTS.md)."""
 
     squash: str = "clip"
     """How the Gaussian sample ``u`` becomes the executed action in ``[-1, 1]``: ``"clip"``
@@ -143,10 +141,8 @@ class LearnerConfig:
     agents_per_chunk: int = 2
     """The population update vmaps over this many agents at a time and loops (``lax.map``,
     inside the same jitted call) over the chunks; 0 means all ``P`` agents in one vmap. On CPU a
-    small working set is much faster (measured, 2 cores, 256×256, batch 256×10: P = 16 took
-    ≈ 120 ms CPU per agent-update with chunks of 2 against ≈ 210 ms in one vmap, and P = 64 in
-    one vmap was 4× slower still); on an accelerator use 0. Results per agent are the same up
-    to float rounding."""
+    small working set is faster (benchmarks/RESULTS.md); on an accelerator use 0. Results per
+    agent are the same up to float rounding."""
 
     adam_b1: float = 0.9
     """Adam first-moment decay."""
