@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from poem.analysis.body_game import BodyGame
+from poem.analysis.jsondoc import JsonDoc
 from poem.analysis.stats import win_rate_summary
 from poem.errors import UserError
 from poem.genotype import relative_change
@@ -65,6 +66,10 @@ def prefix_coalitions(order: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class AblationCurve:
+    """One order's curve: after the first ``n_changes[k]`` parameters of ``order`` are applied,
+    the win rate against the baseline, its 95% interval and the match counts behind it; every
+    array (n + 1,)."""
+
     order: tuple[str, ...]
     n_changes: np.ndarray  # (n + 1,)
     win_rate: np.ndarray
@@ -74,7 +79,7 @@ class AblationCurve:
     draws: np.ndarray
     losses: np.ndarray
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         return {
             "order": list(self.order),
             "n_changes": self.n_changes.tolist(),
@@ -85,6 +90,93 @@ class AblationCurve:
             "draws": self.draws.tolist(),
             "losses": self.losses.tolist(),
         }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = ABLATION_NAME) -> AblationCurve:
+        d = JsonDoc.of(data, source)
+        order = d.texts("order")
+        k = len(order) + 1  # 0, 1, ..., n changes
+
+        def ints(key: str) -> np.ndarray:
+            v = np.asarray(d.integers(key), np.int64)
+            if v.size != k:
+                raise d.wrong_length(key, k, v.size)
+            return v
+
+        return cls(
+            order=order,
+            n_changes=ints("n_changes"),
+            win_rate=d.floats("win_rate", size=k),
+            ci_low=d.floats("ci_low", size=k),
+            ci_high=d.floats("ci_high", size=k),
+            wins=ints("wins"),
+            draws=ints("draws"),
+            losses=ints("losses"),
+        )
+
+
+@dataclass(frozen=True)
+class AblationResult:
+    """The ablation curves of one run at ``checkpoint`` (``poem ablation``), by order name
+    (:data:`ORDERS`); ``names`` are the body parameters, ``settings`` the command's (matches,
+    seed, seed_stream, agent, baseline, deterministic, draw_value). :meth:`to_json` is the
+    content of ``ablation.json``; :meth:`from_json` reads it back."""
+
+    run: str
+    checkpoint: str
+    settings: dict[str, Any]
+    names: tuple[str, ...]
+    curves: dict[str, AblationCurve]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "run": self.run,
+            "checkpoint": self.checkpoint,
+            "settings": self.settings,
+            "names": list(self.names),
+            "curves": {k: c.to_json() for k, c in self.curves.items()},
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = ABLATION_NAME) -> AblationResult:
+        """The result of an ``ablation.json`` document (:data:`ABLATION_KEYS`); a missing key,
+        a value of the wrong type or a curve of the wrong length raise :class:`UserError`
+        naming ``source`` and the key."""
+        d = JsonDoc.of(data, source)
+        names = d.texts("names")
+        st = d.doc("settings")
+        for key in ("agent", "baseline", "matches"):
+            st.integer(key)
+        if st.has("draw_value"):
+            st.number("draw_value")
+        raw = d.doc("curves")
+        curves = {str(k): AblationCurve.from_json(raw.doc(k)) for k in raw.data}
+        for k, c in curves.items():
+            if len(c.order) != len(names) or set(c.order) != set(names):
+                raise UserError(f"{source}: curves.{k}.order is not an order of names")
+        return cls(
+            run=d.text("run"),
+            checkpoint=d.text("checkpoint"),
+            settings=dict(st.data),
+            names=names,
+            curves=curves,
+        )
+
+    @property
+    def draw_value(self) -> float | None:
+        """The credit of a draw in the win rates: ``settings.draw_value``, else inferred from a
+        curve's counts ((win_rate · n − wins) / draws, where there are draws); None when
+        unknown."""
+        v = self.settings.get("draw_value")
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return float(v)
+        for c in self.curves.values():
+            has = np.flatnonzero(c.draws > 0)
+            if has.size:
+                k = int(has[0])
+                n = c.wins[k] + c.draws[k] + c.losses[k]
+                return round(float((c.win_rate[k] * n - c.wins[k]) / c.draws[k]), 6)
+        return None
 
 
 def ablation_curves(game: BodyGame, shapley_values: np.ndarray) -> dict[str, AblationCurve]:

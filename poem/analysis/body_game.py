@@ -68,6 +68,7 @@ from poem.analysis.evaluate import (
     play_matches,
     progress_bar,
 )
+from poem.analysis.jsondoc import JsonDoc, floats_json
 from poem.analysis.runs import RunAgents
 from poem.analysis.shapley import METHODS, ShapleyResult, estimate_shapley
 from poem.errors import UserError
@@ -439,7 +440,10 @@ def binomial_std(value: float, n: int) -> float:
 
 @dataclass(frozen=True)
 class ShapleyAnalysis:
-    """Shapley values of all ``n_players`` parameters (0 for unchanged ones) of one game."""
+    """Shapley values of all ``n_players`` parameters (0 for unchanged ones) of one game of
+    run ``run`` at ``checkpoint``; :meth:`to_json` is the content of ``shapley.json`` and
+    :meth:`from_json` reads it back. Non-finite entries (an infinite stderr of a single sample,
+    the infinite interval around it) are written as ``null`` and read back as ±inf."""
 
     result: ShapleyResult  # of the reduced game (changed players)
     values: np.ndarray  # (n_players,)
@@ -455,20 +459,34 @@ class ShapleyAnalysis:
     matches_simulated: int  # by this analysis
     matches_cached: int  # matches of coalition rows answered without simulating (cache/repeat)
     relative_change: np.ndarray
+    run: str
+    checkpoint: str
 
     def ranking(self) -> list[str]:
         """Parameter names by descending Shapley value (stable)."""
         return [self.names[i] for i in np.argsort(-self.values, kind="stable")]
 
-    def to_dict(self, run: RunAgents) -> dict[str, Any]:
+    @property
+    def draw_value(self) -> float:
+        """The credit of a draw in v(S) (``settings.draw_value``; files written before it was
+        recorded counted a draw as ½)."""
+        return float(self.settings.get("draw_value", 0.5))
+
+    @property
+    def unchanged(self) -> np.ndarray:
+        """bool (n_players,): the parameters that are not players (their value is 0)."""
+        players = set(self.players)
+        return np.array([n not in players for n in self.names], bool)
+
+    def to_json(self) -> dict[str, Any]:
         r = self.result
         return {
-            "values": _floats(self.values),
-            "stderr": _floats(self.stderr),
-            "sampling_stderr": _floats(self.sampling_stderr),
-            "seed_stderr": _floats(self.seed_stderr),
-            "ci_low": _floats(self.ci_low),
-            "ci_high": _floats(self.ci_high),
+            "values": floats_json(self.values),
+            "stderr": floats_json(self.stderr),
+            "sampling_stderr": floats_json(self.sampling_stderr),
+            "seed_stderr": floats_json(self.seed_stderr),
+            "ci_low": floats_json(self.ci_low),
+            "ci_high": floats_json(self.ci_high),
             "names": list(self.names),
             "players": list(self.players),
             "ranking": self.ranking(),
@@ -483,15 +501,62 @@ class ShapleyAnalysis:
             "matches_simulated": self.matches_simulated,
             "matches_cached": self.matches_cached,
             "relative_change": self.relative_change.tolist(),
-            "run": str(run.path),
-            "checkpoint": run.checkpoint.name,
-            "game_value": game_value_text(float(self.settings["draw_value"])),
+            "run": self.run,
+            "checkpoint": self.checkpoint,
+            "game_value": game_value_text(self.draw_value),
         }
 
-
-def _floats(x: np.ndarray) -> list[float | None]:
-    """A JSON-safe list: non-finite entries (an infinite stderr of a single sample) → None."""
-    return [float(v) if math.isfinite(v) else None for v in np.asarray(x, np.float64)]
+    @classmethod
+    def from_json(cls, data: Any, source: str = SHAPLEY_NAME) -> ShapleyAnalysis:
+        """The analysis of a ``shapley.json`` document (:data:`SHAPLEY_KEYS`; ``ranking``,
+        ``episodes``, ``endpoint_episodes`` and ``game_value`` are derived, not read); a
+        missing key, a value of the wrong type or lists of different lengths raise
+        :class:`UserError` naming ``source`` and the key."""
+        d = JsonDoc.of(data, source)
+        names = d.texts("names")
+        if not names:
+            raise UserError(f"{source}: names is empty; it lists every body parameter")
+        n = len(names)
+        players = d.texts("players")
+        unknown = sorted(set(players) - set(names))
+        if unknown:
+            raise UserError(f"{source}: players holds parameters that are not in names: {unknown}")
+        st = d.doc("settings")
+        for key in ("agent", "baseline", "episodes", "endpoint_episodes"):
+            st.integer(key)
+        method = st.text("method")
+        if st.has("draw_value"):
+            st.number("draw_value")
+        values = d.floats("values", size=n)
+        sampling = d.floats("sampling_stderr", math.inf, size=n)
+        changed = np.array([nm in set(players) for nm in names], bool)
+        result = ShapleyResult(
+            values=values[changed],
+            stderr=sampling[changed],
+            n_evaluations=d.integer("evaluations"),
+            method=method,
+            n_samples=d.integer("n_samples"),
+            value_empty=d.number("v_empty"),
+            value_full=d.number("v_full"),
+        )
+        return cls(
+            result=result,
+            values=values,
+            stderr=d.floats("stderr", math.inf, size=n),
+            sampling_stderr=sampling,
+            seed_stderr=d.floats("seed_stderr", math.inf, size=n),
+            ci_low=d.floats("ci_low", -math.inf, size=n),
+            ci_high=d.floats("ci_high", math.inf, size=n),
+            names=names,
+            players=players,
+            noise_std=d.number("noise_std"),
+            settings=dict(st.data),
+            matches_simulated=d.integer("matches_simulated"),
+            matches_cached=d.integer("matches_cached"),
+            relative_change=d.floats("relative_change", size=n),
+            run=d.text("run"),
+            checkpoint=d.text("checkpoint"),
+        )
 
 
 def seed_jackknife_stderr(
@@ -617,4 +682,6 @@ def shapley_analysis(
         matches_simulated=simulated,
         matches_cached=max(rows_matches - simulated, 0),
         relative_change=relative_change(game.evolved, game.original),
+        run=str(game.run.path),
+        checkpoint=game.run.checkpoint.name,
     )

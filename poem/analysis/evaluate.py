@@ -32,23 +32,25 @@ Evaluation of a run (:func:`evaluate_run`, ``poem evaluate``; §3.1):
     body-fixed agent (``transplant_vs_fixed``), and optionally vs every body-fixed agent;
 (c) the final Elo rating of every agent (from the checkpoint evaluated);
 plus the change of the evolved body (width, height, mass, centre-of-mass height; per-parameter
-relative change).
+relative change). The result, :class:`RunEvaluation`, is the content of ``evaluation.json``
+(:meth:`~RunEvaluation.to_json`; :meth:`~RunEvaluation.from_json` reads it back into the typed
+rows :class:`HeadToHead`, :class:`PopulationTest` and :class:`AgentRow`).
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from poem.analysis.jsondoc import JsonDoc
+from poem.analysis.jsondoc import read_json as read_json  # (re-exported: the CLI's readers)
+from poem.analysis.jsondoc import write_json as write_json
 from poem.analysis.morphology import SUMMARY_KEYS, body_summary
 from poem.analysis.runs import RunAgents
 from poem.analysis.stats import win_rate_summary
-from poem.atomic import write_text_atomic
 from poem.errors import UserError
 from poem.genotype import Genotype, body_id, relative_change
 from poem.pbt.population import Agent, SubPopulation
@@ -233,17 +235,47 @@ def contestant(
 
 
 @dataclass(frozen=True)
+class ContestantRow:
+    """A contestant as a result records it: its label, controller (agent id) and body id."""
+
+    label: str
+    agent_id: int
+    body_id: str
+
+    @classmethod
+    def of(cls, c: Contestant) -> ContestantRow:
+        return cls(c.label, c.agent_id, c.body_id)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"label": self.label, "agent": self.agent_id, "body": self.body_id}
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = EVALUATION_NAME) -> ContestantRow:
+        d = JsonDoc.of(data, source)
+        return cls(d.text("label"), d.integer("agent"), d.text("body"))
+
+
+def _no_matches() -> np.ndarray:
+    return np.zeros(0, bool)
+
+
+def _no_scores() -> np.ndarray:
+    return np.zeros(0, np.float64)
+
+
+@dataclass(frozen=True)
 class HeadToHead:
     """X against Y over ``n_matches`` matches; counts and rates from X's point of view.
 
     ``win_rate`` counts draws as ½; [``ci_low``, ``ci_high``] is its 95% Wilson interval.
     ``reasons`` counts why each match ended; ``reasons_by_result`` splits them by X's result
     ("win", "draw", "loss"). ``x_side_a`` (bool[M]) and ``score`` (f64[M], 1/½/0 for X) are
-    per match, in seed order.
+    per match, in seed order, as played; ``evaluation.json`` keeps only ``x_side_a_matches``,
+    so a head-to-head read back (:meth:`from_json`) has them empty.
     """
 
-    x: Contestant
-    y: Contestant
+    x: ContestantRow
+    y: ContestantRow
     wins: int
     draws: int
     losses: int
@@ -255,13 +287,14 @@ class HeadToHead:
     reasons_by_result: dict[str, dict[str, int]]
     mean_length: float
     deterministic: bool
-    x_side_a: np.ndarray = field(repr=False)
-    score: np.ndarray = field(repr=False)
+    x_side_a_matches: int
+    x_side_a: np.ndarray = field(default_factory=_no_matches, repr=False, compare=False)
+    score: np.ndarray = field(default_factory=_no_scores, repr=False, compare=False)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         return {
-            "x": {"label": self.x.label, "agent": self.x.agent_id, "body": self.x.body_id},
-            "y": {"label": self.y.label, "agent": self.y.agent_id, "body": self.y.body_id},
+            "x": self.x.to_json(),
+            "y": self.y.to_json(),
             "n_matches": self.n_matches,
             "wins": self.wins,
             "draws": self.draws,
@@ -272,9 +305,36 @@ class HeadToHead:
             "reasons": self.reasons,
             "reasons_by_result": self.reasons_by_result,
             "mean_length": self.mean_length,
-            "x_side_a_matches": int(self.x_side_a.sum()),
+            "x_side_a_matches": self.x_side_a_matches,
             "deterministic": self.deterministic,
         }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = EVALUATION_NAME) -> HeadToHead:
+        d = JsonDoc.of(data, source)
+        by = d.doc("reasons_by_result")
+        h = cls(
+            x=ContestantRow.from_json(d.doc("x")),
+            y=ContestantRow.from_json(d.doc("y")),
+            wins=d.integer("wins"),
+            draws=d.integer("draws"),
+            losses=d.integer("losses"),
+            n_matches=d.integer("n_matches"),
+            win_rate=d.number("win_rate"),
+            ci_low=d.number("ci_low"),
+            ci_high=d.number("ci_high"),
+            reasons=d.counts("reasons"),
+            reasons_by_result={str(k): by.counts(k) for k in by.data},
+            mean_length=d.number("mean_length"),
+            deterministic=d.flag("deterministic"),
+            x_side_a_matches=d.integer("x_side_a_matches"),
+        )
+        if h.wins + h.draws + h.losses != h.n_matches:
+            raise UserError(
+                f"{source}: {d.where('n_matches')} is {h.n_matches}, but wins + draws + losses "
+                f"is {h.wins + h.draws + h.losses}"
+            )
+        return h
 
 
 def head_to_head_specs(x: Contestant, y: Contestant, seeds: np.ndarray) -> list[MatchSpec]:
@@ -316,22 +376,24 @@ def summarize(
         for r in ("win", "draw", "loss")
     }
     by_result = {r: {k: c for k, c in d.items() if c} for r, d in by_result.items()}
+    side_a = np.asarray(x_side_a, bool)
     return HeadToHead(
-        x,
-        y,
-        wins,
-        draws,
-        losses,
-        s.n_matches,
-        s.win_rate,
-        s.ci_low,
-        s.ci_high,
-        reasons,
-        by_result,
-        float(np.mean(outcomes.length)),
-        deterministic,
-        np.asarray(x_side_a, bool),
-        score,
+        x=ContestantRow.of(x),
+        y=ContestantRow.of(y),
+        wins=wins,
+        draws=draws,
+        losses=losses,
+        n_matches=s.n_matches,
+        win_rate=s.win_rate,
+        ci_low=s.ci_low,
+        ci_high=s.ci_high,
+        reasons=reasons,
+        reasons_by_result=by_result,
+        mean_length=float(np.mean(outcomes.length)),
+        deterministic=deterministic,
+        x_side_a_matches=int(side_a.sum()),
+        x_side_a=side_a,
+        score=score,
     )
 
 
@@ -418,13 +480,53 @@ def body_change(
 
 
 @dataclass(frozen=True)
+class PairResult:
+    """One (controller X, opponent Y) pair of a :class:`PopulationTest`, from X's side."""
+
+    x: int
+    y: int
+    wins: int
+    draws: int
+    losses: int
+    win_rate: float
+
+    @classmethod
+    def of(cls, h: HeadToHead) -> PairResult:
+        return cls(h.x.agent_id, h.y.agent_id, h.wins, h.draws, h.losses, h.win_rate)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "x": self.x,
+            "y": self.y,
+            "wins": self.wins,
+            "draws": self.draws,
+            "losses": self.losses,
+            "win_rate": self.win_rate,
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = EVALUATION_NAME) -> PairResult:
+        d = JsonDoc.of(data, source)
+        return cls(
+            d.integer("x"),
+            d.integer("y"),
+            d.integer("wins"),
+            d.integer("draws"),
+            d.integer("losses"),
+            d.number("win_rate"),
+        )
+
+
+@dataclass(frozen=True)
 class PopulationTest:
     """Controllers X₁…X_a against opponents Y₁…Y_b, every pair over the same M seeds; the
     pooled counts from the X side. ``win_rate`` counts draws as ½; [``ci_low``, ``ci_high``] is
     the Wilson interval of the pooled matches, which ignores that matches of one pair share
-    their agents (a lower bound on the uncertainty). ``pairs`` holds every head-to-head."""
+    their agents (a lower bound on the uncertainty). ``pairs`` holds every pair's counts;
+    ``reasons`` why the pooled matches ended, as played (``evaluation.json`` does not keep
+    them: a test read back with :meth:`from_json` has none)."""
 
-    pairs: tuple[HeadToHead, ...]
+    pairs: tuple[PairResult, ...]
     controllers: tuple[int, ...]
     opponents: tuple[int, ...]
     matches_per_pair: int
@@ -434,6 +536,7 @@ class PopulationTest:
     win_rate: float
     ci_low: float
     ci_high: float
+    reasons: dict[str, int] = field(default_factory=dict, compare=False)
 
     @property
     def n_matches(self) -> int:
@@ -442,8 +545,8 @@ class PopulationTest:
     def _by(self, ids: tuple[int, ...], side: str) -> list[dict[str, Any]]:
         out = []
         for i in ids:
-            hs = [h for h in self.pairs if (h.x if side == "x" else h.y).agent_id == i]
-            w, d, lo = (sum(getattr(h, k) for h in hs) for k in ("wins", "draws", "losses"))
+            ps = [p for p in self.pairs if (p.x if side == "x" else p.y) == i]
+            w, d, lo = (sum(getattr(p, k) for p in ps) for k in ("wins", "draws", "losses"))
             out.append(
                 {
                     "agent": i,
@@ -455,7 +558,7 @@ class PopulationTest:
             )
         return out
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         return {
             "controllers": list(self.controllers),
             "opponents": list(self.opponents),
@@ -469,18 +572,26 @@ class PopulationTest:
             "ci_high": self.ci_high,
             "by_controller": self._by(self.controllers, "x"),
             "by_opponent": self._by(self.opponents, "y"),
-            "pairs": [
-                {
-                    "x": h.x.agent_id,
-                    "y": h.y.agent_id,
-                    "wins": h.wins,
-                    "draws": h.draws,
-                    "losses": h.losses,
-                    "win_rate": h.win_rate,
-                }
-                for h in self.pairs
-            ],
+            "pairs": [p.to_json() for p in self.pairs],
         }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = EVALUATION_NAME) -> PopulationTest:
+        """The test of ``to_json``'s layout; ``n_matches``, ``by_controller`` and
+        ``by_opponent`` are derived from the pairs and not read."""
+        d = JsonDoc.of(data, source)
+        return cls(
+            pairs=tuple(PairResult.from_json(p) for p in d.docs("pairs")),
+            controllers=d.integers("controllers"),
+            opponents=d.integers("opponents"),
+            matches_per_pair=d.integer("matches_per_pair"),
+            wins=d.integer("wins"),
+            draws=d.integer("draws"),
+            losses=d.integer("losses"),
+            win_rate=d.number("win_rate"),
+            ci_low=d.number("ci_low"),
+            ci_high=d.number("ci_high"),
+        )
 
 
 def population_test(pairs: Sequence[HeadToHead]) -> PopulationTest:
@@ -491,54 +602,134 @@ def population_test(pairs: Sequence[HeadToHead]) -> PopulationTest:
     s = win_rate_summary(w, d, lo, draw_value=DRAW_VALUE)
     xs = tuple(dict.fromkeys(h.x.agent_id for h in pairs))
     ys = tuple(dict.fromkeys(h.y.agent_id for h in pairs))
+    reasons: dict[str, int] = {}
+    for h in pairs:
+        for k, v in h.reasons.items():
+            reasons[k] = reasons.get(k, 0) + v
     return PopulationTest(
-        tuple(pairs), xs, ys, pairs[0].n_matches, w, d, lo, s.win_rate, s.ci_low, s.ci_high
+        pairs=tuple(PairResult.of(h) for h in pairs),
+        controllers=xs,
+        opponents=ys,
+        matches_per_pair=pairs[0].n_matches,
+        wins=w,
+        draws=d,
+        losses=lo,
+        win_rate=s.win_rate,
+        ci_low=s.ci_low,
+        ci_high=s.ci_high,
+        reasons=dict(sorted(reasons.items())),
     )
 
 
-def _agent_row(a: Agent) -> dict[str, Any]:
-    return {
-        "id": a.id,
-        "subpop": a.subpop.value,
-        "elo": a.rating,
-        "generation": a.generation,
-        "frames": a.frames,
-        "body": a.body_id,
-    }
+_SUBPOPS = tuple(s.value for s in SubPopulation)
+
+
+@dataclass(frozen=True)
+class AgentRow:
+    """An agent as ``evaluation.json`` records it: id, sub-population (its value, e.g.
+    ``"body_fixed"``), final Elo, generation, frames learned from and body id."""
+
+    id: int
+    subpop: str
+    elo: float
+    generation: int
+    frames: int
+    body: str
+
+    @classmethod
+    def of(cls, a: Agent) -> AgentRow:
+        return cls(a.id, a.subpop.value, a.rating, a.generation, a.frames, a.body_id)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "subpop": self.subpop,
+            "elo": self.elo,
+            "generation": self.generation,
+            "frames": self.frames,
+            "body": self.body,
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = EVALUATION_NAME) -> AgentRow:
+        d = JsonDoc.of(data, source)
+        subpop = d.text("subpop")
+        if subpop not in _SUBPOPS:
+            raise d.error("subpop", f"one of {', '.join(_SUBPOPS)}", subpop)
+        return cls(
+            d.integer("id"),
+            subpop,
+            d.number("elo"),
+            d.integer("generation"),
+            d.integer("frames"),
+            d.text("body"),
+        )
+
+
+BODY_CHANGE_KEYS: tuple[str, ...] = ("original", "evolved", "relative", "parameters")
+"""The keys of :func:`body_change` (``evaluation.json``'s ``body``), each an object of numbers."""
 
 
 @dataclass(frozen=True)
 class RunEvaluation:
-    """Result of :func:`evaluate_run`; :meth:`to_dict` is the content of ``evaluation.json``."""
+    """The §3.1 evaluation of one run (:func:`evaluate_run`); :meth:`to_json` is the content of
+    ``evaluation.json`` and :meth:`from_json` reads it back. ``agents`` are in the order of
+    its ``elo`` list: by descending Elo; ``body`` is :func:`body_change`'s."""
 
     run: str
     checkpoint: str
     total_frames: int
     settings: dict[str, Any]
-    top_body_improving: Agent
-    top_body_fixed: Agent
+    top_body_improving: AgentRow
+    top_body_fixed: AgentRow
     evolved_vs_fixed: HeadToHead
     transplant_vs_fixed: HeadToHead
     transplant_vs_all_fixed: tuple[HeadToHead, ...]
     transplant_vs_population: PopulationTest
-    agents: tuple[Agent, ...]
+    agents: tuple[AgentRow, ...]
     body: dict[str, Any]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         return {
             "run": self.run,
             "checkpoint": self.checkpoint,
             "total_frames": self.total_frames,
             "settings": self.settings,
-            "top_body_improving": _agent_row(self.top_body_improving),
-            "top_body_fixed": _agent_row(self.top_body_fixed),
-            "evolved_vs_fixed": self.evolved_vs_fixed.to_dict(),
-            "transplant_vs_fixed": self.transplant_vs_fixed.to_dict(),
-            "transplant_vs_all_fixed": [h.to_dict() for h in self.transplant_vs_all_fixed],
-            "transplant_vs_population": self.transplant_vs_population.to_dict(),
-            "elo": [_agent_row(a) for a in sorted(self.agents, key=lambda a: -a.rating)],
+            "top_body_improving": self.top_body_improving.to_json(),
+            "top_body_fixed": self.top_body_fixed.to_json(),
+            "evolved_vs_fixed": self.evolved_vs_fixed.to_json(),
+            "transplant_vs_fixed": self.transplant_vs_fixed.to_json(),
+            "transplant_vs_all_fixed": [h.to_json() for h in self.transplant_vs_all_fixed],
+            "transplant_vs_population": self.transplant_vs_population.to_json(),
+            "elo": [a.to_json() for a in self.agents],
             "body": self.body,
         }
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = EVALUATION_NAME) -> RunEvaluation:
+        """The evaluation of an ``evaluation.json`` document; a missing key or a value of the
+        wrong type raises :class:`UserError` naming ``source`` and the key."""
+        d = JsonDoc.of(data, source)
+        body = d.doc("body")
+        agents = tuple(AgentRow.from_json(a) for a in d.docs("elo"))
+        if not agents:
+            raise UserError(f"{source}: elo is empty; it lists every agent of the run")
+        return cls(
+            run=d.text("run"),
+            checkpoint=d.text("checkpoint"),
+            total_frames=d.integer("total_frames"),
+            settings=d.mapping("settings"),
+            top_body_improving=AgentRow.from_json(d.doc("top_body_improving")),
+            top_body_fixed=AgentRow.from_json(d.doc("top_body_fixed")),
+            evolved_vs_fixed=HeadToHead.from_json(d.doc("evolved_vs_fixed")),
+            transplant_vs_fixed=HeadToHead.from_json(d.doc("transplant_vs_fixed")),
+            transplant_vs_all_fixed=tuple(
+                HeadToHead.from_json(h) for h in d.docs("transplant_vs_all_fixed")
+            ),
+            transplant_vs_population=PopulationTest.from_json(d.doc("transplant_vs_population")),
+            agents=agents,
+            body={k: body.numbers(k) for k in BODY_CHANGE_KEYS},
+        )
 
 
 EVALUATION_KEYS: tuple[str, ...] = (
@@ -641,34 +832,12 @@ def evaluate_run(
         checkpoint=run.checkpoint.name,
         total_frames=run.total_frames,
         settings=settings,
-        top_body_improving=best_i,
-        top_body_fixed=best_f,
+        top_body_improving=AgentRow.of(best_i),
+        top_body_fixed=AgentRow.of(best_f),
         evolved_vs_fixed=results[0],
         transplant_vs_fixed=results[1],
         transplant_vs_all_fixed=tuple(vs_all),
         transplant_vs_population=population_test(pop_results),
-        agents=tuple(run.population),
+        agents=tuple(AgentRow.of(a) for a in sorted(run.population, key=lambda a: -a.rating)),
         body=body_change(original, best_i.genotype, run.config.sumo.physics),
     )
-
-
-def write_json(path: str | Path, data: dict[str, Any]) -> Path:
-    """Write ``data`` as indented JSON, atomically."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(p, json.dumps(data, indent=2, sort_keys=False) + "\n")
-    return p
-
-
-def read_json(path: str | Path, what: str) -> dict[str, Any]:
-    """Read a JSON object; a missing or malformed file raises ``ValueError`` naming it."""
-    p = Path(path)
-    if not p.is_file():
-        raise UserError(f"{what} {str(p)!r} does not exist")
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{what} {str(p)!r} is not valid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise UserError(f"{what} {str(p)!r} must hold a JSON object")
-    return data

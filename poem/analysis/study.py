@@ -40,9 +40,12 @@ import numpy as np
 from poem.analysis.evaluate import (
     DEFAULT_POPULATION_MATCHES,
     EVALUATION_NAME,
+    HeadToHead,
+    PopulationTest,
+    RunEvaluation,
     evaluate_run,
-    read_json,
 )
+from poem.analysis.jsondoc import JsonDoc, read_json
 from poem.analysis.morphology import SUMMARY_KEYS
 from poem.analysis.runs import check_run, load_run
 from poem.analysis.stats import binomial_test_p, poisson_binomial_test_p
@@ -93,61 +96,65 @@ def _mean_std(x: Sequence[float]) -> dict[str, float]:
     return {"mean": float(a.mean()), "std": float(a.std(ddof=1)) if a.size > 1 else 0.0}
 
 
-def run_row(ev: dict[str, Any]) -> dict[str, Any]:
-    """The per-run row of a study from an ``evaluation.json`` dict."""
-    top_elo = max(ev["elo"], key=lambda a: a["elo"])
+_COUNTS = ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")
+
+
+def _counts(h: HeadToHead | PopulationTest) -> dict[str, Any]:
+    return {k: getattr(h, k) for k in _COUNTS}
+
+
+def run_row(ev: RunEvaluation) -> dict[str, Any]:
+    """The per-run row of a study (an entry of ``study.json``'s ``runs``) from an evaluation."""
+    top_elo = max(ev.agents, key=lambda a: a.elo)
+    pop = ev.transplant_vs_population
     return {
-        "run": ev["run"],
-        "checkpoint": ev["checkpoint"],
-        "total_frames": ev["total_frames"],
-        "top_body_improving": ev["top_body_improving"]["id"],
-        "top_body_fixed": ev["top_body_fixed"]["id"],
-        "elo_gap": ev["top_body_improving"]["elo"] - ev["top_body_fixed"]["elo"],
-        "top_elo_is_body_improving": top_elo["subpop"] == "body_improving",
+        "run": ev.run,
+        "checkpoint": ev.checkpoint,
+        "total_frames": ev.total_frames,
+        "top_body_improving": ev.top_body_improving.id,
+        "top_body_fixed": ev.top_body_fixed.id,
+        "elo_gap": ev.top_body_improving.elo - ev.top_body_fixed.elo,
+        "top_elo_is_body_improving": top_elo.subpop == "body_improving",
         # H₀ of that test: with exchangeable agents the top one is body-improving with
         # probability n_body_improving / n (½ only for equal sub-populations)
-        "body_improving_share": sum(a["subpop"] == "body_improving" for a in ev["elo"])
-        / len(ev["elo"]),
-        "evolved_vs_fixed": {
-            k: ev["evolved_vs_fixed"][k]
-            for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")
-        },
-        "transplant_vs_fixed": {
-            k: ev["transplant_vs_fixed"][k]
-            for k in ("win_rate", "ci_low", "ci_high", "wins", "draws", "losses")
-        },
+        "body_improving_share": sum(a.subpop == "body_improving" for a in ev.agents)
+        / len(ev.agents),
+        "evolved_vs_fixed": _counts(ev.evolved_vs_fixed),
+        "transplant_vs_fixed": _counts(ev.transplant_vs_fixed),
         "transplant_vs_population": {
-            **{
-                k: ev["transplant_vs_population"][k]
-                for k in (
-                    "win_rate",
-                    "ci_low",
-                    "ci_high",
-                    "wins",
-                    "draws",
-                    "losses",
-                    "n_matches",
-                    "matches_per_pair",
-                )
-            },
-            "controllers": len(ev["transplant_vs_population"]["controllers"]),
-            "opponents": len(ev["transplant_vs_population"]["opponents"]),
+            **_counts(pop),
+            "n_matches": pop.n_matches,
+            "matches_per_pair": pop.matches_per_pair,
+            "controllers": len(pop.controllers),
+            "opponents": len(pop.opponents),
         },
-        "body_original": ev["body"]["original"],
-        "body_evolved": ev["body"]["evolved"],
-        "body_relative": ev["body"]["relative"],
-        "parameters": ev["body"]["parameters"],
+        "body_original": ev.body["original"],
+        "body_evolved": ev.body["evolved"],
+        "body_relative": ev.body["relative"],
+        "parameters": ev.body["parameters"],
     }
+
+
+def _check_row(r: JsonDoc) -> None:
+    """The keys of a study row that :meth:`Study.to_json` reads, of the right types."""
+    r.flag("top_elo_is_body_improving")
+    r.number("body_improving_share")
+    for key in ("evolved_vs_fixed", "transplant_vs_fixed", "transplant_vs_population"):
+        r.doc(key).number("win_rate")
+    r.numbers("body_relative")
+    r.numbers("parameters")
 
 
 @dataclass(frozen=True)
 class Study:
-    """The result of :func:`study`; :meth:`to_dict` is the content of ``study.json``."""
+    """The result of :func:`study`: one row per run (:func:`run_row`) and the settings of the
+    evaluations; :meth:`to_json` is the content of ``study.json`` (the statistics are computed
+    from the rows) and :meth:`from_json` reads it back."""
 
     rows: tuple[dict[str, Any], ...]
     settings: dict[str, Any]
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, Any]:
         rows = self.rows
         names = list(rows[0]["parameters"])
         body_keys = [k for k in SUMMARY_KEYS if all(k in r["body_relative"] for r in rows)]
@@ -173,18 +180,35 @@ class Study:
             "runs": list(rows),
         }
 
+    @classmethod
+    def from_json(cls, data: Any, source: str = STUDY_NAME) -> Study:
+        """The study of a ``study.json`` document: its ``settings`` and ``runs`` (the other
+        keys are computed from them and not read); a missing key or a value of the wrong type
+        raises :class:`UserError` naming ``source`` and the key."""
+        d = JsonDoc.of(data, source)
+        runs = d.docs("runs")
+        if not runs:
+            raise UserError(f"{source}: runs is empty; a study has at least one run")
+        for r in runs:
+            _check_row(r)
+        names = set(runs[0].data["parameters"])
+        for r in runs[1:]:
+            if set(r.data["parameters"]) != names:
+                raise UserError(f"{source}: {r.where('parameters')} names other parameters")
+        return cls(tuple(dict(r.data) for r in runs), d.mapping("settings"))
 
-def _reusable(path: Path, settings: dict[str, Any], checkpoint: str) -> dict[str, Any] | None:
+
+def _reusable(path: Path, settings: dict[str, Any], checkpoint: str) -> RunEvaluation | None:
+    """The run's ``evaluation.json`` when it was made with ``settings`` at ``checkpoint``."""
     f = path / EVALUATION_NAME
     if not f.is_file():
         return None
     try:
-        ev = read_json(f, "evaluation file")
-    except ValueError:
+        ev = RunEvaluation.from_json(read_json(f, "evaluation file"), source=str(f))
+    except UserError:
         return None
-    s = ev.get("settings", {})
-    same = all(s.get(k) == v for k, v in settings.items()) and ev.get("checkpoint") == checkpoint
-    return ev if same else None
+    same = all(ev.settings.get(k) == v for k, v in settings.items())
+    return ev if same and ev.checkpoint == checkpoint else None
 
 
 def study(
@@ -231,7 +255,7 @@ def study(
                 population_matches=population_matches,
                 batch_size=batch_size,
                 quiet=quiet,
-            ).to_dict()
+            )
         row = run_row(ev)
         row["run"] = str(run_dir.path)  # where it is now (an evaluation.json may be copied)
         rows.append(row)

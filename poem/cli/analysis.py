@@ -101,7 +101,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         batch_size=args.batch,
         quiet=args.quiet,
     )
-    data = ev.to_dict()
+    data = ev.to_json()
     path = write_json(run.path / EVALUATION_NAME, data)
     c = _console()
     mode = "sampled" if args.sample else "mean"
@@ -132,10 +132,6 @@ def _evaluate(args: argparse.Namespace) -> int:
             _reasons(h.reasons),
         )
     p = ev.transplant_vs_population
-    reasons: dict[str, int] = {}
-    for h in p.pairs:
-        for k, v in h.reasons.items():
-            reasons[k] = reasons.get(k, 0) + v
     t.add_row(
         f"{len(p.controllers)} improving in the original body",
         f"{len(p.opponents)} fixed",
@@ -144,7 +140,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         str(p.losses),
         _pct(p.win_rate),
         f"[{_pct(p.ci_low)}, {_pct(p.ci_high)}]",
-        _reasons(reasons),
+        _reasons(p.reasons),
     )
     c.print(t)
     c.print(
@@ -197,7 +193,7 @@ def _study(args: argparse.Namespace) -> int:
         batch_size=args.batch,
         quiet=args.quiet,
     )
-    data = st.to_dict()
+    data = st.to_json()
     path = write_json(out_dir / STUDY_NAME, data)
     c = _console()
     t = Table(title=f"poem study: {data['n_runs']} runs, {args.matches} matches per match-up")
@@ -309,7 +305,7 @@ def _shapley(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
         an = shapley_analysis(game, budget=args.budget, method=args.method, seed=args.seed)
-        data = an.to_dict(run)
+        data = an.to_json()
     path = write_json(run.path / SHAPLEY_NAME, data)
     t = Table(
         title=f"poem shapley {run.path}: agent #{data['settings']['agent']} vs baseline "
@@ -356,8 +352,8 @@ def _ablation(args: argparse.Namespace) -> int:
     import numpy as np
     from rich.table import Table
 
-    from poem.analysis.ablation import ABLATION_NAME, ORDERS, ablation_curves
-    from poem.analysis.body_game import ABLATION_STREAM, SHAPLEY_NAME, BodyGame
+    from poem.analysis.ablation import ABLATION_NAME, ORDERS, AblationResult, ablation_curves
+    from poem.analysis.body_game import ABLATION_STREAM, SHAPLEY_NAME, BodyGame, ShapleyAnalysis
     from poem.analysis.evaluate import read_json, write_json
     from poem.analysis.runs import load_run
 
@@ -368,18 +364,14 @@ def _ablation(args: argparse.Namespace) -> int:
             f"{str(sh_path)!r} does not exist: the ablation orders parameters by "
             f"their Shapley values; run `poem shapley {args.run}` first"
         )
-    sh = read_json(sh_path, "Shapley file")
-    try:
-        names, values, settings = sh["names"], sh["values"], sh["settings"]
-        agent, baseline = int(settings["agent"]), int(settings["baseline"])
-        deterministic = bool(settings.get("deterministic", True))
-        # files written before the game's draw credit was recorded counted draws as ½
-        draw_value = float(settings.get("draw_value", 0.5))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise UserError(f"{str(sh_path)!r} is malformed ({exc!r})") from None
-    if sh.get("checkpoint") != run.checkpoint.name:
+    sh = ShapleyAnalysis.from_json(read_json(sh_path, "Shapley file"), source=str(sh_path))
+    names = list(sh.names)
+    agent, baseline = int(sh.settings["agent"]), int(sh.settings["baseline"])
+    deterministic = bool(sh.settings.get("deterministic", True))
+    draw_value = sh.draw_value  # (files written before it was recorded counted draws as ½)
+    if sh.checkpoint != run.checkpoint.name:
         raise UserError(
-            f"{str(sh_path)!r} was computed at checkpoint {sh.get('checkpoint')!r} "
+            f"{str(sh_path)!r} was computed at checkpoint {sh.checkpoint!r} "
             f"but the run's latest is {run.checkpoint.name!r}: rerun poem shapley"
         )
     # other matches than the Shapley game's (ABLATION_STREAM): the curves test its ranking
@@ -397,13 +389,13 @@ def _ablation(args: argparse.Namespace) -> int:
         quiet=args.quiet,
         description="poem ablation: body variants",
     ) as game:
-        if list(names) != list(game.names):
+        if names != list(game.names):
             raise UserError(f"{str(sh_path)!r} names other parameters than agent {agent}'s body")
-        curves = ablation_curves(game, np.asarray([v or 0.0 for v in values], np.float64))
-    data: dict[str, Any] = {
-        "run": str(run.path),
-        "checkpoint": run.checkpoint.name,
-        "settings": {
+        curves = ablation_curves(game, np.nan_to_num(sh.values, nan=0.0))
+    result = AblationResult(
+        run=str(run.path),
+        checkpoint=run.checkpoint.name,
+        settings={
             "matches": args.matches,
             "seed": args.seed,
             "seed_stream": ABLATION_STREAM,
@@ -412,10 +404,10 @@ def _ablation(args: argparse.Namespace) -> int:
             "deterministic": deterministic,
             "draw_value": draw_value,
         },
-        "names": list(names),
-        "curves": {k: v.to_dict() for k, v in curves.items()},
-    }
-    path = write_json(run.path / ABLATION_NAME, data)
+        names=tuple(names),
+        curves=curves,
+    )
+    path = write_json(run.path / ABLATION_NAME, result.to_json())
     what = "share of wins" if draw_value == 0 else f"win rate, a draw {draw_value:g}"
     t = Table(
         title=f"poem ablation {run.path}: agent #{agent} vs baseline #{baseline}, "

@@ -232,6 +232,19 @@ class MetricSeries(NamedTuple):
     value: np.ndarray
 
 
+class OutcomeCounts(NamedTuple):
+    """Matches of one ordered pair of agents (a on side a, b on side b) by result: side a's
+    wins, the draws and side b's wins."""
+
+    a_wins: int
+    draws: int
+    b_wins: int
+
+    @property
+    def n(self) -> int:
+        return self.a_wins + self.draws + self.b_wins
+
+
 class CoalitionValue(NamedTuple):
     """A cached coalition value: mean ``value`` over ``n`` evaluations, plus free-form ``meta``."""
 
@@ -576,6 +589,26 @@ class LeagueLog:
             sql += " WHERE id > ?"
             args = (int(after_id),)
         return [MatchRow(*row) for row in self._conn.execute(sql + " ORDER BY id", args)]
+
+    def match_count(self) -> int:
+        """The number of logged matches."""
+        return int(self._conn.execute("SELECT COUNT(*) FROM matches").fetchone()[0])
+
+    def reason_counts(self) -> dict[str, int]:
+        """Logged matches per reason they ended (:data:`REASONS` that occur), counted in SQL."""
+        rows = self._conn.execute(
+            "SELECT reason, COUNT(*) FROM matches GROUP BY reason ORDER BY reason"
+        ).fetchall()
+        return {str(r): int(n) for r, n in rows}
+
+    def pair_outcome_counts(self) -> dict[tuple[int, int], OutcomeCounts]:
+        """Logged matches per ordered pair ``(agent_a, agent_b)`` by result, counted in SQL (a
+        long run logs millions of matches: they are never loaded)."""
+        rows = self._conn.execute(
+            "SELECT agent_a, agent_b, SUM(outcome = 1), SUM(outcome = 0), SUM(outcome = -1) "
+            "FROM matches GROUP BY agent_a, agent_b ORDER BY agent_a, agent_b"
+        ).fetchall()
+        return {(int(a), int(b)): OutcomeCounts(int(w), int(d), int(lo)) for a, b, w, d, lo in rows}
 
     def ratings_history(self) -> RatingsHistory:
         """Every logged rating as a (T, N) table over the distinct clocks and agent ids."""

@@ -8,11 +8,18 @@ import json
 import numpy as np
 import pytest
 
-from poem.analysis.ablation import ABLATION_KEYS, ORDERS, ablation_orders, prefix_coalitions
+from poem.analysis.ablation import (
+    ABLATION_KEYS,
+    ORDERS,
+    AblationResult,
+    ablation_orders,
+    prefix_coalitions,
+)
 from poem.analysis.body_game import (
     ABLATION_STREAM,
     SHAPLEY_KEYS,
     BodyGame,
+    ShapleyAnalysis,
     binomial_std,
     shapley_analysis,
 )
@@ -87,11 +94,11 @@ def test_the_game_value_is_the_share_of_wins_and_half_draws_is_an_option(smoke_a
         assert sum(h.scores) == h.wins + 0.5 * h.draws
     assert paper.key(rows[1]) == half.key(rows[1])  # the cache holds matches, not values
     an = shapley_analysis(paper, budget=2 + (paper.n_changed - 1), method="permutation")
-    d = an.to_dict(smoke_agents)
+    d = an.to_json()
     assert d["settings"]["draw_value"] == 0.0 and "paper" in d["game_value"]
     assert d["v_full"] == pytest.approx(res_p[1].value)
     an = shapley_analysis(half, budget=2 + (half.n_changed - 1), method="permutation")
-    d = an.to_dict(smoke_agents)
+    d = an.to_json()
     assert d["settings"]["draw_value"] == 0.5 and "0.5 of a win" in d["game_value"]
     with pytest.raises(ValueError, match="draw_value"):
         _game(smoke_agents, cache=False, draw_value=2.0)
@@ -147,7 +154,12 @@ def test_shapley_endpoints_once_and_null_players_zero(smoke_agents):
     assert an.noise_std == pytest.approx(
         max(binomial_std(r.value_empty, 8), binomial_std(r.value_full, 8))
     )
-    assert an.to_dict(smoke_agents)["stderr"][int(game.players[0])] is None  # JSON-safe
+    d = an.to_json()
+    assert d["stderr"][int(game.players[0])] is None  # JSON-safe
+    assert d["run"] == str(smoke_agents.path) and d["checkpoint"] == smoke_agents.checkpoint.name
+    back = ShapleyAnalysis.from_json(json.loads(json.dumps(d)))  # read back: the same
+    assert back.to_json() == d and back.result.dof == r.dof
+    np.testing.assert_array_equal(back.stderr, an.stderr)
     with pytest.raises(ValueError, match="unknown method"):
         shapley_analysis(game, method="exact")
 
@@ -197,6 +209,7 @@ def test_cli_shapley_then_ablation(poem_main, run_copy, capsys):
     assert "Shapley value" in out and "unchanged" in out
     data = json.loads((run_copy / "shapley.json").read_text())
     assert set(data) == set(SHAPLEY_KEYS)
+    assert ShapleyAnalysis.from_json(data).to_json() == data
     assert len(data["values"]) == len(data["names"]) == 25
     assert data["episodes"] == 4 and data["endpoint_episodes"] == 16
     assert data["settings"]["method"] == "permutation" and data["evaluations"] <= 60
@@ -215,6 +228,7 @@ def test_cli_shapley_then_ablation(poem_main, run_copy, capsys):
     assert "shapley descending" in capsys.readouterr().out
     ab = json.loads((run_copy / "ablation.json").read_text())
     assert set(ab) == set(ABLATION_KEYS) and set(ab["curves"]) == set(ORDERS)
+    assert AblationResult.from_json(ab).to_json() == ab
     assert ab["settings"]["seed_stream"] == ABLATION_STREAM
     assert ab["settings"]["draw_value"] == 0.0  # the Shapley game's
     for curve in ab["curves"].values():
@@ -264,3 +278,7 @@ def test_cli_shapley_and_ablation_bad_inputs(poem_main, run_copy, tmp_path, caps
     assert "nope" in capsys.readouterr().err
     assert poem_main(["ablation", str(run_copy), "--quiet"]) == 2
     assert "shapley.json" in capsys.readouterr().err
+    (run_copy / "shapley.json").write_text(json.dumps({"names": ["a"]}))  # not poem shapley's
+    assert poem_main(["ablation", str(run_copy), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "poem ablation: error:" in err and "shapley.json: key 'players' is missing" in err

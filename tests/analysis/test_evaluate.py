@@ -11,6 +11,7 @@ import pytest
 from poem.analysis.evaluate import (
     EVALUATION_KEYS,
     MatchSpec,
+    RunEvaluation,
     contestant,
     episode_seeds,
     head_to_head,
@@ -61,11 +62,11 @@ def test_head_to_head_counts_ci_sides_and_reproducibility(smoke_agents, determin
     assert h.win_rate == pytest.approx((h.wins + 0.5 * h.draws) / m)
     # sides alternate: X plays side a in even matches
     assert h.x_side_a.tolist() == [j % 2 == 0 for j in range(m)]
-    assert h.to_dict()["x_side_a_matches"] == m // 2
+    assert h.to_json()["x_side_a_matches"] == m // 2
     again = head_to_head(
         smoke_agents, x, y, m, seed=3, deterministic=deterministic, batch_size=7
     )  # another batch layout: same matches, same results
-    assert again.to_dict() == h.to_dict()
+    assert again.to_json() == h.to_json()
     np.testing.assert_array_equal(again.score, h.score)
 
 
@@ -184,6 +185,7 @@ def test_cli_evaluate_writes_json(poem_main, run_copy, capsys):
     assert "transplant test (paper §3.1)" in out and "centre of mass" in out
     data = json.loads((run_copy / "evaluation.json").read_text())
     assert set(data) == set(EVALUATION_KEYS)
+    assert RunEvaluation.from_json(data).to_json() == data  # the typed result reads it back
     for key in ("evolved_vs_fixed", "transplant_vs_fixed"):
         h = data[key]
         assert h["wins"] + h["draws"] + h["losses"] == 6

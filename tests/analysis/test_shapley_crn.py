@@ -28,6 +28,7 @@ class CRNGame:
         self.matches_simulated, self.seed, self.deterministic = 0, 0, True
         self.draw_value = 0.0  # no draws: won or lost
         self.agent = self.baseline = types.SimpleNamespace(id=0)
+        self.run = types.SimpleNamespace(path="crn", checkpoint=types.SimpleNamespace(name="c0"))
         self.evolved = self.original = None
         self._memo: dict[bytes, np.ndarray] = {}
 

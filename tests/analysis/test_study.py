@@ -10,6 +10,7 @@ import pytest
 from poem.analysis import study as study_mod
 from poem.analysis.stats import binomial_test_p
 from poem.analysis.study import STUDY_KEYS, Study
+from tests.analysis import samples
 
 
 def _row(win, transplant, top_improving, width, share=0.5, population=0.5):
@@ -42,7 +43,7 @@ def test_study_statistics_from_rows():
         _row(0.4, 0.9, False, 0.3, population=0.55),
         _row(0.9, 0.2, True, 0.0),
     )
-    d = Study(rows, {"matches": 10}).to_dict()
+    d = Study(rows, {"matches": 10}).to_json()
     assert set(d) == set(STUDY_KEYS) and d["n_runs"] == 4
     # the paper's three headline statistics, in order
     assert list(d["headline"]) == [
@@ -72,22 +73,39 @@ def test_over_70_percent_of_50_runs_is_p_below_0001_only_from_37_runs():
     assert binomial_test_p(37, 50, 0.5, "greater") < 0.001  # 74%
     assert binomial_test_p(37, 50, 0.5, "two-sided") < 0.001
     rows = tuple(_row(0.6, 0.6, i < 36, 0.1) for i in range(50))
-    assert Study(rows, {}).to_dict()["top_elo_is_body_improving"]["p_value"] > 0.001
+    assert Study(rows, {}).to_json()["top_elo_is_body_improving"]["p_value"] > 0.001
 
 
 def test_top_elo_test_is_against_the_sub_population_sizes():
     """With 24 body-improving agents of 32 the top agent is body-improving 3 times in 4 by
     chance: 16 of 20 runs is no evidence (against ½ it would look like p = 0.006)."""
     rows = tuple(_row(0.6, 0.6, i < 16, 0.1, share=0.75) for i in range(20))
-    t = Study(rows, {}).to_dict()["top_elo_is_body_improving"]
+    t = Study(rows, {}).to_json()["top_elo_is_body_improving"]
     assert t["runs"] == 16 and t["null_probability"] == 0.75
     assert t["p_value"] == pytest.approx(binomial_test_p(16, 20, 0.75, "greater"))
     assert t["p_value"] > 0.3 and binomial_test_p(16, 20, 0.5, "greater") < 0.01
     # runs with different sizes: the Poisson-binomial tail, between the two binomial ones
     mixed = rows[:10] + tuple(_row(0.6, 0.6, i < 6, 0.1, share=0.5) for i in range(10))
-    p = Study(mixed, {}).to_dict()["top_elo_is_body_improving"]["p_value"]
+    p = Study(mixed, {}).to_json()["top_elo_is_body_improving"]["p_value"]
     k = 10 + 6
     assert binomial_test_p(k, 20, 0.5, "greater") < p < binomial_test_p(k, 20, 0.75, "greater")
+
+
+def test_a_reusable_evaluation_is_read_typed(tmp_path):
+    """The study reuses a run's evaluation.json only when it fits (RunEvaluation.from_json),
+    was made with the same settings and at the run's latest checkpoint."""
+    ev = samples.evaluation(str(tmp_path))
+    settings = {k: ev.settings[k] for k in ("matches", "seed", "deterministic")}
+    assert study_mod._reusable(tmp_path, settings, ev.checkpoint) is None  # no file
+    (tmp_path / "evaluation.json").write_text(json.dumps(ev.to_json()))
+    assert study_mod._reusable(tmp_path, settings, ev.checkpoint) == ev
+    assert study_mod._reusable(tmp_path, settings, "ckpt-000000009000") is None
+    assert study_mod._reusable(tmp_path, {**settings, "matches": 7}, ev.checkpoint) is None
+    doc = ev.to_json()
+    del doc["transplant_vs_population"]  # an evaluation.json of poem <= 0.3
+    (tmp_path / "evaluation.json").write_text(json.dumps(doc))
+    assert study_mod._reusable(tmp_path, settings, ev.checkpoint) is None
+    assert study_mod.run_row(ev)["elo_gap"] == 30.0
 
 
 def test_cli_study_over_two_runs(poem_main, run_copy, tmp_path, capsys, monkeypatch):
@@ -133,6 +151,7 @@ def test_cli_study_over_two_runs(poem_main, run_copy, tmp_path, capsys, monkeypa
     assert "CoM height" in out
     data = json.loads((out_dir / "study.json").read_text())
     assert set(data) == set(STUDY_KEYS) and data["n_runs"] == 2
+    assert Study.from_json(data).to_json() == data
     assert [r["run"] for r in data["runs"]] == [str(run_copy), str(second)]
     # identical runs, identical seeds: identical results
     assert data["runs"][0]["evolved_vs_fixed"] == data["runs"][1]["evolved_vs_fixed"]

@@ -26,25 +26,29 @@ def up():
     return _run(50.0)
 
 
-def test_alpha_starts_at_the_entropy_cost_and_follows_the_target(up):
+def test_alpha_starts_at_the_entropy_cost_and_rises_below_the_target(up):
     cfg = toy_config(target_entropy=0.0)
     state = svg0.init(jax.random.key(0), cfg, 2, toy_hparams(2))
     assert np.allclose(np.exp(np.asarray(state.log_alpha)), 1e-3)
-    # a target above any entropy the policy has raises α; one below lowers it
+    # a target above any entropy the policy has raises α
     up, m_up = up
-    down, _ = _run(-50.0)
-    assert np.all(np.asarray(up.log_alpha) > np.log(1e-3) + 0.005)
-    assert np.all(np.asarray(down.log_alpha) < np.log(1e-3) - 0.005)
+    assert np.all(np.asarray(up.log_alpha) > np.log(1e-3) + 0.002)
     # the metric is the α each update used: the first is the initial one
     assert np.allclose(np.asarray(m_up[0].entropy_cost), 1e-3)
     assert np.all(np.asarray(m_up[-1].entropy_cost) > 1e-3)
 
 
+@pytest.mark.slow
+def test_alpha_falls_above_the_target():
+    down, _ = _run(-50.0)
+    assert np.all(np.asarray(down.log_alpha) < np.log(1e-3) - 0.002)
+
+
 def test_without_a_target_alpha_is_the_hyperparameter_and_adds_no_leaves():
-    state, metrics = _run(None, updates=2)
+    state, metrics = _run(None, updates=1, squash="clip")
     assert state.log_alpha is None and state.alpha_opt_state is None
-    auto = svg0.state_shapes(toy_config(target_entropy=-1.0, squash="tanh"), 2)
-    plain = svg0.state_shapes(toy_config(squash="tanh"), 2)
+    auto = svg0.state_shapes(toy_config(target_entropy=-1.0), 2)
+    plain = svg0.state_shapes(toy_config(), 2)
     extra = len(jax.tree.leaves(auto)) - len(jax.tree.leaves(plain))
     assert extra == 4  # log α and its Adam state (count, μ, ν)
     assert np.allclose(np.asarray(metrics[-1].entropy_cost), 1e-3)

@@ -233,3 +233,37 @@ def test_not_a_database_is_a_clear_error(tmp_path):
     bad.write_bytes(b"this is not sqlite" * 100)
     with pytest.raises(ValueError, match="not a usable league database"):
         LeagueLog(bad)
+
+
+def test_match_aggregates_are_the_counts_of_the_rows(tmp_path):
+    """reason_counts and pair_outcome_counts (computed in SQL) agree with counting the logged
+    rows in Python."""
+    from collections import Counter
+
+    from poem.store.league import OutcomeCounts
+
+    rng = np.random.default_rng(0)
+    reasons = ["pushed_off", "tipped_over", "timeout", "double"]
+    rows = []
+    for i in range(300):
+        outcome = int(rng.choice([-1, 0, 1]))
+        reason = "timeout" if outcome == 0 else str(rng.choice(reasons))
+        row = match(i, 10 * (i // 20), outcome, reason)
+        a, b = (int(x) for x in rng.choice(4, 2, replace=False))
+        rows.append(dataclasses.replace(row, agent_a=a, agent_b=b))
+    with LeagueLog(tmp_path / "l.sqlite") as log:
+        assert log.reason_counts() == {} and log.pair_outcome_counts() == {}
+        assert log.match_count() == 0
+        log.log_matches(rows)
+    with LeagueLog(tmp_path / "l.sqlite", readonly=True) as log:
+        assert log.match_count() == len(rows)
+        assert log.reason_counts() == dict(Counter(r.reason for r in rows))
+        want: dict[tuple[int, int], list[int]] = {}
+        for r in rows:
+            c = want.setdefault((r.agent_a, r.agent_b), [0, 0, 0])
+            c[{1: 0, 0: 1, -1: 2}[r.outcome]] += 1
+        pairs = log.pair_outcome_counts()
+        assert pairs == {k: OutcomeCounts(*v) for k, v in want.items()}
+        assert list(pairs) == sorted(want)  # ordered by (agent_a, agent_b)
+        assert sum(c.n for c in pairs.values()) == len(rows)
+        assert all(type(x) is int for c in pairs.values() for x in c)

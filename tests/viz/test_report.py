@@ -14,9 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from poem.genotype import ANT_PARAMETER_NAMES
+from poem.analysis.ablation import AblationResult
 from poem.sim.gl import RenderingUnavailable
+from poem.viz import plots
 from poem.viz import report as rep
+from tests.analysis import samples
 
 RUN_FIGURES = {
     "elo",
@@ -100,138 +102,15 @@ def test_report_of_a_smoke_run_has_every_run_figure_and_only_local_images(smoke_
 
 
 def _fake_analysis(run: Path) -> None:
-    """shapley.json, ablation.json and evaluation.json in the layouts that ``poem shapley``,
-    ``poem ablation`` and ``poem evaluate`` write (poem.analysis.body_game / ablation /
-    evaluate), with made-up numbers."""
-    names = list(ANT_PARAMETER_NAMES)
-    rng = np.random.default_rng(0)
-    values = rng.normal(0, 0.02, len(names))
-    stderr: list[float | None] = [0.01] * len(names)
-    stderr[0] = None  # an infinite stderr is written as null
-    (run / "shapley.json").write_text(
-        json.dumps(
-            {
-                "names": names,
-                "values": values.tolist(),
-                "stderr": stderr,
-                "ci_low": (values - 0.02).tolist(),
-                "ci_high": (values + 0.02).tolist(),
-                "players": names,
-                "evaluations": 1200,
-                "n_samples": 23,
-                "v_empty": 0.4,
-                "v_full": 0.6,
-                "noise_std": 0.03,
-                "settings": {"agent": 3, "baseline": 1, "method": "antithetic", "episodes": 64},
-                "run": str(run),
-                "checkpoint": "ckpt-000000002000",
-            }
-        )
-    )
-    k = np.arange(len(names) + 1)
-    curve = {
-        "order": names,
-        "n_changes": k.tolist(),
-        "win_rate": (0.4 + 0.008 * k).tolist(),
-        "ci_low": (0.35 + 0.008 * k).tolist(),
-        "ci_high": (0.45 + 0.008 * k).tolist(),
-        "wins": [1] * k.size,
-        "draws": [0] * k.size,
-        "losses": [1] * k.size,
-    }
-    (run / "ablation.json").write_text(
-        json.dumps(
-            {
-                "run": str(run),
-                "checkpoint": "ckpt-000000002000",
-                "settings": {"matches": 20, "seed": 0, "agent": 3, "baseline": 1},
-                "names": names,
-                "curves": {
-                    "shapley_descending": curve,
-                    "shapley_ascending": dict(curve, win_rate=[0.4] * k.size),
-                    "magnitude": {"win_rate": [0.45] * k.size},
-                },
-            }
-        )
-    )
-    h2h = {
-        "x": {"label": "top body-improving #3", "agent": 3},
-        "y": {"label": "top body-fixed #1", "agent": 1},
-        "n_matches": 20,
-        "wins": 9,
-        "draws": 6,
-        "losses": 5,
-        "win_rate": 0.6,
-        "ci_low": 0.39,
-        "ci_high": 0.78,
-        "mean_length": 80.5,
-        "reasons": {"timeout": 6, "pushed_off": 14},
-    }
-    # no wins at all: the draw-½ win rate's interval lies far right of the (empty) win bar
-    transplant = dict(
-        h2h,
-        x={"label": "#3's controller in the original body"},
-        wins=0,
-        draws=20,
-        losses=0,
-        win_rate=0.5,
-        ci_low=0.3,
-        ci_high=0.7,
-    )
-    (run / "evaluation.json").write_text(
-        json.dumps(
-            {
-                "run": str(run),
-                "checkpoint": "ckpt-000000002000",
-                "total_frames": 2000,
-                "settings": {"matches": 20, "seed": 0, "deterministic": True},
-                "top_body_improving": {"id": 3},
-                "top_body_fixed": {"id": 1},
-                "evolved_vs_fixed": h2h,
-                "transplant_vs_fixed": transplant,
-                "transplant_vs_all_fixed": [
-                    transplant,
-                    dict(transplant, y={"label": "body-fixed #0"}),
-                ],
-                "transplant_vs_population": {
-                    "controllers": [2, 3],
-                    "opponents": [0, 1],
-                    "matches_per_pair": 10,
-                    "n_matches": 40,
-                    "wins": 19,
-                    "draws": 6,
-                    "losses": 15,
-                    "win_rate": 0.55,
-                    "ci_low": 0.4,
-                    "ci_high": 0.69,
-                    "by_controller": [],
-                    "by_opponent": [],
-                    "pairs": [],
-                },
-                "elo": [],
-                "body": {
-                    "original": {
-                        "width": 1.4,
-                        "height": 0.68,
-                        "mass": 1.54,
-                        "centre_of_mass_height": 0.386,
-                    },
-                    "evolved": {
-                        "width": 1.45,
-                        "height": 0.7,
-                        "mass": 1.6,
-                        "centre_of_mass_height": 0.371,
-                    },
-                    "relative": {
-                        "width": 0.036,
-                        "height": 0.03,
-                        "mass": 0.04,
-                        "centre_of_mass_height": -0.039,
-                    },
-                },
-            }
-        )
-    )
+    """shapley.json, ablation.json and evaluation.json as ``poem shapley``, ``poem ablation``
+    and ``poem evaluate`` write them (the typed results' ``to_json``), with made-up numbers
+    (tests/analysis/samples.py), computed at checkpoint ``samples.CHECKPOINT``."""
+    for name, result in (
+        ("shapley.json", samples.shapley(str(run))),
+        ("ablation.json", samples.ablation(str(run))),
+        ("evaluation.json", samples.evaluation(str(run))),
+    ):
+        (run / name).write_text(json.dumps(result.to_json()))
 
 
 @pytest.mark.slow
@@ -248,6 +127,7 @@ def test_analysis_files_add_their_figures_and_tables(run_copy):
         "60.0% [39.0, 78.0]",
         "#3&#x27;s controller in the original body vs body-fixed #0",
         "antithetic",
+        "pushed_off 14, timeout 6",
         "Shapley values per parameter",
         "Orders applied",
         "Shapley value, highest first",
@@ -278,7 +158,9 @@ def test_without_opengl_or_with_broken_inputs_the_rest_is_made_and_the_page_says
 
     monkeypatch.setattr(bodies, "make_renderer", no_gl)
     (run_copy / "shapley.json").write_text("{broken")
-    (run_copy / "ablation.json").write_text(json.dumps({"curves": {"x": {"win_rate": "no"}}}))
+    ablation = samples.ablation(str(run_copy)).to_json()
+    ablation["curves"]["magnitude"]["win_rate"] = "no"
+    (run_copy / "ablation.json").write_text(json.dumps(ablation))
     (run_copy / "evaluation.json").write_text(json.dumps([1, 2]))
     stale = run_copy / "report" / "shapley.png"  # from an earlier report
     stale.parent.mkdir(exist_ok=True)
@@ -288,11 +170,15 @@ def test_without_opengl_or_with_broken_inputs_the_rest_is_made_and_the_page_says
     for key in rep.RENDERED:
         assert r.missing[key].startswith("rendering unavailable") and "libegl1" in r.missing[key]
     assert not stale.exists()
-    assert any("shapley.json is not valid JSON" in n for n in r.notes)
-    assert any("evaluation.json does not hold a JSON object" in n for n in r.notes)
-    assert "ablation.json could not be read" in r.missing["ablation"]
+    notes = " ".join(r.notes)
+    assert "shapley.json could not be read" in notes and "is not valid JSON" in notes
+    assert "evaluation.json could not be read" in notes and "must hold a JSON object" in notes
+    # a document that does not fit its type: the note names the key
+    assert "ablation.json: curves.magnitude.win_rate must be a list, got 'no'" in notes
+    for key in ANALYSIS_FIGURES:
+        assert r.missing[key] == f"{key}.json could not be read (see the notes)"
     page = r.index.read_text(encoding="utf-8")
-    for text in ("rendering unavailable", "compare_bodies.png", "shapley.json is not valid"):
+    for text in ("rendering unavailable", "compare_bodies.png", "is not valid JSON"):
         assert text in page
     check_html(r.index)
 
@@ -306,32 +192,34 @@ def test_missing_run_directory_and_missing_league_log_name_the_path(tmp_path):
         rep.build_report(tmp_path / "run")
 
 
-@pytest.mark.parametrize(
-    "doc",
-    [
-        {"names": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]},
-        {"shapley": {"parameters": ["a", "b"], "values": [0.1, -0.2], "stderr": [0.01, 0.02]}},
-        {"values": {"a": 0.1, "b": -0.2}, "stderr": {"a": 0.01, "b": 0.02}},
-        {
-            "parameters": [
-                {"name": "a", "value": 0.1, "stderr": 0.01},
-                {"name": "b", "value": -0.2, "stderr": 0.02},
-            ]
-        },
-    ],
-)
-def test_shapley_json_layouts(doc):
-    s = rep._shapley(doc)
-    assert s["names"] == ["a", "b"]
-    np.testing.assert_allclose(s["values"], [0.1, -0.2])
-    np.testing.assert_allclose(s["stderr"], [0.01, 0.02])
+def test_the_evaluation_rows_list_each_match_up_once():
+    from poem.viz.report.figures import matchup_rows
+
+    rows = matchup_rows(samples.evaluation())
+    assert [r.key for r in rows] == [
+        "evolved_vs_fixed",
+        "transplant_vs_fixed",
+        "transplant_vs_all_fixed",  # vs #0; the one vs the top body-fixed agent is (b) itself
+        "transplant_vs_population",
+    ]
+    assert rows[0].label == "top body-improving #3 vs top body-fixed #1"
+    assert rows[0].reasons == "pushed_off 14, timeout 6" and rows[0].mean_length == 80.5
+    pooled = rows[-1]
+    assert (pooled.wins, pooled.draws, pooled.losses, pooled.n_matches) == (19, 6, 15, 40)
+    assert pooled.mean_length is None and "pooled, 10 matches per pair" in pooled.label
 
 
-def test_shapley_json_with_infinite_stderr_draws_no_error_bars():
-    s = rep._shapley({"names": ["a"], "values": [0.1], "stderr": [float("inf")]})
-    assert s["stderr"] is None
-    with pytest.raises(KeyError):
-        rep._shapley({"names": ["a"]})
+def test_shapley_bars_of_infinite_stderrs():
+    from poem.analysis.body_game import ShapleyAnalysis
+    from poem.viz.report.figures import ShapleyBars
+
+    bars = ShapleyBars.of(samples.shapley(n_unchanged=5))
+    assert bars.stderr is not None and bars.stderr[0] == 0.0  # unknown: no ±stderr bar
+    assert (bars.unknown_stderr, bars.no_bar) == (1, 1)
+    assert bars.order()[-5:].tolist() == [20, 21, 22, 23, 24]  # the unchanged, last
+    doc = samples.shapley().to_json()
+    doc["stderr"] = [None] * 25
+    assert ShapleyBars.of(ShapleyAnalysis.from_json(doc)).stderr is None
 
 
 def _latest_checkpoint(run: Path) -> str:
@@ -351,7 +239,7 @@ def test_without_the_video_extra_the_report_is_still_written(run_copy, monkeypat
     def needs_ffmpeg(self):
         import imageio_ffmpeg  # noqa: F401
 
-    monkeypatch.setattr(rep._Builder, "fig_throughput", needs_ffmpeg)
+    monkeypatch.setattr(rep.FigureBuilder, "fig_throughput", needs_ffmpeg)
     out = run_copy / "report"
     out.mkdir()
     (out / "index.html").write_text("old page")
@@ -371,20 +259,20 @@ def test_without_the_video_extra_the_report_is_still_written(run_copy, monkeypat
     def broken(self):  # any other ImportError is a bug and is not hidden
         import poem_no_such_module  # noqa: F401
 
-    monkeypatch.setattr(rep._Builder, "fig_metrics", broken)
+    monkeypatch.setattr(rep.FigureBuilder, "fig_metrics", broken)
     with pytest.raises(ImportError, match="poem_no_such_module"):
         rep.build_report(run_copy, render=False)
 
 
 def _spy(monkeypatch, name: str) -> list[tuple[tuple, dict]]:
     calls: list[tuple[tuple, dict]] = []
-    real = getattr(rep.plots, name)
+    real = getattr(plots, name)
 
     def wrapper(*args, **kwargs):
         calls.append((args, kwargs))
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(rep.plots, name, wrapper)
+    monkeypatch.setattr(plots, name, wrapper)
     return calls
 
 
@@ -393,41 +281,42 @@ def test_shapley_bars_are_the_jsons_intervals_and_unchanged_parameters_are_marke
     run_copy, monkeypatch
 ):
     _fake_analysis(run_copy)
-    sh = json.loads((run_copy / "shapley.json").read_text())
+    sh = samples.shapley(str(run_copy), n_unchanged=5).to_json()  # the last 5 did not change
     names = sh["names"]
-    sh["players"] = names[:20]  # the last 5 parameters did not change
-    for i in range(20, 25):
-        sh["values"][i], sh["stderr"][i], sh["ci_low"][i], sh["ci_high"][i] = 0.0, 0.0, 0.0, 0.0
     # Student-t intervals: wider than ±1.96·stderr
-    sh["ci_low"][:20] = [v - 0.05 for v in sh["values"][:20]]
-    sh["ci_high"][:20] = [v + 0.04 for v in sh["values"][:20]]
+    sh["ci_low"][1:20] = [v - 0.05 for v in sh["values"][1:20]]
+    sh["ci_high"][1:20] = [v + 0.04 for v in sh["values"][1:20]]
     (run_copy / "shapley.json").write_text(json.dumps(sh))
     ab = json.loads((run_copy / "ablation.json").read_text())
-    ab["settings"]["draw_value"] = 0.5  # as poem ablation writes it
+    ab["settings"]["draw_value"] = 0.5  # (a Shapley game of draws as ½)
     (run_copy / "ablation.json").write_text(json.dumps(ab))
     shapley, ablation = _spy(monkeypatch, "plot_shapley"), _spy(monkeypatch, "plot_ablation")
     r = rep.build_report(run_copy, render=False)
     assert "shapley" in r.figures and "ablation" in r.figures
     ((_, kw),) = shapley
-    np.testing.assert_allclose(kw["ci_low"], sh["ci_low"])
-    np.testing.assert_allclose(kw["ci_high"], sh["ci_high"])
+    null = [-np.inf if v is None else v for v in sh["ci_low"]]  # unbounded: no interval
+    np.testing.assert_allclose(kw["ci_low"], null)
+    np.testing.assert_allclose(kw["ci_high"], [np.inf if v is None else v for v in sh["ci_high"]])
     np.testing.assert_array_equal(kw["unchanged"], [False] * 20 + [True] * 5)
     ((_, kw),) = ablation
     assert kw["draw_value"] == 0.5
     page = r.index.read_text(encoding="utf-8")
     assert f"{names[-1]} (unchanged)" in page
     assert "error bars: 95% intervals of shapley.json" in page
+    assert "1 parameter(s) without a standard error (1 without an error bar)" in page
     assert "a draw counts ½ of a win" in page
     # without draw_value in the settings it is inferred from a curve's counts
     del ab["settings"]["draw_value"]
-    ab["curves"]["magnitude"] = dict(
-        ab["curves"]["shapley_descending"],
-        wins=[1] * 26,
-        draws=[2] * 26,
-        losses=[1] * 26,
-        win_rate=[0.5] * 26,
-    )
-    assert rep._draw_value(ab) == 0.5
+    ab["curves"] = {
+        "magnitude": dict(
+            ab["curves"]["shapley_descending"],
+            wins=[5] * 26,
+            draws=[10] * 26,
+            losses=[5] * 26,
+            win_rate=[0.5] * 26,
+        )
+    }
+    assert AblationResult.from_json(ab).draw_value == 0.5
 
 
 @pytest.mark.slow
@@ -435,7 +324,7 @@ def test_training_time_is_in_steps_per_agent(run_copy, monkeypatch):
     elo = _spy(monkeypatch, "plot_elo")
     body = _spy(monkeypatch, "plot_body_parameters")
     r = rep.build_report(run_copy, render=False)
-    data = rep._load(run_copy)
+    data = rep.load_run_data(run_copy)
     try:
         total = float(data.ratings.total_frames.max())
         snaps = data.snapshot_frames.astype(float)
@@ -456,7 +345,7 @@ def test_hyperparameter_figure_shows_the_snapshots_values(run_copy, monkeypatch)
     calls = _spy(monkeypatch, "plot_hparams")
     r = rep.build_report(run_copy, render=False)
     assert "hparams" in r.figures
-    data = rep._load(run_copy)
+    data = rep.load_run_data(run_copy)
     try:
         snaps = data.snapshot_frames
         last = data.league.agents_at()
