@@ -10,7 +10,6 @@ SQL by :meth:`~poem.store.LeagueLog.reason_counts` and
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -23,6 +22,7 @@ if TYPE_CHECKING:
     from poem.analysis.ablation import AblationResult
     from poem.analysis.body_game import ShapleyAnalysis
     from poem.analysis.evaluate import RunEvaluation
+    from poem.experiment import ExperimentConfig
     from poem.genotype import Genotype
     from poem.pbt.evolution import EvolutionEvent
     from poem.pbt.population import Agent, Population
@@ -44,7 +44,9 @@ class RunData:
     figures that walk the snapshots) until the report closes it."""
 
     path: Path
-    config: Mapping[str, Any]
+    config: ExperimentConfig | None
+    """The config the run's agents were trained with (the latest checkpoint's, as the analysis
+    commands resolve it; else ``config.yaml``'s); None when neither resolves (a note says why)."""
     config_text: str
     physics: PhysicsConfig
     population: Population | None  # the latest snapshot
@@ -81,14 +83,8 @@ class RunData:
 
     def n_agents(self) -> int | None:
         """Agents in the population: the config's sub-population sizes (else the snapshot's)."""
-        league = self.config.get("league") if isinstance(self.config, Mapping) else None
-        if isinstance(league, Mapping):
-            try:
-                n = int(league["n_body_fixed"]) + int(league["n_body_improving"])
-            except (KeyError, TypeError, ValueError):
-                n = 0
-            if n > 0:
-                return n
+        if self.config is not None:
+            return self.config.league.n_agents
         if self.population is not None and len(self.population) > 0:
             return len(self.population)
         return None
@@ -117,7 +113,7 @@ def load_run_data(path: Path) -> RunData:
             f"{str(rd.league_path)!r} is missing: run {str(rd.path)!r} has no league log yet"
         )
     notes: list[str] = []
-    physics = _physics(rd, notes)
+    config, physics = _trained_config(rd, notes)
     league = LeagueLog(rd.league_path, readonly=True)
     try:
         snaps = league.snapshot_frames()
@@ -131,7 +127,7 @@ def load_run_data(path: Path) -> RunData:
                 notes.append(f"latest checkpoint manifest unreadable: {exc}")
         return RunData(
             path=rd.path,
-            config=rd.config,
+            config=config,
             config_text=rd.config_path.read_text(encoding="utf-8"),
             physics=physics,
             population=league.agents_at() if snaps.size else None,
@@ -153,9 +149,10 @@ def load_run_data(path: Path) -> RunData:
         raise
 
 
-def _physics(rd: RunDir, notes: list[str]) -> PhysicsConfig:
-    """The physical constants the run's bodies were trained with (body pictures and masses use
-    them): the latest checkpoint's config, as the analysis commands resolve it."""
+def _trained_config(rd: RunDir, notes: list[str]) -> tuple[ExperimentConfig | None, PhysicsConfig]:
+    """The config the run's agents were trained with (see :attr:`RunData.config`) and its
+    physical constants (body pictures and masses use them; the defaults, with the saved mirror
+    mode, when the config does not resolve)."""
     from poem.sim.body import MIRROR_MODES, PhysicsConfig
 
     try:
@@ -165,12 +162,13 @@ def _physics(rd: RunDir, notes: list[str]) -> PhysicsConfig:
 
         ckpt = latest_checkpoint(rd.checkpoints_dir)
         if ckpt is None:
-            return experiment.from_dict(dict(rd.config)).sumo.physics
+            config = experiment.from_dict(dict(rd.config))
+            return config, config.sumo.physics
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RunConfigWarning)
-            physics = trained_config(rd, ckpt).sumo.physics
+            config = trained_config(rd, ckpt)
         notes.extend(str(w.message) for w in caught if issubclass(w.category, RunConfigWarning))
-        return physics
+        return config, config.sumo.physics
     except Exception as exc:  # an older or hand-edited config: pictures still work
         raw = (rd.config.get("sumo") or {}).get("physics") or {}
         mirror = raw.get("mirror", "edge") if isinstance(raw, dict) else "edge"
@@ -179,7 +177,7 @@ def _physics(rd: RunDir, notes: list[str]) -> PhysicsConfig:
             f"config.yaml could not be resolved ({exc}); body pictures and masses use "
             f"the default physical constants (mirror: {mirror})"
         )
-        return PhysicsConfig(mirror=mirror)
+        return None, PhysicsConfig(mirror=mirror)
 
 
 @dataclass(frozen=True)

@@ -173,16 +173,8 @@ class Page:
             for g in plots.SUBPOPULATIONS
         }
         reasons = d.match_reasons
-        seed = (
-            (d.config.get("run") or {}).get("seed", "–")
-            if isinstance(d.config.get("run"), Mapping)
-            else "–"
-        )
-        budget = (
-            (d.config.get("league") or {}).get("total_frames")
-            if isinstance(d.config.get("league"), Mapping)
-            else None
-        )
+        seed: Any = "–" if d.config is None else d.config.run.seed
+        budget = None if d.config is None else d.config.league.total_frames
         ckpt = d.checkpoints[-1].name if d.checkpoints else "none"
         rows = [
             ("run directory", str(d.path)),
