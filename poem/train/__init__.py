@@ -1,6 +1,7 @@
 """The training driver: runs and resumes POEM experiments in run directories.
 
 * :mod:`~poem.train.loop` — :class:`Trainer`, the loop (executor, learner, league, evolution).
+* :mod:`~poem.train.session` — a run's setup, resume, checkpoints and logging around the loop.
 * :mod:`~poem.train.state` — :class:`TrainingState`, the run's state as data (the checkpoint).
 * :mod:`~poem.train.matches` — match-making for free slots; rated records of finished matches.
 * :mod:`~poem.train.resume` — what a resumed run may change (:func:`config_changes`).

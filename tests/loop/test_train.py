@@ -325,13 +325,13 @@ def test_resume_refuses_when_every_checkpoint_is_damaged(tmp_path):
 
 def test_checkpoints_sync_the_database_first(tmp_path, monkeypatch):
     from poem.store.league import LeagueLog
-    from poem.train import loop
+    from poem.train import session
 
     order = []
     monkeypatch.setattr(LeagueLog, "sync", lambda self: order.append("sync"))
-    real = loop.save_checkpoint
+    real = session.save_checkpoint
     monkeypatch.setattr(
-        loop, "save_checkpoint", lambda *a, **k: order.append("save") or real(*a, **k)
+        session, "save_checkpoint", lambda *a, **k: order.append("save") or real(*a, **k)
     )
     Trainer.create(_smoke(**{"league.total_frames": 1000}), tmp_path / "r", quiet=True).run()
     assert order and order[0] == "sync" and all(order[i] == "sync" for i in range(0, len(order), 2))
@@ -438,16 +438,16 @@ def test_one_training_process_per_run_directory(tmp_path):
 def test_the_final_checkpoint_is_not_rewritten_at_the_same_frame(tmp_path, monkeypatch):
     """A budget that ends on a periodic checkpoint does not write (swap in) the same
     checkpoint again at the end."""
-    from poem.train import loop
+    from poem.train import session
 
     frames = []
-    real = loop.save_checkpoint
+    real = session.save_checkpoint
 
     def spy(directory, step, *a, **k):
         frames.append(step)
         return real(directory, step, *a, **k)
 
-    monkeypatch.setattr(loop, "save_checkpoint", spy)
+    monkeypatch.setattr(session, "save_checkpoint", spy)
     cfg = _smoke(**{"league.total_frames": 2000, "run.checkpoint_every_frames": 1000})
     s = Trainer.create(cfg, tmp_path / "r", quiet=True).run()
     assert frames[-1] == s.total_frames and len(frames) == len(set(frames)) >= 2
@@ -472,11 +472,12 @@ def test_a_run_whose_setup_fails_leaves_no_directory_behind(tmp_path, monkeypatc
     """Setup failing after the run directory was made (here: the executor) removes it again,
     so that the same --out can be used at once; a run with a checkpoint is never removed."""
     import poem.train.loop as loop_mod
+    import poem.train.session as session
 
     def broken(*a, **k):
         raise RuntimeError("no executor today")
 
-    monkeypatch.setattr(loop_mod, "make_executor", broken)
+    monkeypatch.setattr(session, "make_executor", broken)
     out = tmp_path / "run"
     with pytest.raises(RuntimeError, match="no executor today"):
         loop_mod.Trainer.create(experiment.resolve("smoke"), out)
