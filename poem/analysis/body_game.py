@@ -80,7 +80,7 @@ from poem.store.league import LeagueLog
 SHAPLEY_NAME = "shapley.json"
 KEY_VERSION = "bodygame-v1"
 SHAPLEY_STREAM = 1
-"""Episode-seed stream of the Shapley game (:func:`poem.analysis.evaluate.episode_seeds`)."""
+"""Episode-seed stream of the Shapley game (:func:`poem.analysis.matches.episode_seeds`)."""
 ABLATION_STREAM = 2
 """Episode-seed stream of the ablation curves: matches independent of the Shapley game's."""
 SEED_BLOCKS = 16

@@ -13,10 +13,12 @@ use it.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 
-from poem.genotype import Genotype
+from poem.genotype import Genotype, relative_change
 from poem.sim.body import PhysicsConfig, body_model
 from poem.sim.body import body_summary as _sim_body_summary
 
@@ -52,3 +54,24 @@ def body_summary(genotype: Genotype, physics: PhysicsConfig | None = None) -> di
     out = dict(_sim_body_summary(genotype, physics))
     out["centre_of_mass_height"] = centre_of_mass_height(genotype, physics)
     return out
+
+
+def body_change(
+    original: Genotype, evolved: Genotype, physics: PhysicsConfig | None = None
+) -> dict[str, Any]:
+    """How ``evolved`` differs from ``original``: width, height (m), mass (kg) and the centre of
+    mass's height above the platform (m, ``centre_of_mass_height``) of each rest pose
+    (:func:`poem.analysis.morphology.body_summary`) and their relative changes (paper §3.1:
+    "15% wider, 6% higher, 25% heavier … a lower center of gravity"), and the relative change of
+    every mutable parameter (0 where the original value is 0)."""
+    physics = PhysicsConfig() if physics is None else physics
+    so, se = body_summary(original, physics), body_summary(evolved, physics)
+    rel = relative_change(evolved, original)
+    return {
+        "original": so,
+        "evolved": se,
+        "relative": {k: (se[k] - so[k]) / so[k] for k in SUMMARY_KEYS},
+        "parameters": {
+            name: float(r) for name, r in zip(evolved.parameter_names, rel, strict=True)
+        },
+    }

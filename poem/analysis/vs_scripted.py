@@ -4,7 +4,7 @@ The learner's sanity check of the sumo game: an agent that has learned to push b
 standing opponent and a random one. Each agent plays side a of ``n_matches`` matches against
 every scripted kind, in its own body (``bodies``; the body-fixed ant by default; the scripted
 opponents always play in the body-fixed ant), with fixed episode seeds
-(:func:`poem.analysis.evaluate.episode_seeds`; the same seeds for every agent and kind, so
+(:func:`poem.analysis.matches.episode_seeds`; the same seeds for every agent and kind, so
 agents are compared on the same start poses) and the policy means by default.
 
     rates = vs_scripted(policy, [0, 1], config.sumo, n_matches=32, seed=0)
@@ -19,7 +19,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from poem.analysis.evaluate import episode_seeds
+from poem.analysis.matches import episode_seeds
 from poem.errors import UserError
 from poem.genotype import Genotype, ant_genotype
 from poem.learner import svg0

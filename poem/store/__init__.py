@@ -17,10 +17,10 @@ from poem.store.checkpoint import (
     save_checkpoint,
     verify_checkpoint,
 )
-from poem.store.league import (
+from poem.store.league import LeagueLog
+from poem.store.rows import (
     REASONS,
     CoalitionValue,
-    LeagueLog,
     MatchRow,
     MetricSeries,
     RatingsHistory,

@@ -19,7 +19,7 @@ from poem.runtime.executor import Executor, Experience, StartOptions
 from poem.sim import rules
 from poem.sim.arena import shaping_weights
 from poem.sim.scripted import SCRIPTED
-from poem.store.league import MatchRow
+from poem.store.rows import MatchRow
 
 SCRIPTED_BODY = ant_genotype()
 """The body scripted opponents play in (the body-fixed ant)."""

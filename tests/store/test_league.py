@@ -118,7 +118,7 @@ def test_outcome_codes():
 def test_the_match_columns_are_the_row_type_and_the_table(tmp_path):
     import sqlite3
 
-    from poem.store.league import MATCH_COLUMNS
+    from poem.store.rows import MATCH_COLUMNS
 
     fields = [f.name for f in dataclasses.fields(MatchRow)]
     assert [c for c in MATCH_COLUMNS if c != "winner"] == fields
@@ -240,7 +240,7 @@ def test_match_aggregates_are_the_counts_of_the_rows(tmp_path):
     rows in Python."""
     from collections import Counter
 
-    from poem.store.league import OutcomeCounts
+    from poem.store.rows import OutcomeCounts
 
     rng = np.random.default_rng(0)
     reasons = ["pushed_off", "tipped_over", "timeout", "double"]

@@ -193,7 +193,7 @@ def test_missing_run_directory_and_missing_league_log_name_the_path(tmp_path):
 
 
 def test_the_evaluation_rows_list_each_match_up_once():
-    from poem.viz.report.figures import matchup_rows
+    from poem.viz.report.tables import matchup_rows
 
     rows = matchup_rows(samples.evaluation())
     assert [r.key for r in rows] == [
@@ -211,7 +211,7 @@ def test_the_evaluation_rows_list_each_match_up_once():
 
 def test_shapley_bars_of_infinite_stderrs():
     from poem.analysis.body_game import ShapleyAnalysis
-    from poem.viz.report.figures import ShapleyBars
+    from poem.viz.report.tables import ShapleyBars
 
     bars = ShapleyBars.of(samples.shapley(n_unchanged=5))
     assert bars.stderr is not None and bars.stderr[0] == 0.0  # unknown: no ±stderr bar

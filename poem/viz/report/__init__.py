@@ -9,6 +9,7 @@ folder anywhere and it still displays. Nothing is loaded from the network.
 
 Modules: :mod:`~poem.viz.report.data` (the run directory and its typed analysis results),
 :mod:`~poem.viz.report.figures` (:class:`FigureBuilder`, one PNG per figure),
+:mod:`~poem.viz.report.tables` (the analysis results as rows),
 :mod:`~poem.viz.report.page` (the HTML page).
 
 Figures (file names in ``RUN/report/``):
@@ -82,13 +83,9 @@ from pathlib import Path
 
 from poem.atomic import write_text_atomic
 from poem.viz.report.data import ANALYSIS_FILES, Analysis, RunData, load_analysis, load_run_data
-from poem.viz.report.figures import (
-    ABLATION_LABELS,
-    FIGURE_FILES,
-    RENDERED,
-    FigureBuilder,
-)
+from poem.viz.report.figures import FIGURE_FILES, RENDERED, FigureBuilder
 from poem.viz.report.page import Page
+from poem.viz.report.tables import ABLATION_LABELS
 
 __all__ = [
     "ABLATION_LABELS",

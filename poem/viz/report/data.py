@@ -27,7 +27,8 @@ if TYPE_CHECKING:
     from poem.pbt.evolution import EvolutionEvent
     from poem.pbt.population import Agent, Population
     from poem.sim.body import PhysicsConfig
-    from poem.store.league import LeagueLog, MetricSeries, OutcomeCounts, RatingsHistory
+    from poem.store.league import LeagueLog
+    from poem.store.rows import MetricSeries, OutcomeCounts, RatingsHistory
     from poem.store.rundir import RunDir
 
 ANALYSIS_FILES = ("evaluation.json", "shapley.json", "ablation.json")

@@ -12,13 +12,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from poem.viz import plots
-from poem.viz.report.figures import (
-    FIGURE_FILES,
-    FigureBuilder,
+from poem.viz.report.figures import FIGURE_FILES, FigureBuilder, body_summary
+from poem.viz.report.tables import (
     MatchupRow,
     ShapleyBars,
     ablation_orders,
-    body_summary,
     matchup_rows,
     shapley_facts,
 )

@@ -1,36 +1,10 @@
-"""Plots of a POEM run (paper Fig. 5 and Fig. 6) as pure functions of arrays.
-
-Every function takes plain numpy arrays / dicts (no run-directory I/O: ``poem report`` reads the
-SQLite log and JSON files and calls these), draws on ``ax`` when given (else on a new figure)
-and returns the :class:`matplotlib.figure.Figure`. Figures are created with
-``matplotlib.figure.Figure`` rather than ``pyplot``: no global figure registry, no backend
-switch, and ``fig.savefig`` renders with Agg. :func:`save_figure` writes a PNG.
-
-=======================  ==========================================================  =========
-function                 shows                                                       paper
-=======================  ==========================================================  =========
-``plot_elo``             Elo of every agent over training, by sub-population, means  Fig. 5a
-``plot_elo_histogram``   final Elo ratings, by sub-population                        Fig. 5b
-``plot_body_parameters`` body parameters relative to body-fixed, mean + band, time   Fig. 5c
-``plot_body_change``     the evolved body's change per parameter                     Fig. 2d
-``plot_hparams``         realised hyperparameters per sub-population over training   —
-``plot_shapley``         Shapley values with 95% error bars, sorted                  Fig. 6a
-``plot_ablation``        win rate as evolved parameters are applied in an order      Fig. 6b
-``plot_win_rates``       win/draw/loss shares of evaluation match-ups with CIs       §3.1
-=======================  ==========================================================  =========
-
-Units: training time is in training steps per agent (the paper's x axis: the environment
-frames of the whole population divided by its number of agents; ``poem report`` does the
-division, :func:`steps_label` names it), Elo in rating points, relative changes are fractions
-on input and shown in percent, win rates are probabilities in [0, 1]. A curve of a single
-logged point (a run with one snapshot) is drawn as a marker on an axis around that point.
-"""
+"""Figures of training: Elo (Fig. 5a, 5b), body parameters (Fig. 5c), body change (Fig. 2d)
+and the realised hyperparameters."""
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -38,121 +12,24 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter, MaxNLocator, PercentFormatter
 
 from poem.learner.config import HPARAM_SPEC
-
-SUBPOPULATIONS = ("body_fixed", "body_improving")
-"""Sub-population names, in drawing order."""
-SUBPOP_COLOURS = {"body_fixed": "#d62728", "body_improving": "#1f77b4"}
-"""Red for body-fixed, blue for body-improving agents, as in the paper's Fig. 5."""
-SUBPOP_LABELS = {"body_fixed": "body-fixed", "body_improving": "body-improving"}
-
-_POSITIVE, _NEGATIVE = "#2a9d8f", "#e76f51"
-_UNCHANGED = "#9e9e9e"
-
-STEPS_LABEL = "training steps per agent"
-"""Default x label of the training-time axes (the caller passes per-agent steps)."""
-
-
-def steps_label(n_agents: int | None) -> str:
-    """The x label of training time in per-agent steps, saying how they were obtained."""
-    if n_agents is None or n_agents <= 1:
-        return STEPS_LABEL + " (environment frames)"
-    return f"{STEPS_LABEL} (environment frames of all {n_agents} agents ÷ {n_agents})"
+from poem.viz.plots.common import (
+    _NEGATIVE,
+    _POSITIVE,
+    STEPS_LABEL,
+    SUBPOP_COLOURS,
+    SUBPOP_LABELS,
+    SUBPOPULATIONS,
+    _axes,
+    _check_subpop,
+    _fit_single_point,
+    _mean_curve,
+    _names,
+    _point_box,
+    _steps_axis,
+    _vector,
+)
 
 
-# ---------------------------------------------------------------------------------- helpers
-def _axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Axes]:
-    if ax is not None:
-        return ax.figure, ax  # type: ignore[return-value]
-    fig = Figure(figsize=figsize, layout="constrained")
-    return fig, fig.add_subplot()
-
-
-def _steps_axis(ax: Axes, label: str | None = STEPS_LABEL) -> None:
-    ax.xaxis.set_major_formatter(EngFormatter(sep=""))
-    if label:
-        ax.set_xlabel(label)
-
-
-def _point_range(x0: float) -> tuple[float, float]:
-    """An x range around a single time point (matplotlib's default, ±5% or ±0.05 at 0, reads
-    "−40m..20m" with the engineering formatter)."""
-    pad = max(0.1 * abs(x0), 1.0)
-    return x0 - pad, x0 + pad
-
-
-def _point_box(x0: float, fraction: float) -> np.ndarray:
-    """[x0 − h, x0 + h] with h = ``fraction`` of :func:`_point_range`'s width around ``x0``."""
-    lo, hi = _point_range(x0)
-    h = (hi - lo) * fraction
-    return np.array([x0 - h, x0 + h])
-
-
-def _fit_single_point(ax: Axes, xs: Sequence[np.ndarray]) -> bool:
-    """Give ``ax`` a sensible x range when all of ``xs`` is one time point; True if it did."""
-    finite = [np.asarray(x, np.float64)[np.isfinite(x)] for x in xs]
-    finite = [x for x in finite if x.size]
-    if not finite:
-        return False
-    allx = np.concatenate(finite)
-    if float(allx.max() - allx.min()) > 0.0:
-        return False
-    ax.set_xlim(*_point_range(float(allx[0])))
-    ax.xaxis.set_major_locator(MaxNLocator(nbins=5, integer=True))
-    return True
-
-
-def _check_subpop(ids: Sequence[str], subpop: Mapping[str, str], where: str) -> None:
-    for agent in ids:
-        if agent not in subpop:
-            raise ValueError(f"{where}: agent {agent!r} has no entry in subpop")
-        if subpop[agent] not in SUBPOPULATIONS:
-            raise ValueError(
-                f"{where}: subpop[{agent!r}] = {subpop[agent]!r}; expected one of {SUBPOPULATIONS}"
-            )
-
-
-def _names(names: Sequence[str], n: int, where: str) -> list[str]:
-    names = [str(x) for x in names]
-    if len(names) != n:
-        raise ValueError(f"{where}: got {len(names)} names for {n} parameters; expected one each")
-    return names
-
-
-def _vector(x, where: str, name: str, n: int | None = None) -> np.ndarray:
-    v = np.asarray(x, dtype=np.float64)
-    if v.ndim != 1 or (n is not None and v.shape[0] != n):
-        want = f"({n},)" if n is not None else "a 1-D array"
-        raise ValueError(f"{where}: {name} has shape {v.shape}, expected {want}")
-    return v
-
-
-def save_figure(fig: Figure, path: str | Path, dpi: int = 100) -> Path:
-    """Write ``fig`` (format from the suffix, PNG by default); returns the path."""
-    p = Path(path)
-    if not p.suffix:
-        p = p.with_suffix(".png")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi)
-    return p
-
-
-def _mean_curve(curves: list[tuple[np.ndarray, np.ndarray]], n_grid: int = 400):
-    """Mean over agents on a common grid.
-
-    An agent counts from its first rating on; after its last update its rating is held (a
-    rating stays valid until it changes), so the mean does not jump where curves end.
-    """
-    lo = min(float(t[0]) for t, _ in curves)
-    hi = max(float(t[-1]) for t, _ in curves)
-    all_t = np.unique(np.concatenate([t for t, _ in curves]))
-    grid = all_t if all_t.size <= n_grid else np.linspace(lo, hi, n_grid)
-    stacked = np.stack([np.interp(grid, t, y, left=np.nan, right=y[-1]) for t, y in curves])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns stay NaN
-        return grid, np.nanmean(stacked, axis=0)
-
-
-# ---------------------------------------------------------------------------------- Fig. 5a
 def plot_elo(
     frames: Mapping[str, tuple[np.ndarray, np.ndarray]],
     subpop: Mapping[str, str],
@@ -569,218 +446,3 @@ def plot_body_change(
 
 
 # ---------------------------------------------------------------------------------- Fig. 6a
-def plot_shapley(
-    values: np.ndarray,
-    stderr: np.ndarray | None,
-    names: Sequence[str],
-    ax: Axes | None = None,
-    *,
-    z: float = 1.96,
-    ci_low: np.ndarray | None = None,
-    ci_high: np.ndarray | None = None,
-    unchanged: np.ndarray | None = None,
-    title: str = "Shapley values of the evolved body changes",
-) -> Figure:
-    """Shapley value of each body change, sorted descending, with 95% error bars (Fig. 6a).
-
-    ``values`` (P,) are contributions to the win probability (they sum to v(all) − v(∅)).
-    Error bars: the intervals ``ci_low``/``ci_high`` (P,) where given and finite (e.g. the
-    Student-t 95% intervals of ``shapley.json``, the numbers ``poem shapley`` prints), else
-    ±z·``stderr`` (P,) (the default z = 1.96: normal 95% intervals); None for neither: no bars.
-    ``unchanged`` (P,) bool marks parameters whose evolved value equals the original one
-    (their Shapley value is exactly 0): they are listed below the changed ones, greyed out and
-    labelled "(unchanged)", without a bar or error bar. The largest value is on top; one bar
-    patch per parameter.
-    """
-    where = "plot_shapley"
-    v = _vector(values, where, "values")
-    n = v.shape[0]
-    labels = _names(names, n, where)
-    se = None if stderr is None else _vector(stderr, where, "stderr", n)
-    if se is not None and np.any(se < 0):
-        raise ValueError(f"{where}: stderr must be >= 0")
-    if (ci_low is None) != (ci_high is None):
-        raise ValueError(f"{where}: give both ci_low and ci_high, or neither")
-    lo = None if ci_low is None else _vector(ci_low, where, "ci_low", n)
-    hi = None if ci_high is None else _vector(ci_high, where, "ci_high", n)
-    same = np.zeros(n, bool) if unchanged is None else np.asarray(unchanged, dtype=bool).reshape(-1)
-    if same.shape != (n,):
-        raise ValueError(f"{where}: unchanged has shape {same.shape}, expected ({n},)")
-    # per parameter: [below, above] the value; NaN: no bar
-    err = np.full((2, n), np.nan)
-    if se is not None:
-        err[:] = z * se
-    from_ci = np.zeros(n, bool)
-    if lo is not None and hi is not None:
-        from_ci = np.isfinite(lo) & np.isfinite(hi)
-        err[0, from_ci] = np.maximum(v - lo, 0.0)[from_ci]
-        err[1, from_ci] = np.maximum(hi - v, 0.0)[from_ci]
-    err[:, same] = np.nan
-    # changed parameters by descending value, then the unchanged ones (in genotype order)
-    order = np.concatenate(
-        [np.flatnonzero(~same)[np.argsort(-v[~same], kind="stable")], np.flatnonzero(same)]
-    )
-    fig, ax = _axes(ax, (8, 0.27 * n + 1.6))
-    y = np.arange(n)
-    vals = np.where(same, 0.0, v)[order]
-    colours = [_UNCHANGED if same[i] else (_POSITIVE if v[i] >= 0 else _NEGATIVE) for i in order]
-    has_err = np.isfinite(err[:, order]).all(axis=0)
-    ax.barh(y, vals, color=colours, height=0.7)
-    if has_err.any():
-        ax.errorbar(
-            vals[has_err],
-            y[has_err],
-            xerr=err[:, order][:, has_err],
-            fmt="none",
-            ecolor="black",
-            elinewidth=1.0,
-            capsize=2.5,
-        )
-    ax.set_yticks(y, [labels[i] + (" (unchanged)" if same[i] else "") for i in order], fontsize=9)
-    for tick, i in zip(ax.get_yticklabels(), order, strict=True):
-        if same[i]:
-            tick.set_color(_UNCHANGED)
-    ax.invert_yaxis()
-    ax.axvline(0.0, color="black", lw=0.8)
-    xlabel = "Shapley value (contribution to win probability)"
-    shown = has_err & ~same[order]
-    if shown.any():
-        if from_ci[order][shown].all():
-            xlabel += "\nerror bars: 95% intervals"
-        elif not from_ci[order][shown].any():
-            xlabel += f"\nerror bars: ±{z:g} standard errors"
-        else:
-            xlabel += f"\nerror bars: 95% intervals (±{z:g} standard errors where none)"
-    if same.any():
-        xlabel += f"\ngrey: {int(same.sum())} unchanged parameter(s), value 0 by definition"
-    ax.set_xlabel(xlabel)
-    ax.set_title(title)
-    ax.grid(axis="x", alpha=0.3)
-    return fig
-
-
-# ---------------------------------------------------------------------------------- Fig. 6b
-def plot_ablation(
-    curves: Mapping[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
-    ax: Axes | None = None,
-    *,
-    reference: float | None = None,
-    reference_label: str = "reference",
-    draw_value: float | None = None,
-    title: str = "Applying evolved body changes in order",
-) -> Figure:
-    """Win rate as evolved parameter values are applied one by one in an order (Fig. 6b).
-
-    Args:
-      curves: label (e.g. "Shapley, descending") → (n_changes (K,), win_rate (K,), lo (K,),
-        hi (K,)): after applying the first n_changes parameters of the ordering, the win rate
-        against the fixed baseline agent and its confidence interval.
-      reference: an optional horizontal line (e.g. the body-fixed agent's win rate).
-      draw_value: how much of a win a draw counts in the win rates (``poem ablation``: ½),
-        said in the y label; None: not said.
-
-    Draws one line (with a shaded interval) per curve, plus the reference line if given.
-    """
-    where = "plot_ablation"
-    if not curves:
-        raise ValueError(f"{where}: curves is empty; expected at least one curve")
-    fig, ax = _axes(ax, (8, 5))
-    for label, curve in curves.items():
-        if len(curve) != 4:
-            raise ValueError(
-                f"{where}: curves[{label!r}] has {len(curve)} arrays; expected "
-                "(n_changes, win_rate, lo, hi)"
-            )
-        n = _vector(curve[0], where, f"curves[{label!r}] n_changes")
-        w, lo, hi = (
-            _vector(c, where, f"curves[{label!r}] {k}", n.shape[0])
-            for c, k in zip(curve[1:], ("win_rate", "lo", "hi"), strict=True)
-        )
-        (line,) = ax.plot(n, w, marker="o", ms=3.5, lw=1.8, label=label)
-        ax.fill_between(n, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
-    if reference is not None:
-        ax.axhline(reference, color="grey", ls="--", lw=1.0, label=reference_label)
-    ax.set_xlabel("number of evolved parameter values applied")
-    ylabel = "win rate against the baseline agent"
-    if draw_value is not None:
-        ylabel += f"\n(draws count {fraction_text(draw_value)})"
-    ax.set_ylabel(ylabel)
-    ax.set_ylim(0.0, 1.0)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", frameon=False)
-    return fig
-
-
-def fraction_text(x: float) -> str:
-    """½, ¼, ... for the simple fractions of a draw's credit, else the number."""
-    return {0.0: "0", 0.5: "½", 1.0: "1", 0.25: "¼", 0.75: "¾"}.get(float(x), f"{x:g}")
-
-
-# ---------------------------------------------------------------------------------- §3.1
-def plot_win_rates(
-    results: Mapping[str, tuple[float, float, float]],
-    intervals: Mapping[str, tuple[float, float]] | None = None,
-    ax: Axes | None = None,
-    *,
-    title: str = "Evaluation matches",
-) -> Figure:
-    """Stacked bars of win / draw / loss shares per match-up, with the win rate's interval.
-
-    Args:
-      results: match-up label (e.g. "best improving vs best fixed") → (wins, draws, losses),
-        counts or shares; each row is normalised to sum to 1.
-      intervals: label → (lo, hi) confidence interval of the win rate (e.g. Wilson 95% from
-        ``poem.analysis.stats``), drawn as an error bar at the end of the win segment.
-
-    Draws three bar patches per match-up.
-    """
-    where = "plot_win_rates"
-    if not results:
-        raise ValueError(f"{where}: results is empty")
-    labels = list(results)
-    rows = np.array([[float(x) for x in results[k]] for k in labels])
-    if rows.shape[1] != 3 or np.any(rows < 0) or np.any(rows.sum(axis=1) <= 0):
-        raise ValueError(
-            f"{where}: each result must be (wins, draws, losses) >= 0 with a positive sum"
-        )
-    shares = rows / rows.sum(axis=1, keepdims=True)
-    fig, ax = _axes(ax, (8, 0.55 * len(labels) + 1.8))
-    y = np.arange(len(labels))
-    left = np.zeros(len(labels))
-    for j, (name, colour) in enumerate(
-        (("win", "#2a9d8f"), ("draw", "#bdbdbd"), ("loss", "#e76f51"))
-    ):
-        ax.barh(y, shares[:, j], left=left, color=colour, height=0.6, label=name)
-        left = left + shares[:, j]
-    for i, k in enumerate(labels):
-        ax.text(
-            0.01,
-            y[i],
-            f"{100 * shares[i, 0]:.0f}%",
-            va="center",
-            ha="left",
-            fontsize=9,
-            color="white",
-            fontweight="bold",
-        )
-        if intervals is not None and k in intervals:
-            lo, hi = intervals[k]
-            ax.errorbar(
-                shares[i, 0],
-                y[i],
-                xerr=[[shares[i, 0] - lo], [hi - shares[i, 0]]],
-                fmt="none",
-                ecolor="black",
-                elinewidth=1.2,
-                capsize=3,
-            )
-    ax.set_yticks(y, labels, fontsize=10)
-    ax.invert_yaxis()
-    ax.set_xlim(0.0, 1.0)
-    ax.xaxis.set_major_formatter(PercentFormatter(xmax=1.0, decimals=0))
-    ax.set_xlabel("share of matches")
-    ax.set_title(title)
-    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False, fontsize=9)
-    return fig
