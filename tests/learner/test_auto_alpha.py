@@ -9,6 +9,8 @@ from poem.learner import svg0
 
 from .toy import random_batch, toy_config, toy_hparams
 
+pytestmark = pytest.mark.xdist_group("auto_alpha")  # one worker compiles the module's update
+
 
 def _run(target, updates=10, squash="tanh"):
     cfg = toy_config(target_entropy=target, squash=squash)
@@ -44,13 +46,18 @@ def test_alpha_falls_above_the_target():
     assert np.all(np.asarray(down.log_alpha) < np.log(1e-3) - 0.002)
 
 
-def test_without_a_target_alpha_is_the_hyperparameter_and_adds_no_leaves():
-    state, metrics = _run(None, updates=1, squash="clip")
+def test_without_a_target_alpha_adds_no_leaves():
+    state = svg0.init(jax.random.key(0), toy_config(), 2, toy_hparams(2))
     assert state.log_alpha is None and state.alpha_opt_state is None
     auto = svg0.state_shapes(toy_config(target_entropy=-1.0), 2)
     plain = svg0.state_shapes(toy_config(), 2)
     extra = len(jax.tree.leaves(auto)) - len(jax.tree.leaves(plain))
     assert extra == 4  # log α and its Adam state (count, μ, ν)
+
+
+@pytest.mark.slow
+def test_without_a_target_alpha_is_the_hyperparameter():
+    _, metrics = _run(None, updates=1, squash="clip")
     assert np.allclose(np.asarray(metrics[-1].entropy_cost), 1e-3)
 
 

@@ -286,7 +286,7 @@ def test_sampled_policies_use_poem_evaluates_noise_steps():
     a, b = cli_viz._policies(run, 3, 0, sample=True, seed=7)
     assert run.calls == [(3, False, 7), (0, False, 7)]
     # at control step t side a acts with the noise of step 2t, side b with 2t + 1, as in
-    # poem.analysis.evaluate.play_matches
+    # poem.analysis.matches.play_matches
     assert [a(None) for _ in range(3)] == [(3, (7, 0)), (3, (7, 2)), (3, (7, 4))]
     assert [b(None) for _ in range(3)] == [(0, (7, 1)), (0, (7, 3)), (0, (7, 5))]
     run = _FakeRun()

@@ -39,6 +39,7 @@ from poem.viz.plots.common import (
     steps_label,
 )
 from poem.viz.plots.training import (
+    LOG_HPARAMS,
     plot_body_change,
     plot_body_parameters,
     plot_elo,
@@ -47,6 +48,7 @@ from poem.viz.plots.training import (
 )
 
 __all__ = [
+    "LOG_HPARAMS",
     "STEPS_LABEL",
     "SUBPOPULATIONS",
     "SUBPOP_COLOURS",
