@@ -212,7 +212,7 @@ def test_platform_curriculum_values_and_validation(tmp_path):
         Curriculum(CurriculumConfig(mode="frames"), 2).platform_half_size(np.array([[0, 1]]))
         is None
     )
-    with pytest.raises(ValueError, match="needs a curriculum mode"):
+    with pytest.raises(ValueError, match="needs the curriculum mode"):
         CurriculumConfig(platform_half_size=(1.5, 2.3))
     ok = [
         "league.curriculum.mode=frames",
