@@ -19,8 +19,7 @@ the package costs nothing until a name is used.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from poem.lazy import lazy_exports
 
 _EXPORTS = {
     "RunAgents": "runs",
@@ -58,8 +57,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'poem.analysis' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"poem.analysis.{module}"), name)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -14,8 +14,7 @@ Names are imported lazily, so that ``poem.train.state`` can be read without the 
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from poem.lazy import lazy_exports
 
 _EXPORTS = {
     "Trainer": "loop",
@@ -29,12 +28,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'poem.train' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"poem.train.{module}"), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

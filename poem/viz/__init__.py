@@ -13,8 +13,7 @@ nor the video writer.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from poem.lazy import lazy_exports
 
 _EXPORTS = {
     "RenderingUnavailable": "poem.sim.gl",
@@ -43,12 +42,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'poem.viz' has no attribute {name!r}")
-    return getattr(importlib.import_module(module if "." in module else f"poem.viz.{module}"), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
