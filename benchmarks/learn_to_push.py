@@ -227,6 +227,11 @@ ARMS["arena_tanh_floor"] = {
 # a fixed entropy cost outweighs rewards that shrink. SAC's learned temperature holds the
 # entropy at a target instead (-8 nats, SAC's -|A|), starting from alpha 1e-3
 ARMS["arena_tanh_auto"] = {**ARMS["arena_tanh"], "learner.target_entropy": -8.0}
+# "arena_tanh_auto_floor": both fixes at once, the learned entropy cost and the shaping floor
+ARMS["arena_tanh_auto_floor"] = {
+    **ARMS["arena_tanh_auto"],
+    **{k: v for k, v in ARMS["arena_tanh_floor"].items() if k.startswith("sumo.rewards.schedules")},
+}
 ARMS["arena_tanh_win"] = {
     **ARMS["arena_tanh"],
     "sumo.rewards.win": 1000.0,

@@ -7,6 +7,10 @@ One run measures, at the ``laptop`` preset (or ``--preset``):
   physics_limit     frames/s of ``mujoco.rollout.rollout`` open loop on the *same* compiled match
                     models the loop's MatchBatch holds, the same thread count, random controls
                     held for frame_skip substeps
+  learner_bound     frames/s the learner alone allows at the preset's replay ratio: the
+                    update of the same population on a synthetic batch, timed alone
+                    (``learner_throughput.bench_update``), × transitions per update / samples
+                    per insert; with its GFLOP per agent-update from XLA's cost analysis
   breakdown         where the loop's wall time goes: physics (the C call), acting (policy
                     inference, including waiting for the previous update round), learning
                     (update dispatch), replay, league (Elo, SQLite), checkpoint
@@ -31,6 +35,7 @@ import time
 import mujoco
 import mujoco.rollout
 import numpy as np
+from learner_throughput import bench_update, update_gflop
 
 
 def physics_limit(models: list, nthread: int, frame_skip: int, seconds: float) -> float:
@@ -92,6 +97,12 @@ def main() -> dict:
         )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    # the learner alone: the same population and learner config, timed without the loop
+    lrn = cfg.learner
+    alone = bench_update(lrn, cfg.league.n_agents, reps=5 if args.quick else 40)
+    transitions = lrn.batch_size * lrn.sequence_length
+    learner_bound = alone["agent_updates_per_s"] * transitions / lrn.samples_per_insert
+    gflop = update_gflop(lrn)
     out = {
         "benchmark": "train_throughput",
         "preset": args.preset,
@@ -110,12 +121,22 @@ def main() -> dict:
         "agent_updates_per_s": updates_ps,
         "physics_limit_frames_per_s": limit,
         "ratio_loop_to_limit": loop_fps / limit,
+        "learner_alone_agent_updates_per_s": alone["agent_updates_per_s"],
+        "learner_bound_frames_per_s": learner_bound,
+        "ratio_loop_to_learner_bound": loop_fps / learner_bound,
+        "gflop_per_agent_update": gflop,
+        "learner_alone_gflop_per_s": gflop * alone["agent_updates_per_s"],
         "share_of_wall_time": breakdown,
         "frames_measured": frames,
     }
     print(
         f"loop {loop_fps:,.0f} frames/s, physics limit {limit:,.0f} frames/s "
         f"(ratio {loop_fps / limit:.2f}); agent-updates/s {updates_ps:.1f}"
+    )
+    print(
+        f"learner alone {alone['agent_updates_per_s']:.1f} agent-updates/s "
+        f"({gflop:.2f} GFLOP each): bound {learner_bound:,.0f} frames/s at replay ratio "
+        f"{lrn.samples_per_insert:g} (loop/bound {loop_fps / learner_bound:.2f})"
     )
     for k, v in breakdown.items():
         print(f"  {k:10s} {100 * v:5.1f}% of wall time")

@@ -1,0 +1,46 @@
+"""The benchmarks' ``--quick`` modes that CI runs (issue 16: ``learner_gym --quick`` in CI time)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def _quick(script: str, *args: str) -> dict:
+    """Run ``benchmarks/<script> --quick`` and return its last output line as JSON."""
+    proc = subprocess.run(
+        [sys.executable, str(BENCHMARKS / script), "--quick", *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=BENCHMARKS.parent,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_learner_gym_quick_names_both_tasks(tmp_path):
+    pytest.importorskip("imageio")  # gymnasium's MuJoCo tasks import it
+    out = tmp_path / "gym.json"
+    summary = _quick("learner_gym.py", "--json", str(out))
+    assert summary["benchmark"] == "learner_gym"
+    tasks = {key.split("/")[0] for key in summary if key != "benchmark"}
+    assert tasks == {"HalfCheetah-v5", "Ant-v5"}
+    for key, row in summary.items():
+        if key == "benchmark":
+            continue
+        assert row["steps"] == 1_200, key
+        assert len(row["returns"]) == 2, key  # two seeds, as agents of one population
+        assert all(math.isfinite(r) for r in row["returns"]), key
+        assert row["updates_per_s"] > 0, key
+    # the curve file holds the same last evaluation
+    curves = json.loads(out.read_text())["curves"]
+    assert len(curves) == 2 and all(c["steps"][-1] == 1_200 for c in curves)
