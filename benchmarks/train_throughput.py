@@ -64,6 +64,13 @@ def main() -> dict:
     ap.add_argument("--quick", action="store_true", help="spot check within 60 s")
     ap.add_argument("--preset", default="laptop")
     ap.add_argument("--frames", type=int, default=None, help="frames measured after warm-up")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="config override (as poem train --set), e.g. league.n_matches=64",
+    )
     args = ap.parse_args()
 
     from poem import experiment
@@ -72,7 +79,7 @@ def main() -> dict:
     warm = 20_000 if args.quick else 60_000
     frames = args.frames or (10_000 if args.quick else 150_000)
     # the replay travels with the checkpoint, so the measured part learns from its first step
-    over = ["run.save_replay=true"]
+    over = ["run.save_replay=true", *args.set]
     if args.quick:  # a shorter warm start (unmeasured; the measured loop is the same)
         over += ["league.warm_start.steps=2000", "league.warm_start.updates=200"]
     cfg = experiment.resolve(args.preset, None, over)
@@ -106,6 +113,7 @@ def main() -> dict:
     out = {
         "benchmark": "train_throughput",
         "preset": args.preset,
+        "overrides": args.set,
         "date": datetime.date.today().isoformat(),
         "machine": {
             "cpu": platform.processor() or platform.machine(),
