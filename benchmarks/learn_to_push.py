@@ -217,21 +217,16 @@ ARMS["arena_explore"] = {**ARMS["arena"], "hparams.entropy_cost": 1e-3, "learner
 # of its weight instead of 0 (velocity 100, push-out 50 per metre from 500k steps on);
 # "arena_tanh_win": the game outweighs the shaping, as in RoboSumo (win +2000, draw -1000
 # against about 25 of velocity reward per match): win 1000 and a draw costing as much as a loss
-ARMS["arena_tanh_floor"] = {
-    **ARMS["arena_tanh"],
-    **{
-        f"sumo.rewards.schedules.{t}.end": 0.25 for t in ("approach", "velocity_toward", "push_out")
-    },
+FLOOR = {
+    f"sumo.rewards.schedules.{t}.end": 0.25 for t in ("approach", "velocity_toward", "push_out")
 }
+ARMS["arena_tanh_floor"] = {**ARMS["arena_tanh"], **FLOOR}
 # "arena_tanh_auto": in arena_tanh the policy scale grew (0.53 -> 0.66) as the shaping annealed:
 # a fixed entropy cost outweighs rewards that shrink. SAC's learned temperature holds the
 # entropy at a target instead (-8 nats, SAC's -|A|), starting from alpha 1e-3
 ARMS["arena_tanh_auto"] = {**ARMS["arena_tanh"], "learner.target_entropy": -8.0}
 # "arena_tanh_auto_floor": both fixes at once, the learned entropy cost and the shaping floor
-ARMS["arena_tanh_auto_floor"] = {
-    **ARMS["arena_tanh_auto"],
-    **{k: v for k, v in ARMS["arena_tanh_floor"].items() if k.startswith("sumo.rewards.schedules")},
-}
+ARMS["arena_tanh_auto_floor"] = {**ARMS["arena_tanh_auto"], **FLOOR}
 ARMS["arena_tanh_win"] = {
     **ARMS["arena_tanh"],
     "sumo.rewards.win": 1000.0,

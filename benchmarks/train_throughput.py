@@ -107,8 +107,7 @@ def main() -> dict:
     # the learner alone: the same population and learner config, timed without the loop
     lrn = cfg.learner
     alone = bench_update(lrn, cfg.league.n_agents, reps=5 if args.quick else 40)
-    transitions = lrn.batch_size * lrn.sequence_length
-    learner_bound = alone["agent_updates_per_s"] * transitions / lrn.samples_per_insert
+    learner_bound = alone["transitions_per_s"] / lrn.samples_per_insert
     gflop = update_gflop(lrn)
     out = {
         "benchmark": "train_throughput",
