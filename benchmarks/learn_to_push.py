@@ -43,6 +43,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh   arena with SAC's squashed Gaussian (learner.squash tanh), entropy cost 1e-3
   arena_tanh_floor  arena_tanh with the shaping annealed to a quarter of its weight, not to 0
   arena_tanh_auto  arena_tanh with SAC's learned entropy cost (learner.target_entropy -8)
+  arena_tanh_auto_floor  both: the learned entropy cost and the shaping floor
+  arena_tanh_auto_floor_rr64  arena_tanh_auto_floor with 64x64 networks at replay ratio 64
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -240,6 +242,16 @@ ARMS["potential_rr"] = {
     "learner.actor_hidden": [64, 64],
     "learner.critic_hidden": [64, 64],
     "learner.samples_per_insert": 128.0,
+}
+# "arena_tanh_auto_floor_rr64": the best arm's rewards and entropy with cheaper, more updates:
+# pushing first appeared at ≈40k updates per agent (≈400k steps at replay ratio 32); 64x64
+# networks do ≈2.2x the agent-updates/s of 128x128 ones, so replay ratio 64 gives 2x the
+# updates per step at about the same wall time
+ARMS["arena_tanh_auto_floor_rr64"] = {
+    **ARMS["arena_tanh_auto_floor"],
+    "learner.actor_hidden": [64, 64],
+    "learner.critic_hidden": [64, 64],
+    "learner.samples_per_insert": 64.0,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 

@@ -17,6 +17,7 @@ agent id that is not in the run.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 import warnings
@@ -61,6 +62,9 @@ class RunAgents:
       policy: the acting view of the learner state of all ``P`` agents.
       checkpoint: the checkpoint directory loaded.
       total_frames: the run's frame clock at that checkpoint.
+      anchor: the acting view of the frozen anchor actors of a teacher run (``poem train
+        --teacher``: every agent's actor as cloned from the scripted teacher, with the
+        statistics it normalises with), None for a run without an anchor.
     """
 
     run_dir: RunDir
@@ -69,6 +73,7 @@ class RunAgents:
     policy: svg0.PolicyParams
     checkpoint: Path
     total_frames: int
+    anchor: svg0.PolicyParams | None = None
 
     @property
     def path(self) -> Path:
@@ -174,6 +179,29 @@ class RunAgents:
 
         return policy
 
+    def with_clones(self) -> RunAgents:
+        """These agents and their frozen clones as one run of ``2P`` agents: ids ``0..P-1`` are
+        the agents, id ``P + i`` is agent ``i``'s frozen anchor actor (:attr:`anchor`) in the
+        same body and sub-population. Raises ``UserError`` for a run without an anchor."""
+        if self.anchor is None:
+            raise UserError(
+                f"run {str(self.path)!r} has no frozen clones: it was not trained with the "
+                "teacher option (poem train --teacher), or its anchor weight was 0"
+            )
+        n = len(self.population)
+        clones = tuple(dataclasses.replace(a, id=n + a.id) for a in self.population)
+        policy = svg0.PolicyParams(
+            *jax.tree.map(
+                lambda x, y: jnp.concatenate([jnp.asarray(x), jnp.asarray(y)]),
+                (self.policy.actor_params, self.policy.normalizer),
+                (self.anchor.actor_params, self.anchor.normalizer),
+            ),
+            self.policy.config,
+        )
+        return dataclasses.replace(
+            self, population=Population(self.population.agents + clones), policy=policy, anchor=None
+        )
+
     def original_body(self) -> Genotype:
         """The unevolved (body-fixed) body: the reference genotype of the run's bodies."""
         g = self.population[0].genotype
@@ -278,4 +306,9 @@ def load_run(path: str | os.PathLike[str]) -> RunAgents:
         config = trained_config(run_dir, ckpt, config, entries["config"])
     learner, population = decode_agents(entries, config, str(ckpt))
     frames = int(manifest.get("meta", {}).get("total_frames", manifest.get("step", -1)))
-    return RunAgents(run_dir, config, population, svg0.policy_params(learner), ckpt, frames)
+    anchor = None
+    if learner.anchor_params is not None and learner.anchor_normalizer is not None:
+        anchor = svg0.PolicyParams(learner.anchor_params, learner.anchor_normalizer, config.learner)
+    return RunAgents(
+        run_dir, config, population, svg0.policy_params(learner), ckpt, frames, anchor
+    )

@@ -9,6 +9,10 @@ agents are compared on the same start poses) and the policy means by default.
 
     rates = vs_scripted(policy, [0, 1], config.sumo, n_matches=32, seed=0)
     rates[0]["standing"]["win"]   # agent 0's share of wins against the standing opponent
+
+:func:`vs_clone` plays the agents of a teacher run (``poem train --teacher``) against their own
+frozen clones, the actors as cloned from the scripted teacher: did reinforcement learning
+improve on the clone?
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ from typing import Any
 import jax
 import numpy as np
 
-from poem.analysis.matches import episode_seeds
+from poem.analysis.matches import MatchSpec, episode_seeds, play_matches
+from poem.analysis.runs import RunAgents
 from poem.errors import UserError
 from poem.genotype import Genotype, ant_genotype
 from poem.learner import svg0
@@ -113,4 +118,49 @@ def vs_scripted(
             for name in ("win", "draw", "loss"):
                 entry[name] = entry[name] / n
             entry["mean_length"] /= n
+    return out
+
+
+def vs_clone(
+    run: RunAgents,
+    agent_ids: Sequence[int],
+    *,
+    n_matches: int = 32,
+    seed: int = 0,
+    deterministic: bool = True,
+    batch_size: int = 64,
+    progress: Callable[[int], None] | None = None,
+) -> dict[int, dict[str, Any]]:
+    """``{agent: {"win", "draw", "loss": shares, "n"}}`` of every agent against its own frozen
+    clone (:meth:`RunAgents.with_clones`), both in the agent's body, from the agent's side. The
+    agent plays side a of the first half of the ``n_matches`` seeds and side b of the rest,
+    so that neither side of the arena favours it."""
+    if n_matches < 1:
+        raise UserError(f"vs_clone: n_matches must be >= 1, got {n_matches}")
+    both = run.with_clones()
+    n = len(run.population)
+    seeds = episode_seeds(seed, n_matches, stream=8)
+    specs: list[MatchSpec] = []
+    agent_side_a: list[bool] = []
+    for a in agent_ids:
+        body = run.agent(int(a)).genotype
+        for j, s in enumerate(seeds):
+            first = j < (n_matches + 1) // 2
+            pair = (int(a), n + int(a)) if first else (n + int(a), int(a))
+            specs.append(MatchSpec(*pair, body, body, int(s)))
+            agent_side_a.append(first)
+    res = play_matches(
+        both, specs, deterministic=deterministic, batch_size=batch_size, progress=progress
+    )
+    out: dict[int, dict[str, Any]] = {}
+    for spec, side_a, code in zip(specs, agent_side_a, res.outcome, strict=True):
+        a = spec.agent_a if side_a else spec.agent_b
+        entry = out.setdefault(a, {"win": 0, "draw": 0, "loss": 0, "n": 0})
+        won = rules.A_WINS if side_a else rules.B_WINS
+        lost = rules.B_WINS if side_a else rules.A_WINS
+        entry["win" if code == won else "loss" if code == lost else "draw"] += 1
+        entry["n"] += 1
+    for entry in out.values():
+        for name in ("win", "draw", "loss"):
+            entry[name] = entry[name] / entry["n"]
     return out

@@ -437,36 +437,54 @@ def _scripted(args: argparse.Namespace) -> int:
 
     from poem.analysis.evaluate import progress_bar, write_json
     from poem.analysis.runs import load_run
-    from poem.analysis.vs_scripted import vs_scripted
+    from poem.analysis.vs_scripted import vs_clone, vs_scripted
 
     run = load_run(args.run)
     ids = args.agents if args.agents else [a.id for a in run.population]
     for i in ids:
         run.agent(i)
-    with progress_bar(
-        len(ids) * len(args.kinds) * args.matches, "poem scripted", quiet=args.quiet
-    ) as advance:
-        rates = vs_scripted(
-            run.policy,
-            ids,
-            run.config.sumo,
-            kinds=args.kinds,
-            n_matches=args.matches,
-            seed=args.seed,
-            bodies={i: run.agent(i).genotype for i in ids},
-            deterministic=not args.sample,
-            batch_size=args.batch,
-            nthread=run.config.run.physics_threads,
-            progress=advance,
-        )
-    data = {
+    if args.clones:
+        run.with_clones()  # a run without frozen clones fails here, before any match
+    policies = [("agents", run.policy)] + ([("clones", run.anchor)] if args.clones else [])
+    total = len(policies) * len(ids) * len(args.kinds) * args.matches
+    total += len(ids) * args.matches if args.clones else 0
+    rates: dict[str, dict[int, dict[str, Any]]] = {}
+    with progress_bar(total, "poem scripted", quiet=args.quiet) as advance:
+        for name, policy in policies:
+            assert policy is not None
+            rates[name] = vs_scripted(
+                policy,
+                ids,
+                run.config.sumo,
+                kinds=args.kinds,
+                n_matches=args.matches,
+                seed=args.seed,
+                bodies={i: run.agent(i).genotype for i in ids},
+                deterministic=not args.sample,
+                batch_size=args.batch,
+                nthread=run.config.run.physics_threads,
+                progress=advance,
+            )
+        if args.clones:
+            head = vs_clone(
+                run,
+                ids,
+                n_matches=args.matches,
+                seed=args.seed,
+                deterministic=not args.sample,
+                batch_size=args.batch,
+                progress=advance,
+            )
+    data: dict[str, Any] = {
         "checkpoint": run.checkpoint.name,
         "total_frames": run.total_frames,
         "matches": args.matches,
         "seed": args.seed,
         "sampled": bool(args.sample),
-        "agents": {str(a): r for a, r in rates.items()},
+        **{name: {str(a): r for a, r in per.items()} for name, per in rates.items()},
     }
+    if args.clones:
+        data["vs_clone"] = {str(a): r for a, r in head.items()}
     path = write_json(run.path / "scripted.json", data)
     t = Table(
         title=f"poem scripted {run.path} ({run.checkpoint.name}): {args.matches} matches "
@@ -476,12 +494,18 @@ def _scripted(args: argparse.Namespace) -> int:
     t.add_column("sub-population")
     for k in args.kinds:
         t.add_column(f"vs {k} W/D/L", justify="right")
+    if args.clones:
+        for k in args.kinds:
+            t.add_column(f"clone vs {k} W/D/L", justify="right")
+        t.add_column("vs own clone W/D/L", justify="right")
+
+    def wdl(r: dict[str, Any]) -> str:
+        return f"{_pct(r['win'])} / {_pct(r['draw'])} / {_pct(r['loss'])}"
+
     for a in ids:
-        cells = [
-            f"{_pct(rates[a][k]['win'])} / {_pct(rates[a][k]['draw'])} / "
-            f"{_pct(rates[a][k]['loss'])}"
-            for k in args.kinds
-        ]
+        cells = [wdl(rates["agents"][a][k]) for k in args.kinds]
+        if args.clones:
+            cells += [wdl(rates["clones"][a][k]) for k in args.kinds] + [wdl(head[a])]
         t.add_row(str(a), run.agent(a).subpop.value, *cells)
     c = _console()
     c.print(t)
@@ -549,6 +573,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         default=list(SCRIPTED),
         choices=list(SCRIPTED),
         help="scripted opponents (default: all)",
+    )
+    sc.add_argument(
+        "--clones",
+        action="store_true",
+        help="a teacher run: also its frozen clones against the scripted opponents, and every "
+        "agent against its own clone head to head (--matches matches, half on each side)",
     )
     sc.set_defaults(func=_scripted)
 
