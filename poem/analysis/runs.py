@@ -182,7 +182,8 @@ class RunAgents:
     def with_clones(self) -> RunAgents:
         """These agents and their frozen clones as one run of ``2P`` agents: ids ``0..P-1`` are
         the agents, id ``P + i`` is agent ``i``'s frozen anchor actor (:attr:`anchor`) in the
-        same body and sub-population. Raises ``UserError`` for a run without an anchor."""
+        same body and sub-population (after an inheritance, the clone that came with the
+        donor's networks). Raises ``UserError`` for a run without an anchor."""
         if self.anchor is None:
             raise UserError(
                 f"run {str(self.path)!r} has no frozen clones: it was not trained with the "
