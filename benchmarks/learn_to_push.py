@@ -45,6 +45,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto  arena_tanh with SAC's learned entropy cost (learner.target_entropy -8)
   arena_tanh_auto_floor  both: the learned entropy cost and the shaping floor
   arena_tanh_auto_floor_rr64  arena_tanh_auto_floor with 64x64 networks at replay ratio 64
+  arena_tanh_auto_floor_2x  arena_tanh_auto_floor at replay ratio 64 (128x128 networks)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -251,6 +252,12 @@ ARMS["arena_tanh_auto_floor_rr64"] = {
     **ARMS["arena_tanh_auto_floor"],
     "learner.actor_hidden": [64, 64],
     "learner.critic_hidden": [64, 64],
+    "learner.samples_per_insert": 64.0,
+}
+# "arena_tanh_auto_floor_2x": the same question without the smaller networks: the best arm's
+# 128x128 networks at replay ratio 64 (2x the updates per step, ~2x the wall time per step)
+ARMS["arena_tanh_auto_floor_2x"] = {
+    **ARMS["arena_tanh_auto_floor"],
     "learner.samples_per_insert": 64.0,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
