@@ -191,14 +191,12 @@ class RunAgents:
             )
         n = len(self.population)
         clones = tuple(dataclasses.replace(a, id=n + a.id) for a in self.population)
-        policy = svg0.PolicyParams(
-            *jax.tree.map(
-                lambda x, y: jnp.concatenate([jnp.asarray(x), jnp.asarray(y)]),
-                (self.policy.actor_params, self.policy.normalizer),
-                (self.anchor.actor_params, self.anchor.normalizer),
-            ),
-            self.policy.config,
+        actor_params, normalizer = jax.tree.map(
+            lambda x, y: jnp.concatenate([jnp.asarray(x), jnp.asarray(y)]),
+            (self.policy.actor_params, self.policy.normalizer),
+            (self.anchor.actor_params, self.anchor.normalizer),
         )
+        policy = svg0.PolicyParams(actor_params, normalizer, self.policy.config)
         return dataclasses.replace(
             self, population=Population(self.population.agents + clones), policy=policy, anchor=None
         )
@@ -310,6 +308,4 @@ def load_run(path: str | os.PathLike[str]) -> RunAgents:
     anchor = None
     if learner.anchor_params is not None and learner.anchor_normalizer is not None:
         anchor = svg0.PolicyParams(learner.anchor_params, learner.anchor_normalizer, config.learner)
-    return RunAgents(
-        run_dir, config, population, svg0.policy_params(learner), ckpt, frames, anchor
-    )
+    return RunAgents(run_dir, config, population, svg0.policy_params(learner), ckpt, frames, anchor)
