@@ -46,6 +46,9 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor  both: the learned entropy cost and the shaping floor
   arena_tanh_auto_floor_rr64  arena_tanh_auto_floor with 64x64 networks at replay ratio 64
   arena_tanh_auto_floor_2x  arena_tanh_auto_floor at replay ratio 64 (128x128 networks)
+  arena_tanh_auto_floor_fast  arena_tanh_auto_floor with the platform at full size by a quarter
+               of the steps (half in the others)
+  arena_tanh_auto_floor_steady  arena_tanh_auto_floor with a third of the actor's learning rate
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -260,6 +263,20 @@ ARMS["arena_tanh_auto_floor_2x"] = {
     **ARMS["arena_tanh_auto_floor"],
     "learner.samples_per_insert": 64.0,
 }
+# "arena_tanh_auto_floor_fast": pushing on the full platform began at 400k steps, as the
+# training platform neared its full size (500k): the platform grows to full size by a quarter
+# of the steps instead of half, the annealing unchanged (to its floor by half)
+ARMS["arena_tanh_auto_floor_fast"] = {
+    **ARMS["arena_tanh_auto_floor"],
+    "curriculum": 0.25,
+}
+# "arena_tanh_auto_floor_steady": the 2x arm's agent that pushed stopped within ≈1.2k updates
+# (a re-evaluated checkpoint reproduced it): a third of the actor's learning rate (1e-4; the
+# temperature's too, which shares it) for smaller steps of the policy per update
+ARMS["arena_tanh_auto_floor_steady"] = {
+    **ARMS["arena_tanh_auto_floor"],
+    "hparams.actor_lr": 1e-4,
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
 
 
@@ -292,7 +309,6 @@ def arm_config(
         "league.evolution.warmup_frames": 10 * steps * seeds,  # no evolution event
         "league.warmup.probability": 1.0,
         "league.warmup.kinds": list(SCRIPTED),
-        "league.curriculum.frames_to_final": max(1, steps // 2),
         "run.checkpoint_every_frames": (checkpoint_every or 10 * steps) * seeds,
         "run.save_replay": checkpoint_every is not None,
         "run.keep_checkpoints": 2,
@@ -301,6 +317,7 @@ def arm_config(
     }
     spec = dict(ARMS[arm])
     anneal = spec.pop("anneal", False)  # True: to 0 at the end; a fraction: by that share
+    overrides["league.curriculum.frames_to_final"] = max(1, int(steps * spec.pop("curriculum", 0.5)))
     if anneal:
         for t in TERMS_ANNEALED:
             overrides[f"sumo.rewards.schedules.{t}.kind"] = "linear"
