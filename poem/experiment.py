@@ -520,32 +520,49 @@ MIGRATIONS = (
 runs resume and replay as they trained (but for the learner's time-outs, now terminal)."""
 
 
-REMOVED: dict[str, Any] = {
-    "league.warmup.until_frames": 0,
-    "league.curriculum.opponent_strength": [1.0, 1.0],
-    "league.curriculum.win_rate": 0.6,
-    "league.curriculum.window": 20,
-    "league.curriculum.step": 0.1,
+class Removed(NamedTuple):
+    """A config key removed from poem, and when a saved value of it is harmless."""
+
+    inert: Any
+    """The value under which a saved config behaves as without the key, or a predicate
+    ``inert(value, section)`` of the value and the saved section that holds it."""
+    version: str
+    """The poem version that removed it."""
+
+
+REMOVED: dict[str, Removed] = {
+    # poem 0.5: levers no recorded recipe used
+    "league.warmup.until_frames": Removed(0, "0.5"),
+    "league.curriculum.opponent_strength": Removed([1.0, 1.0], "0.5"),
+    "league.curriculum.win_rate": Removed(0.6, "0.5"),
+    "league.curriculum.window": Removed(20, "0.5"),
+    "league.curriculum.step": Removed(0.1, "0.5"),
 }
-"""Keys removed in poem 0.5 (levers no recorded recipe used) and the value under which a saved
-config behaves as without them: a config holding one at that value loads without it; at another
-value it is refused (so is ``league.curriculum.mode: win_rate``)."""
+"""Keys removed (levers no recorded recipe used) and when a saved config behaves as without
+them: a config holding one at its inert value loads without it; at another value it is refused
+by name (so is ``league.curriculum.mode: win_rate``)."""
 
 
 def _drop_removed(out: dict) -> None:
-    for key, inert in REMOVED.items():
+    for key, removed in REMOVED.items():
         *parents, leaf = key.split(".")
         node: Any = out
         for p in parents:
             node = node.get(p) if isinstance(node, dict) else None
         if not isinstance(node, dict) or leaf not in node:
             continue
-        value = node.pop(leaf)
-        same = list(value) == inert if isinstance(value, (list, tuple)) else value == inert
+        value, inert = node.pop(leaf), removed.inert
+        if callable(inert):
+            same = inert(value, node)
+        elif isinstance(value, (list, tuple)):
+            same = list(value) == inert
+        else:
+            same = value == inert
         if not same:
+            major, minor = removed.version.split(".")
             raise UserError(
-                f"{key}: {value!r} is a setting poem 0.5 removed (no recorded recipe used it); "
-                "train or resume this run with poem <= 0.4"
+                f"{key}: {value!r} is a setting poem {removed.version} removed (no recorded "
+                f"recipe used it); train or resume this run with poem <= {major}.{int(minor) - 1}"
             )
     mode = (out.get("league") or {}).get("curriculum", {}).get("mode")
     if mode == "win_rate":
