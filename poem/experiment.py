@@ -31,7 +31,13 @@ from poem.learner.config import HPARAM_SPEC, LearnerConfig
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
 from poem.pbt.warmstart import WarmStartConfig
-from poem.sim.arena import ArenaConfig, RewardConfig, ShapingSchedules, SumoConfig
+from poem.sim.arena import (
+    SCHEDULED_TERMS,
+    ArenaConfig,
+    RewardConfig,
+    ShapingSchedules,
+    SumoConfig,
+)
 from poem.sim.body import PhysicsConfig
 from poem.sim.rules import observation_size
 from poem.sim.schedule import Schedule
@@ -349,7 +355,7 @@ def recipe_rewards(frames_per_agent: float) -> RewardConfig:
     of the agent's frame budget (the game's ±100 then decides alone), and the constant
     :data:`RECIPE_DRAW_PENALTY`."""
     end = max(1, int(frames_per_agent / 2))
-    anneal = Schedule("linear", start=1.0, end=0.0, end_frames=end)
+    anneal = Schedule("linear", end=0.0, end_frames=end)
     return RewardConfig(
         **RECIPE_SHAPING,
         draw=RECIPE_DRAW_PENALTY,
@@ -530,6 +536,19 @@ class Removed(NamedTuple):
     """The poem version that removed it."""
 
 
+def _one_always(schedule: Any, section: dict) -> bool:
+    """A saved schedule (poem <= 0.5) that is 1 at every frame."""
+    if not isinstance(schedule, dict):
+        return False
+    start, end = schedule.get("start", 1.0), schedule.get("end", 0.0)
+    return start == 1.0 and (schedule.get("kind", "constant") == "constant" or end == 1.0)
+
+
+def _begin_inert(begin_frames: Any, schedule: dict) -> bool:
+    """A saved schedule's ``begin_frames`` (poem <= 0.5): 0, or unused by a constant one."""
+    return begin_frames == 0 or schedule.get("kind", "constant") == "constant"
+
+
 REMOVED: dict[str, Removed] = {
     # poem 0.5: levers no recorded recipe used
     "league.warmup.until_frames": Removed(0, "0.5"),
@@ -537,6 +556,16 @@ REMOVED: dict[str, Removed] = {
     "league.curriculum.win_rate": Removed(0.6, "0.5"),
     "league.curriculum.window": Removed(20, "0.5"),
     "league.curriculum.step": Removed(0.1, "0.5"),
+    # poem 0.6: the rest of them (issue "Fewer levers")
+    "sumo.rewards.control_cost": Removed(0.0, "0.6"),
+    # with the weight at 0 (else refused above) no schedule of it took effect
+    "sumo.rewards.schedules.control_cost": Removed(lambda value, section: True, "0.6"),
+    "sumo.rewards.schedules.draw": Removed(_one_always, "0.6"),
+    **{f"sumo.rewards.schedules.{t}.start": Removed(1.0, "0.6") for t in SCHEDULED_TERMS},
+    **{
+        f"sumo.rewards.schedules.{t}.begin_frames": Removed(_begin_inert, "0.6")
+        for t in SCHEDULED_TERMS
+    },
 }
 """Keys removed (levers no recorded recipe used) and when a saved config behaves as without
 them: a config holding one at its inert value loads without it; at another value it is refused

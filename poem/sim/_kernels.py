@@ -8,8 +8,7 @@ time outside the physics (≈550 µs per 64-match step; these kernels take ≈55
 here is one call. They replace the numpy expressions of poem 0.3.0 and earlier and, for
 finite inputs (the env APIs never pass others: a non-finite state is an UNSTABLE draw and
 zeroed first), compute the same numbers: status, observations and every reward term bit for
-bit, except the control cost, whose mean sums the squared actions in another order (a
-difference in the last bit).
+bit.
 
 Conventions: every kernel loops over matches ``i`` and sides ``s`` (the opponent ``o = 1 − s``)
 with the operations in a fixed order and no fast-math, so that a match's numbers do not depend
@@ -31,7 +30,6 @@ SHAPING_ORDER = (
     "push_out",
     "contact",
     "upright",
-    "control_cost",
     "draw",
 )
 """The shaping terms in the order :func:`rewards` computes them (``SHAPING_TERMS`` must agree)."""
@@ -144,7 +142,6 @@ def rewards(
     xy: np.ndarray,
     vel: np.ndarray,
     up: np.ndarray,
-    actions: np.ndarray,
     result: np.ndarray,
     penalised_draw: np.ndarray,
     weights: np.ndarray,
@@ -160,7 +157,6 @@ def rewards(
     """Reward terms (1 + T, N, 2) — the game, then the shaping terms in the order of
     ``SHAPING_TERMS`` times ``weights`` (N, 2, T) — and their sum (N, 2); see
     :func:`poem.sim.rules.rewards` for each term's definition."""
-    n_act = actions.shape[2]
     for i in range(xy.shape[0]):
         dx, dy = xy[i, 0, 0] - xy[i, 1, 0], xy[i, 0, 1] - xy[i, 1, 1]
         d_now = math.sqrt(dx * dx + dy * dy)
@@ -175,16 +171,12 @@ def rewards(
             push = _centre_distance(xy[i, o, 0], xy[i, o, 1], square) - _centre_distance(
                 prev_xy[i, o, 0], prev_xy[i, o, 1], square
             )
-            ctrl = 0.0
-            for k in range(n_act):
-                ctrl += actions[i, s, k] * actions[i, s, k]
             raw = (
                 approach,
                 toward * control_dt,
                 push,
                 contact,
                 up[i, s],
-                -(ctrl / n_act),
                 -float(penalised_draw[i]),
             )
             game = 0.0

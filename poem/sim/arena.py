@@ -8,6 +8,7 @@ themselves, always with the world and with each other (contype/conaffinity bits 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from collections import OrderedDict
@@ -74,16 +75,15 @@ class ArenaConfig:
 
 @dataclass(frozen=True)
 class ShapingSchedules:
-    """One :class:`~poem.sim.schedule.Schedule` per shaping term, multiplying its weight as a
-    function of the receiving agent's frames (constant 1 by default: no annealing)."""
+    """One :class:`~poem.sim.schedule.Schedule` per annealable shaping term
+    (:data:`SCHEDULED_TERMS`), multiplying its weight as a function of the receiving agent's
+    frames (constant 1 by default: no annealing). The draw penalty is constant."""
 
     approach: Schedule = field(default_factory=Schedule)
     velocity_toward: Schedule = field(default_factory=Schedule)
     push_out: Schedule = field(default_factory=Schedule)
     contact: Schedule = field(default_factory=Schedule)
     upright: Schedule = field(default_factory=Schedule)
-    control_cost: Schedule = field(default_factory=Schedule)
-    draw: Schedule = field(default_factory=Schedule)
 
 
 @dataclass(frozen=True)
@@ -115,8 +115,6 @@ class RewardConfig:
     torsos touch at 0.5 m, their legs at about 0.9 m)."""
     upright: float = 0.0
     """Weight of the own torso's up-axis z component (1 upright, 0 on its side) per step."""
-    control_cost: float = 0.0
-    """Weight of the penalty −mean(action²) per step."""
     draw: float = 0.0
     """Weight of the penalty −1 to both sides at the final step of a drawn match (a time-out or
     both out at once; not a physics blow-up), as RoboSumo's draw reward (−1000 against +2000
@@ -146,17 +144,23 @@ SHAPING_TERMS = (
     "push_out",
     "contact",
     "upright",
-    "control_cost",
     "draw",
 )
 """The shaping terms, in the order of the last axis of shaping weight arrays."""
+SCHEDULED_TERMS = tuple(f.name for f in dataclasses.fields(ShapingSchedules))
+"""The shaping terms with a schedule (all but the draw penalty)."""
 
 
 def shaping_weights(config: RewardConfig, frames: np.ndarray) -> np.ndarray:
-    """(…, T) shaping weights for agents with ``frames`` (any shape): weight × schedule."""
+    """(…, T) shaping weights for agents with ``frames`` (any shape): weight × schedule (1 for
+    a term without one)."""
     frames = np.asarray(frames)
+    one = np.ones(frames.shape)
     sched = config.schedules
-    w = [getattr(config, t) * getattr(sched, t).value(frames) for t in SHAPING_TERMS]
+    w = [
+        getattr(config, t) * (getattr(sched, t).value(frames) if t in SCHEDULED_TERMS else one)
+        for t in SHAPING_TERMS
+    ]
     return np.stack(w, axis=-1)
 
 

@@ -283,7 +283,6 @@ class MatchBatch:
             self.layout,
             self.config,
             self.steps,
-            actions,
             unstable,
             self.weights,
             self.half_size,

@@ -173,7 +173,6 @@ class SumoEnv(ParallelEnv):
             self.layout,
             self.config,
             np.array([self._steps]),
-            act,
             unstable,
             self._weights,
         )

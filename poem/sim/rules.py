@@ -388,7 +388,6 @@ def outcome(
 def rewards(
     prev: Status,
     st: Status,
-    actions: np.ndarray,
     res: np.ndarray,
     config: RewardConfig,
     control_dt: float,
@@ -407,7 +406,6 @@ def rewards(
       push_out        Δ(opponent's distance from the centre), metres (> 0 when it moves out)
       contact         1 while the torsos are within ``contact_distance``, else 0
       upright         the own torso's up-axis z component, in [−1, 1]
-      control_cost    −mean(action²), in [−1, 0]
       draw            −1 at the final step of a draw by time-out or double loss (``why``, the
                       reasons, tells them from an UNSTABLE draw; None: every draw), else 0
     """
@@ -415,8 +413,6 @@ def rewards(
     w = _shaped(
         config.base_weights() if weights is None else weights, (n, 2, len(SHAPING_TERMS)), "weights"
     )
-    actions = np.asarray(actions)
-    acts = _shaped(actions, (n, 2, actions.shape[-1] if actions.ndim else 0), "actions")
     outcomes = np.ascontiguousarray(np.broadcast_to(res, (n,)), dtype=np.int8)
     penalised = outcomes == DRAW
     if why is not None:
@@ -429,7 +425,6 @@ def rewards(
         _shaped(st.xy, (n, 2, 2), "xy"),
         _shaped(st.velocity, (n, 2, 2), "velocity"),
         _shaped(st.up, (n, 2), "up"),
-        acts,
         outcomes,
         penalised,
         w,
@@ -464,7 +459,6 @@ def judge(
     layout: MatchLayout,
     config: SumoConfig,
     steps: np.ndarray,
-    actions: np.ndarray,
     unstable: np.ndarray,
     weights: np.ndarray | None = None,
     half_size: np.ndarray | None = None,
@@ -477,7 +471,6 @@ def judge(
     total, terms = rewards(
         prev,
         st,
-        actions,
         res,
         config.rewards,
         config.physics.control_dt,

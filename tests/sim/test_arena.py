@@ -39,24 +39,21 @@ def test_unstable_is_a_draw_whatever_else():
 
 
 def test_reward_terms_signs_and_magnitudes():
-    cfg = RewardConfig(win=100, approach=2.0, velocity_toward=1.0, push_out=3.0, control_cost=0.5)
+    cfg = RewardConfig(win=100, approach=2.0, velocity_toward=1.0, push_out=3.0)
     arena = ArenaConfig()
     prev = _status([[0, 0], [2, 0]])
     # a moved 0.5 towards b at 1 m/s; b was pushed 0.5 towards the edge (x 2.0 → 2.0?)
     now = _status([[0.5, 0], [2.1, 0]], vel=[[1.0, 0], [0, 0]])
-    act = np.zeros((1, 2, 8))
-    act[0, 0] = 1.0
-    total, terms = rules.rewards(prev, now, act, np.array([rules.ONGOING]), cfg, 0.025, arena)
+    total, terms = rules.rewards(prev, now, np.array([rules.ONGOING]), cfg, 0.025, arena)
     assert terms["approach"][0] == pytest.approx([2.0 * 0.4, 2.0 * 0.4])
     assert terms["velocity_toward"][0] == pytest.approx([1.0 * 0.025, 0.0])
     # a pushed b 0.1 farther from the centre; b's opponent a moved 0.5 from the centre
     assert terms["push_out"][0] == pytest.approx([3.0 * 0.1, 3.0 * 0.5])
-    assert terms["control_cost"][0] == pytest.approx([-0.5, 0.0])
     assert terms["game"][0].tolist() == [0.0, 0.0]
     assert total[0] == pytest.approx(sum(t[0] for t in terms.values()))
-    _, terms = rules.rewards(prev, now, act, np.array([rules.B_WINS]), cfg, 0.025, arena)
+    _, terms = rules.rewards(prev, now, np.array([rules.B_WINS]), cfg, 0.025, arena)
     assert terms["game"][0].tolist() == [-100.0, 100.0]
-    _, terms = rules.rewards(prev, now, act, np.array([rules.DRAW]), cfg, 0.025, arena)
+    _, terms = rules.rewards(prev, now, np.array([rules.DRAW]), cfg, 0.025, arena)
     assert terms["game"][0].tolist() == [0.0, 0.0]
 
 
@@ -64,7 +61,6 @@ def test_draw_penalty_costs_both_sides_at_a_timeout_or_double_loss_only():
     cfg = RewardConfig(draw=50.0)
     arena = ArenaConfig()
     prev, now = _status([[0, 0], [2, 0]]), _status([[0, 0], [2, 0]])
-    act = np.zeros((1, 2, 8))
     cases = [
         (rules.DRAW, rules.TIMEOUT, -50.0),
         (rules.DRAW, rules.DOUBLE, -50.0),
@@ -75,14 +71,14 @@ def test_draw_penalty_costs_both_sides_at_a_timeout_or_double_loss_only():
     ]
     for res, why, expected in cases:
         total, terms = rules.rewards(
-            prev, now, act, np.array([res]), cfg, 0.025, arena, why=np.array([why])
+            prev, now, np.array([res]), cfg, 0.025, arena, why=np.array([why])
         )
         assert terms["draw"][0].tolist() == [expected, expected], (res, why)
         assert total[0] == pytest.approx(sum(t[0] for t in terms.values()))
         if res == rules.DRAW:
             assert terms["game"][0].tolist() == [0.0, 0.0]  # a draw stays a draw
         _, terms = rules.rewards(
-            prev, now, act, np.array([res]), RewardConfig(), 0.025, arena, why=np.array([why])
+            prev, now, np.array([res]), RewardConfig(), 0.025, arena, why=np.array([why])
         )
         assert not terms["draw"].any()  # weight 0 by default
 
@@ -156,7 +152,6 @@ def test_circular_ring_arena():
     _, terms = rules.rewards(
         _status([[0, 0], [1.0, 0]]),
         _status([[0, 0], [0.9, 0.9]]),
-        np.zeros((1, 2, 8)),
         np.array([rules.ONGOING]),
         RewardConfig(approach=0.0, push_out=1.0),
         0.025,

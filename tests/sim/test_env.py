@@ -30,7 +30,6 @@ def test_info_reports_every_reward_term_and_outcome():
         "push_out",
         "contact",
         "upright",
-        "control_cost",
         "draw",
     }
     assert rew["player_0"] == pytest.approx(sum(i["reward_terms"].values()))

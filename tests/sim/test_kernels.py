@@ -24,21 +24,18 @@ def test_weights_broadcast_like_numpy_and_bad_shapes_are_named():
     n, t = 3, len(SHAPING_TERMS)
     prev, now = _status(n), _status(n)._replace(xy=_status(n).xy + 0.1)
     cfg, arena = RewardConfig(), SumoConfig().arena
-    acts = np.random.default_rng(1).uniform(-1, 1, (n, 2, 8))
     res = np.full(n, rules.ONGOING)
     w = np.arange(1.0, 1.0 + t)
-    full, terms_full = rules.rewards(prev, now, acts, res, cfg, 0.025, arena, np.tile(w, (n, 2, 1)))
+    full, terms_full = rules.rewards(prev, now, res, cfg, 0.025, arena, np.tile(w, (n, 2, 1)))
     for shape in [(t,), (2, t), (1, 2, t)]:
-        total, terms = rules.rewards(
-            prev, now, acts, res, cfg, 0.025, arena, np.broadcast_to(w, shape)
-        )
+        total, terms = rules.rewards(prev, now, res, cfg, 0.025, arena, np.broadcast_to(w, shape))
         assert np.array_equal(total, full)
         assert all(np.array_equal(terms[k], terms_full[k]) for k in terms)
     for bad in [(n, 2, t - 1), (2, 2, t), (n, 3, t)]:
         with pytest.raises(ValueError, match="weights has shape"):
-            rules.rewards(prev, now, acts, res, cfg, 0.025, arena, np.ones(bad))
-    with pytest.raises(ValueError, match="actions has shape"):
-        rules.rewards(prev, now, acts[:2], res, cfg, 0.025, arena)
+            rules.rewards(prev, now, res, cfg, 0.025, arena, np.ones(bad))
+    with pytest.raises(ValueError, match=r"prev\.xy has shape"):
+        rules.rewards(prev._replace(xy=prev.xy[:2]), now, res, cfg, 0.025, arena)
 
 
 def test_a_frame_too_small_for_the_layout_is_refused_not_read_out_of_bounds():
@@ -88,7 +85,6 @@ def test_the_kernel_computes_the_shaping_terms_in_their_named_order():
     _, terms = rules.rewards(
         st0,
         st1,
-        np.zeros((1, 2, 8)),
         np.array([rules.ONGOING]),
         RewardConfig(),
         0.025,

@@ -44,12 +44,10 @@ def _state(config: SumoConfig, xy, yaw=(0.0, math.pi), tilt=(0.0, 0.0), vel=None
     return rules.status(frame, layout, config)
 
 
-def _terms(config, prev, now, actions=None):
-    actions = np.zeros((1, 2, 8)) if actions is None else actions
+def _terms(config, prev, now):
     _, terms = rules.rewards(
         prev,
         now,
-        actions,
         np.array([rules.ONGOING]),
         config.rewards,
         config.physics.control_dt,
@@ -95,30 +93,27 @@ def test_weights_override_scales_each_term():
     w = np.zeros((1, 2, len(SHAPING_TERMS)))
     w[0, 0, SHAPING_TERMS.index("contact")] = 3.0
     w[0, 1, SHAPING_TERMS.index("upright")] = 0.25
-    _, terms = rules.rewards(
-        st, st, np.zeros((1, 2, 8)), np.array([rules.ONGOING]), cfg.rewards, 0.025, cfg.arena, w
-    )
+    _, terms = rules.rewards(st, st, np.array([rules.ONGOING]), cfg.rewards, 0.025, cfg.arena, w)
     assert terms["contact"][0] == pytest.approx([3.0, 0.0])
     assert terms["upright"][0] == pytest.approx([0.0, 0.25])
 
 
 def test_schedules_give_their_values_at_given_frames():
     assert Schedule().value(123_456) == pytest.approx(1.0)
-    lin = Schedule("linear", start=1.0, end=0.0, begin_frames=100, end_frames=300)
-    assert lin.value(np.array([0, 100, 200, 250, 300, 10_000])).tolist() == pytest.approx(
-        [1.0, 1.0, 0.5, 0.25, 0.0, 0.0]
+    lin = Schedule("linear", end=0.0, end_frames=200)
+    assert lin.value(np.array([0, 100, 150, 200, 10_000])).tolist() == pytest.approx(
+        [1.0, 0.5, 0.25, 0.0, 0.0]
     )
-    up = Schedule("linear", start=0.2, end=1.0, end_frames=1000)
-    assert up.value(500) == pytest.approx(0.6)
+    floor = Schedule("linear", end=0.25, end_frames=1000)
+    assert floor.value(500) == pytest.approx(0.625)
+    assert floor.value(5000) == pytest.approx(0.25)
 
 
 def test_shaping_weights_multiply_weight_and_schedule_per_agent():
     cfg = RewardConfig(
         approach=2.0,
         velocity_toward=4.0,
-        schedules=ShapingSchedules(
-            velocity_toward=Schedule("linear", start=1.0, end=0.0, end_frames=1000)
-        ),
+        schedules=ShapingSchedules(velocity_toward=Schedule("linear", end=0.0, end_frames=1000)),
     )
     w = shaping_weights(cfg, np.array([0, 500, 2000]))
     assert w.shape == (3, len(SHAPING_TERMS))
@@ -131,8 +126,8 @@ def test_shaping_weights_multiply_weight_and_schedule_per_agent():
     "kwargs, word",
     [
         ({"kind": "cosine"}, "kind"),
-        ({"kind": "linear", "begin_frames": 10, "end_frames": 10}, "begin_frames"),
-        ({"start": float("nan")}, "start"),
+        ({"kind": "linear", "end_frames": 0}, "end_frames"),
+        ({"end": float("nan")}, "end"),
     ],
 )
 def test_bad_schedules_are_named(kwargs, word):
