@@ -70,7 +70,7 @@ def _td_error(trainer: Trainer, critic_of: int, data_of: int, rng: np.random.Gen
     raw = {k: np.asarray(v[data_of, idx]) for k, v in replay._buf.items()}
     agent = jax.tree.map(lambda x: x[critic_of], state)
     cfg = state.config
-    obs = normalize(agent.normalizer, raw["obs"], clip=cfg.obs_clip, std_floor=cfg.obs_std_floor)
+    obs = normalize(agent.normalizer, raw["obs"])
     seq = Sequences(
         obs=obs,
         action=raw["action"],

@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 from poem import configtools
 from poem.errors import UserError
 from poem.learner.config import HPARAM_SPEC, LearnerConfig
+from poem.learner.config import REMOVED_FIELDS as LEARNER_REMOVED_FIELDS
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import EvolutionConfig
 from poem.pbt.warmstart import WarmStartConfig
@@ -566,6 +567,7 @@ REMOVED: dict[str, Removed] = {
         f"sumo.rewards.schedules.{t}.begin_frames": Removed(_begin_inert, "0.6")
         for t in SCHEDULED_TERMS
     },
+    **{f"learner.{name}": Removed(v, "0.6") for name, v in LEARNER_REMOVED_FIELDS.items()},
 }
 """Keys removed (levers no recorded recipe used) and when a saved config behaves as without
 them: a config holding one at its inert value loads without it; at another value it is refused

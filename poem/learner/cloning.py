@@ -52,11 +52,7 @@ def _fit(
     opt = optax.adam(learning_rate)
 
     def one(params, norm, obs, actions, key):
-        x_all = (
-            normalize(norm, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
-            if config.normalize_observations
-            else obs
-        )  # as act() will see them
+        x_all = normalize(norm, obs)  # as act() will see them
 
         def loss_fn(p, x, a):
             mean, scale = nets.actor(p, x)
@@ -172,7 +168,7 @@ def clone_actors(
         return whole.at[idx].set(part)
 
     actor = jax.tree.map(put, state.actor_params, fitted)
-    fresh_opt = jax.vmap(_adam(config).init)(fitted)
+    fresh_opt = jax.vmap(_adam().init)(fitted)
     new = dataclasses.replace(
         state,
         actor_params=actor,

@@ -23,6 +23,28 @@ import numpy as np
 SQUASHES = ("clip", "tanh")
 """The ways a Gaussian sample becomes an executed action (``LearnerConfig.squash``)."""
 
+# The learner's constants (LearnerConfig fields up to poem 0.5, which no recipe varied):
+INIT_SCALE = 0.5  # standard deviation of a freshly initialised policy
+OBS_CLIP = 5.0  # normalised observations are clipped to [-OBS_CLIP, OBS_CLIP]
+OBS_STD_FLOOR = 1e-2  # floor of the running std in normalisation (for barely varied features)
+MAX_GRAD_NORM = 40.0  # global-norm clip of the actor's and of the critic's gradient, each
+ADAM_B1 = 0.9  # Adam's first-moment decay (optax's default)
+ADAM_B2 = 0.999  # Adam's second-moment decay (optax's default)
+ADAM_EPS = 1e-8  # Adam's epsilon (optax's default)
+
+REMOVED_FIELDS: dict[str, Any] = {
+    "init_scale": INIT_SCALE,
+    "normalize_observations": True,
+    "obs_clip": OBS_CLIP,
+    "obs_std_floor": OBS_STD_FLOOR,
+    "max_grad_norm": MAX_GRAD_NORM,
+    "adam_b1": ADAM_B1,
+    "adam_b2": ADAM_B2,
+    "adam_eps": ADAM_EPS,
+}
+"""Fields poem 0.6 removed, at the value every earlier learner checkpoint was saved with
+(:meth:`LearnerConfig.from_dict` drops them at that value and refuses any other)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class LearnerConfig:
@@ -48,11 +70,8 @@ class LearnerConfig:
 
     min_scale: float = 0.05
     """Exploration floor: the policy's per-dimension standard deviation never falls below this
-    value (units of the action, whose range is 2); see ``max_scale`` for the parametrisation."""
-
-    init_scale: float = 0.5
-    """Standard deviation of the freshly initialised policy (the scale's squashing function is
-    offset so that a zero pre-activation gives this value). Must exceed ``min_scale``."""
+    value (units of the action, whose range is 2); see ``max_scale`` for the parametrisation.
+    Must be below the initial policy's, :data:`INIT_SCALE`."""
 
     max_scale: float | None = 1.0
     """Ceiling of the policy's per-dimension standard deviation, or None for none. With a ceiling
@@ -120,38 +139,15 @@ class LearnerConfig:
     eligibility rules (paper Appendix 7) are the agent's environment steps inserted into its replay
     (:attr:`PopulationReplay.steps_inserted`)."""
 
-    normalize_observations: bool = True
-    """Normalise observations with per-agent running mean/variance (frozen inside ``update`` and
-    ``act``; refreshed only by :func:`poem.learner.update_normalizer`)."""
-
-    obs_clip: float = 5.0
-    """Normalised observations are clipped to ``[-obs_clip, obs_clip]``."""
-
-    obs_std_floor: float = 1e-2
-    """Lower bound on the running standard deviation used for normalisation, so that a feature
-    that has barely varied yet is not blown up to the clip value."""
-
     reward_scale: float = 1.0
     """Multiplier applied to rewards inside the critic loss (terminal ±100 vs. small shaping
     terms: a scale such as 0.01 keeps Q in a LayerNorm-friendly range). Q is in scaled units."""
-
-    max_grad_norm: float = 40.0
-    """Global-norm gradient clip, applied separately to the actor's and the critic's gradient."""
 
     agents_per_chunk: int = 2
     """The population update vmaps over this many agents at a time and loops (``lax.map``,
     inside the same jitted call) over the chunks; 0 means all ``P`` agents in one vmap. On CPU a
     small working set is faster (benchmarks/RESULTS.md); on an accelerator use 0. Results per
     agent are the same up to float rounding."""
-
-    adam_b1: float = 0.9
-    """Adam first-moment decay."""
-
-    adam_b2: float = 0.999
-    """Adam second-moment decay."""
-
-    adam_eps: float = 1e-8
-    """Adam epsilon."""
 
     def __post_init__(self) -> None:
         def need(cond: bool, field: str, expected: str) -> None:
@@ -180,11 +176,11 @@ class LearnerConfig:
         )
         need(self.min_scale > 0.0, "min_scale", "> 0")
         need(self.squash in SQUASHES, "squash", f"one of {SQUASHES}")
-        need(self.init_scale > self.min_scale, "init_scale", f"> min_scale={self.min_scale}")
+        need(self.min_scale < INIT_SCALE, "min_scale", f"< the initial scale {INIT_SCALE}")
         need(
-            self.max_scale is None or self.max_scale > self.init_scale,
+            self.max_scale is None or self.max_scale > INIT_SCALE,
             "max_scale",
-            f"None or > init_scale={self.init_scale}",
+            f"None or > the initial scale {INIT_SCALE}",
         )
         need(self.actor_delay >= 0, "actor_delay", "an int >= 0")
         need(self.anchor_weight >= 0.0, "anchor_weight", ">= 0")
@@ -204,10 +200,7 @@ class LearnerConfig:
             f"an int in [1, replay_capacity={self.replay_capacity}]",
         )
         need(self.samples_per_insert > 0.0, "samples_per_insert", "> 0")
-        need(self.obs_clip > 0.0, "obs_clip", "> 0")
-        need(self.obs_std_floor > 0.0, "obs_std_floor", "> 0")
         need(self.reward_scale > 0.0, "reward_scale", "> 0")
-        need(self.max_grad_norm > 0.0, "max_grad_norm", "> 0")
         need(self.agents_per_chunk >= 0, "agents_per_chunk", "an int >= 0 (0: all agents)")
         need(
             self.target_entropy is None or math.isfinite(self.target_entropy),
@@ -228,7 +221,16 @@ class LearnerConfig:
 
     @classmethod
     def from_dict(cls, values: dict) -> LearnerConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``, and so do
+        :data:`REMOVED_FIELDS` at another than their inert value (they are dropped at it)."""
+        values = dict(values)
+        for name, inert in REMOVED_FIELDS.items():
+            if name in values and (value := values.pop(name)) != inert:
+                raise ValueError(
+                    f"LearnerConfig.{name}: {value!r} is a setting poem 0.6 removed (no recorded "
+                    f"recipe used it; it is fixed at {inert!r}); load this checkpoint with "
+                    "poem <= 0.5"
+                )
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
         if unknown:

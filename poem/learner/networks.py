@@ -8,7 +8,7 @@ Policy (actor)
     ``mean = tanh(·)`` in ``[-1, 1]`` and ``log scale = log min_scale + log(max_scale /
     min_scale)·sigmoid(· + offset)`` (SAC's bounded log-std; or ``scale = min_scale + softplus(·
     + offset)`` with ``max_scale=None``), where the offset makes a zero pre-activation give
-    ``init_scale``. The policy is a *diagonal Gaussian*
+    :data:`~poem.learner.config.INIT_SCALE`. The policy is a *diagonal Gaussian*
     ``N(mean, diag(scale²))`` over ``R^A`` — it is **not** tanh-squashed: only its mean is bounded.
     A sampled action may leave ``[-1, 1]``; the environment clips it. Log-probabilities are the
     exact Gaussian log-densities of the *unclipped* sample (which is what the replay stores, so
@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from poem.learner.config import LearnerConfig
+from poem.learner.config import INIT_SCALE, LearnerConfig
 
 Params = Any  # nested dict/list of arrays
 LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -105,7 +105,7 @@ def init_actor(key: jax.Array, config: LearnerConfig) -> Params:
     """Actor parameters: ``{'torso': [layer...], 'head': {'w': [H, 2A], 'b': [2A]}}``."""
     k_torso, k_head = jax.random.split(key)
     torso = _init_torso(k_torso, config.obs_dim, config.actor_hidden)
-    # Small output weights: the initial policy is ≈ N(0, init_scale²) everywhere.
+    # Small output weights: the initial policy is ≈ N(0, INIT_SCALE²) everywhere.
     head = _dense_init(k_head, config.actor_hidden[-1], 2 * config.act_dim, scale=1e-4)
     return {"torso": torso, "head": head}
 
@@ -131,12 +131,12 @@ def make_networks(config: LearnerConfig) -> Networks:
     squash = config.squash
     min_scale, max_scale = config.min_scale, config.max_scale
     if max_scale is None:
-        # softplus(offset) + min_scale == init_scale
-        offset = math.log(math.expm1(config.init_scale - min_scale))
+        # softplus(offset) + min_scale == INIT_SCALE
+        offset = math.log(math.expm1(INIT_SCALE - min_scale))
     else:
-        # log min_scale + log(max_scale / min_scale)·sigmoid(offset) == log init_scale
+        # log min_scale + log(max_scale / min_scale)·sigmoid(offset) == log INIT_SCALE
         log_min, log_range = math.log(min_scale), math.log(max_scale / min_scale)
-        u = (math.log(config.init_scale) - log_min) / log_range
+        u = (math.log(INIT_SCALE) - log_min) / log_range
         offset = math.log(u / (1.0 - u))
 
     def actor(params: Params, obs: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:

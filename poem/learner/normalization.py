@@ -12,6 +12,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from poem.learner.config import OBS_CLIP, OBS_STD_FLOOR
+
 
 class NormalizerState(NamedTuple):
     """Running statistics of one agent (a leading ``[P]`` axis when stacked)."""
@@ -30,12 +32,11 @@ def init_normalizer(obs_dim: int) -> NormalizerState:
     )
 
 
-def normalize(
-    state: NormalizerState, obs: jnp.ndarray, *, clip: float, std_floor: float
-) -> jnp.ndarray:
-    """``clip((obs − mean) / max(std, std_floor), ±clip)``; ``obs`` f32[..., D] (one agent)."""
-    std = jnp.maximum(jnp.sqrt(state.var), std_floor)
-    return jnp.clip((obs - state.mean) / std, -clip, clip)
+def normalize(state: NormalizerState, obs: jnp.ndarray) -> jnp.ndarray:
+    """``clip((obs − mean) / max(std, OBS_STD_FLOOR), ±OBS_CLIP)``; ``obs`` f32[..., D] (one
+    agent)."""
+    std = jnp.maximum(jnp.sqrt(state.var), OBS_STD_FLOOR)
+    return jnp.clip((obs - state.mean) / std, -OBS_CLIP, OBS_CLIP)
 
 
 def combine(

@@ -39,7 +39,16 @@ import optax
 from jax.typing import ArrayLike
 
 from poem.learner import losses
-from poem.learner.config import HParams, LearnerConfig, check_hparams, default_hparams
+from poem.learner.config import (
+    ADAM_B1,
+    ADAM_B2,
+    ADAM_EPS,
+    MAX_GRAD_NORM,
+    HParams,
+    LearnerConfig,
+    check_hparams,
+    default_hparams,
+)
 from poem.learner.networks import (
     Params,
     gaussian_log_prob,
@@ -171,13 +180,13 @@ def _raw_key(key: jax.Array) -> jax.Array:
     return key
 
 
-def _adam(config: LearnerConfig) -> optax.GradientTransformation:
-    return optax.scale_by_adam(b1=config.adam_b1, b2=config.adam_b2, eps=config.adam_eps)
+def _adam() -> optax.GradientTransformation:
+    return optax.scale_by_adam(b1=ADAM_B1, b2=ADAM_B2, eps=ADAM_EPS)
 
 
 @functools.partial(jax.jit, static_argnums=(1, 2))
 def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams: HParams):
-    adam = _adam(config)
+    adam = _adam()
 
     auto_alpha = config.target_entropy is not None
 
@@ -267,12 +276,11 @@ def _agent_update(
     config = state.config
     hp = state.hparams
     nets = make_networks(config)
-    adam = _adam(config)
+    adam = _adam()
     rng, key_value, key_actor = jax.random.split(state.rng, 3)
 
-    obs = raw_obs = seq.obs.astype(jnp.float32)
-    if config.normalize_observations:
-        obs = normalize(state.normalizer, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
+    raw_obs = seq.obs.astype(jnp.float32)
+    obs = normalize(state.normalizer, raw_obs)
     seq = Sequences(
         obs=obs,
         action=seq.action.astype(jnp.float32),
@@ -306,13 +314,8 @@ def _agent_update(
 
     anchor_weight = anchor_weight_at(config, state.steps)
     anchor_obs = None
-    if state.anchor_normalizer is not None and config.normalize_observations:
-        anchor_obs = normalize(
-            state.anchor_normalizer,
-            raw_obs[:, :num_steps],
-            clip=config.obs_clip,
-            std_floor=config.obs_std_floor,
-        )
+    if state.anchor_normalizer is not None:
+        anchor_obs = normalize(state.anchor_normalizer, raw_obs[:, :num_steps])
 
     entropy_cost = hp.entropy_cost if state.log_alpha is None else jnp.exp(state.log_alpha)
 
@@ -335,13 +338,13 @@ def _agent_update(
     )
 
     if config.num_critics == 1:
-        critic_grads, critic_grad_norm = _clip_by_global_norm(critic_grads, config.max_grad_norm)
+        critic_grads, critic_grad_norm = _clip_by_global_norm(critic_grads, MAX_GRAD_NORM)
     else:  # each head is its own network: clipped on its own (leading axis = head)
         critic_grads, head_norms = jax.vmap(_clip_by_global_norm, in_axes=(0, None))(
-            critic_grads, config.max_grad_norm
+            critic_grads, MAX_GRAD_NORM
         )
         critic_grad_norm = jnp.max(head_norms)
-    actor_grads, actor_grad_norm = _clip_by_global_norm(actor_grads, config.max_grad_norm)
+    actor_grads, actor_grad_norm = _clip_by_global_norm(actor_grads, MAX_GRAD_NORM)
     critic_dir, critic_opt_state = adam.update(critic_grads, state.critic_opt_state)
     actor_dir, actor_opt_state = adam.update(actor_grads, state.actor_opt_state)
     critic_params = jax.tree.map(lambda p, u: p - hp.critic_lr * u, state.critic_params, critic_dir)
@@ -492,17 +495,14 @@ def policy_params(state: LearnerState) -> PolicyParams:
 def actor_head(config: LearnerConfig):
     """``f(actor_params, normalizer_stats, obs[..., D]) -> (mean, scale)`` of ONE agent.
 
-    Normalises the raw observation with the agent's frozen statistics (when enabled) and applies
+    Normalises the raw observation with the agent's frozen statistics and applies
     its actor; every acting path (row-gathered here, agent-grouped in
     :mod:`poem.runtime.acting`, the evaluations of :mod:`poem.analysis`) uses this one head.
     """
     nets = make_networks(config)
 
     def head(actor_params, stats, obs):
-        obs = obs.astype(jnp.float32)
-        if config.normalize_observations:
-            obs = normalize(stats, obs, clip=config.obs_clip, std_floor=config.obs_std_floor)
-        return nets.actor(actor_params, obs)
+        return nets.actor(actor_params, normalize(stats, obs.astype(jnp.float32)))
 
     return head
 
@@ -610,8 +610,7 @@ def update_normalizer(
 
     Args:
       agent_ids: int[N] which agent each row belongs to; obs: f32[N, D] raw observations.
-    The statistics are tracked even with ``normalize_observations=False`` (then unused). Rows
-    are padded (zero weight) to a power of two, so a varying ``N`` compiles only a few shapes.
+    Rows are padded (zero weight) to a power of two, so a varying ``N`` compiles only a few shapes.
     """
     agent_ids = np.asarray(agent_ids)
     obs = np.asarray(obs, np.float32)

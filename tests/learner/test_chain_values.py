@@ -83,12 +83,7 @@ def _train(num_critics: int, seed: int = 0, envs: int = 16, env_steps: int = 600
 def _q_values(state) -> np.ndarray:
     config = state.config
     agent = jax.tree.map(lambda x: x[0], state)
-    obs = normalize(
-        agent.normalizer,
-        np.eye(N, dtype=np.float32),
-        clip=config.obs_clip,
-        std_floor=config.obs_std_floor,
-    )
+    obs = normalize(agent.normalizer, np.eye(N, dtype=np.float32))
     actions = np.linspace(-1, 1, 5, dtype=np.float32)[:, None, None] * np.ones((1, N, 1))
     q = make_networks(config).critic(agent.critic_params, obs[None], actions)
     return np.asarray(q)  # [actions, states]

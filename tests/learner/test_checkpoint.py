@@ -1,5 +1,6 @@
 """Checkpoint round trip (identical actions and next updates) and corrupt-file handling."""
 
+import json
 import os
 
 import jax
@@ -93,3 +94,48 @@ def test_corrupt_files_raise_value_error_naming_the_path(trained, tmp_path):
     other = toy_config(actor_hidden=(16, 16))
     with pytest.raises(ValueError, match="learner.npz"):
         learner.load(path, other)
+
+
+POEM_0_5_FIELDS = {
+    "init_scale": 0.5,
+    "normalize_observations": True,
+    "obs_clip": 5.0,
+    "obs_std_floor": 0.01,
+    "max_grad_norm": 40.0,
+    "adam_b1": 0.9,
+    "adam_b2": 0.999,
+    "adam_eps": 1e-08,
+}
+"""The fields poem 0.6 removed, as every learner checkpoint of poem <= 0.5 holds them."""
+
+
+def _with_config_fields(src, dst, **fields):
+    """A copy of the checkpoint ``src`` at ``dst`` whose saved config has ``fields`` added."""
+    with np.load(src) as npz:
+        arrays = {k: npz[k] for k in npz.files}
+    meta = json.loads(bytes(arrays["__meta__"]).decode("utf-8"))
+    meta["config"].update(fields)
+    arrays["__meta__"] = np.frombuffer(json.dumps(meta).encode("utf-8"), np.uint8)
+    np.savez(dst, **arrays)
+
+
+def test_a_poem_0_5_checkpoint_loads_and_a_removed_setting_is_refused(trained, tmp_path):
+    path = tmp_path / "learner.npz"
+    learner.save(trained, path)
+    old = tmp_path / "old.npz"
+    _with_config_fields(path, old, **POEM_0_5_FIELDS)
+    assert leaves_equal(learner.load(old, CONFIG), trained)
+    changed = tmp_path / "changed.npz"
+    _with_config_fields(path, changed, **{**POEM_0_5_FIELDS, "obs_clip": 3.0})
+    with pytest.raises(ValueError, match="obs_clip: 3.0 is a setting poem 0.6 removed"):
+        learner.load(changed)
+
+
+def test_learner_config_from_dict_drops_the_removed_fields_only_at_their_old_values():
+    saved = {**CONFIG.to_dict(), **POEM_0_5_FIELDS}
+    assert learner.LearnerConfig.from_dict(saved) == CONFIG
+    for name, value in [("normalize_observations", False), ("adam_eps", 1e-6)]:
+        with pytest.raises(ValueError, match=f"LearnerConfig.{name}: .* poem 0.6 removed"):
+            learner.LearnerConfig.from_dict({**saved, name: value})
+    with pytest.raises(ValueError, match="unknown fields"):
+        learner.LearnerConfig.from_dict({**saved, "no_such_field": 1})

@@ -49,7 +49,7 @@ def _mse(state, agent, obs, actions):
     nets = make_networks(CONFIG)
     params = agent_slice(state.actor_params, agent)
     norm = agent_slice(state.normalizer, agent)
-    x = normalize(norm, jnp.asarray(obs), clip=CONFIG.obs_clip, std_floor=CONFIG.obs_std_floor)
+    x = normalize(norm, jnp.asarray(obs))
     mean, scale = nets.actor(params, x)
     return float(jnp.mean(jnp.square(mean - actions))), np.asarray(scale)
 
@@ -229,9 +229,8 @@ def test_the_anchor_weight_decays_linearly():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("normalize", [True, False])
-def test_the_clone_acts_as_fitted_through_act(normalize):
-    config = toy_config(obs_dim=4, act_dim=2, normalize_observations=normalize)
+def test_the_clone_acts_as_fitted_through_act():
+    config = toy_config(obs_dim=4, act_dim=2)
     state = learner.init(jax.random.key(0), config, 2, toy_hparams(2))
     obs, actions = _demos(2048)
     state, mse = clone_actors(

@@ -9,6 +9,7 @@ import pytest
 from scipy import stats
 
 from poem.learner import LearnerConfig
+from poem.learner.config import INIT_SCALE
 from poem.learner.networks import (
     gaussian_entropy,
     gaussian_log_prob,
@@ -25,7 +26,6 @@ CONFIG = LearnerConfig(
     actor_hidden=(16, 16),
     critic_hidden=(16, 16),
     min_scale=0.1,
-    init_scale=0.4,
 )
 
 
@@ -39,8 +39,8 @@ def test_shapes_and_bounds():
     obs = 10.0 * jax.random.normal(jax.random.PRNGKey(2), (7, 5, 3))
     mean, scale = nets.actor(actor, obs)
     assert mean.shape == scale.shape == (7, 5, 2)
-    # Initial policy ≈ N(0, init_scale²): tiny output weights.
-    np.testing.assert_allclose(scale, 0.4, atol=1e-2)
+    # Initial policy ≈ N(0, INIT_SCALE²): tiny output weights.
+    np.testing.assert_allclose(scale, INIT_SCALE, atol=1e-2)
     np.testing.assert_allclose(mean, 0.0, atol=5e-2)
     # Large pre-activations: mean stays in [-1, 1], scale ≥ min_scale.
     big = jax.tree.map(lambda x: 1e3 * x, actor)
@@ -80,8 +80,10 @@ def test_log_prob_and_entropy_match_scipy():
 
 
 def test_config_validation_names_the_field():
-    with pytest.raises(ValueError, match="init_scale"):
-        LearnerConfig(obs_dim=3, act_dim=2, min_scale=0.5, init_scale=0.4)
+    with pytest.raises(ValueError, match="min_scale"):
+        LearnerConfig(obs_dim=3, act_dim=2, min_scale=INIT_SCALE)
+    with pytest.raises(ValueError, match="max_scale"):
+        LearnerConfig(obs_dim=3, act_dim=2, max_scale=INIT_SCALE)
     with pytest.raises(ValueError, match="min_replay_size"):
         LearnerConfig(obs_dim=3, act_dim=2, replay_capacity=10, min_replay_size=11)
     cfg = LearnerConfig.from_dict(CONFIG.to_dict())

@@ -164,8 +164,7 @@ def test_act_gathers_each_rows_agent(state0):
 
     @jax.jit
     def reference(actor, stats, obs):
-        x = normalize(stats, obs, clip=CONFIG.obs_clip, std_floor=CONFIG.obs_std_floor)
-        return nets.actor(actor, x)
+        return nets.actor(actor, normalize(stats, obs))
 
     mean = np.zeros((16, CONFIG.act_dim), np.float32)
     scale = np.zeros_like(mean)

@@ -90,7 +90,6 @@ def toy_config(**overrides) -> learner.LearnerConfig:
         replay_capacity=4000,
         min_replay_size=50,
         samples_per_insert=8.0,
-        init_scale=0.5,
     )
     values.update(overrides)
     return learner.LearnerConfig(**values)

@@ -1,5 +1,7 @@
 """The executor sends the squashed action to the physics and keeps the Gaussian sample."""
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
@@ -20,10 +22,13 @@ def test_the_physics_gets_the_squashed_action_and_the_replay_the_sample(squash, 
         act_dim=8,
         actor_hidden=(8,),
         critic_hidden=(8,),
-        init_scale=0.9,
         squash=squash,
     )
-    policy = learner.policy_params(learner.init(jax.random.key(0), cfg, 2))
+    state = learner.init(jax.random.key(0), cfg, 2)
+    head = state.actor_params["head"]  # a wide policy: the scale's pre-activations raised
+    head = {**head, "b": head["b"].at[:, 8:].set(3.0)}
+    state = dataclasses.replace(state, actor_params={**state.actor_params, "head": head})
+    policy = learner.policy_params(state)
     sent = []
     step = ex.batch.step
     monkeypatch.setattr(ex.batch, "step", lambda a: (sent.append(a.copy()), step(a))[1])
