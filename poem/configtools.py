@@ -179,36 +179,21 @@ def merge(base: dict, update: Mapping) -> dict:
     return out
 
 
-def _field_type(cls: Any, name: str) -> Any:
-    """The type of field ``name`` of the dataclass ``cls`` (None: not a dataclass field)."""
-    if not (dataclasses.is_dataclass(cls) and isinstance(cls, type)):
-        return None
-    return typing.get_type_hints(cls).get(name)
-
-
-def _is_mapping_type(tp: Any) -> bool:
-    return typing.get_origin(tp) in (dict, Mapping) or tp is dict
-
-
-def apply_overrides(data: dict, overrides: Sequence[str], cls: Any = None) -> dict:
-    """Apply ``a.b.c=value`` strings (values parsed as YAML: numbers, bools, lists).
-
-    With ``cls`` (the dataclass ``data`` describes) a key may also name an entry of a
-    mapping-valued field that is not there yet, e.g.
-    ``league.evolution.hparam_perturb.actor_lr=0.1``."""
+def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
+    """Apply ``a.b.c=value`` strings (values parsed as YAML: numbers, bools, lists)."""
     out = merge(data, {})
     for item in overrides:
         if "=" not in item:
             raise ConfigError(f"override {item!r} must look like key.path=value")
         key, raw = item.split("=", 1)
         parts = key.strip().split(".")
-        node, tp = out, cls
+        node = out
         for i, p in enumerate(parts[:-1]):
             if not isinstance(node.get(p), dict):
                 raise ConfigError(f"unknown config key {'.'.join(parts[: i + 1])!r} in {item!r}")
             node[p] = dict(node[p])
-            node, tp = node[p], _field_type(tp, p)
-        if parts[-1] not in node and not _is_mapping_type(tp):
+            node = node[p]
+        if parts[-1] not in node:
             raise ConfigError(f"unknown config key {key.strip()!r} in override {item!r}")
         try:
             node[parts[-1]] = parse_yaml(raw)

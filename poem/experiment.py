@@ -30,8 +30,15 @@ from poem.errors import UserError
 from poem.learner.config import HPARAM_SPEC, LearnerConfig
 from poem.learner.config import REMOVED_FIELDS as LEARNER_REMOVED_FIELDS
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
-from poem.pbt.evolution import EvolutionConfig
-from poem.pbt.warmstart import WarmStartConfig
+from poem.pbt.evolution import (
+    DEFAULT_COMPLEMENT_HPARAMS,
+    DEFAULT_HPARAM_LOWER,
+    DEFAULT_HPARAM_UPPER,
+    DEFAULT_INTEGER_HPARAMS,
+    EvolutionConfig,
+)
+from poem.pbt.population import INITIAL_RATING
+from poem.pbt.warmstart import CLONE_LEARNING_RATE, CLONE_SCALE, DEMO_OPPONENT, WarmStartConfig
 from poem.sim.arena import (
     SCHEDULED_TERMS,
     ArenaConfig,
@@ -99,8 +106,6 @@ class LeagueConfig:
     count, so one control step of one match is 2 frames)."""
     elo_k: float = 16.0
     """Elo step size K (Algorithm 3)."""
-    initial_rating: float = 1000.0
-    """Elo rating every agent starts with."""
     evolution_interval_frames: int = 50_000
     """An evolution event (Algorithm 1) is run every time this many total frames have passed;
     eligibility (``evolution``) decides who takes part."""
@@ -267,10 +272,10 @@ class ExperimentConfig:
                 "initial one)"
             )
         hi = math.inf if lrn.max_scale is None else lrn.max_scale
-        if ws.enabled and not lrn.min_scale < ws.scale < hi:
+        if ws.enabled and not lrn.min_scale < CLONE_SCALE < hi:
             raise UserError(
-                f"league.warm_start.scale {ws.scale} must lie strictly between "
-                f"learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})"
+                f"league.warm_start: the cloned actors' scale {CLONE_SCALE} must lie strictly "
+                f"between learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})"
             )
         expected = observation_size(8, 4)
         if self.learner.obs_dim != expected or self.learner.act_dim != 8:
@@ -434,11 +439,13 @@ def preset(name: str) -> ExperimentConfig:
                 n_body_fixed=64,
                 n_body_improving=64,  # §3: "each of these consists of n = 64"
                 # Not in the paper: 256 concurrent matches (2 per agent), an evolution event
-                # every 1e6 population frames (eligibility decides who takes part), Elo K = 16
-                # (Algorithm 3 names K without a value; LeagueConfig's default).
+                # every 1e6 population frames (eligibility decides who takes part).
                 n_matches=256,
                 total_frames=int(per_agent * 128),
                 evolution_interval_frames=1_000_000,
+                # Appendix Algorithm 3: the iterative Elo update r_i += K(s - s_elo); it names
+                # the step size K without a value, so K = 16 is LeagueConfig's default.
+                elo_k=16.0,
                 evolution=EvolutionConfig(
                     # Appendix 7: eligible after 1e8 frames since the start or the last
                     # inheritance, recipients also 4e6 frames since their last event; inherit
@@ -453,7 +460,7 @@ def preset(name: str) -> ExperimentConfig:
                     # already delays the first event by 1e8 frames per agent); hyperparameter
                     # mutation level 0.2 in log space (PBT's customary factor, Jaderberg et
                     # al. 2017); an inheriting recipient takes the donor's rating
-                    # (rating_on_inherit's default). README "Evolution" has each reason.
+                    # (poem.pbt.evolution). README "Evolution" has each reason.
                     warmup_frames=0,
                     default_hparam_perturb=0.2,
                     hparam_mutation="log",
@@ -482,7 +489,7 @@ def resolve(
     def layered(data: dict) -> dict:
         if config_file is not None:
             data = configtools.merge(data, configtools.load_yaml(config_file))
-        data = configtools.apply_overrides(data, list(overrides), ExperimentConfig)
+        data = configtools.apply_overrides(data, list(overrides))
         if seed is not None:
             data["run"]["seed"] = int(seed)
         return data
@@ -504,8 +511,6 @@ class Migration(NamedTuple):
     """The value an old run gets."""
     version: str
     """The last poem version without the key."""
-    added_with: tuple[str, ...] = ()
-    """Other fields of the same section added with it: when ``complete`` they may be absent."""
     complete: bool = True
     """Apply only to a section that holds every other field (a complete saved section, not a
     partial user file that relies on the defaults)."""
@@ -517,9 +522,7 @@ MIGRATIONS = (
     # reflected edges were expressed edge by edge (poem.sim.body)
     Migration("sumo.physics.mirror", "edge", "0.2"),
     # hyperparameters were multiplied by U(1-f, 1+f) and clipped
-    Migration(
-        "league.evolution.hparam_mutation", "linear", "0.3", added_with=("complement_hparams",)
-    ),
+    Migration("league.evolution.hparam_mutation", "linear", "0.3"),
     # a recipient kept its own replay when it inherited
     Migration("league.inherit_replay", "keep", "0.3"),
 )
@@ -550,6 +553,12 @@ def _begin_inert(begin_frames: Any, schedule: dict) -> bool:
     return begin_frames == 0 or schedule.get("kind", "constant") == "constant"
 
 
+def _perturb_inert(levels: Any, evolution: dict) -> bool:
+    """Saved per-name mutation levels (poem <= 0.5): none other than the default level."""
+    default = evolution.get("default_hparam_perturb", EvolutionConfig.default_hparam_perturb)
+    return isinstance(levels, dict) and all(f == default for f in levels.values())
+
+
 REMOVED: dict[str, Removed] = {
     # poem 0.5: levers no recorded recipe used
     "league.warmup.until_frames": Removed(0, "0.5"),
@@ -568,6 +577,16 @@ REMOVED: dict[str, Removed] = {
         for t in SCHEDULED_TERMS
     },
     **{f"learner.{name}": Removed(v, "0.6") for name, v in LEARNER_REMOVED_FIELDS.items()},
+    "league.initial_rating": Removed(INITIAL_RATING, "0.6"),
+    "league.evolution.hparam_perturb": Removed(_perturb_inert, "0.6"),
+    "league.evolution.complement_hparams": Removed(list(DEFAULT_COMPLEMENT_HPARAMS), "0.6"),
+    "league.evolution.hparam_lower": Removed(dict(DEFAULT_HPARAM_LOWER), "0.6"),
+    "league.evolution.hparam_upper": Removed(dict(DEFAULT_HPARAM_UPPER), "0.6"),
+    "league.evolution.integer_hparams": Removed(list(DEFAULT_INTEGER_HPARAMS), "0.6"),
+    "league.evolution.rating_on_inherit": Removed("donor", "0.6"),
+    "league.warm_start.opponent": Removed(DEMO_OPPONENT, "0.6"),
+    "league.warm_start.learning_rate": Removed(CLONE_LEARNING_RATE, "0.6"),
+    "league.warm_start.scale": Removed(CLONE_SCALE, "0.6"),
 }
 """Keys removed (levers no recorded recipe used) and when a saved config behaves as without
 them: a config holding one at its inert value loads without it; at another value it is refused
@@ -619,7 +638,7 @@ def migrate(data: dict) -> dict:
             cls = typing.get_type_hints(cls)[p]
         if not isinstance(node, dict) or leaf in node:
             continue
-        others = {f.name for f in dataclasses.fields(cls)} - {leaf, *m.added_with}
+        others = {f.name for f in dataclasses.fields(cls)} - {leaf}
         if m.complete and not others <= set(node):
             continue
         node[leaf] = m.old_value

@@ -1,4 +1,4 @@
-"""Config parsing: YAML scalars as a config author means them, overrides of mapping entries."""
+"""Config parsing: YAML scalars as a config author means them, overrides, saved configs."""
 
 import pytest
 
@@ -46,9 +46,7 @@ def test_off_and_exponents_on_the_command_line_and_in_files(tmp_path):
     assert cfg.league.curriculum.mode == "off" and cfg.hparams.entropy_cost == 1e-3
 
 
-def test_an_entry_of_a_mapping_field_can_be_set_by_its_dotted_key():
-    cfg = resolve("smoke", overrides=["league.evolution.hparam_perturb.actor_lr=0.1"])
-    assert dict(cfg.league.evolution.hparam_perturb) == {"actor_lr": 0.1}
+def test_overrides_name_an_unknown_key_or_a_bad_value():
     with pytest.raises(ConfigError, match="unknown config key 'league.evolution.bogus'"):
         resolve("smoke", overrides=["league.evolution.bogus=0.1"])
     with pytest.raises(ConfigError, match="not valid YAML"):
@@ -77,8 +75,7 @@ def test_migrations_give_old_configs_their_old_values_and_leave_the_input_alone(
 
     saved = configtools.to_dict(experiment.preset("smoke"))
     del saved["learner"]["max_scale"], saved["sumo"]["physics"]["mirror"]
-    del saved["league"]["evolution"]["hparam_mutation"]
-    del saved["league"]["evolution"]["complement_hparams"], saved["league"]["inherit_replay"]
+    del saved["league"]["evolution"]["hparam_mutation"], saved["league"]["inherit_replay"]
     before = configtools.merge(saved, {})
     cfg = experiment.from_dict(saved)
     assert cfg.learner.max_scale is None and cfg.sumo.physics.mirror == "edge"

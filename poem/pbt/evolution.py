@@ -18,10 +18,10 @@ One *evolution event* (:func:`evolve`) does, for each sub-population separately:
    body.
 5. **Mutation**. Each hyperparameter is perturbed symmetrically in log space
    (:func:`mutate_hparams`: ``v·e^u``, or ``1 − (1 − v)·e^u`` for γ and λ, with
-   ``u ~ U(−ln(1+f), ln(1+f))``, ``f`` per name, default 0.2), reflected at optional bounds
-   and rounded for integer ones; the inherited body is mutated by Algorithm 4
-   (:func:`poem.genotype.mutate`, ``U(1−m, 1+m)`` with the paper's m = 0.01, clipped to the
-   ±10% caps).
+   ``u ~ U(−ln(1+f), ln(1+f))``, ``f`` = ``default_hparam_perturb``, 0.2), reflected at the
+   bounds of :data:`~poem.learner.config.HPARAM_SPEC` and rounded for the target period; the
+   inherited body is mutated by Algorithm 4 (:func:`poem.genotype.mutate`, ``U(1−m, 1+m)``
+   with the paper's m = 0.01, clipped to the ±10% caps).
 
 Documented readings where the paper is silent:
 
@@ -37,14 +37,12 @@ Documented readings where the paper is silent:
   "examined as a recipient", so the cool-down paces how often an agent is *examined* and a
   strong agent is not re-examined at every event. Being a donor resets nothing (it received
   nothing). ``frames`` is never reset.
-* **Rating after inheritance** (``rating_on_inherit``). Default ``"donor"``: the recipient takes
-  the donor's rating. After the copy it plays with the donor's network and (up to a 1%
-  mutation) body, so the donor's rating is the best available estimate of its strength;
-  keeping its own low rating would make every opponent it now beats gain too little and lose
-  too much until the ratings catch up, and would make it look weak to selection. The cost is
-  that the sum of ratings is no longer conserved across events (Elo is relative, so only
-  differences matter). ``"keep"`` keeps the recipient's own rating (the rating system stays
-  zero-sum; its rating converges through play).
+* **Rating after inheritance.** The recipient takes the donor's rating. After the copy it
+  plays with the donor's network and (up to a 1% mutation) body, so the donor's rating is the
+  best available estimate of its strength; keeping its own low rating would make every
+  opponent it now beats gain too little and lose too much until the ratings catch up, and
+  would make it look weak to selection. The cost is that the sum of ratings is no longer
+  conserved across events (Elo is relative, so only differences matter).
 * **Hyperparameter mutation** (``hparam_mutation``; the paper gives Algorithm 4's
   ``U(1−m, 1+m)`` for the body only). Multiplying a hyperparameter by ``U(1−f, 1+f)``, as poem
   ≤ 0.3 did, is a random walk with a negative drift in log space (``E ln U(0.8, 1.2) ≈
@@ -52,7 +50,7 @@ Documented readings where the paper is silent:
   and clipping γ, λ at 1 adds more (measured: γ 0.99 → 0.55 in 31 generations of neutral
   selection). Default ``"log"``: the factor is ``e^u``, ``u ~ U(−ln(1+f), ln(1+f))`` (a factor
   in ``[1/(1+f), 1+f]``), applied to the value itself for rates and costs and to ``1 − v`` for
-  the names in ``complement_hparams`` (γ, λ: ``1 − γ`` is the inverse horizon), so that the
+  γ and λ (``HParamSpec.complement``: ``1 − γ`` is the inverse horizon), so that the
   median of a neutral walk stays where it started and γ, λ never reach 1. A step that crosses a
   bound is reflected back inside (in the same log space), which keeps the walk symmetric
   instead of piling values up at the bound; a value at 0 (log) or at 1 (complement) stays
@@ -68,20 +66,18 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
 
 from poem.genotype import body_id, inherit, mutate
-from poem.learner.config import HPARAM_SPEC, HParams
+from poem.learner.config import HPARAM_SPEC
 from poem.pbt.elo import expected_score
 from poem.pbt.population import SUBPOPULATIONS, Agent, FrozenMap, Population, SubPopulation
 
-RatingOnInherit = Literal["donor", "keep"]
-RATING_ON_INHERIT: tuple[str, ...] = ("donor", "keep")
-
-# from the one hyperparameter spec: rates and costs are mutated in log space and need no bound
+# mutation's bounds, whole numbers and complements (γ, λ: through 1 − v), from the one
+# hyperparameter spec: rates and costs are mutated in log space and need no bound
 DEFAULT_HPARAM_LOWER: Mapping[str, float] = FrozenMap(
     {n: s.low for n, s in HPARAM_SPEC.items() if s.complement or s.integer}
 )
@@ -129,38 +125,20 @@ class EvolutionConfig:
     in (0, 1) (paper: 0.45)."""
     body_mutation: float = 0.01
     """Body mutation level m of Algorithm 4 (paper: 0.01), in [0, 1)."""
-    hparam_perturb: Mapping[str, float] = field(default_factory=FrozenMap)
-    """Per-hyperparameter mutation level f (the hyperparameters' m): with ``hparam_mutation``
-    "log" the value (or 1 − value, see ``complement_hparams``) is multiplied by ``e^u``,
-    ``u ~ U(−ln(1+f), ln(1+f))``; with "linear" the value is multiplied by ``U(1−f, 1+f)``;
-    in [0, 1). Names not listed use ``default_hparam_perturb``; 0 disables a name."""
     default_hparam_perturb: float = 0.2
-    """Level f for hyperparameters not named in ``hparam_perturb``: 0.2, PBT's customary
-    factor of 0.8 or 1.2 (Jaderberg et al. 2017), taken symmetrically in log space (a factor in
-    [1/1.2, 1.2]). The paper gives m = 0.01 for the body (``body_mutation``) and no value for
-    the hyperparameters."""
+    """Mutation level f of every hyperparameter (the hyperparameters' m): with
+    ``hparam_mutation`` "log" the value (or 1 − value for γ and λ) is multiplied by ``e^u``,
+    ``u ~ U(−ln(1+f), ln(1+f))``; with "linear" by ``U(1−f, 1+f)``; in [0, 1). 0.2 is PBT's
+    customary factor of 0.8 or 1.2 (Jaderberg et al. 2017), taken symmetrically in log space
+    (a factor in [1/1.2, 1.2]). The paper gives m = 0.01 for the body (``body_mutation``) and
+    no value for the hyperparameters."""
     hparam_mutation: HParamMutation = "log"
     """How hyperparameters are perturbed (module docstring): "log" (default), symmetric in log
     space, reflected at the bounds, no drift under neutral selection; "linear", poem ≤ 0.3's
     ``U(1−f, 1+f)`` factor clipped to the bounds (drifts down), kept for runs saved before."""
-    complement_hparams: tuple[str, ...] = DEFAULT_COMPLEMENT_HPARAMS
-    """Names in [0, 1] perturbed through ``1 − v`` in "log" mode (default γ and λ: ``1 − γ``
-    is the inverse horizon, so a factor on it moves the horizon symmetrically and γ never
-    reaches 1)."""
-    hparam_lower: Mapping[str, float] = DEFAULT_HPARAM_LOWER
-    """Lower bounds (inclusive) kept by mutation, per name; unnamed: unbounded."""
-    hparam_upper: Mapping[str, float] = DEFAULT_HPARAM_UPPER
-    """Upper bounds (inclusive) kept by mutation, per name; unnamed: unbounded."""
-    integer_hparams: tuple[str, ...] = DEFAULT_INTEGER_HPARAMS
-    """Names rounded to the nearest whole number inside their bounds after perturbation
-    (:func:`mutate_hparams`). A small integer may then move by more than its factor, or not at
-    all (1 × [1/1.2, 1.2] stays 1)."""
     coin_bias: float = 0.5
     """Probability that a hyperparameter keeps the recipient's own value rather than the donor's
     (Algorithm 2's ``m ~ B(p)``, the "possibly biased" coin), in [0, 1]."""
-    rating_on_inherit: RatingOnInherit = "donor"
-    """``"donor"``: an inheriting recipient takes the donor's rating; ``"keep"``: it keeps its
-    own. See the module docstring for the reasoning behind the default."""
 
     def __post_init__(self) -> None:
         for name in ("warmup_frames", "eligibility_frames", "recipient_cooldown_frames"):
@@ -178,94 +156,18 @@ class EvolutionConfig:
             raise ValueError(
                 f"default_hparam_perturb must be in [0, 1), got {self.default_hparam_perturb!r}"
             )
-        for name in ("hparam_perturb", "hparam_lower", "hparam_upper"):
-            value = getattr(self, name)
-            if not isinstance(value, Mapping):
-                raise ValueError(f"{name} must be a mapping name -> number, got {value!r}")
-            try:
-                frozen = FrozenMap(value)
-            except ValueError as exc:
-                raise ValueError(f"{name}: {exc}") from None
-            object.__setattr__(self, name, frozen)
-        for key, f in self.hparam_perturb.items():
-            if not (math.isfinite(f) and 0.0 <= f < 1.0):
-                raise ValueError(f"hparam_perturb[{key!r}] must be in [0, 1), got {f!r}")
-        for key in set(self.hparam_lower) & set(self.hparam_upper):
-            if not self.hparam_lower[key] <= self.hparam_upper[key]:
-                raise ValueError(
-                    f"hparam bounds of {key!r}: lower {self.hparam_lower[key]!r} > "
-                    f"upper {self.hparam_upper[key]!r}"
-                )
-        if isinstance(self.integer_hparams, str) or not all(
-            isinstance(n, str) for n in self.integer_hparams
-        ):
-            raise ValueError(
-                f"integer_hparams must be a sequence of names, got {self.integer_hparams!r}"
-            )
-        object.__setattr__(self, "integer_hparams", tuple(self.integer_hparams))
         if self.hparam_mutation not in HPARAM_MUTATIONS:
             raise ValueError(
                 f"hparam_mutation must be one of {HPARAM_MUTATIONS}, got {self.hparam_mutation!r}"
-            )
-        if isinstance(self.complement_hparams, str) or not all(
-            isinstance(n, str) for n in self.complement_hparams
-        ):
-            raise ValueError(
-                f"complement_hparams must be a sequence of names, got {self.complement_hparams!r}"
-            )
-        object.__setattr__(self, "complement_hparams", tuple(self.complement_hparams))
-        known = HParams._fields
-        for name in (
-            "hparam_perturb",
-            "hparam_lower",
-            "hparam_upper",
-            "integer_hparams",
-            "complement_hparams",
-        ):
-            unknown = sorted(set(getattr(self, name)) - set(known))
-            if unknown:
-                raise ValueError(
-                    f"{name}: unknown hyperparameter {unknown[0]!r}; the learner's "
-                    f"are {', '.join(known)}"
-                )
-        for key in self.integer_hparams:
-            lo = self.hparam_lower.get(key, -math.inf)
-            hi = self.hparam_upper.get(key, math.inf)
-            if math.isfinite(lo) and math.ceil(lo) > hi:
-                raise ValueError(
-                    f"hparam bounds of the whole-number {key!r}: [{lo!r}, {hi!r}] "
-                    "contains no whole number"
-                )
-        for key in self.complement_hparams:
-            if key in self.integer_hparams:
-                raise ValueError(
-                    f"{key!r} cannot be both a whole number (integer_hparams) and "
-                    "perturbed through 1 − value (complement_hparams)"
-                )
-        if self.rating_on_inherit not in RATING_ON_INHERIT:
-            raise ValueError(
-                f"rating_on_inherit must be one of {RATING_ON_INHERIT}, "
-                f"got {self.rating_on_inherit!r}"
             )
         object.__setattr__(self, "threshold", float(self.threshold))
         object.__setattr__(self, "body_mutation", float(self.body_mutation))
         object.__setattr__(self, "coin_bias", float(self.coin_bias))
         object.__setattr__(self, "default_hparam_perturb", float(self.default_hparam_perturb))
 
-    def perturb_factor(self, name: str) -> float:
-        return self.hparam_perturb.get(name, self.default_hparam_perturb)
-
     def to_dict(self) -> dict[str, Any]:
-        """Plain YAML/JSON-able values (mappings as dicts, tuples as lists)."""
-        out: dict[str, Any] = {}
-        for f in dataclasses.fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, Mapping):
-                v = dict(v)
-            elif isinstance(v, tuple):
-                v = list(v)
-            out[f.name] = v
-        return out
+        """Plain YAML/JSON-able values."""
+        return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> EvolutionConfig:
@@ -274,11 +176,7 @@ class EvolutionConfig:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"EvolutionConfig: unknown keys {unknown}; known: {sorted(known)}")
-        kwargs = dict(d)
-        for name in ("integer_hparams", "complement_hparams"):
-            if name in kwargs:
-                kwargs[name] = tuple(kwargs[name])
-        return cls(**kwargs)
+        return cls(**d)
 
 
 # ---------------------------------------------------------------------- eligibility
@@ -406,16 +304,14 @@ def _log_step(v: float, u: float, lo: float, hi: float, complement: bool, name: 
     if complement:  # 1 − v in [1 − hi, 1 − lo]
         if v > 1.0:
             raise ValueError(
-                f"hyperparameter {name!r} = {v!r} is perturbed through 1 − value "
-                "(complement_hparams) and must be <= 1"
+                f"hyperparameter {name!r} = {v!r} is perturbed through 1 − value and must be <= 1"
             )
         y, y_lo, y_hi = 1.0 - v, 1.0 - hi, 1.0 - lo
     else:
         if v < 0.0:
             raise ValueError(
                 f"hyperparameter {name!r} = {v!r} is perturbed in log space and "
-                "must be >= 0 (list it in complement_hparams or use "
-                "hparam_mutation 'linear')"
+                "must be >= 0 (or use hparam_mutation 'linear')"
             )
         y, y_lo, y_hi = v, lo, hi
     if y == 0.0 or u == 0.0:  # 0 (or γ = 1) is a fixed point; f = 0 leaves v exactly as it is
@@ -427,31 +323,39 @@ def _log_step(v: float, u: float, lo: float, hi: float, complement: bool, name: 
 
 
 def mutate_hparams(
-    h: Mapping[str, float], cfg: EvolutionConfig, rng: np.random.Generator
+    h: Mapping[str, float],
+    cfg: EvolutionConfig,
+    rng: np.random.Generator,
+    *,
+    perturb: Mapping[str, float] | None = None,
+    lower: Mapping[str, float] = DEFAULT_HPARAM_LOWER,
+    upper: Mapping[str, float] = DEFAULT_HPARAM_UPPER,
 ) -> FrozenMap:
     """Perturb each hyperparameter (one ``rng.uniform`` draw per name, in ``h``'s order).
 
     ``cfg.hparam_mutation == "log"`` (default): ``v ← v·e^u`` (``1 − v ← (1 − v)·e^u`` for
-    ``cfg.complement_hparams``), ``u ~ U(−a, a)``, ``a = ln(1 + f)``, ``f =
-    cfg.perturb_factor(name)``, reflected into the bounds in the same log space — symmetric, so
-    a neutral walk keeps its median. ``"linear"`` (poem ≤ 0.3): ``v ← v·U(1−f, 1+f)`` clipped
-    to the bounds. Integer ones are then rounded to the nearest whole number inside the bounds.
-    A value outside its bounds before the step is first clipped into them.
+    γ and λ), ``u ~ U(−a, a)``, ``a = ln(1 + f)``, ``f = cfg.default_hparam_perturb`` (or
+    ``perturb[name]``), reflected into the bounds ``lower``/``upper`` (unnamed: none) in the
+    same log space — symmetric, so a neutral walk keeps its median. ``"linear"`` (poem ≤ 0.3):
+    ``v ← v·U(1−f, 1+f)`` clipped to the bounds. The target period is then rounded to the
+    nearest whole number inside its bounds. A value outside its bounds before the step is
+    first clipped into them.
     """
     names = list(h)
-    f = np.asarray([cfg.perturb_factor(n) for n in names], dtype=np.float64)
+    levels = {} if perturb is None else perturb
+    f = np.asarray([levels.get(n, cfg.default_hparam_perturb) for n in names], dtype=np.float64)
     linear = cfg.hparam_mutation == "linear"
     # one draw per name; "linear" exactly as poem <= 0.3 drew it, so old runs replay bit for bit
     draws = rng.uniform(1.0 - f, 1.0 + f) if linear else rng.uniform(-np.log1p(f), np.log1p(f))
     out: dict[str, float] = {}
     for n, d in zip(names, draws.tolist(), strict=True):
-        lo, hi = cfg.hparam_lower.get(n, -math.inf), cfg.hparam_upper.get(n, math.inf)
+        lo, hi = lower.get(n, -math.inf), upper.get(n, math.inf)
         if linear:
             v = min(max(h[n] * d, lo), hi)
         else:
             v0 = min(max(float(h[n]), lo), hi)
-            v = min(max(_log_step(v0, d, lo, hi, n in cfg.complement_hparams, n), lo), hi)
-        if n in cfg.integer_hparams:
+            v = min(max(_log_step(v0, d, lo, hi, n in DEFAULT_COMPLEMENT_HPARAMS, n), lo), hi)
+        if n in DEFAULT_INTEGER_HPARAMS:
             r = float(math.floor(v + 0.5))
             # a fractional bound: the nearest whole number on its inner side
             v = r if lo <= r <= hi else float(math.ceil(lo)) if r < lo else float(math.floor(hi))
@@ -541,7 +445,7 @@ def evolve(
             new = rec.replace(
                 genotype=genotype,
                 hparams=hp,
-                rating=don.rating if cfg.rating_on_inherit == "donor" else rec.rating,
+                rating=don.rating,
                 frames_since_inherit=0,
                 frames_since_evolution=0,
                 generation=max(rec.generation, don.generation) + 1,

@@ -43,6 +43,9 @@ class SubPopulation(StrEnum):
 SUBPOPULATIONS: tuple[SubPopulation, ...] = (SubPopulation.BODY_FIXED, SubPopulation.BODY_IMPROVING)
 """Both sub-populations in their canonical order (the order evolution visits them)."""
 
+INITIAL_RATING = 1000.0
+"""Elo rating every agent starts with (Elo reads only differences: any constant would do)."""
+
 
 class FrozenMap(Mapping[str, float]):
     """An immutable, hashable, picklable ``str → float`` mapping (hyperparameters, factors).
@@ -303,30 +306,27 @@ def init_population(
     n_improving: int,
     hparams: Mapping[str, float],
     rng: np.random.Generator,
-    initial_rating: float = 1000.0,
     reference: Genotype | None = None,
 ) -> Population:
     """The initial population of paper §3: ids ``0..n_fixed-1`` body-fixed, then body-improving.
 
     Body-fixed agents all share ``reference`` (default: the paper's ant); each body-improving
     agent gets a body drawn by :func:`poem.genotype.sample_uniform` (Appendix 7.1), in id order
-    from ``rng``. All agents get the same ``hparams`` and ``initial_rating``, zero counters,
-    generation 0 and no parents.
+    from ``rng``. All agents get the same ``hparams``, the rating :data:`INITIAL_RATING`, zero
+    counters, generation 0 and no parents.
     """
     n_fixed = _check_count("n_fixed", n_fixed)
     n_improving = _check_count("n_improving", n_improving)
     if n_fixed + n_improving == 0:
         raise ValueError("the population is empty: n_fixed + n_improving must be >= 1")
-    if not math.isfinite(initial_rating):
-        raise ValueError(f"initial_rating must be finite, got {initial_rating!r}")
     ref = ant_genotype() if reference is None else reference
     hp = FrozenMap(hparams)
     agents: list[Agent] = []
     for k in range(n_fixed):
-        agents.append(Agent(k, SubPopulation.BODY_FIXED, ref, hp, float(initial_rating)))
+        agents.append(Agent(k, SubPopulation.BODY_FIXED, ref, hp, INITIAL_RATING))
     for k in range(n_fixed, n_fixed + n_improving):
         g = sample_uniform(ref, rng)
-        agents.append(Agent(k, SubPopulation.BODY_IMPROVING, g, hp, float(initial_rating)))
+        agents.append(Agent(k, SubPopulation.BODY_IMPROVING, g, hp, INITIAL_RATING))
     return Population(tuple(agents))
 
 

@@ -31,9 +31,12 @@ from poem.genotype import Genotype, ant_genotype
 from poem.sim import rules
 from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
-from poem.sim.scripted import SCRIPTED, make_opponent
+from poem.sim.scripted import make_opponent
 
 TEACHERS = ("off", "charger")
+DEMO_OPPONENT = "standing"  # the scripted opponent the teacher plays in the demonstrations
+CLONE_LEARNING_RATE = 1e-3  # Adam learning rate of the cloning regression
+CLONE_SCALE = 0.1  # exploration scale (policy std) of a cloned actor
 
 
 @dataclass(frozen=True)
@@ -42,8 +45,6 @@ class WarmStartConfig:
 
     teacher: str = "off"
     """"off" (the paper: random initial weights) or "charger"."""
-    opponent: str = "standing"
-    """The scripted opponent the teacher plays in the demonstrations (one of ``SCRIPTED``)."""
     steps: int = 32_000
     """Demonstration control steps per agent (teacher's side only)."""
     matches: int = 16
@@ -54,19 +55,12 @@ class WarmStartConfig:
     updates: int = 2_000
     """Adam steps of the cloning regression per agent."""
     batch_size: int = 256
-    learning_rate: float = 1e-3
-    scale: float = 0.1
-    """Exploration scale (policy std) of the cloned actor; inside the learner's
-    (min_scale, max_scale)."""
+    """Demonstration steps per cloning update."""
 
     def __post_init__(self) -> None:
         if self.teacher not in TEACHERS:
             raise ValueError(
                 f"league.warm_start.teacher must be one of {TEACHERS}, got {self.teacher!r}"
-            )
-        if self.opponent not in SCRIPTED:
-            raise ValueError(
-                f"league.warm_start.opponent must be one of {SCRIPTED}, got {self.opponent!r}"
             )
         for name in ("steps", "matches", "updates", "batch_size"):
             v = getattr(self, name)
@@ -74,12 +68,6 @@ class WarmStartConfig:
                 raise ValueError(f"league.warm_start.{name} must be an int >= 1, got {v!r}")
         if not (np.isfinite(self.noise) and self.noise >= 0):
             raise ValueError(f"league.warm_start.noise must be >= 0, got {self.noise!r}")
-        if not self.learning_rate > 0:
-            raise ValueError(
-                f"league.warm_start.learning_rate must be > 0, got {self.learning_rate!r}"
-            )
-        if not self.scale > 0:
-            raise ValueError(f"league.warm_start.scale must be > 0, got {self.scale!r}")
 
     @property
     def enabled(self) -> bool:
@@ -107,7 +95,7 @@ def demonstrations(
 ) -> Demonstrations:
     """``config.steps`` demonstration steps of the teacher in each of ``genotypes``' bodies.
 
-    Side a is the teacher in the body, side b the scripted ``config.opponent`` in
+    Side a is the teacher in the body, side b the scripted :data:`DEMO_OPPONENT` in
     ``opponent_genotype`` (the body-fixed ant by default); ``config.matches`` matches per body
     run at once in one :class:`MatchBatch` and restart as they end, from episode seeds drawn
     from ``rng`` (deterministic given its state).
@@ -118,7 +106,7 @@ def demonstrations(
     if k == 0:
         raise ValueError("demonstrations: no bodies given")
     teacher = make_opponent(config.teacher, control_dt=sumo.physics.control_dt)
-    opponent = make_opponent(config.opponent, control_dt=sumo.physics.control_dt)
+    opponent = make_opponent(DEMO_OPPONENT, control_dt=sumo.physics.control_dt)
     opp_body = opponent_genotype or ant_genotype()
     batch = MatchBatch(k * m, sumo)
     owner = np.repeat(np.arange(k), m)

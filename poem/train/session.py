@@ -19,6 +19,7 @@ from poem.errors import UserError
 from poem.experiment import ExperimentConfig
 from poem.learner import svg0
 from poem.learner.replay import PopulationReplay
+from poem.pbt import warmstart
 from poem.pbt.curriculum import Curriculum
 from poem.pbt.population import SubPopulation
 from poem.runtime.executor import Executor
@@ -207,7 +208,8 @@ class RunSession:
         won = round(m["warm_start/teacher_win"] * m["warm_start/teacher_matches"])
         self._say(
             f"[poem] warm start: {ws.teacher} demonstrations, {ws.steps:,} steps per agent "
-            f"against {ws.opponent} (teacher won {won}/{m['warm_start/teacher_matches']:.0f}); "
+            f"against {warmstart.DEMO_OPPONENT} "
+            f"(teacher won {won}/{m['warm_start/teacher_matches']:.0f}); "
             f"cloned {n} actors, MSE {m['warm_start/clone_mse']:.4f}, in "
             f"{m['warm_start/seconds']:.0f} s"
         )

@@ -42,8 +42,8 @@ def clone_teacher(
             key,
             updates=ws.updates,
             batch_size=ws.batch_size,
-            learning_rate=ws.learning_rate,
-            scale=ws.scale,
+            learning_rate=warmstart.CLONE_LEARNING_RATE,
+            scale=warmstart.CLONE_SCALE,
         )
         outcomes += demo.outcomes.sum(axis=0)
         mse.extend(np.asarray(part).tolist())

@@ -155,7 +155,7 @@ def trainer_budget(out):
         (["--set", "hparams.discount=1.5"], "hparams.discount"),
         (["--set", "hparams.target_update_period=150.7"], "hparams.target_update_period"),
         (["--set", "run.physics_threads=-4"], "run.physics_threads"),
-        (["--set", "league.evolution.hparam_perturb.actr_lr=0.1"], "'actr_lr'"),
+        (["--set", "league.initial_rating=900"], "league.initial_rating"),
         (["--set", "sumo.physics.joint_damping=-1"], "joint_damping"),
     ],
 )

@@ -62,12 +62,9 @@ def test_the_noiseless_teacher_wins_its_demonstrations():
     "field, value, match",
     [
         ("teacher", "dancer", "teacher"),
-        ("opponent", "wall", "opponent"),
         ("steps", 0, "steps"),
         ("matches", 1.5, "matches"),
         ("noise", -0.1, "noise"),
-        ("scale", 0.0, "scale"),
-        ("learning_rate", 0.0, "learning_rate"),
     ],
 )
 def test_bad_warm_start_configs_are_named(field, value, match):
@@ -75,10 +72,10 @@ def test_bad_warm_start_configs_are_named(field, value, match):
         WarmStartConfig(**{"teacher": "charger", field: value})
 
 
-def test_warm_start_scale_must_fit_the_learners_range():
-    with pytest.raises(ValueError, match="warm_start.scale"):
+def test_the_clones_scale_must_fit_the_learners_range():
+    with pytest.raises(ValueError, match="cloned actors' scale 0.1 must lie strictly between"):
         experiment.resolve(
-            "smoke", None, ["league.warm_start.teacher=charger", "league.warm_start.scale=0.01"]
+            "smoke", None, ["league.warm_start.teacher=charger", "learner.min_scale=0.2"]
         )
     with pytest.raises(ValueError, match="needs league.warm_start"):
         experiment.resolve("smoke", None, ["learner.anchor_weight=10"])

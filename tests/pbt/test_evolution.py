@@ -30,6 +30,7 @@ HP = {
     "target_update_period": 100.0,
 }
 CFG = EvolutionConfig(warmup_frames=1000, eligibility_frames=100, recipient_cooldown_frames=10)
+LEVELS = {"actor_lr": 0.1, "entropy_cost": 0.0}  # per-name mutation levels (0: frozen)
 FIXED, IMPROVING = SubPopulation.BODY_FIXED, SubPopulation.BODY_IMPROVING
 
 
@@ -167,12 +168,12 @@ def test_hparam_coin_is_fair_binomial():
 
 
 def test_hparams_move_by_at_most_their_factor_in_log_space_and_respect_bounds():
-    cfg = EvolutionConfig(hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0})
+    cfg = EvolutionConfig()
     rng = np.random.default_rng(0)
     hp = FrozenMap({**HP, "discount": 0.999, "target_update_period": 1.0})
     ratios = {k: [] for k in hp}
     for _ in range(2000):
-        out = mutate_hparams(hp, cfg, rng)
+        out = mutate_hparams(hp, cfg, rng, perturb=LEVELS)
         assert 0.0 <= out["discount"] < 1.0
         assert 0.0 <= out["retrace_lambda"] < 1.0
         assert out["target_update_period"] >= 1.0
@@ -199,14 +200,12 @@ def test_hparams_move_by_at_most_their_factor_in_log_space_and_respect_bounds():
 
 def test_linear_hparam_mutation_is_the_old_rule():
     """``hparam_mutation="linear"`` (poem <= 0.3, runs saved before): U(1−f, 1+f), clipped."""
-    cfg = EvolutionConfig(
-        hparam_mutation="linear", hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0}
-    )
+    cfg = EvolutionConfig(hparam_mutation="linear")
     rng = np.random.default_rng(0)
     hp = FrozenMap({**HP, "discount": 0.999})
     ratios = {k: [] for k in hp}
     for _ in range(2000):
-        out = mutate_hparams(hp, cfg, rng)
+        out = mutate_hparams(hp, cfg, rng, perturb=LEVELS)
         assert out["discount"] <= 1.0
         for k in hp:
             ratios[k].append(out[k] / hp[k])
@@ -215,12 +214,8 @@ def test_linear_hparam_mutation_is_the_old_rule():
     assert min(ratios["critic_lr"]) < 0.81
     assert max(ratios["discount"]) == pytest.approx(1.0 / 0.999)  # clipped at 1
     # the draws are those of the log rule: one per name, in the mapping's order
-    a = mutate_hparams(hp, cfg, np.random.default_rng(5))
-    b = mutate_hparams(
-        hp,
-        EvolutionConfig(hparam_perturb={"actor_lr": 0.1, "entropy_cost": 0.0}),
-        np.random.default_rng(5),
-    )
+    a = mutate_hparams(hp, cfg, np.random.default_rng(5), perturb=LEVELS)
+    b = mutate_hparams(hp, EvolutionConfig(), np.random.default_rng(5), perturb=LEVELS)
     assert np.sign(a["actor_lr"] - hp["actor_lr"]) == np.sign(b["actor_lr"] - hp["actor_lr"])
 
 
@@ -270,16 +265,16 @@ def test_neutral_hparam_mutation_does_not_drift():
 
 
 def test_log_mutation_reflects_at_bounds():
-    cfg = EvolutionConfig(
-        hparam_lower={"actor_lr": 1e-4, "discount": 0.9},
-        hparam_upper={"actor_lr": 2e-4, "discount": 0.95},
-        hparam_perturb={"actor_lr": 0.5, "discount": 0.5},
-    )
+    bounds = {
+        "perturb": {"actor_lr": 0.5, "discount": 0.5},
+        "lower": {"actor_lr": 1e-4, "discount": 0.9},
+        "upper": {"actor_lr": 2e-4, "discount": 0.95},
+    }
     rng = np.random.default_rng(0)
     h = FrozenMap({"actor_lr": 1.9e-4, "discount": 0.91})
     seen_lr, seen_g = [], []
     for _ in range(3000):
-        h = mutate_hparams(h, cfg, rng)
+        h = mutate_hparams(h, EvolutionConfig(), rng, **bounds)
         assert 1e-4 <= h["actor_lr"] <= 2e-4 and 0.9 <= h["discount"] <= 0.95
         seen_lr.append(h["actor_lr"])
         seen_g.append(h["discount"])
@@ -297,25 +292,16 @@ def test_log_mutation_reflects_at_bounds():
 
 
 def test_whole_number_hparams_stay_whole_inside_fractional_bounds():
-    cfg = EvolutionConfig(
-        hparam_perturb={"target_update_period": 0.5},
-        hparam_lower={"target_update_period": 1.5},
-        hparam_upper={"target_update_period": 3.5},
-    )
+    name = "target_update_period"
+    bounds = {"perturb": {name: 0.5}, "lower": {name: 1.5}, "upper": {name: 3.5}}
     rng = np.random.default_rng(0)
     seen = set()
     for start in (1.0, 2.0, 3.0, 4.0):
         for _ in range(200):
-            v = mutate_hparams({"target_update_period": start}, cfg, rng)["target_update_period"]
+            v = mutate_hparams({name: start}, EvolutionConfig(), rng, **bounds)[name]
             assert v.is_integer() and 1.5 <= v <= 3.5, v
             seen.add(v)
     assert seen == {2.0, 3.0}
-    # a whole-number hyperparameter without a lower bound is fine
-    EvolutionConfig(hparam_lower={"discount": 0.0})
-    with pytest.raises(ValueError, match="target_update_period.*no whole number"):
-        EvolutionConfig(
-            hparam_lower={"target_update_period": 1.2}, hparam_upper={"target_update_period": 1.8}
-        )
 
 
 def test_inherit_copies_donor_body_then_mutates_improving_only():
@@ -357,28 +343,25 @@ def test_counters_rating_and_lineage_after_event():
         )
     )
     pop = pop.replace_agent(pop[1].replace(generation=3))
-    for mode, expected_rating in (("donor", 1200.0), ("keep", 900.0)):
-        cfg = EvolutionConfig(
-            eligibility_frames=100, recipient_cooldown_frames=10, rating_on_inherit=mode
-        )
-        new, events = evolve(pop, cfg, np.random.default_rng(0), 5000)
-        by_r = {e.recipient: e for e in events}
-        assert by_r[0].selected and not by_r[1].selected
-        a0, a1 = new[0], new[1]
-        assert a0.frames_since_inherit == 0 and a0.frames_since_evolution == 0
-        assert a0.frames == pop[0].frames  # never reset
-        assert a0.rating == expected_rating == by_r[0].rating_after
-        assert a0.generation == 4 == by_r[0].generation_after and a0.parents == (0, 1)
-        assert by_r[0].recipient_generation == 0 and by_r[0].donor_generation == 3
-        # examined but not selected: only the cool-down counter restarts
-        assert a1.frames_since_evolution == 0
-        assert a1.frames_since_inherit == pop[1].frames_since_inherit
-        assert a1.rating == 1200.0 and a1.generation == 3 and a1.parents == ()
-        assert by_r[0].hparams_before == pop[0].hparams and by_r[0].hparams_after == a0.hparams
-        assert by_r[0].body_before == pop[0].body_id and by_r[0].body_after == a0.body_id
-        recipients, donors = network_copies(events)
-        np.testing.assert_array_equal(recipients, [0])
-        np.testing.assert_array_equal(donors, [1])
+    cfg = EvolutionConfig(eligibility_frames=100, recipient_cooldown_frames=10)
+    new, events = evolve(pop, cfg, np.random.default_rng(0), 5000)
+    by_r = {e.recipient: e for e in events}
+    assert by_r[0].selected and not by_r[1].selected
+    a0, a1 = new[0], new[1]
+    assert a0.frames_since_inherit == 0 and a0.frames_since_evolution == 0
+    assert a0.frames == pop[0].frames  # never reset
+    assert a0.rating == 1200.0 == by_r[0].rating_after  # the donor's
+    assert a0.generation == 4 == by_r[0].generation_after and a0.parents == (0, 1)
+    assert by_r[0].recipient_generation == 0 and by_r[0].donor_generation == 3
+    # examined but not selected: only the cool-down counter restarts
+    assert a1.frames_since_evolution == 0
+    assert a1.frames_since_inherit == pop[1].frames_since_inherit
+    assert a1.rating == 1200.0 and a1.generation == 3 and a1.parents == ()
+    assert by_r[0].hparams_before == pop[0].hparams and by_r[0].hparams_after == a0.hparams
+    assert by_r[0].body_before == pop[0].body_id and by_r[0].body_after == a0.body_id
+    recipients, donors = network_copies(events)
+    np.testing.assert_array_equal(recipients, [0])
+    np.testing.assert_array_equal(donors, [1])
 
 
 def test_body_fixed_never_changes_and_caps_hold_over_many_events():
@@ -427,18 +410,8 @@ def test_evolve_is_deterministic():
         ({"threshold": 1.5}, "threshold"),
         ({"coin_bias": -0.1}, "coin_bias"),
         ({"body_mutation": 1.0}, "body_mutation"),
-        ({"hparam_perturb": {"actor_lr": 1.0}}, "actor_lr"),
-        ({"hparam_lower": {"x": 2.0}, "hparam_upper": {"x": 1.0}}, "'x'"),
+        ({"default_hparam_perturb": 1.0}, "default_hparam_perturb"),
         ({"hparam_mutation": "multiply"}, "hparam_mutation"),
-        ({"complement_hparams": ("actr_lr",)}, "actr_lr"),
-        (
-            {
-                "complement_hparams": ("target_update_period",),
-                "hparam_upper": {"target_update_period": 1.0},
-            },
-            "whole number",
-        ),
-        ({"rating_on_inherit": "reset"}, "rating_on_inherit"),
         ({"eligibility_frames": -1}, "eligibility_frames"),
         ({"warmup_frames": 1.5}, "warmup_frames"),
     ],
@@ -449,7 +422,7 @@ def test_config_validation(kwargs, msg):
 
 
 def test_config_defaults_are_the_papers_and_round_trip():
-    cfg = EvolutionConfig(eligibility_frames=1e8, hparam_perturb={"discount": 0.01})
+    cfg = EvolutionConfig(eligibility_frames=1e8, default_hparam_perturb=0.1)
     assert cfg.eligibility_frames == 100_000_000 and isinstance(cfg.eligibility_frames, int)
     assert cfg.recipient_cooldown_frames == 4_000_000
     assert cfg.threshold == 0.45 and cfg.body_mutation == 0.01 and cfg.coin_bias == 0.5
@@ -467,11 +440,9 @@ def test_configs_saved_before_the_log_mutation_resume_with_the_old_rule():
     data = configtools.to_dict(experiment.preset("smoke"))
     assert data["league"]["evolution"]["hparam_mutation"] == "log"
     del data["league"]["evolution"]["hparam_mutation"]
-    del data["league"]["evolution"]["complement_hparams"]
     assert experiment.from_dict(data).league.evolution.hparam_mutation == "linear"
     data["league"]["evolution"] = {"threshold": 0.4}
-    evo = experiment.from_dict(data).league.evolution
-    assert evo.hparam_mutation == "log" and evo.complement_hparams == ("discount", "retrace_lambda")
+    assert experiment.from_dict(data).league.evolution.hparam_mutation == "log"
 
 
 @pytest.mark.parametrize("mode", ["log", "linear"])
