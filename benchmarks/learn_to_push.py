@@ -317,7 +317,9 @@ def arm_config(
     }
     spec = dict(ARMS[arm])
     anneal = spec.pop("anneal", False)  # True: to 0 at the end; a fraction: by that share
-    overrides["league.curriculum.frames_to_final"] = max(1, int(steps * spec.pop("curriculum", 0.5)))
+    overrides["league.curriculum.frames_to_final"] = max(
+        1, int(steps * spec.pop("curriculum", 0.5))
+    )
     if anneal:
         for t in TERMS_ANNEALED:
             overrides[f"sumo.rewards.schedules.{t}.kind"] = "linear"
