@@ -1,0 +1,71 @@
+"""Configs saved by poem 0.5 (every key, resolved) load in 0.6, which removed 42 of its leaves:
+at their inert values they are dropped, at any other value refused by name."""
+
+from pathlib import Path
+
+import pytest
+
+from poem import configtools, experiment
+from poem.errors import UserError
+
+POEM_0_5_LAPTOP = Path(__file__).parent / "data" / "config_poem_0_5_laptop.yaml"
+
+
+def _saved() -> dict:
+    return configtools.parse_yaml(POEM_0_5_LAPTOP.read_text())
+
+
+def _set(data: dict, key: str, value) -> dict:
+    *parents, leaf = key.split(".")
+    node = data
+    for p in parents:
+        node = node[p]
+    node[leaf] = value
+    return data
+
+
+def test_a_config_yaml_of_poem_0_5_loads_as_the_same_config():
+    assert "control_cost" in _saved()["sumo"]["rewards"]  # the fixture holds the removed keys
+    assert experiment.from_dict(_saved()) == experiment.preset("laptop")
+    assert experiment.resolve("smoke", config_file=POEM_0_5_LAPTOP) == experiment.preset("laptop")
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("sumo.rewards.control_cost", 0.5),
+        ("sumo.rewards.schedules.approach.start", 0.5),
+        ("sumo.rewards.schedules.push_out.begin_frames", 1000),
+        ("sumo.rewards.schedules.draw", {"kind": "linear", "start": 1.0, "end": 0.0}),
+        ("learner.obs_clip", 3.0),
+        ("learner.normalize_observations", False),
+        ("league.initial_rating", 1200.0),
+        ("league.evolution.hparam_perturb", {"actor_lr": 0.1}),
+        ("league.evolution.hparam_lower", {"discount": 0.5}),
+        ("league.evolution.integer_hparams", []),
+        ("league.evolution.rating_on_inherit", "keep"),
+        ("league.warm_start.opponent", "random"),
+        ("league.warm_start.scale", 0.2),
+    ],
+)
+def test_a_removed_setting_at_another_value_is_refused_by_name(key, value):
+    with pytest.raises(UserError, match=rf"^{key}: .* poem 0\.6 removed .* poem <= 0\.5$"):
+        experiment.from_dict(_set(_saved(), key, value))
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        # a constant schedule never read its begin_frames
+        ("sumo.rewards.schedules.contact.begin_frames", 500),
+        # 1 at every frame, whatever its unused fields
+        ("sumo.rewards.schedules.draw", {"kind": "constant", "start": 1.0, "end": 0.3}),
+        ("sumo.rewards.schedules.draw", {"kind": "linear", "start": 1.0, "end": 1.0}),
+        # the control cost's weight is 0 (else refused), so its schedule never took effect
+        ("sumo.rewards.schedules.control_cost", {"kind": "linear", "start": 0.0}),
+        # a per-name level equal to the default level
+        ("league.evolution.hparam_perturb", {"actor_lr": 0.2}),
+    ],
+)
+def test_a_removed_setting_that_had_no_effect_loads(key, value):
+    assert experiment.from_dict(_set(_saved(), key, value)) == experiment.preset("laptop")
