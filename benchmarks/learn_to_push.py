@@ -6,33 +6,24 @@ Every *arm* is one training setup (shaping terms, annealing, curriculum, opponen
 agent against the standing, random and charger opponents (``poem.analysis.vs_scripted``:
 ``--eval-matches`` matches per kind, policy means, fixed seeds). Agents train against a
 uniform mix of the three scripted opponents (``league.warmup.probability = 1``), except the
-``selfplay`` arm, where they play each other only.
+``clone_selfplay`` arm, where they play each other only.
 
 Arms (each a set of ``--set``-style overrides on the base config below):
 
   baseline     the game's default shaping: approach (1 per metre closed)
   velocity     + RoboSumo's velocity-towards-the-opponent term (4 ≙ 0.1 per m/s)
   push         + pushing the opponent out (10 per metre it moves away from the centre)
-  contact      + torsos within 0.8 m (0.05 per step)
-  upright      + staying upright (0.02 per step × the torso's up-axis z component)
   curriculum   start distance 1.0 → 2.0 m over the first half of the steps
-  all          velocity + push + contact + upright + curriculum, shaping annealed to 0 at
-               the end
-  strong       as "all" with the shaping ×10 (velocity 40, push 30, contact 0.2)
-  x100_standing  shaping ×100 (velocity 400, push 100, contact 1), not annealed, curriculum,
-               trained against the standing opponent only
-  selfplay     "all" in self-play (no scripted opponents)
   clone        warm start (the presets' recipe): the charger cloned into each actor, critic
                alone for 500 updates, actor anchored to its clone (β = 10), game shaping only,
                trained against the standing opponent; clone_mix: the three opponents;
                clone_selfplay: each other
-  clone_no_anchor[...]  the same without the anchor (and: critic alone for 2000 updates;
-               with the x100 shaping annealed; against the three opponents)
-  scratch      from random weights with twin critics, 128×128 networks, batch 32 × k = 10,
-               replay ratio 32, the x100 shaping annealed, a draw penalty of 100 (a draw
+  clone_no_anchor[_delay2000]  the same without the anchor (and: critic alone for 2000
+               updates)
+  potential    from random weights with twin critics, 128×128 networks, batch 32 × k = 10,
+               replay ratio 32, mostly potential-based shaping (approach 20, push-out 100,
+               velocity 40) annealed to 0 by half of the steps, a draw penalty of 100 (a draw
                costs as much as a loss), the curriculum, vs standing + random
-  potential    as scratch with mostly potential-based shaping (approach 20, push-out 100,
-               velocity 40, no contact term) annealed to 0 by half of the steps
   potential_g998  potential with discount 0.998 (the draw penalty visible from the start)
   dense        as potential with approach 200 and push-out 200 per metre and no velocity term
   dense_g998   dense with discount 0.998
@@ -52,8 +43,11 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
+The arms with a contact or upright term (contact, upright, all, strong, x100_standing,
+selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need poem <= 0.5.
+
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
-    python benchmarks/learn_to_push.py --arms baseline,all --steps 1000000
+    python benchmarks/learn_to_push.py --arms baseline,push --steps 1000000
     python benchmarks/learn_to_push.py --merge a.json b.json # one JSON + PNG from several runs
     python benchmarks/learn_to_push.py --keep DIR --json J   # checkpointed: if killed, the same
     python benchmarks/learn_to_push.py --keep DIR --json J --resume   # command + --resume goes on
@@ -94,39 +88,13 @@ ARMS: dict[str, dict[str, Any]] = {
     "baseline": {},
     "velocity": {"sumo.rewards.velocity_toward": 4.0},
     "push": {"sumo.rewards.push_out": 10.0},
-    "contact": {"sumo.rewards.contact": 0.05},
-    "upright": {"sumo.rewards.upright": 0.02},
     "curriculum": {
         "league.curriculum.mode": "frames",
         "league.curriculum.start_distance": [1.0, 2.0],
     },
-    "all": {
-        "sumo.rewards.velocity_toward": 4.0,
-        "sumo.rewards.push_out": 10.0,
-        "sumo.rewards.contact": 0.05,
-        "sumo.rewards.upright": 0.02,
-        "league.curriculum.mode": "frames",
-        "league.curriculum.start_distance": [1.0, 2.0],
-        "anneal": True,
-    },
 }
-ARMS["strong"] = {
-    "sumo.rewards.velocity_toward": 40.0,
-    "sumo.rewards.push_out": 30.0,
-    "sumo.rewards.contact": 0.2,
-    "league.curriculum.mode": "frames",
-    "league.curriculum.start_distance": [1.0, 2.0],
-    "anneal": True,
-}
-ARMS["x100_standing"] = {
-    "sumo.rewards.velocity_toward": 400.0,
-    "sumo.rewards.push_out": 100.0,
-    "sumo.rewards.contact": 1.0,
-    "league.curriculum.mode": "frames",
-    "league.curriculum.start_distance": [1.0, 2.0],
-    "league.warmup.kinds": ["standing"],
-}
-ARMS["selfplay"] = {**ARMS["all"], "league.warmup.probability": 0.0}
+# contact, upright, all, strong, x100_standing, selfplay, clone_no_anchor_recipe[_mix], scratch:
+# measured in RESULTS.md with a contact or upright term, they need poem <= 0.5
 # warm start (the presets' recipe): behaviour cloning of the charger (poem.pbt.warmstart), the
 # critic learning alone for 500 updates, then the actor anchored to its cloned self (β = 10)
 CLONE = {
@@ -136,38 +104,22 @@ CLONE = {
     "hparams.entropy_cost": 1e-4,
 }
 NO_ANCHOR = {**CLONE, "learner.anchor_weight": 0.0}
-RECIPE = {
-    "sumo.rewards.velocity_toward": 400.0,
-    "sumo.rewards.push_out": 100.0,
-    "sumo.rewards.contact": 1.0,
-    "anneal": True,
-}
 STANDING = {"league.warmup.kinds": ["standing"]}
 ARMS["clone"] = {**CLONE, **STANDING}
 ARMS["clone_mix"] = dict(CLONE)
 ARMS["clone_selfplay"] = {**CLONE, "league.warmup.probability": 0.0}
 ARMS["clone_no_anchor"] = {**NO_ANCHOR, **STANDING}
 ARMS["clone_no_anchor_delay2000"] = {**NO_ANCHOR, **STANDING, "learner.actor_delay": 2000}
-ARMS["clone_no_anchor_recipe"] = {**NO_ANCHOR, **RECIPE, **STANDING}
-ARMS["clone_no_anchor_recipe_mix"] = {**NO_ANCHOR, **RECIPE}
 # from random weights with the round-2 levers (issue 16): twin critics (clipped double-Q),
 # 128×128 networks, batch 32 × k = 10 and 2 value samples (≈ 4× the agent-updates/s of the
-# laptop learner) at replay ratio 32 (8× the updates per environment step), the x100 shaping
-# annealed to 0, a draw costing as much as a loss (constant), the start-distance curriculum,
-# trained against the standing and the random opponent
+# laptop learner) at replay ratio 32 (8× the updates per environment step), a draw costing as
+# much as a loss (constant), the start-distance curriculum, trained against the standing and
+# the random opponent
 SCRATCH_LEARNER = {
     f"learner.{k}": list(v) if isinstance(v, tuple) else v for k, v in RECIPE_LEARNER.items()
 }  # the laptop preset's learner
-ARMS["scratch"] = {
-    **SCRATCH_LEARNER,
-    **RECIPE,
-    "sumo.rewards.draw": 100.0,
-    "league.curriculum.mode": "frames",
-    "league.curriculum.start_distance": [1.0, 2.0],
-    "league.warmup.kinds": ["standing", "random"],
-}
-# "scratch" hugs: its contact and velocity terms pay ≈1,000 per match against ±100 for the
-# game, so agents learn to stay on the opponent until the time-out (83% draws at 300k steps).
+# "scratch" (the x100 shaping with a contact term) hugged: its contact and velocity terms paid
+# ≈1,000 per match against ±100 for the game (83% draws at 300k steps).
 # "potential": mostly potential-based shaping (approach 20 per metre closed, push-out 100 per
 # metre the opponent is moved from the centre: both sum to net displacements), velocity
 # towards the opponent ×10 RoboSumo's (≈ the game's size per match), no contact term, all
@@ -194,7 +146,6 @@ DENSE = {
     "sumo.rewards.approach": 200.0,
     "sumo.rewards.push_out": 200.0,
     "sumo.rewards.velocity_toward": 0.0,
-    "sumo.rewards.contact": 0.0,
 }
 ARMS["dense"] = {**ARMS["potential"], **DENSE}
 ARMS["dense_g998"] = {**ARMS["dense"], "hparams.discount": 0.998}
@@ -277,7 +228,7 @@ ARMS["arena_tanh_auto_floor_steady"] = {
     **ARMS["arena_tanh_auto_floor"],
     "hparams.actor_lr": 1e-4,
 }
-TERMS_ANNEALED = ("approach", "velocity_toward", "push_out", "contact", "upright")
+TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 
 
 def arm_config(

@@ -571,6 +571,14 @@ REMOVED: dict[str, Removed] = {
     # with the weight at 0 (else refused above) no schedule of it took effect
     "sumo.rewards.schedules.control_cost": Removed(lambda value, section: True, "0.6"),
     "sumo.rewards.schedules.draw": Removed(_one_always, "0.6"),
+    # the contact and upright terms, measured without a benefit (benchmarks/RESULTS.md); with
+    # their weights at 0 (else refused) their schedules took no effect
+    "sumo.rewards.contact": Removed(0.0, "0.6"),
+    "sumo.rewards.contact_distance": Removed(0.8, "0.6"),
+    "sumo.rewards.schedules.contact": Removed(lambda value, section: True, "0.6"),
+    "sumo.rewards.upright": Removed(0.0, "0.6"),
+    "sumo.rewards.schedules.upright": Removed(lambda value, section: True, "0.6"),
+    "sumo.arena.shape": Removed("square", "0.6"),
     **{f"sumo.rewards.schedules.{t}.start": Removed(1.0, "0.6") for t in SCHEDULED_TERMS},
     **{
         f"sumo.rewards.schedules.{t}.begin_frames": Removed(_begin_inert, "0.6")
@@ -588,9 +596,9 @@ REMOVED: dict[str, Removed] = {
     "league.warm_start.learning_rate": Removed(CLONE_LEARNING_RATE, "0.6"),
     "league.warm_start.scale": Removed(CLONE_SCALE, "0.6"),
 }
-"""Keys removed (levers no recorded recipe used) and when a saved config behaves as without
-them: a config holding one at its inert value loads without it; at another value it is refused
-by name (so is ``league.curriculum.mode: win_rate``)."""
+"""Keys removed (levers no recorded recipe used, or measured without a benefit) and when a saved
+config behaves as without them: a config holding one at its inert value loads without it; at
+another value it is refused by name (so is ``league.curriculum.mode: win_rate``)."""
 
 
 def _drop_removed(out: dict) -> None:
@@ -612,7 +620,7 @@ def _drop_removed(out: dict) -> None:
             major, minor = removed.version.split(".")
             raise UserError(
                 f"{key}: {value!r} is a setting poem {removed.version} removed (no recorded "
-                f"recipe used it); train or resume this run with poem <= {major}.{int(minor) - 1}"
+                f"recipe needed it); train or resume this run with poem <= {major}.{int(minor) - 1}"
             )
     mode = (out.get("league") or {}).get("curriculum", {}).get("mode")
     if mode == "win_rate":

@@ -1,4 +1,4 @@
-"""Configs saved by poem 0.5 (every key, resolved) load in 0.6, which removed 42 of its leaves:
+"""Configs saved by poem 0.5 (every key, resolved) load in 0.6, which removed 52 of its leaves:
 at their inert values they are dropped, at any other value refused by name."""
 
 from pathlib import Path
@@ -34,6 +34,10 @@ def test_a_config_yaml_of_poem_0_5_loads_as_the_same_config():
     "key, value",
     [
         ("sumo.rewards.control_cost", 0.5),
+        ("sumo.rewards.contact", 0.05),
+        ("sumo.rewards.contact_distance", 0.5),
+        ("sumo.rewards.upright", 0.02),
+        ("sumo.arena.shape", "circle"),
         ("sumo.rewards.schedules.approach.start", 0.5),
         ("sumo.rewards.schedules.push_out.begin_frames", 1000),
         ("sumo.rewards.schedules.draw", {"kind": "linear", "start": 1.0, "end": 0.0}),
@@ -56,8 +60,10 @@ def test_a_removed_setting_at_another_value_is_refused_by_name(key, value):
 @pytest.mark.parametrize(
     "key, value",
     [
-        # a constant schedule never read its begin_frames
-        ("sumo.rewards.schedules.contact.begin_frames", 500),
+        # the contact and upright weights are 0 (else refused), so their schedules never took
+        # effect (the learn_to_push arms annealed them)
+        ("sumo.rewards.schedules.contact", {"kind": "linear", "end_frames": 500_000}),
+        ("sumo.rewards.schedules.upright", {"kind": "linear", "start": 0.5, "begin_frames": 9}),
         # 1 at every frame, whatever its unused fields
         ("sumo.rewards.schedules.draw", {"kind": "constant", "start": 1.0, "end": 0.3}),
         ("sumo.rewards.schedules.draw", {"kind": "linear", "start": 1.0, "end": 1.0}),
@@ -69,3 +75,18 @@ def test_a_removed_setting_at_another_value_is_refused_by_name(key, value):
 )
 def test_a_removed_setting_that_had_no_effect_loads(key, value):
     assert experiment.from_dict(_set(_saved(), key, value)) == experiment.preset("laptop")
+
+
+def test_a_constant_schedule_never_read_its_begin_frames():
+    def saved(begin_frames: int) -> dict:
+        data = _set(_saved(), "sumo.rewards.schedules.push_out.kind", "constant")
+        return _set(data, "sumo.rewards.schedules.push_out.begin_frames", begin_frames)
+
+    assert experiment.from_dict(saved(500)) == experiment.from_dict(saved(0))
+
+
+def test_a_removed_shaping_term_in_use_is_refused_by_its_weight():
+    data = _set(_saved(), "sumo.rewards.contact", 1.0)  # as learn_to_push's "scratch" arm
+    _set(data, "sumo.rewards.schedules.contact", {"kind": "linear", "end_frames": 500_000})
+    with pytest.raises(UserError, match=r"^sumo\.rewards\.contact: 1\.0 is a setting poem 0\.6"):
+        experiment.from_dict(data)

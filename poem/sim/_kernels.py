@@ -28,8 +28,6 @@ SHAPING_ORDER = (
     "approach",
     "velocity_toward",
     "push_out",
-    "contact",
-    "upright",
     "draw",
 )
 """The shaping terms in the order :func:`rewards` computes them (``SHAPING_TERMS`` must agree)."""
@@ -84,10 +82,9 @@ def _to_frame(v0: float, v1: float, v2: float, r: np.ndarray, out: np.ndarray, a
 
 
 @_jit
-def _centre_distance(x: float, y: float, square: bool) -> float:
-    if square:
-        return max(abs(x), abs(y))
-    return math.sqrt(x * x + y * y)
+def _centre_distance(x: float, y: float) -> float:
+    """Distance from the centre as the square platform's edge counts it (Chebyshev)."""
+    return max(abs(x), abs(y))
 
 
 @_jit
@@ -98,7 +95,6 @@ def status(
     free_qvel: np.ndarray,
     height: float,
     limit: np.ndarray,
-    square: bool,
     tip_cos: float,
     out: np.ndarray,
     tipped: np.ndarray,
@@ -117,7 +113,7 @@ def status(
             xy[i, s, 0], xy[i, s, 1] = x, y
             vel[i, s, 0], vel[i, s, 1] = qvel[i, v], qvel[i, v + 1]
             up[i, s] = rot[8]
-            out[i, s] = _centre_distance(x, y, square) > limit[i] or qpos[i, a + 2] < height
+            out[i, s] = _centre_distance(x, y) > limit[i] or qpos[i, a + 2] < height
             tipped[i, s] = rot[8] < tip_cos
 
 
@@ -141,14 +137,11 @@ def rewards(
     prev_xy: np.ndarray,
     xy: np.ndarray,
     vel: np.ndarray,
-    up: np.ndarray,
     result: np.ndarray,
     penalised_draw: np.ndarray,
     weights: np.ndarray,
     win: float,
-    contact_distance: float,
     control_dt: float,
-    square: bool,
     a_wins: int,
     b_wins: int,
     terms: np.ndarray,
@@ -162,21 +155,18 @@ def rewards(
         d_now = math.sqrt(dx * dx + dy * dy)
         px, py = prev_xy[i, 0, 0] - prev_xy[i, 1, 0], prev_xy[i, 0, 1] - prev_xy[i, 1, 1]
         approach = math.sqrt(px * px + py * py) - d_now
-        contact = 1.0 if d_now < contact_distance else 0.0
         for s in range(2):
             o = 1 - s
             ux, uy = xy[i, o, 0] - xy[i, s, 0], xy[i, o, 1] - xy[i, s, 1]
             norm = max(math.sqrt(ux * ux + uy * uy), 1e-6)
             toward = max(0.0, vel[i, s, 0] * (ux / norm) + vel[i, s, 1] * (uy / norm))
-            push = _centre_distance(xy[i, o, 0], xy[i, o, 1], square) - _centre_distance(
-                prev_xy[i, o, 0], prev_xy[i, o, 1], square
+            push = _centre_distance(xy[i, o, 0], xy[i, o, 1]) - _centre_distance(
+                prev_xy[i, o, 0], prev_xy[i, o, 1]
             )
             raw = (
                 approach,
                 toward * control_dt,
                 push,
-                contact,
-                up[i, s],
                 -float(penalised_draw[i]),
             )
             game = 0.0

@@ -1,9 +1,8 @@
 """The RoboSumo-like arena: a raised platform, two bodies, and the configs of the game.
 
-One match model holds a floor, a raised platform (square by default, optionally a circular
-ring) and two bodies added with the prefixes ``a/`` and ``b/``. The two bodies never collide with
-themselves, always with the world and with each other (contype/conaffinity bits 1 = world,
-2 = body a, 4 = body b).
+One match model holds a floor, a raised square platform and two bodies added with the prefixes
+``a/`` and ``b/``. The two bodies never collide with themselves, always with the world and with
+each other (contype/conaffinity bits 1 = world, 2 = body a, 4 = body b).
 """
 
 from __future__ import annotations
@@ -31,16 +30,14 @@ _COLOURS = ((0.85, 0.35, 0.25, 1.0), (0.25, 0.45, 0.85, 1.0))
 class ArenaConfig:
     """Geometry of the platform and of the start poses (RoboSumo's defaults)."""
 
-    shape: str = "square"
-    """"square" (RoboSumo's default) or "circle" (a ring of radius ``half_size``)."""
     half_size: float = 2.3
-    """Half the side of the square platform, or the ring's radius, metres."""
+    """Half the side of the square platform, metres."""
     height: float = 0.5
     """Height of the platform's top surface above the floor, metres."""
     out_margin: float = 0.2
     """A torso is off the platform when its centre is farther than half_size − out_margin from
-    the centre (Chebyshev distance for the square, Euclidean for the ring) — RoboSumo's 2.1 for
-    2.3 — or below the platform's top surface."""
+    the centre (Chebyshev distance) — RoboSumo's 2.1 for 2.3 — or below the platform's top
+    surface."""
     start_distance: float = 2.0
     """Distance between the two torsos at the start, metres."""
     start_position_noise: float = 0.05
@@ -51,8 +48,6 @@ class ArenaConfig:
     """Half-width of the uniform noise on the hinge angles at the start, rad."""
 
     def __post_init__(self) -> None:
-        if self.shape not in ("square", "circle"):
-            raise ValueError(f"ArenaConfig.shape must be 'square' or 'circle', got {self.shape!r}")
         if not (self.half_size > 0 and math.isfinite(self.half_size)):
             raise ValueError(f"ArenaConfig.half_size must be > 0, got {self.half_size!r}")
         if not 0 < self.start_distance < 2 * (self.half_size - self.out_margin):
@@ -66,8 +61,8 @@ class ArenaConfig:
         return self.half_size - self.out_margin
 
     def corners(self) -> np.ndarray:
-        """(4, 3) the platform's corners on its top surface (for a ring: its diagonal points)."""
-        h = self.half_size if self.shape == "square" else self.half_size / math.sqrt(2)
+        """(4, 3) the platform's corners on its top surface."""
+        h = self.half_size
         return np.array(
             [[h, h, self.height], [-h, h, self.height], [-h, -h, self.height], [h, -h, self.height]]
         )
@@ -82,8 +77,6 @@ class ShapingSchedules:
     approach: Schedule = field(default_factory=Schedule)
     velocity_toward: Schedule = field(default_factory=Schedule)
     push_out: Schedule = field(default_factory=Schedule)
-    contact: Schedule = field(default_factory=Schedule)
-    upright: Schedule = field(default_factory=Schedule)
 
 
 @dataclass(frozen=True)
@@ -107,14 +100,6 @@ class RewardConfig:
     push_out: float = 0.0
     """Weight of the increase of the opponent's distance from the platform centre (per metre);
     a potential difference, so it sums to the opponent's net displacement towards the edge."""
-    contact: float = 0.0
-    """Weight of the indicator "torsos within ``contact_distance``" per step (a cheap proxy for
-    touching the opponent that needs no contact list)."""
-    contact_distance: float = 0.8
-    """Horizontal torso–torso distance (m) under which ``contact`` pays (the body-fixed ants'
-    torsos touch at 0.5 m, their legs at about 0.9 m)."""
-    upright: float = 0.0
-    """Weight of the own torso's up-axis z component (1 upright, 0 on its side) per step."""
     draw: float = 0.0
     """Weight of the penalty −1 to both sides at the final step of a drawn match (a time-out or
     both out at once; not a physics blow-up), as RoboSumo's draw reward (−1000 against +2000
@@ -124,14 +109,10 @@ class RewardConfig:
     """Annealing schedule of each shaping weight, over the receiving agent's frames."""
 
     def __post_init__(self) -> None:
-        for name in ("win", *SHAPING_TERMS, "contact_distance"):
+        for name in ("win", *SHAPING_TERMS):
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise ValueError(f"RewardConfig.{name} must be finite, got {v!r}")
-        if self.contact_distance <= 0:
-            raise ValueError(
-                f"RewardConfig.contact_distance must be > 0, got {self.contact_distance!r}"
-            )
 
     def base_weights(self) -> np.ndarray:
         """(T,) the configured weights of :data:`SHAPING_TERMS`, before schedules."""
@@ -142,8 +123,6 @@ SHAPING_TERMS = (
     "approach",
     "velocity_toward",
     "push_out",
-    "contact",
-    "upright",
     "draw",
 )
 """The shaping terms, in the order of the last axis of shaping weight arrays."""
@@ -254,28 +233,16 @@ def build_match_spec(
         conaffinity=6,
         rgba=[0.3, 0.3, 0.3, 1],
     )
-    if ar.shape == "square":
-        spec.worldbody.add_geom(
-            name="platform",
-            type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[ar.half_size, ar.half_size, ar.height / 2],
-            pos=[0, 0, ar.height / 2],
-            friction=fr,
-            contype=1,
-            conaffinity=6,
-            rgba=[0.75, 0.7, 0.6, 1],
-        )
-    else:
-        spec.worldbody.add_geom(
-            name="platform",
-            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-            size=[ar.half_size, ar.height / 2, 0],
-            pos=[0, 0, ar.height / 2],
-            friction=fr,
-            contype=1,
-            conaffinity=6,
-            rgba=[0.75, 0.7, 0.6, 1],
-        )
+    spec.worldbody.add_geom(
+        name="platform",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[ar.half_size, ar.half_size, ar.height / 2],
+        pos=[0, 0, ar.height / 2],
+        friction=fr,
+        contype=1,
+        conaffinity=6,
+        rgba=[0.75, 0.7, 0.6, 1],
+    )
     spec.worldbody.add_light(pos=[0, 0, 6], dir=[0, 0, -1])
     spec.worldbody.add_camera(name="overview", pos=[0, -6.5, 5.0], xyaxes=[1, 0, 0, 0, 0.6, 0.8])
     layouts = []

@@ -347,7 +347,6 @@ def status(
         fv,
         float(ar.height),
         limit,
-        ar.shape == "square",
         float(config.tip_cos),
         out,
         tipped,
@@ -391,7 +390,6 @@ def rewards(
     res: np.ndarray,
     config: RewardConfig,
     control_dt: float,
-    arena: ArenaConfig,
     weights: np.ndarray | None = None,
     why: np.ndarray | None = None,
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -404,8 +402,6 @@ def rewards(
       approach        Δ(−distance between torsos), metres closed this step (both sides alike)
       velocity_toward max(0, v_own·û_to_opponent)·dt, metres moved towards the opponent (≥ 0)
       push_out        Δ(opponent's distance from the centre), metres (> 0 when it moves out)
-      contact         1 while the torsos are within ``contact_distance``, else 0
-      upright         the own torso's up-axis z component, in [−1, 1]
       draw            −1 at the final step of a draw by time-out or double loss (``why``, the
                       reasons, tells them from an UNSTABLE draw; None: every draw), else 0
     """
@@ -424,14 +420,11 @@ def rewards(
         _shaped(prev.xy, (n, 2, 2), "prev.xy"),
         _shaped(st.xy, (n, 2, 2), "xy"),
         _shaped(st.velocity, (n, 2, 2), "velocity"),
-        _shaped(st.up, (n, 2), "up"),
         outcomes,
         penalised,
         w,
         float(config.win),
-        float(config.contact_distance),
         float(control_dt),
-        arena.shape == "square",
         A_WINS,
         B_WINS,
         terms,
@@ -474,7 +467,6 @@ def judge(
         res,
         config.rewards,
         config.physics.control_dt,
-        config.arena,
         weights,
         why,
     )

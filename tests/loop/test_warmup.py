@@ -79,7 +79,12 @@ def test_start_distance_and_weights_options_reach_the_matches():
     ex = SerialExecutor(2, cfg)
     g = ant_genotype()
     w = np.zeros((2, 2, len(SHAPING_TERMS)))
-    w[1, 0, SHAPING_TERMS.index("upright")] = 2.0
+    w[1, 0, SHAPING_TERMS.index("approach")] = 2.0
+
+    def distance():
+        xy = np.stack([ex.batch._qpos[:, a : a + 2] for a in ex.batch.layout.free_qpos], axis=1)
+        return np.linalg.norm(xy[:, 0] - xy[:, 1], axis=-1)
+
     ex.start(
         np.arange(2),
         np.array([[0, 1], [0, 1]]),
@@ -87,16 +92,14 @@ def test_start_distance_and_weights_options_reach_the_matches():
         np.array([5, 6]),
         StartOptions(start_distance=np.array([1.0, 1.6]), weights=w),
     )
-    xy = np.stack([ex.batch._qpos[:, a : a + 2] for a in ex.batch.layout.free_qpos], axis=1)
-    assert np.linalg.norm(xy[:, 0] - xy[:, 1], axis=-1) == pytest.approx([1.0, 1.6], abs=0.2)
+    before = distance()
+    assert before == pytest.approx([1.0, 1.6], abs=0.2)
     exp = ex.step(_policy(), jax.random.key(0))
-    up = exp.terms["upright"].reshape(2, 2)
-    assert (
-        up[0].tolist() == [0.0, 0.0]
-        and up[1, 1] == 0.0
-        and up[1, 0] == pytest.approx(2.0, abs=0.05)
-    )
-    assert exp.terms["approach"].tolist() == [0.0] * 4
+    approach = exp.terms["approach"].reshape(2, 2)
+    assert approach[0].tolist() == [0.0, 0.0] and approach[1, 1] == 0.0
+    closed = before[1] - distance()[1]
+    assert closed != 0.0 and approach[1, 0] == pytest.approx(2.0 * closed)
+    assert exp.terms["push_out"].tolist() == [0.0] * 4
 
 
 def test_warmup_matches_train_side_a_and_are_not_rated(tmp_path):
@@ -400,7 +403,6 @@ def test_recipe_rewards_anneal_over_the_agent_budget():
         assert (w0[i], w_q[i], w_half[i], w_end[i]) == pytest.approx((weight, weight / 2, 0, 0))
     i = SHAPING_TERMS.index("draw")  # the draw penalty stays
     assert w0[i] == w_end[i] == experiment.RECIPE_DRAW_PENALTY
-    assert rewards.contact == 0.0
 
 
 def test_ray_settings_are_config_keys():

@@ -1,3 +1,4 @@
+import mujoco
 import numpy as np
 import pytest
 
@@ -40,26 +41,24 @@ def test_unstable_is_a_draw_whatever_else():
 
 def test_reward_terms_signs_and_magnitudes():
     cfg = RewardConfig(win=100, approach=2.0, velocity_toward=1.0, push_out=3.0)
-    arena = ArenaConfig()
     prev = _status([[0, 0], [2, 0]])
     # a moved 0.5 towards b at 1 m/s; b was pushed 0.5 towards the edge (x 2.0 → 2.0?)
     now = _status([[0.5, 0], [2.1, 0]], vel=[[1.0, 0], [0, 0]])
-    total, terms = rules.rewards(prev, now, np.array([rules.ONGOING]), cfg, 0.025, arena)
+    total, terms = rules.rewards(prev, now, np.array([rules.ONGOING]), cfg, 0.025)
     assert terms["approach"][0] == pytest.approx([2.0 * 0.4, 2.0 * 0.4])
     assert terms["velocity_toward"][0] == pytest.approx([1.0 * 0.025, 0.0])
     # a pushed b 0.1 farther from the centre; b's opponent a moved 0.5 from the centre
     assert terms["push_out"][0] == pytest.approx([3.0 * 0.1, 3.0 * 0.5])
     assert terms["game"][0].tolist() == [0.0, 0.0]
     assert total[0] == pytest.approx(sum(t[0] for t in terms.values()))
-    _, terms = rules.rewards(prev, now, np.array([rules.B_WINS]), cfg, 0.025, arena)
+    _, terms = rules.rewards(prev, now, np.array([rules.B_WINS]), cfg, 0.025)
     assert terms["game"][0].tolist() == [-100.0, 100.0]
-    _, terms = rules.rewards(prev, now, np.array([rules.DRAW]), cfg, 0.025, arena)
+    _, terms = rules.rewards(prev, now, np.array([rules.DRAW]), cfg, 0.025)
     assert terms["game"][0].tolist() == [0.0, 0.0]
 
 
 def test_draw_penalty_costs_both_sides_at_a_timeout_or_double_loss_only():
     cfg = RewardConfig(draw=50.0)
-    arena = ArenaConfig()
     prev, now = _status([[0, 0], [2, 0]]), _status([[0, 0], [2, 0]])
     cases = [
         (rules.DRAW, rules.TIMEOUT, -50.0),
@@ -70,15 +69,13 @@ def test_draw_penalty_costs_both_sides_at_a_timeout_or_double_loss_only():
         (rules.B_WINS, rules.TIPPED_OVER, 0.0),
     ]
     for res, why, expected in cases:
-        total, terms = rules.rewards(
-            prev, now, np.array([res]), cfg, 0.025, arena, why=np.array([why])
-        )
+        total, terms = rules.rewards(prev, now, np.array([res]), cfg, 0.025, why=np.array([why]))
         assert terms["draw"][0].tolist() == [expected, expected], (res, why)
         assert total[0] == pytest.approx(sum(t[0] for t in terms.values()))
         if res == rules.DRAW:
             assert terms["game"][0].tolist() == [0.0, 0.0]  # a draw stays a draw
         _, terms = rules.rewards(
-            prev, now, np.array([res]), RewardConfig(), 0.025, arena, why=np.array([why])
+            prev, now, np.array([res]), RewardConfig(), 0.025, why=np.array([why])
         )
         assert not terms["draw"].any()  # weight 0 by default
 
@@ -127,16 +124,14 @@ def test_observations_are_egocentric():
     assert np.allclose(a[sl["own/joint_positions"]], b[sl["own/joint_positions"]], atol=1e-5)
 
 
-def test_circular_ring_arena():
-    cfg = SumoConfig(arena=ArenaConfig(shape="circle", half_size=2.0))
-    m, _ = build_match(ant_genotype(), ant_genotype(), cfg)
-    assert m.geom("platform").type == 5  # cylinder
-    # (1.3, 1.3): 1.84 m from the centre, beyond the ring's limit 1.8, inside the square's
-    for shape, out in (("circle", True), ("square", False)):
-        c = SumoConfig(arena=ArenaConfig(shape=shape, half_size=2.0))
-        m, layout = build_match(ant_genotype(), ant_genotype(), c)
+def test_the_platform_is_a_square_and_out_counts_the_chebyshev_distance():
+    cfg = SumoConfig(arena=ArenaConfig(half_size=2.0))
+    m, layout = build_match(ant_genotype(), ant_genotype(), cfg)
+    assert m.geom("platform").type == mujoco.mjtGeom.mjGEOM_BOX
+    # the limit is 1.8: (1.3, 1.3) is 1.84 m from the centre but inside; (1.85, 0) is out
+    for xy, out in (((1.3, 1.3), False), ((1.85, 0.0), True)):
         qpos = m.qpos0.copy()
-        qpos[layout.free_qpos[0] : layout.free_qpos[0] + 2] = [1.3, 1.3]
+        qpos[layout.free_qpos[0] : layout.free_qpos[0] + 2] = xy
         zeros = np.zeros((1, 1, 3))
         frame = rules.Frame(
             qpos[None],
@@ -147,22 +142,19 @@ def test_circular_ring_arena():
             zeros,
             zeros,
         )
-        assert rules.status(frame, layout, c).out[0].tolist() == [out, False]
-    # push_out measures the opponent's distance from the centre in the ring's metric
+        assert rules.status(frame, layout, cfg).out[0].tolist() == [out, False]
+    # push_out measures the opponent's distance from the centre in the same metric
     _, terms = rules.rewards(
         _status([[0, 0], [1.0, 0]]),
         _status([[0, 0], [0.9, 0.9]]),
         np.array([rules.ONGOING]),
         RewardConfig(approach=0.0, push_out=1.0),
         0.025,
-        cfg.arena,
     )
-    assert terms["push_out"][0, 0] == pytest.approx(np.hypot(0.9, 0.9) - 1.0)
+    assert terms["push_out"][0, 0] == pytest.approx(-0.1)
 
 
 def test_bad_arena_config():
-    with pytest.raises(ValueError, match="shape"):
-        ArenaConfig(shape="hexagon")
     with pytest.raises(ValueError, match="start_distance"):
         ArenaConfig(start_distance=10.0)
 

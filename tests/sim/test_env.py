@@ -28,8 +28,6 @@ def test_info_reports_every_reward_term_and_outcome():
         "approach",
         "velocity_toward",
         "push_out",
-        "contact",
-        "upright",
         "draw",
     }
     assert rew["player_0"] == pytest.approx(sum(i["reward_terms"].values()))

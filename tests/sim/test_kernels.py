@@ -23,19 +23,19 @@ def _status(n):
 def test_weights_broadcast_like_numpy_and_bad_shapes_are_named():
     n, t = 3, len(SHAPING_TERMS)
     prev, now = _status(n), _status(n)._replace(xy=_status(n).xy + 0.1)
-    cfg, arena = RewardConfig(), SumoConfig().arena
+    cfg = RewardConfig()
     res = np.full(n, rules.ONGOING)
     w = np.arange(1.0, 1.0 + t)
-    full, terms_full = rules.rewards(prev, now, res, cfg, 0.025, arena, np.tile(w, (n, 2, 1)))
+    full, terms_full = rules.rewards(prev, now, res, cfg, 0.025, np.tile(w, (n, 2, 1)))
     for shape in [(t,), (2, t), (1, 2, t)]:
-        total, terms = rules.rewards(prev, now, res, cfg, 0.025, arena, np.broadcast_to(w, shape))
+        total, terms = rules.rewards(prev, now, res, cfg, 0.025, np.broadcast_to(w, shape))
         assert np.array_equal(total, full)
         assert all(np.array_equal(terms[k], terms_full[k]) for k in terms)
     for bad in [(n, 2, t - 1), (2, 2, t), (n, 3, t)]:
         with pytest.raises(ValueError, match="weights has shape"):
-            rules.rewards(prev, now, res, cfg, 0.025, arena, np.ones(bad))
+            rules.rewards(prev, now, res, cfg, 0.025, np.ones(bad))
     with pytest.raises(ValueError, match=r"prev\.xy has shape"):
-        rules.rewards(prev._replace(xy=prev.xy[:2]), now, res, cfg, 0.025, arena)
+        rules.rewards(prev._replace(xy=prev.xy[:2]), now, res, cfg, 0.025)
 
 
 def test_a_frame_too_small_for_the_layout_is_refused_not_read_out_of_bounds():
@@ -78,18 +78,14 @@ def test_kernels_compile_without_a_disk_cache(monkeypatch):
 
 def test_the_kernel_computes_the_shaping_terms_in_their_named_order():
     assert _kernels.SHAPING_ORDER == SHAPING_TERMS
-    st0 = _status(1)
-    st1 = st0._replace(up=np.array([[0.25, -0.5]]))
-    weights = np.zeros((1, 2, len(SHAPING_TERMS)))
-    weights[..., SHAPING_TERMS.index("upright")] = 2.0
-    _, terms = rules.rewards(
-        st0,
-        st1,
-        np.array([rules.ONGOING]),
-        RewardConfig(),
-        0.025,
-        SumoConfig().arena,
-        weights,
-    )
-    assert terms["upright"].tolist() == [[0.5, -1.0]]
-    assert all(not terms[k].any() for k in terms if k != "upright")
+    st0 = _status(1)._replace(xy=np.array([[[0.0, 0.0], [1.0, 0.0]]]))
+    # a steps 0.1 m towards b at 1 m/s along +x; b is pushed 0.2 m further (0.1 m farther apart)
+    st1 = st0._replace(xy=np.array([[[0.1, 0.0], [1.2, 0.0]]]), velocity=np.ones((1, 2, 2)))
+    raw = {"approach": -0.1, "velocity_toward": 0.025, "push_out": 0.2, "draw": -1.0}
+    assert set(raw) == set(SHAPING_TERMS)
+    for name in SHAPING_TERMS:  # a weight on one term pays that term alone
+        weights = np.zeros((1, 2, len(SHAPING_TERMS)))
+        weights[0, 0, SHAPING_TERMS.index(name)] = 2.0
+        _, terms = rules.rewards(st0, st1, np.array([rules.DRAW]), RewardConfig(), 0.025, weights)
+        assert terms[name][0, 0] == pytest.approx(2.0 * raw[name]), name
+        assert all(not terms[k].any() for k in terms if k != name), name

@@ -2,10 +2,9 @@
 
 import mujoco
 import numpy as np
-import pytest
 
 from poem.genotype import ant_genotype, sample_uniform
-from poem.sim.arena import ArenaConfig, SumoConfig
+from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
 from poem.sim.rules import QACC_SCALE, observation_layout, observe
 
@@ -69,9 +68,8 @@ def _reference(frame, k, layout, model, arena, half_size, steps, max_steps):
     return out
 
 
-@pytest.mark.parametrize("shape", ["square", "circle"])
-def test_every_observation_slice_matches_its_definition(shape):
-    cfg = SumoConfig(arena=ArenaConfig(shape=shape))
+def test_every_observation_slice_matches_its_definition():
+    cfg = SumoConfig()
     g = ant_genotype()
     rng = np.random.default_rng(3)
     n = 3

@@ -51,29 +51,18 @@ def _terms(config, prev, now):
         np.array([rules.ONGOING]),
         config.rewards,
         config.physics.control_dt,
-        config.arena,
     )
     return {k: v[0] for k, v in terms.items()}
 
 
-def test_upright_is_the_torso_up_axis_z_component():
-    cfg = SumoConfig(rewards=RewardConfig(approach=0.0, upright=2.0))
+def test_status_up_is_the_torso_up_axis_z_component():
+    cfg = SumoConfig()
     st = _state(cfg, [[-1, 0], [1, 0]], tilt=(0.0, math.radians(60)))
     assert st.up[0] == pytest.approx([1.0, 0.5], abs=1e-9)
-    terms = _terms(cfg, st, st)
-    assert terms["upright"] == pytest.approx([2.0, 1.0])
     # upside down: negative, and the rules call it tipped over
     st = _state(cfg, [[-1, 0], [1, 0]], tilt=(math.pi, 0.0))
-    assert _terms(cfg, st, st)["upright"][0] == pytest.approx(-2.0)
+    assert st.up[0, 0] == pytest.approx(-1.0)
     assert st.tipped[0].tolist() == [True, False]
-
-
-def test_contact_pays_only_within_the_contact_distance():
-    cfg = SumoConfig(rewards=RewardConfig(approach=0.0, contact=0.5, contact_distance=0.8))
-    far = _state(cfg, [[-0.5, 0], [0.5, 0]])  # 1.0 m apart
-    near = _state(cfg, [[-0.35, 0], [0.35, 0]])  # 0.7 m apart
-    assert _terms(cfg, far, far)["contact"] == pytest.approx([0.0, 0.0])
-    assert _terms(cfg, near, near)["contact"] == pytest.approx([0.5, 0.5])
 
 
 def test_velocity_and_push_terms_in_physics_states():
@@ -88,14 +77,15 @@ def test_velocity_and_push_terms_in_physics_states():
 
 
 def test_weights_override_scales_each_term():
-    cfg = SumoConfig(rewards=RewardConfig(approach=0.0, contact=1.0, upright=1.0))
-    st = _state(cfg, [[-0.3, 0], [0.3, 0]])
+    cfg = SumoConfig(rewards=RewardConfig(approach=1.0, push_out=1.0))
+    prev = _state(cfg, [[-1.0, 0], [1.0, 0]])
+    now = _state(cfg, [[-0.9, 0], [1.2, 0]])  # 0.1 m farther apart; a 0.9 m from the centre
     w = np.zeros((1, 2, len(SHAPING_TERMS)))
-    w[0, 0, SHAPING_TERMS.index("contact")] = 3.0
-    w[0, 1, SHAPING_TERMS.index("upright")] = 0.25
-    _, terms = rules.rewards(st, st, np.array([rules.ONGOING]), cfg.rewards, 0.025, cfg.arena, w)
-    assert terms["contact"][0] == pytest.approx([3.0, 0.0])
-    assert terms["upright"][0] == pytest.approx([0.0, 0.25])
+    w[0, 0, SHAPING_TERMS.index("approach")] = 3.0
+    w[0, 1, SHAPING_TERMS.index("push_out")] = 0.25
+    _, terms = rules.rewards(prev, now, np.array([rules.ONGOING]), cfg.rewards, 0.025, w)
+    assert terms["approach"][0] == pytest.approx([-0.3, 0.0])
+    assert terms["push_out"][0] == pytest.approx([0.0, -0.025])
 
 
 def test_schedules_give_their_values_at_given_frames():
@@ -136,7 +126,7 @@ def test_bad_schedules_are_named(kwargs, word):
 
 
 def test_bad_reward_config_is_named():
-    with pytest.raises(ValueError, match="contact_distance"):
-        RewardConfig(contact_distance=0.0)
-    with pytest.raises(ValueError, match="upright"):
-        RewardConfig(upright=float("inf"))
+    with pytest.raises(ValueError, match="push_out"):
+        RewardConfig(push_out=float("inf"))
+    with pytest.raises(ValueError, match="win"):
+        RewardConfig(win=float("nan"))
