@@ -40,6 +40,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_fast  arena_tanh_auto_floor with the platform at full size by a quarter
                of the steps (half in the others)
   arena_tanh_auto_floor_steady  arena_tanh_auto_floor with a third of the actor's learning rate
+  arena_tanh_auto_floor_early  arena_tanh_auto_floor_fast with the shaping at its floor by a
+               quarter of the steps too
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -221,6 +223,9 @@ ARMS["arena_tanh_auto_floor_fast"] = {
     **ARMS["arena_tanh_auto_floor"],
     "curriculum": 0.25,
 }
+# "arena_tanh_auto_floor_early": in _fast the pushing still began after the shaping had reached
+# its floor (500k steps), not when the platform had reached its size (250k): both by 250k
+ARMS["arena_tanh_auto_floor_early"] = {**ARMS["arena_tanh_auto_floor_fast"], "anneal": 0.25}
 # "arena_tanh_auto_floor_steady": the 2x arm's agent that pushed stopped within ≈1.2k updates
 # (a re-evaluated checkpoint reproduced it): a third of the actor's learning rate (1e-4; the
 # temperature's too, which shares it) for smaller steps of the policy per update
