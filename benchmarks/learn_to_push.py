@@ -233,6 +233,15 @@ ARMS["arena_tanh_auto_floor_steady"] = {
     **ARMS["arena_tanh_auto_floor"],
     "hparams.actor_lr": 1e-4,
 }
+# "arena_tanh_auto_floor_crr": in both teacher runs the actors left a winning clone as soon as
+# the anchor let go, and from random weights agents that pushed stopped within a few
+# evaluations: SVG(0)'s only signal is the critic's action gradient. CRR's binary filter
+# (learner.behaviour_weight 1) adds a pull of the policy mean towards the replayed actions whose
+# advantage under the target networks is positive
+ARMS["arena_tanh_auto_floor_crr"] = {
+    **ARMS["arena_tanh_auto_floor"],
+    "learner.behaviour_weight": 1.0,
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 
 

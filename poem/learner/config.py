@@ -111,6 +111,15 @@ class LearnerConfig:
     """If > 0, β decays linearly to 0 over this many updates of the agent after its
     ``actor_delay`` (the decay starts when the actor starts to move); 0: constant."""
 
+    behaviour_weight: float = 0.0
+    """Weight ``w`` of a critic-regularised regression term (CRR with its binary filter, Wang et
+    al. 2020): the actor loss adds ``w·mean_o 1[Q(o, a) > V(o)]·‖μ(o) − a‖²/A`` at the replayed
+    states, pulling the policy mean towards the replayed (Gaussian-space) actions ``a`` whose
+    advantage under the target networks is positive (``Q_target(o, a)`` against the Retrace
+    ``V(o)``; the first state of each sequence has no such ``V`` and is left out, so it needs
+    ``sequence_length >= 2``). It keeps the actor near those of its own actions that did better
+    than its policy, which the critic's action gradient alone can leave. 0: plain SVG(0)."""
+
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
     so one update of one agent learns from ``B·k`` transitions)."""
@@ -189,6 +198,12 @@ class LearnerConfig:
             self.anchor_decay_updates == 0 or self.anchor_weight > 0,
             "anchor_decay_updates",
             "0 unless anchor_weight > 0 (there is no anchor to decay)",
+        )
+        need(self.behaviour_weight >= 0.0, "behaviour_weight", ">= 0")
+        need(
+            self.behaviour_weight == 0.0 or self.sequence_length >= 2,
+            "behaviour_weight",
+            "0 unless sequence_length >= 2 (the advantage needs V of a sequence's next state)",
         )
         need(self.batch_size >= 1, "batch_size", "an int >= 1")
         need(self.sequence_length >= 1, "sequence_length", "an int >= 1")

@@ -50,6 +50,7 @@ class RetraceTargets(NamedTuple):
 
     target_tm1: jnp.ndarray  # f32[B, K] stop-gradient Retrace targets G_0 … G_{K-1}
     v_t: jnp.ndarray  # f32[B, K] V(o_t) for times 1 … K
+    q_t: jnp.ndarray  # f32[B, K-1] Q_target(o_t, a_t) at the behaviour actions, times 1 … K-1
     c_t: jnp.ndarray  # f32[B, K-1] traces for times 1 … K-1 (0 where cut)
 
 
@@ -115,7 +116,7 @@ def retrace_targets(
         flat(lambda_t),
     ).reshape(v_t.shape)
     c_t = lambda_t * jnp.exp(jnp.minimum(log_rhos, 0.0))  # the traces used, for diagnostics
-    return RetraceTargets(jax.lax.stop_gradient(target), v_t, c_t)
+    return RetraceTargets(jax.lax.stop_gradient(target), v_t, q_t, c_t)
 
 
 def critic_regression_loss(
@@ -148,6 +149,7 @@ class ActorAux(NamedTuple):
     entropy: jnp.ndarray  # mean analytic entropy (nats)
     scale: jnp.ndarray  # mean policy standard deviation
     anchor: jnp.ndarray  # mean squared distance of the mean from the anchor's (0 without one)
+    behaviour: jnp.ndarray  # the behaviour term before its weight (0 without one)
 
 
 def actor_loss(
@@ -162,9 +164,14 @@ def actor_loss(
     anchor_params: Params | None = None,
     anchor_weight: jnp.ndarray | float = 0.0,
     anchor_obs: jnp.ndarray | None = None,
+    behaviour_actions: jnp.ndarray | None = None,
+    behaviour_filter: jnp.ndarray | None = None,
+    behaviour_weight: jnp.ndarray | float = 0.0,
 ) -> tuple[jnp.ndarray, ActorAux]:
     """SVG(0) loss ``−mean_o [Q(o, mean + scale·ε) + α·H[π(·|o)]]`` over states with ``mask``,
-    plus ``β·mean_o ‖mean(o) − mean_anchor(o)‖²/A`` if ``anchor_params`` are given.
+    plus ``β·mean_o ‖mean(o) − mean_anchor(o)‖²/A`` if ``anchor_params`` are given, plus
+    ``w·mean_o f(o)·‖mean(o) − a(o)‖²/A`` if ``behaviour_actions`` and their filter are given
+    (the CRR term of ``LearnerConfig.behaviour_weight``).
 
     Args:
       obs: f32[..., D] normalised observations; mask: bool[...] which states count.
@@ -174,6 +181,9 @@ def actor_loss(
       anchor_weight: β ≥ 0.
       anchor_obs: the same states as the anchor sees them (normalised with its own
         statistics); None: ``obs``.
+      behaviour_actions: f32[..., A] actions (Gaussian samples) to regress the means onto, or
+        None; behaviour_filter: f[...] ≥ 0, each state's weight ``f`` in that term (e.g. 1 where
+        the action's advantage is positive, else 0); behaviour_weight: w ≥ 0.
     Gradients flow into ``actor_params`` only (critic and anchor parameters are held fixed).
     """
     mean, scale = networks.actor(actor_params, obs)
@@ -192,10 +202,17 @@ def actor_loss(
         )
         anchor = masked_mean(jnp.mean(jnp.square(mean - anchor_mean), axis=-1), mask)
         loss = loss + anchor_weight * anchor
+    if behaviour_actions is None or behaviour_filter is None:
+        behaviour = jnp.zeros((), mean.dtype)
+    else:
+        sq = jnp.mean(jnp.square(mean - jax.lax.stop_gradient(behaviour_actions)), axis=-1)
+        behaviour = masked_mean(jax.lax.stop_gradient(behaviour_filter) * sq, mask)
+        loss = loss + behaviour_weight * behaviour
     aux = ActorAux(
         q=masked_mean(q, mask),
         entropy=masked_mean(entropy, mask),
         scale=masked_mean(jnp.mean(scale, axis=-1), mask),
         anchor=anchor,
+        behaviour=behaviour,
     )
     return loss, aux

@@ -161,6 +161,7 @@ class Metrics(NamedTuple):
     actor_grad_norm: jnp.ndarray  # global norm before clipping
     nonfinite: jnp.ndarray  # 1.0 if a non-finite loss/gradient made this agent skip the step
     anchor_distance: jnp.ndarray  # mean ‖μ − μ_anchor‖²/A (0 without an anchor)
+    behaviour_share: jnp.ndarray  # share of the states in the CRR term (0 without it)
     entropy_cost: jnp.ndarray  # α of this update (hparams.entropy_cost, or the learned one)
 
 
@@ -318,6 +319,11 @@ def _agent_update(
         anchor_obs = normalize(state.anchor_normalizer, raw_obs[:, :num_steps])
 
     entropy_cost = hp.entropy_cost if state.log_alpha is None else jnp.exp(state.log_alpha)
+    behaviour_actions = behaviour_filter = None
+    if config.behaviour_weight > 0:  # CRR's binary filter: 1[Q_target(o_t, a_t) > V(o_t)]
+        advantaged = (targets.q_t > targets.v_t[:, : num_steps - 1]).astype(jnp.float32)
+        behaviour_filter = jnp.concatenate([jnp.zeros_like(advantaged[:, :1]), advantaged], 1)
+        behaviour_actions = seq.action[:, :num_steps]
 
     def actor_objective(actor_params):
         return losses.actor_loss(
@@ -331,6 +337,9 @@ def _agent_update(
             anchor_params=state.anchor_params,
             anchor_weight=anchor_weight,
             anchor_obs=anchor_obs,
+            behaviour_actions=behaviour_actions,
+            behaviour_filter=behaviour_filter,
+            behaviour_weight=config.behaviour_weight,
         )
 
     (actor_loss, actor_aux), actor_grads = jax.value_and_grad(actor_objective, has_aux=True)(
@@ -409,6 +418,11 @@ def _agent_update(
         actor_grad_norm=actor_grad_norm,
         nonfinite=(~finite).astype(jnp.float32),
         anchor_distance=actor_aux.anchor,
+        behaviour_share=(
+            jnp.float32(0.0)
+            if behaviour_filter is None
+            else losses.masked_mean(behaviour_filter[:, 1:], seq.mask[:, 1:num_steps])
+        ),
         entropy_cost=jnp.asarray(entropy_cost, jnp.float32),
     )
     metrics = jax.tree.map(lambda m: jnp.where(ready, m.astype(jnp.float32), nan), metrics)

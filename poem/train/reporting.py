@@ -25,6 +25,7 @@ LEARNER_METRICS = (
     "q_mean",
     "policy_scale",
     "anchor_distance",
+    "behaviour_share",
     "entropy_cost",
 )
 """The learner's metrics logged as ``learner/…`` (means over the agents that updated)."""
