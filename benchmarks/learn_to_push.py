@@ -440,6 +440,40 @@ def headline(arms: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def binomial_swing(p: float, n: int) -> float:
+    """E|X − Y|/n for independent X, Y ~ Binomial(n, p): the mean change between two
+    evaluations of n matches each of an agent whose true win share is p and does not move."""
+    from scipy.stats import binom
+
+    pmf = binom.pmf(np.arange(n + 1), n, p)
+    k = np.arange(n + 1)
+    return float(np.sum(np.outer(pmf, pmf) * np.abs(k[:, None] - k[None, :])) / n)
+
+
+def swings(arms: list[dict[str, Any]], kind: str = "standing", since: int = 0) -> dict:
+    """Per arm and agent, from step ``since`` on: the mean |change| of the win share against
+    ``kind`` between consecutive evaluations, and what the evaluation's own binomial noise gives
+    at the agent's mean share over those evaluations (:func:`binomial_swing`)."""
+    out: dict[str, Any] = {}
+    for arm in arms:
+        curve = [p for p in arm["curve"] if p["steps"] >= since]
+        if len(curve) < 2:
+            continue
+        per_agent = {}
+        for agent in curve[0]["agents"]:
+            wins = [p["agents"][agent][kind]["win"] for p in curve]
+            n = int(curve[0]["agents"][agent][kind]["n"])
+            share = float(np.mean(wins))
+            per_agent[agent] = {
+                "evaluations": len(wins),
+                "mean_win": round(share, 3),
+                "mean_abs_change": round(float(np.mean(np.abs(np.diff(wins)))), 3),
+                "noise_only": round(binomial_swing(share, n), 3),
+            }
+        out[arm["arm"]] = per_agent
+    return out
+
+
 def plot(arms: list[dict[str, Any]], path: Path) -> None:
     import matplotlib
 
@@ -550,6 +584,14 @@ def main() -> dict[str, Any]:
     ap.add_argument("--matches", type=int, default=8, help="concurrent training matches")
     ap.add_argument("--json", default="benchmarks/results/learn_to_push.json")
     ap.add_argument("--merge", nargs="+", help="merge these JSON results (no training)")
+    ap.add_argument(
+        "--swings",
+        nargs="+",
+        metavar="JSON",
+        help="no training: how much these results' win shares against the standing opponent "
+        "change between evaluations, against the evaluations' binomial noise (--since)",
+    )
+    ap.add_argument("--since", type=int, default=0, help="with --swings: from this step on")
     ap.add_argument("--quiet", action="store_true", help="no training progress lines")
     ap.add_argument(
         "--set",
@@ -577,6 +619,12 @@ def main() -> dict[str, Any]:
                 | {"course_last": result["course"][-1] if result["course"] else None}
             )
         )
+        return result
+    if args.swings:
+        arms = [a for f in args.swings for a in json.loads(Path(f).read_text())["arms"]]
+        result = {"benchmark": "learn_to_push.swings", "since": args.since}
+        result["arms"] = swings(arms, since=args.since)
+        print(json.dumps(result))
         return result
     args.extra = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}
     if args.quick:
