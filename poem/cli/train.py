@@ -172,6 +172,10 @@ def _print_summary(s) -> None:
         f"({s.frames_per_second:,.0f} frames/s), {s.matches:,} matches, "
         f"{s.evolution_events} evolution events ({s.inherited} inherited){gap}"
     )
+    if s.competence is not None:
+        from poem.analysis.competence import competence_line
+
+        c.print(competence_line(s.competence))
 
 
 def add_subcommands(sub: Any) -> None:

@@ -12,6 +12,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from poem.analysis.competence import Competence
 from poem.analysis.vs_scripted import vs_scripted
 from poem.experiment import ExperimentConfig
 from poem.learner import svg0
@@ -52,6 +53,8 @@ class Summary:
     counts the frames of this call only."""
     budget: int = 0
     """The run's frame budget (``league.total_frames``)."""
+    competence: Competence | None = None
+    """The run's time to competence so far (:func:`time_to_competence`)."""
 
 
 def best(population: Population, subpop: SubPopulation) -> tuple[int, float] | None:

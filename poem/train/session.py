@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from poem import configtools, experiment
+from poem.analysis.competence import time_to_competence
 from poem.errors import UserError
 from poem.experiment import ExperimentConfig
 from poem.learner import svg0
@@ -270,4 +271,5 @@ class RunSession:
             interrupted=self._interrupted,
             frames_at_start=frames_at_start,
             budget=self.config.league.total_frames,
+            competence=time_to_competence(self.league.metrics("eval/standing/win")),
         )

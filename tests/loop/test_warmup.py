@@ -262,7 +262,10 @@ def test_periodic_scripted_evaluation_is_logged(tmp_path):
             "sumo.max_steps=40",
         ],
     )
-    Trainer.create(cfg, tmp_path / "run", quiet=True).run()
+    summary = Trainer.create(cfg, tmp_path / "run", quiet=True).run()
+    # fresh policies do not push in 40 steps: two evaluations, competence not reached
+    assert summary.competence is not None and summary.competence.evaluations == 2
+    assert summary.competence.total_frames is None and summary.competence.best < 0.9
     con = sqlite3.connect(tmp_path / "run" / "league.sqlite")
     rows = con.execute(
         "select total_frames, value from metrics where name = "

@@ -97,6 +97,9 @@ def test_report_of_a_smoke_run_has_every_run_figure_and_only_local_images(smoke_
         "league:",
         "Not in this report",
         "no shapley.json",
+        # the smoke preset evaluates against no scripted opponent: nothing to measure
+        "time to competence",
+        "not measured: no scripted evaluation was logged",
     ):
         assert text in page
 

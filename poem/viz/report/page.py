@@ -11,6 +11,10 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from poem.analysis.competence import COMPETENCE, competence_text, time_to_competence
+from poem.store.rows import MetricSeries
 from poem.viz import plots
 from poem.viz.report.figures import FIGURE_FILES, FigureBuilder, body_summary
 from poem.viz.report.tables import (
@@ -87,6 +91,13 @@ def _kv_table(rows: Iterable[tuple[Any, Any]]) -> str:
     """A two-column table of labels (bold) and values, without a header row."""
     body = "".join(f"<tr><th>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in rows)
     return f'<table class="kv"><tbody>{body}</tbody></table>'
+
+
+def _competence(series: MetricSeries | None) -> str:
+    """The overview's time to competence (:func:`poem.train.reporting.time_to_competence`)."""
+    empty = np.zeros(0)
+    text = competence_text(time_to_competence(series or MetricSeries(empty, empty, empty)))
+    return f"{text} (mean win share against the standing opponent ≥ {COMPETENCE:.0%})"
 
 
 def _subpop_cell(subpop: str) -> tuple[str, str]:
@@ -203,6 +214,7 @@ class Page:
                 f"(inherited from a donor: {by_sub['body_fixed']} body-fixed, "
                 f"{by_sub['body_improving']} body-improving)",
             ),
+            ("time to competence", _competence(d.metrics.get("eval/standing/win"))),
             ("population snapshots", f"{d.snapshot_frames.size:,}"),
             ("latest checkpoint", ckpt),
         ]

@@ -1,0 +1,29 @@
+"""The time to competence: the first scripted evaluation at or above the threshold."""
+
+import numpy as np
+
+from poem.analysis.competence import competence_line, time_to_competence
+from poem.store.rows import MetricSeries
+
+
+def _series(values, frames=None, wall=None):
+    n = len(values)
+    frames = np.arange(1, n + 1) * 1000 if frames is None else np.asarray(frames)
+    wall = frames / 100.0 if wall is None else np.asarray(wall, float)
+    return MetricSeries(frames, wall, np.asarray(values, float))
+
+
+def test_first_evaluation_at_the_threshold_counts_not_the_best():
+    c = time_to_competence(_series([0.2, 0.9, 0.5, 1.0]))
+    assert (c.total_frames, c.training_seconds, c.evaluations, c.best) == (2000, 20.0, 4, 1.0)
+    assert "2,000 frames, 20 s of training" in competence_line(c)
+
+
+def test_not_reached_and_not_measured_are_told_apart():
+    c = time_to_competence(_series([0.1, np.nan, 0.85]))
+    assert c.total_frames is None and c.evaluations == 2 and c.best == 0.85
+    assert "not reached in 2 evaluations (best 0.85)" in competence_line(c)
+    empty = time_to_competence(_series([]))
+    assert empty.evaluations == 0 and "not measured" in competence_line(empty)
+    # a lower threshold is reached at the last point
+    assert time_to_competence(_series([0.1, 0.85]), threshold=0.8).total_frames == 2000
