@@ -242,6 +242,11 @@ ARMS["arena_tanh_auto_floor_crr"] = {
     **ARMS["arena_tanh_auto_floor"],
     "learner.behaviour_weight": 1.0,
 }
+# "arena_tanh_auto_floor_q4": with CRR's term the teacher run's critic rated 87-93% of the
+# replayed actions below the policy's own while the league's return fell: a critic that
+# over-values the policy's actions. Four critic heads instead of two, the minimum of all four
+# in the targets and the actor's loss (more pessimistic than clipped double-Q)
+ARMS["arena_tanh_auto_floor_q4"] = {**ARMS["arena_tanh_auto_floor"], "learner.num_critics": 4}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 
 
