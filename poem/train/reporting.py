@@ -54,7 +54,7 @@ class Summary:
     budget: int = 0
     """The run's frame budget (``league.total_frames``)."""
     competence: Competence | None = None
-    """The run's time to competence so far (:func:`time_to_competence`)."""
+    """The run's time to competence so far (:func:`poem.analysis.competence.time_to_competence`)."""
 
 
 def best(population: Population, subpop: SubPopulation) -> tuple[int, float] | None:
