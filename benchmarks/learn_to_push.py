@@ -247,6 +247,13 @@ ARMS["arena_tanh_auto_floor_crr"] = {
 # over-values the policy's actions. Four critic heads instead of two, the minimum of all four
 # in the targets and the actor's loss (more pessimistic than clipped double-Q)
 ARMS["arena_tanh_auto_floor_q4"] = {**ARMS["arena_tanh_auto_floor"], "learner.num_critics": 4}
+# "arena_tanh_auto_floor_cql": four heads did not stop it in the teacher run either. CQL's
+# conservative term (learner.conservative_weight 1) lowers the values of the policy's own
+# actions against those of the replayed ones, the gap that behaviour_share saw grow
+ARMS["arena_tanh_auto_floor_cql"] = {
+    **ARMS["arena_tanh_auto_floor"],
+    "learner.conservative_weight": 1.0,
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 
 

@@ -120,6 +120,15 @@ class LearnerConfig:
     ``sequence_length >= 2``). It keeps the actor near those of its own actions that did better
     than its policy, which the critic's action gradient alone can leave. 0: plain SVG(0)."""
 
+    conservative_weight: float = 0.0
+    """Weight ``c`` of a conservative critic term (CQL, Kumar et al. 2020): each head's loss adds
+    ``c·σ·mean_o [Q(o, a_π) − Q(o, a)]`` at the replayed states, ``a_π`` a fresh action of the
+    current policy and ``a`` the replayed one, ``σ`` the heads' root-mean-square Retrace error
+    (held fixed), so ``c`` is dimensionless. It lowers the values the actor climbs and raises
+    those of the actions that were taken, against a critic that over-values the policy's own
+    actions (``learner/conservative_gap`` logs the gap). Costs one more critic pass per update.
+    0: off."""
+
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
     so one update of one agent learns from ``B·k`` transitions)."""
@@ -205,6 +214,7 @@ class LearnerConfig:
             "behaviour_weight",
             "0 unless sequence_length >= 2 (the advantage needs V of a sequence's next state)",
         )
+        need(self.conservative_weight >= 0.0, "conservative_weight", ">= 0")
         need(self.batch_size >= 1, "batch_size", "an int >= 1")
         need(self.sequence_length >= 1, "sequence_length", "an int >= 1")
         need(self.num_value_samples >= 1, "num_value_samples", "an int >= 1")

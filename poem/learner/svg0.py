@@ -162,6 +162,7 @@ class Metrics(NamedTuple):
     nonfinite: jnp.ndarray  # 1.0 if a non-finite loss/gradient made this agent skip the step
     anchor_distance: jnp.ndarray  # mean ‖μ − μ_anchor‖²/A (0 without an anchor)
     behaviour_share: jnp.ndarray  # share of the states in the CRR term (0 without it)
+    conservative_gap: jnp.ndarray  # mean Q(o, a_π) − Q(o, a) of the CQL term (0 without it)
     entropy_cost: jnp.ndarray  # α of this update (hparams.entropy_cost, or the learned one)
 
 
@@ -306,10 +307,23 @@ def _agent_update(
         num_value_samples=config.num_value_samples,
     )
 
-    def critic_objective(critic_params):
-        return losses.critic_loss(nets, critic_params, seq, targets.target_tm1)
+    policy_action = None
+    if config.conservative_weight > 0:  # CQL: actions of the current policy at the same states
+        mean, scale = nets.actor(state.actor_params, obs[:, :num_steps])
+        eps = jax.random.normal(jax.random.fold_in(key_value, 1), mean.shape, mean.dtype)
+        policy_action = mean + scale * eps
 
-    (critic_loss, q_tm1), critic_grads = jax.value_and_grad(critic_objective, has_aux=True)(
+    def critic_objective(critic_params):
+        return losses.critic_loss(
+            nets,
+            critic_params,
+            seq,
+            targets.target_tm1,
+            policy_action=policy_action,
+            conservative_weight=config.conservative_weight,
+        )
+
+    (critic_loss, critic_aux), critic_grads = jax.value_and_grad(critic_objective, has_aux=True)(
         state.critic_params
     )
 
@@ -409,7 +423,7 @@ def _agent_update(
     metrics = Metrics(
         critic_loss=critic_loss / config.num_critics,  # per head, comparable across N
         actor_loss=actor_loss,
-        q_mean=losses.masked_mean(q_tm1, step_mask),
+        q_mean=losses.masked_mean(critic_aux.q, step_mask),
         target_abs_mean=losses.masked_mean(jnp.abs(targets.target_tm1), step_mask),
         entropy=actor_aux.entropy,
         policy_scale=actor_aux.scale,
@@ -423,6 +437,7 @@ def _agent_update(
             if behaviour_filter is None
             else losses.masked_mean(behaviour_filter[:, 1:], seq.mask[:, 1:num_steps])
         ),
+        conservative_gap=critic_aux.gap,
         entropy_cost=jnp.asarray(entropy_cost, jnp.float32),
     )
     metrics = jax.tree.map(lambda m: jnp.where(ready, m.astype(jnp.float32), nan), metrics)

@@ -8,11 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from poem import learner
 from poem.learner import LearnerConfig, losses
 from poem.learner.networks import init_actor, init_critic, make_networks
 
-from .toy import random_batch, toy_config, toy_hparams
+from .toy import toy_config, update_with_and_without
 
 CONFIG = LearnerConfig(obs_dim=3, act_dim=2, actor_hidden=(16, 16), critic_hidden=(16, 16))
 NETS = make_networks(CONFIG)
@@ -68,18 +67,11 @@ def test_behaviour_gradient_moves_the_mean_to_the_advantaged_actions():
 
 @pytest.mark.slow
 def test_update_with_the_behaviour_term_changes_the_actor_only():
-    config = dataclasses.replace(toy_config(), behaviour_weight=1.0)
-    state = learner.init(jax.random.key(0), config, 2, toy_hparams(2))
-    batch = random_batch(np.random.default_rng(5), config, 2)
-    _, metrics = learner.update(state, batch)
+    new_on, metrics, new_off, metrics_off = update_with_and_without(behaviour_weight=1.0)
     share = np.asarray(metrics.behaviour_share)
     assert np.all((share > 0.0) & (share < 1.0)), share  # random critics: some of each
-    off = learner.init(jax.random.key(0), toy_config(), 2, toy_hparams(2))
-    _, metrics_off = learner.update(off, batch)
     np.testing.assert_array_equal(metrics_off.behaviour_share, 0.0)
     # The same critic update either way: the term only touches the actor.
-    new_on, _ = learner.update(state, batch)
-    new_off, _ = learner.update(off, batch)
     jax.tree.map(np.testing.assert_array_equal, new_on.critic_params, new_off.critic_params)
     assert not np.array_equal(
         jax.tree.leaves(new_on.actor_params)[0], jax.tree.leaves(new_off.actor_params)[0]

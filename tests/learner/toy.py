@@ -207,3 +207,15 @@ def random_batch(
         mask=mask,
         ready=np.ones(num_agents, bool),
     )
+
+
+def update_with_and_without(**overrides):
+    """One update of two toy agents from the same state and batch, with the learner fields
+    ``overrides`` set and with the toy defaults: ``(state_on, metrics_on, state_off,
+    metrics_off)``."""
+    batch = random_batch(np.random.default_rng(5), toy_config(**overrides), 2)
+    results = []
+    for config in (toy_config(**overrides), toy_config()):
+        state = learner.init(jax.random.key(0), config, 2, toy_hparams(2))
+        results.extend(learner.update(state, batch))
+    return tuple(results)
