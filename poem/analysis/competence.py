@@ -32,8 +32,11 @@ class Competence:
     """The highest mean win share of any evaluation."""
 
 
-def time_to_competence(series: MetricSeries, threshold: float = COMPETENCE) -> Competence:
-    """The first point of the ``eval/standing/win`` series at or above ``threshold``."""
+def time_to_competence(series: MetricSeries | None, threshold: float = COMPETENCE) -> Competence:
+    """The first point of the ``eval/standing/win`` series at or above ``threshold``; None, a
+    run that logged no such series."""
+    if series is None:
+        return Competence(threshold, 0)
     values = np.asarray(series.value, dtype=float)
     known = ~np.isnan(values)
     if not known.any():

@@ -23,7 +23,7 @@ def test_not_reached_and_not_measured_are_told_apart():
     c = time_to_competence(_series([0.1, np.nan, 0.85]))
     assert c.total_frames is None and c.evaluations == 2 and c.best == 0.85
     assert "not reached in 2 evaluations (best 0.85)" in competence_line(c)
-    empty = time_to_competence(_series([]))
-    assert empty.evaluations == 0 and "not measured" in competence_line(empty)
+    for empty in (time_to_competence(_series([])), time_to_competence(None)):
+        assert empty.evaluations == 0 and "not measured" in competence_line(empty)
     # a lower threshold is reached at the last point
     assert time_to_competence(_series([0.1, 0.85]), threshold=0.8).total_frames == 2000

@@ -11,8 +11,6 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from poem.analysis.competence import COMPETENCE, competence_text, time_to_competence
 from poem.store.rows import MetricSeries
 from poem.viz import plots
@@ -94,9 +92,8 @@ def _kv_table(rows: Iterable[tuple[Any, Any]]) -> str:
 
 
 def _competence(series: MetricSeries | None) -> str:
-    """The overview's time to competence (:func:`poem.train.reporting.time_to_competence`)."""
-    empty = np.zeros(0)
-    text = competence_text(time_to_competence(series or MetricSeries(empty, empty, empty)))
+    """The overview's time to competence (:func:`poem.analysis.competence.time_to_competence`)."""
+    text = competence_text(time_to_competence(series))
     return f"{text} (mean win share against the standing opponent ≥ {COMPETENCE:.0%})"
 
 
