@@ -121,13 +121,13 @@ class LearnerConfig:
     than its policy, which the critic's action gradient alone can leave. 0: plain SVG(0)."""
 
     conservative_weight: float = 0.0
-    """Weight ``c`` of a conservative critic term (CQL, Kumar et al. 2020): each head's loss adds
-    ``c·σ·mean_o [Q(o, a_π) − Q(o, a)]`` at the replayed states, ``a_π`` a fresh action of the
-    current policy and ``a`` the replayed one, ``σ`` the heads' root-mean-square Retrace error
-    (held fixed), so ``c`` is dimensionless. It lowers the values the actor climbs and raises
-    those of the actions that were taken, against a critic that over-values the policy's own
-    actions (``learner/conservative_gap`` logs the gap). Costs one more critic pass per update.
-    0: off."""
+    """Weight ``c`` of a conservative critic term (CQL's gap, Kumar et al. 2020, as a one-sided
+    constraint): each head's loss adds ``c·σ·max(0, mean_o [Q(o, a_π) − Q(o, a)])`` over the
+    replayed states, ``a_π`` a fresh action of the current policy and ``a`` the replayed one,
+    ``σ`` the heads' root-mean-square Retrace error (held fixed), so ``c`` is dimensionless.
+    While a head rates the policy's own actions above the actions that were taken, it lowers
+    the former and raises the latter (``learner/conservative_gap`` logs the mean gap). Costs
+    one more critic pass per update. 0: off."""
 
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,

@@ -421,7 +421,7 @@ def _agent_update(
     nan = jnp.float32(jnp.nan)
     trace_mask = seq.mask[:, 1:num_steps]
     metrics = Metrics(
-        critic_loss=critic_loss / config.num_critics,  # per head, comparable across N
+        critic_loss=critic_aux.regression / config.num_critics,  # per head, comparable across N
         actor_loss=actor_loss,
         q_mean=losses.masked_mean(critic_aux.q, step_mask),
         target_abs_mean=losses.masked_mean(jnp.abs(targets.target_tm1), step_mask),

@@ -46,41 +46,56 @@ def test_conservative_term_on_hand_set_values():
     target = data_q[0] + 0.3  # head 0 off by 0.3 everywhere; head 1 by 2a[1] − a[0] − 0.3
     plain, aux0 = losses.critic_loss(TWO_LINEAR_HEADS, W, SEQ, target)
     np.testing.assert_allclose(aux0.gap, 0.0)
-    # policy actions one unit above the replayed ones in both dimensions: gaps 1 and 2
-    policy = SEQ.action[:, :K] + 1.0
-    loss, aux = losses.critic_loss(
-        TWO_LINEAR_HEADS, W, SEQ, target, policy_action=policy, conservative_weight=0.5
-    )
-    np.testing.assert_allclose(aux.gap, 1.5, rtol=1e-6)  # the mean over the heads
     sigma = np.sqrt(2.0 * float(plain) / 2)  # rms Retrace error of the heads
-    np.testing.assert_allclose(loss, plain + 0.5 * sigma * (1.0 + 2.0), rtol=1e-5)
-    np.testing.assert_allclose(aux.q, aux0.q)  # the diagnostics of the replayed actions
-    # weight 0, or the policy taking the replayed actions, leaves the plain loss
-    for acts, c in ((policy, 0.0), (SEQ.action[:, :K], 0.5)):
-        same, _ = losses.critic_loss(
-            TWO_LINEAR_HEADS, W, SEQ, target, policy_action=acts, conservative_weight=c
+
+    def with_policy(shift, c=0.5):
+        return losses.critic_loss(
+            TWO_LINEAR_HEADS,
+            W,
+            SEQ,
+            target,
+            policy_action=SEQ.action[:, :K] + jnp.asarray(shift),
+            conservative_weight=c,
         )
-        np.testing.assert_allclose(same, plain, rtol=1e-6)
+
+    # policy actions one unit above the replayed ones in both dimensions: gaps 1 and 2
+    loss, aux = with_policy([1.0, 1.0])
+    np.testing.assert_allclose(aux.gap, 1.5, rtol=1e-6)  # the mean over the heads
+    np.testing.assert_allclose(loss, plain + 0.5 * sigma * (1.0 + 2.0), rtol=1e-5)
+    np.testing.assert_allclose(aux.q, aux0.q)  # the diagnostics are the replayed actions'
+    np.testing.assert_allclose(aux.regression, plain)
+    # one-sided: head 1 rates the policy's actions 2 below the replayed ones and adds nothing
+    loss, aux = with_policy([1.0, -1.0])
+    np.testing.assert_allclose(aux.gap, -0.5, rtol=1e-6)
+    np.testing.assert_allclose(loss, plain + 0.5 * sigma * 1.0, rtol=1e-5)
+    # weight 0, the replayed actions themselves, or actions rated lower leave the plain loss
+    for shift, c in (([1.0, 1.0], 0.0), ([0.0, 0.0], 0.5), ([-1.0, -1.0], 0.5)):
+        np.testing.assert_allclose(with_policy(shift, c)[0], plain, rtol=1e-6)
 
 
-def test_conservative_gradient_lowers_the_policy_actions_values():
+def test_conservative_gradient_closes_a_positive_gap_and_stops():
     nets = make_networks(CONFIG)
     critic = init_critic(jax.random.PRNGKey(1), CONFIG)
-    policy = SEQ.action[:, :K] + 1.0
     target = jnp.zeros((B, K))
 
-    def loss(p):
+    def loss(p, policy):
         return losses.critic_loss(
             nets, p, SEQ, target, policy_action=policy, conservative_weight=10.0
         )
 
-    grad = jax.jit(jax.grad(lambda p: loss(p)[0]))
-    gap_before = float(loss(critic)[1].gap)
+    # the direction in which this random critic rates the policy's actions higher
+    up, down = SEQ.action[:, :K] + 1.0, SEQ.action[:, :K] - 1.0
+    policy = up if float(loss(critic, up)[1].gap) > float(loss(critic, down)[1].gap) else down
+    grad = jax.jit(jax.grad(lambda p: loss(p, policy)[0]))
+    gaps = [float(loss(critic, policy)[1].gap)]
     params = critic
-    for _ in range(30):
-        params = jax.tree.map(lambda p, g: p - 1e-2 * g, params, grad(params))
-    gap_after = float(loss(params)[1].gap)
-    assert gap_after < gap_before - 0.05, (gap_before, gap_after)
+    for _ in range(6):
+        for _ in range(10):
+            params = jax.tree.map(lambda p, g: p - 1e-2 * g, params, grad(params))
+        gaps.append(float(loss(params, policy)[1].gap))
+    assert gaps[0] > 0.0
+    # closed, and held near 0 rather than driven below it (the constraint is one-sided)
+    assert all(abs(g) < 0.1 * gaps[0] for g in gaps[1:]), gaps
 
 
 @pytest.mark.slow
