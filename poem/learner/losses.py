@@ -152,11 +152,10 @@ def critic_loss(
     distribution) as a one-sided constraint: ``c·σ·max(0, mean_o [Q(o, a_π) − Q(o, a)])``,
     which lowers the values of the policy's actions and raises those of the replayed ones while
     the head rates the policy's actions above the replayed ones on average, and does nothing
-    once it does not (the Lagrangian form of CQL with threshold 0 and a fixed multiplier; the
-    plain linear term has no floor and drove the values down without bound). ``c`` is
-    ``conservative_weight``; ``σ`` is the stop-gradient root-mean-square Retrace error of the
-    heads, so the term's pull on a value is ``c`` times the typical TD error's, whatever the
-    scale of the returns.
+    once it does not (the Lagrangian form of CQL with threshold 0 and a fixed multiplier).
+    ``c`` is ``conservative_weight``; ``σ`` is the stop-gradient root-mean-square Retrace error
+    of the heads, so the term's pull on a value is ``c`` times the typical TD error's, whatever
+    the scale of the returns.
     """
     num_steps = seq.obs.shape[-2] - 1
     obs = seq.obs[..., :num_steps, :]
