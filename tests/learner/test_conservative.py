@@ -100,14 +100,21 @@ def test_conservative_gradient_closes_a_positive_gap_and_stops():
 
 @pytest.mark.slow
 def test_update_with_the_conservative_term_changes_the_critic_only():
-    new_on, metrics, new_off, metrics_off = update_with_and_without(conservative_weight=1.0)
-    assert np.all(np.asarray(metrics.conservative_gap) != 0.0), metrics.conservative_gap
+    on, metrics, off, metrics_off = update_with_and_without(8, conservative_weight=1.0)
+    gap = np.asarray(metrics.conservative_gap)
     np.testing.assert_array_equal(metrics_off.conservative_gap, 0.0)
     # The actor's step is taken against the critic before the update: the same either way.
-    jax.tree.map(np.testing.assert_array_equal, new_on.actor_params, new_off.actor_params)
-    assert not np.array_equal(
-        jax.tree.leaves(new_on.critic_params)[0], jax.tree.leaves(new_off.critic_params)[0]
+    jax.tree.map(np.testing.assert_array_equal, on.actor_params, off.actor_params)
+    # Where a head rates the policy's actions higher on average (so where the mean over the
+    # heads is > 0) the term moves that agent's critic; random critics: some agents of each.
+    assert np.any(gap > 0.0) and np.all(gap != 0.0), gap
+    per_leaf = jax.tree.map(
+        lambda a, b: np.any(np.asarray(a) != np.asarray(b), axis=tuple(range(1, np.ndim(a)))),
+        on.critic_params,
+        off.critic_params,
     )
+    changed = np.any(np.stack(jax.tree.leaves(per_leaf)), axis=0)
+    assert np.all(changed[gap > 0.0]), (gap, changed)
 
 
 def test_conservative_weight_is_validated():

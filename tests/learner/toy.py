@@ -209,13 +209,13 @@ def random_batch(
     )
 
 
-def update_with_and_without(**overrides):
-    """One update of two toy agents from the same state and batch, with the learner fields
-    ``overrides`` set and with the toy defaults: ``(state_on, metrics_on, state_off,
+def update_with_and_without(num_agents: int = 2, **overrides):
+    """One update of ``num_agents`` toy agents from the same state and batch, with the learner
+    fields ``overrides`` set and with the toy defaults: ``(state_on, metrics_on, state_off,
     metrics_off)``."""
-    batch = random_batch(np.random.default_rng(5), toy_config(**overrides), 2)
+    batch = random_batch(np.random.default_rng(5), toy_config(**overrides), num_agents)
     results = []
     for config in (toy_config(**overrides), toy_config()):
-        state = learner.init(jax.random.key(0), config, 2, toy_hparams(2))
+        state = learner.init(jax.random.key(0), config, num_agents, toy_hparams(num_agents))
         results.extend(learner.update(state, batch))
     return tuple(results)
