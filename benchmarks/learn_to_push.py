@@ -42,6 +42,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_steady  arena_tanh_auto_floor with a third of the actor's learning rate
   arena_tanh_auto_floor_early  arena_tanh_auto_floor_fast with the shaping at its floor by a
                quarter of the steps too
+  arena_tanh_auto_floor_sym  arena_tanh_auto_floor with the replay augmented by the ant's 8
+               symmetries (learner.symmetry dihedral)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -253,6 +255,14 @@ ARMS["arena_tanh_auto_floor_q4"] = {**ARMS["arena_tanh_auto_floor"], "learner.nu
 ARMS["arena_tanh_auto_floor_cql"] = {
     **ARMS["arena_tanh_auto_floor"],
     "learner.conservative_weight": 1.0,
+}
+# "arena_tanh_auto_floor_sym": the onset of pushing came at ≈400-600k steps whatever the
+# updates per step (_2x, _rr64) and the schedules (_fast, _early): the data rather than the
+# updates. The replay augmented by the body-fixed ant's 8 exact symmetries (learner.symmetry
+# dihedral: the 90° rotations and reflections, poem.sim.symmetry), at no simulation cost
+ARMS["arena_tanh_auto_floor_sym"] = {
+    **ARMS["arena_tanh_auto_floor"],
+    "learner.symmetry": "dihedral",
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 

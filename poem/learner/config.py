@@ -23,6 +23,10 @@ import numpy as np
 SQUASHES = ("clip", "tanh")
 """The ways a Gaussian sample becomes an executed action (``LearnerConfig.squash``)."""
 
+SYMMETRY_GROUPS = ("none", "mirror", "dihedral")
+"""The groups the training loop can augment the replay with (``LearnerConfig.symmetry``; the
+same tuple as :data:`poem.sim.symmetry.GROUPS`, which implements them)."""
+
 # The learner's constants (LearnerConfig fields up to poem 0.5, which no recipe varied):
 INIT_SCALE = 0.5  # standard deviation of a freshly initialised policy
 OBS_CLIP = 5.0  # normalised observations are clipped to [-OBS_CLIP, OBS_CLIP]
@@ -129,6 +133,14 @@ class LearnerConfig:
     the former and raises the latter (``learner/conservative_gap`` logs the mean gap). Costs
     one more critic pass per update. 0: off."""
 
+    symmetry: str = "none"
+    """Replay augmentation by the body's symmetries (:mod:`poem.sim.symmetry`), applied by the
+    training loop to every sampled batch: each sequence is transformed by an element, drawn
+    uniformly, of this group that is exact for the agent's current body, and the observation
+    statistics see every observation's images. ``"mirror"``: the left-right reflection (exact
+    for every genotype body; 2 elements); ``"dihedral"``: the 90° rotations and reflections (8
+    for the body-fixed ant; a body lacking some keeps the others); ``"none"``: off."""
+
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
     so one update of one agent learns from ``B·k`` transitions)."""
@@ -194,6 +206,7 @@ class LearnerConfig:
         )
         need(self.min_scale > 0.0, "min_scale", "> 0")
         need(self.squash in SQUASHES, "squash", f"one of {SQUASHES}")
+        need(self.symmetry in SYMMETRY_GROUPS, "symmetry", f"one of {SYMMETRY_GROUPS}")
         need(self.min_scale < INIT_SCALE, "min_scale", f"< the initial scale {INIT_SCALE}")
         need(
             self.max_scale is None or self.max_scale > INIT_SCALE,

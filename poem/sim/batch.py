@@ -238,6 +238,36 @@ class MatchBatch:
             sub, self.layout, arena, self.steps[slots], self.config.max_steps, sizes
         )
 
+    def set_state(
+        self, slots: Sequence[int] | np.ndarray, qpos: np.ndarray, qvel: np.ndarray
+    ) -> np.ndarray:
+        """Puts running matches ``slots`` into the state (``qpos`` (K, nq), ``qvel`` (K, nv))
+        with their step counters kept, e.g. to replay a recorded state or a transformed one
+        (:mod:`poem.sim.symmetry`). Returns their observations, (K, 2, D)."""
+        slots = np.asarray(slots, dtype=np.int64)
+        qpos, qvel = np.asarray(qpos, np.float64), np.asarray(qvel, np.float64)
+        if qpos.shape != (len(slots), self._qpos.shape[1]) or qvel.shape != (
+            len(slots),
+            self._qvel.shape[1],
+        ):
+            raise ValueError(
+                f"set_state: qpos {qpos.shape} and qvel {qvel.shape}, expected "
+                f"({len(slots)}, {self._qpos.shape[1]}) and ({len(slots)}, {self._qvel.shape[1]})"
+            )
+        if not self.active[slots].all() or self._status is None:
+            raise ValueError(f"set_state: slots {slots.tolist()} must hold running matches")
+        self._qpos[slots], self._qvel[slots] = qpos, qvel
+        self.batch.forward(ids=slots.astype(np.int32))
+        sub = self._frame_rows(slots)
+        sizes = None if self.half_size is None else self.half_size[slots]
+        for whole, part in zip(
+            self._status, rules.status(sub, self.layout, self.config, sizes), strict=True
+        ):
+            whole[slots] = part
+        return rules.observe(
+            sub, self.layout, self.config.arena, self.steps[slots], self.config.max_steps, sizes
+        )
+
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> rules.StepResult:
         """One control step of every running match; ``actions`` (N, 2, A), clipped to [−1, 1].
