@@ -162,3 +162,17 @@ def test_the_statistics_see_every_observation_s_orbit():
     # over the orbit the forward and lateral velocities have the same spread, the mean 0
     np.testing.assert_allclose(ant[:, 4].mean(), 0.0, atol=1e-6)
     np.testing.assert_allclose(np.abs(ant[:, 4]).mean(), np.abs(ant[:, 5]).mean(), rtol=1e-6)
+
+
+def test_set_state_puts_a_match_into_a_state_and_refuses_bad_input():
+    mb = MatchBatch(2, SumoConfig())
+    mb.reset([0, 1], [ANT, ANT], [ANT, ANT], [0, 1])
+    f = mb.frame()
+    obs = mb.set_state([1], f.qpos[:1], f.qvel[:1])  # slot 1 in slot 0's state
+    np.testing.assert_allclose(obs[0], mb.observe()[0], atol=1e-6)
+    np.testing.assert_allclose(mb.observe()[1], mb.observe()[0], atol=1e-6)
+    with pytest.raises(ValueError, match=r"set_state: qpos \(1, 3\)"):
+        mb.set_state([1], np.zeros((1, 3)), f.qvel[:1])
+    mb2 = MatchBatch(1, SumoConfig())
+    with pytest.raises(ValueError, match="must hold running matches"):
+        mb2.set_state([0], f.qpos[:1], f.qvel[:1])
