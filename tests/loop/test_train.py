@@ -75,6 +75,7 @@ def test_smoke_run_database_and_checkpoint_are_consistent(smoke_trained):
     assert cfg == _smoke()
 
 
+@pytest.mark.slow  # ≈30 s; the learner's own determinism test stays in the default tier
 def test_two_seeded_runs_are_identical(tmp_path):
     cfg = _smoke(**{"league.total_frames": 2500})
     s1 = Trainer.create(cfg, tmp_path / "a", quiet=True).run()
