@@ -273,11 +273,13 @@ class Augmenter:
         """(agent ids, observations) with every row replaced by its images under the elements
         of its agent's body (the identity first)."""
         ids_out, obs_out = [], []
+        ids_dtype = np.asarray(agent_ids).dtype
         for p in np.unique(agent_ids):
-            rows = obs[agent_ids == p]
-            for s in self.table(genotypes[int(p)]):
-                ids_out.append(np.full(len(rows), p, dtype=np.asarray(agent_ids).dtype))
-                obs_out.append(s.observation(rows))
+            rows = np.asarray(obs)[agent_ids == p]
+            index, sign = self._stacked(genotypes[int(p)])[:2]  # (G, D) each
+            images = rows[:, index] * sign  # (n, G, D)
+            ids_out.append(np.full(images.shape[0] * images.shape[1], p, dtype=ids_dtype))
+            obs_out.append(images.transpose(1, 0, 2).reshape(-1, rows.shape[1]))
         if not ids_out:
             return np.asarray(agent_ids), np.asarray(obs)
         return np.concatenate(ids_out), np.concatenate(obs_out).astype(np.float32)
