@@ -229,14 +229,7 @@ class MatchBatch:
         if self._status is None:
             self._status = rules.status(self.frame(), self.layout, self.config, self.half_size)
         # status and observations of the reset slots only (resets happen nearly every step)
-        sub = self._frame_rows(slots)
-        for whole, part in zip(
-            self._status, rules.status(sub, self.layout, self.config, sizes), strict=True
-        ):
-            whole[slots] = part
-        return rules.observe(
-            sub, self.layout, arena, self.steps[slots], self.config.max_steps, sizes
-        )
+        return self._refresh(slots, sizes)
 
     def set_state(
         self, slots: Sequence[int] | np.ndarray, qpos: np.ndarray, qvel: np.ndarray
@@ -258,8 +251,12 @@ class MatchBatch:
             raise ValueError(f"set_state: slots {slots.tolist()} must hold running matches")
         self._qpos[slots], self._qvel[slots] = qpos, qvel
         self.batch.forward(ids=slots.astype(np.int32))
+        return self._refresh(slots, None if self.half_size is None else self.half_size[slots])
+
+    def _refresh(self, slots: np.ndarray, sizes: np.ndarray | None) -> np.ndarray:
+        """The status and observations (K, 2, D) of ``slots`` after their state was set."""
+        assert self._status is not None  # set by the first reset
         sub = self._frame_rows(slots)
-        sizes = None if self.half_size is None else self.half_size[slots]
         for whole, part in zip(
             self._status, rules.status(sub, self.layout, self.config, sizes), strict=True
         ):
