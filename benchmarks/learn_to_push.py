@@ -44,6 +44,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                quarter of the steps too
   arena_tanh_auto_floor_sym  arena_tanh_auto_floor with the replay augmented by the ant's 8
                symmetries (learner.symmetry dihedral)
+  arena_tanh_auto_floor_reach  arena_tanh_auto_floor with approach and velocity_toward paid
+               only down to leg contact (sumo.rewards.reach 0.9 m)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -263,6 +265,14 @@ ARMS["arena_tanh_auto_floor_cql"] = {
 ARMS["arena_tanh_auto_floor_sym"] = {
     **ARMS["arena_tanh_auto_floor"],
     "learner.symmetry": "dihedral",
+}
+# "arena_tanh_auto_floor_reach": the pushing agents closed in to 0.4-0.7 m and pressed torso
+# on torso without moving the opponent, while the charger walks it off from leg contact
+# (≈0.9 m torso to torso). Approach and velocity_toward pay for closing in down to contact; the
+# reach (sumo.rewards.reach 0.9) stops both at leg contact, so that only push-out pays within it
+ARMS["arena_tanh_auto_floor_reach"] = {
+    **ARMS["arena_tanh_auto_floor"],
+    "sumo.rewards.reach": 0.9,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 

@@ -142,6 +142,7 @@ def rewards(
     weights: np.ndarray,
     win: float,
     control_dt: float,
+    reach: float,
     a_wins: int,
     b_wins: int,
     terms: np.ndarray,
@@ -149,17 +150,22 @@ def rewards(
 ) -> None:
     """Reward terms (1 + T, N, 2) — the game, then the shaping terms in the order of
     ``SHAPING_TERMS`` times ``weights`` (N, 2, T) — and their sum (N, 2); see
-    :func:`poem.sim.rules.rewards` for each term's definition."""
+    :func:`poem.sim.rules.rewards` for each term's definition; ``reach`` is the torso–torso
+    distance below which approach and velocity_toward pay nothing (0: none)."""
     for i in range(xy.shape[0]):
         dx, dy = xy[i, 0, 0] - xy[i, 1, 0], xy[i, 0, 1] - xy[i, 1, 1]
         d_now = math.sqrt(dx * dx + dy * dy)
         px, py = prev_xy[i, 0, 0] - prev_xy[i, 1, 0], prev_xy[i, 0, 1] - prev_xy[i, 1, 1]
-        approach = math.sqrt(px * px + py * py) - d_now
+        d_prev = math.sqrt(px * px + py * py)
+        approach = max(d_prev, reach) - max(d_now, reach)
+        closing = reach <= 0.0 or d_now > reach
         for s in range(2):
             o = 1 - s
             ux, uy = xy[i, o, 0] - xy[i, s, 0], xy[i, o, 1] - xy[i, s, 1]
             norm = max(math.sqrt(ux * ux + uy * uy), 1e-6)
-            toward = max(0.0, vel[i, s, 0] * (ux / norm) + vel[i, s, 1] * (uy / norm))
+            toward = 0.0
+            if closing:
+                toward = max(0.0, vel[i, s, 0] * (ux / norm) + vel[i, s, 1] * (uy / norm))
             push = _centre_distance(xy[i, o, 0], xy[i, o, 1]) - _centre_distance(
                 prev_xy[i, o, 0], prev_xy[i, o, 1]
             )

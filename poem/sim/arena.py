@@ -100,6 +100,11 @@ class RewardConfig:
     push_out: float = 0.0
     """Weight of the increase of the opponent's distance from the platform centre (per metre);
     a potential difference, so it sums to the opponent's net displacement towards the edge."""
+    reach: float = 0.0
+    """Torso–torso distance (m) below which ``approach`` and ``velocity_toward`` pay nothing:
+    the approach potential is −max(distance, reach), and the velocity term is 0 within it. At
+    the ant's leg contact (≈0.9 m, where the scripted charger pushes from) closing in further
+    earns nothing and backing off to it costs nothing; 0 (the default) pays down to contact."""
     draw: float = 0.0
     """Weight of the penalty −1 to both sides at the final step of a drawn match (a time-out or
     both out at once; not a physics blow-up), as RoboSumo's draw reward (−1000 against +2000
@@ -113,6 +118,8 @@ class RewardConfig:
             v = getattr(self, name)
             if not math.isfinite(v):
                 raise ValueError(f"RewardConfig.{name} must be finite, got {v!r}")
+        if not (math.isfinite(self.reach) and self.reach >= 0.0):
+            raise ValueError(f"RewardConfig.reach must be finite and >= 0, got {self.reach!r}")
 
     def base_weights(self) -> np.ndarray:
         """(T,) the configured weights of :data:`SHAPING_TERMS`, before schedules."""

@@ -399,8 +399,10 @@ def rewards(
     broadcasts to it, optionally overrides the config's per match and side, for annealing
     schedules), per step and receiving side:
       game            +win / −win at the final step of a decided match, 0 for a draw
-      approach        Δ(−distance between torsos), metres closed this step (both sides alike)
-      velocity_toward max(0, v_own·û_to_opponent)·dt, metres moved towards the opponent (≥ 0)
+      approach        Δ(−max(distance between torsos, reach)), metres closed this step down
+                      to ``config.reach`` (both sides alike)
+      velocity_toward max(0, v_own·û_to_opponent)·dt, metres moved towards the opponent (≥ 0),
+                      0 where the torsos are within ``config.reach``
       push_out        Δ(opponent's distance from the centre), metres (> 0 when it moves out)
       draw            −1 at the final step of a draw by time-out or double loss (``why``, the
                       reasons, tells them from an UNSTABLE draw; None: every draw), else 0
@@ -425,6 +427,7 @@ def rewards(
         w,
         float(config.win),
         float(control_dt),
+        float(config.reach),
         A_WINS,
         B_WINS,
         terms,

@@ -76,6 +76,36 @@ def test_velocity_and_push_terms_in_physics_states():
     assert t["push_out"] == pytest.approx([10.0 * 0.2, 10.0 * -0.1])
 
 
+def test_reach_stops_approach_and_velocity_within_it():
+    cfg = SumoConfig(rewards=RewardConfig(approach=1.0, velocity_toward=4.0, reach=0.9))
+    dt = cfg.physics.control_dt
+    # from 1.2 m to 0.6 m apart: only the 0.3 m down to the reach pays
+    prev = _state(cfg, [[-0.6, 0], [0.6, 0]])
+    now = _state(cfg, [[-0.3, 0], [0.3, 0]], vel=[[2.0, 0.0], [-2.0, 0.0]])
+    t = _terms(cfg, prev, now)
+    assert t["approach"] == pytest.approx([0.3, 0.3])
+    assert t["velocity_toward"] == pytest.approx([0.0, 0.0])  # within the reach: nothing
+    # within the reach, closing further or backing off to it earns and costs nothing
+    inside = _state(cfg, [[-0.2, 0], [0.2, 0]])
+    assert _terms(cfg, now, inside)["approach"] == pytest.approx([0.0, 0.0])
+    back = _state(cfg, [[-0.45, 0], [0.45, 0]])
+    assert _terms(cfg, inside, back)["approach"] == pytest.approx([0.0, 0.0])
+    # outside it, both terms are those without a reach
+    far = _state(cfg, [[-1.0, 0], [1.0, 0]])
+    near = _state(cfg, [[-0.5, 0], [1.0, 0]], vel=[[2.0, 0.0], [0.0, 0.0]])
+    t = _terms(cfg, far, near)
+    assert t["approach"] == pytest.approx([0.5, 0.5])
+    assert t["velocity_toward"] == pytest.approx([4.0 * 2.0 * dt, 0.0])
+    # reach 0 (the default) pays down to contact: the same steps within 0.9 m
+    base = SumoConfig(rewards=RewardConfig(approach=1.0, velocity_toward=4.0))
+    t = _terms(base, prev, now)
+    assert t["approach"] == pytest.approx([0.6, 0.6])
+    assert t["velocity_toward"] == pytest.approx([4.0 * 2.0 * dt, 4.0 * 2.0 * dt])
+    assert _terms(base, now, inside)["approach"] == pytest.approx([0.2, 0.2])
+    with pytest.raises(ValueError, match="reach"):
+        RewardConfig(reach=-0.1)
+
+
 def test_weights_override_scales_each_term():
     cfg = SumoConfig(rewards=RewardConfig(approach=1.0, push_out=1.0))
     prev = _state(cfg, [[-1.0, 0], [1.0, 0]])
