@@ -78,6 +78,7 @@ def test_values_are_consistent_binomial_estimates(smoke_agents):
     assert again[::-1] == res
 
 
+@pytest.mark.slow  # ≈10 s; the default tier must stay under 5 min on 2 cores
 def test_the_game_value_is_the_share_of_wins_and_half_draws_is_an_option(smoke_agents):
     """v(S) is the share of matches won (paper, Appendix 8); draw_value=0.5 counts a draw as
     half a win on the same matches, and shapley.json says which game it measured."""

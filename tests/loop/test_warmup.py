@@ -74,6 +74,7 @@ def test_scripted_sides_are_not_learner_streams():
         ex.start([0], np.array([[0, -1]]), [(g, g)], [0], StartOptions(scripted=np.array([-1])))
 
 
+@pytest.mark.slow  # ≈10 s; the default tier must stay under 5 min on 2 cores
 def test_start_distance_and_weights_options_reach_the_matches():
     cfg = SumoConfig(max_steps=30)
     ex = SerialExecutor(2, cfg)
@@ -236,6 +237,7 @@ def test_platform_curriculum_values_and_validation(tmp_path):
     assert np.all((t.executor.batch.half_size > 1.2) & (t.executor.batch.half_size <= 2.3))
 
 
+@pytest.mark.slow  # ≈10 s; the default tier must stay under 5 min on 2 cores
 def test_vs_scripted_rates_are_shares_and_reproducible():
     policy = _policy()
     cfg = SumoConfig(max_steps=60)

@@ -73,6 +73,7 @@ def check_html(index: Path) -> list[str]:
     return refs.img
 
 
+@pytest.mark.slow  # ≈10 s; the default tier must stay under 5 min on 2 cores
 def test_report_of_a_smoke_run_has_every_run_figure_and_only_local_images(smoke_run, tmp_path):
     out = tmp_path / "report"
     r = rep.build_report(smoke_run, out)
@@ -343,6 +344,7 @@ def test_training_time_is_in_steps_per_agent(run_copy, monkeypatch):
     assert {"elo", "body_parameters", "throughput", "metrics"} <= set(r.figures)
 
 
+@pytest.mark.slow  # ≈10 s; the default tier must stay under 5 min on 2 cores
 def test_hyperparameter_figure_shows_the_snapshots_values(run_copy, monkeypatch):
     """The realised hyperparameters over training, per sub-population (issue 17)."""
     calls = _spy(monkeypatch, "plot_hparams")
