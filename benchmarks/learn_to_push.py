@@ -59,6 +59,7 @@ selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need po
     python benchmarks/learn_to_push.py --keep DIR --json J --resume   # command + --resume goes on
     python benchmarks/learn_to_push.py --quick               # within 60 s
     python benchmarks/learn_to_push.py --diagnose DIR/arena --agent 0   # what it does
+    python benchmarks/learn_to_push.py --diagnose charger    # what the scripted charger does
 
 Writes ``--json`` (curves) and a PNG next to it; the last line of output is one JSON object
 with each arm's final rates and the steps at which it first won ≥ 90% against the standing
@@ -538,27 +539,44 @@ def plot(arms: list[dict[str, Any]], path: Path) -> None:
 
 def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[str, Any]:
     """What agent ``agent`` of a run does against the standing opponent (policy means, on the
-    game's platform): every match's outcome and length, and over time the torso–torso
-    distance (the torsos touch at 0.5 m, the legs at ≈0.9 m), the agent's uprightness (its
-    torso's up-axis z: 1 upright, < 0 tipped) and the opponent's distance from the centre
-    (Chebyshev, as the square platform's edge counts it: out beyond 2.1 m), means over the
-    matches still running."""
-    from poem.analysis.runs import load_run
+    game's platform), or the scripted charger's (``run_path`` ``"charger"``, the reference):
+    every match's outcome and length, and over time the torso–torso distance (the torsos touch
+    at 0.5 m, the legs at ≈0.9 m), the agent's uprightness (its torso's up-axis z: 1 upright,
+    < 0 tipped), both torsos' heights above their starting ones, and the opponent's distance
+    from the centre (Chebyshev, as the square platform's edge counts it: out beyond 2.1 m),
+    means over the matches still running."""
     from poem.genotype import ant_genotype
     from poem.sim import rules
     from poem.sim.batch import MatchBatch
 
-    run = load_run(run_path)
-    cfg = run.config.sumo
+    if run_path == "charger":
+        from poem.sim.arena import SumoConfig
+        from poem.sim.scripted import make_opponent
+
+        cfg, charger, rng = SumoConfig(), make_opponent("charger"), np.random.default_rng(seed)
+
+        def policy(obs: np.ndarray, t: int) -> np.ndarray:
+            return charger.act(obs, np.full(n, t), rng)
+    else:
+        from poem.analysis.runs import load_run
+
+        run = load_run(run_path)
+        cfg = run.config.sumo
+
+        def policy(obs: np.ndarray, t: int) -> np.ndarray:
+            return run.act(np.full(n, agent), obs)
+
     batch = MatchBatch(n, cfg)
     g = ant_genotype()
     obs = batch.reset(np.arange(n), [g] * n, [g] * n, np.arange(n) + seed)
+    z_index = [batch.layout.free_qpos[s] + 2 for s in range(2)]
+    z0 = batch.frame().qpos[:, z_index].copy()
     end = np.full(n, -1)
     outcome, reason = np.zeros(n, int), np.zeros(n, int)
     course: list[dict[str, float]] = []
     for t in range(cfg.max_steps):
         actions = np.zeros((n, 2, batch.n_joints))
-        actions[:, 0] = run.act(np.full(n, agent), obs[:, 0])
+        actions[:, 0] = policy(obs[:, 0], t)
         res = batch.step(actions)
         obs = res.obs
         newly = (res.terminated | res.truncated) & (end < 0)
@@ -567,12 +585,15 @@ def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[st
         st = batch._status
         if t % 20 == 0 and live.any() and st is not None:
             d = np.linalg.norm(st.xy[live, 0] - st.xy[live, 1], axis=-1)
+            dz = batch.frame().qpos[live][:, z_index] - z0[live]
             course.append(
                 {
                     "step": t + 1,
                     "running": int(live.sum()),
                     "distance": round(float(d.mean()), 3),
                     "own_up": round(float(st.up[live, 0].mean()), 3),
+                    "own_dz": round(float(dz[:, 0].mean()), 3),
+                    "opponent_dz": round(float(dz[:, 1].mean()), 3),
                     "opponent_from_centre": round(float(np.abs(st.xy[live, 1]).max(-1).mean()), 3),
                 }
             )
@@ -605,7 +626,8 @@ def main() -> dict[str, Any]:
         "--diagnose",
         metavar="RUN",
         help="no training: what agent --agent of this "
-        "run (e.g. a --keep directory's arm) does against the standing opponent",
+        "run (e.g. a --keep directory's arm) does against the standing opponent; 'charger': "
+        "what the scripted charger does there",
     )
     ap.add_argument("--agent", type=int, default=0, help="with --diagnose")
     ap.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms")

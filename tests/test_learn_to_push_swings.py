@@ -1,5 +1,6 @@
-"""``benchmarks/learn_to_push.py --swings``: evaluation-to-evaluation changes against the
-evaluations' own binomial noise."""
+"""``benchmarks/learn_to_push.py`` tools: ``--swings`` (evaluation-to-evaluation changes
+against the evaluations' own binomial noise) and ``--diagnose`` (what a policy does against the
+standing opponent)."""
 
 import importlib.util
 import json
@@ -46,3 +47,16 @@ def test_swings_counts_from_since_and_names_each_agent(tmp_path):
     assert got["mean_win"] == pytest.approx(0.267, abs=1e-3)
     assert got["mean_abs_change"] == pytest.approx(0.2)
     assert got["noise_only"] == pytest.approx(ltp.binomial_swing(0.8 / 3, 20), abs=1e-3)
+
+
+def test_diagnose_charger_walks_the_standing_opponent_off_from_leg_contact():
+    out = ltp.diagnose("charger", 0, n=4, seed=100)
+    assert sum(out["outcomes"].values()) == 4
+    assert out["outcomes"].get("a_wins/pushed_off", 0) >= 3  # it wins 97-100% of these
+    course = out["course"]
+    assert course[0]["step"] == 1 and course[0]["opponent_dz"] == pytest.approx(0.0, abs=0.02)
+    # it walks up to leg contact (≈0.9 m) and pushes from there, not torso on torso (0.5 m)
+    pushing = [p for p in course if p["opponent_from_centre"] > 1.2 and p["running"] == 4]
+    assert pushing and all(0.75 < p["distance"] < 1.1 for p in pushing)
+    assert max(p["opponent_from_centre"] for p in course) > 1.6
+    assert {"own_up", "own_dz", "running"} <= set(course[-1])
