@@ -4,7 +4,8 @@ Every *arm* is one training setup (shaping terms, annealing, curriculum, opponen
 ``--seeds`` independently initialised body-fixed agents (one population, no evolution) for
 ``--steps`` environment steps each, and every ``--eval-every`` steps per agent evaluates each
 agent against the standing, random and charger opponents (``poem.analysis.vs_scripted``:
-``--eval-matches`` matches per kind, policy means, fixed seeds). Agents train against a
+``--eval-matches`` matches per kind, policy means, fixed seeds; with ``--eval-sample`` also
+with sampled actions). Agents train against a
 uniform mix of the three scripted opponents (``league.warmup.probability = 1``), except the
 ``clone_selfplay`` arm, where they play each other only.
 
@@ -380,6 +381,17 @@ def run_arm(
             "eval_seconds": round(time.time() - t0, 1),
             "agents": {str(a): r for a, r in rates.items()},
         }
+        if args.eval_sample:
+            sampled = vs_scripted(
+                policy,
+                range(args.seeds),
+                cfg.sumo,
+                n_matches=args.eval_matches,
+                seed=1234,
+                deterministic=False,
+            )
+            point["sampled"] = {str(a): r for a, r in sampled.items()}
+            point["eval_seconds"] = round(time.time() - t0, 1)
         curve.append(point)
         if save is not None:
             save(
@@ -393,10 +405,14 @@ def run_arm(
                 }
             )
         mean = {k: float(np.mean([rates[a][k]["win"] for a in rates])) for k in SCRIPTED}
+        if args.eval_sample:
+            by_agent = point["sampled"]
+            sampled_standing = float(np.mean([r["standing"]["win"] for r in by_agent.values()]))
         print(
             f"[{arm}] {steps_done:>9,} steps  win standing {mean['standing']:.2f}  "
             f"random {mean['random']:.2f}  charger {mean['charger']:.2f}  "
-            f"({time.time() - t_start:.0f} s)",
+            + (f"(sampled: standing {sampled_standing:.2f})  " if args.eval_sample else "")
+            + f"({time.time() - t_start:.0f} s)",
             file=sys.stderr,
             flush=True,
         )
@@ -635,6 +651,11 @@ def main() -> dict[str, Any]:
     ap.add_argument("--steps", type=int, default=2_000_000, help="environment steps per agent")
     ap.add_argument("--eval-every", type=int, default=100_000, help="steps per agent")
     ap.add_argument("--eval-matches", type=int, default=20, help="matches per scripted kind")
+    ap.add_argument(
+        "--eval-sample",
+        action="store_true",
+        help="also evaluate with actions sampled from the policies (each point's 'sampled')",
+    )
     ap.add_argument("--matches", type=int, default=8, help="concurrent training matches")
     ap.add_argument("--json", default="benchmarks/results/learn_to_push.json")
     ap.add_argument("--merge", nargs="+", help="merge these JSON results (no training)")

@@ -44,3 +44,16 @@ def test_learner_gym_quick_names_both_tasks(tmp_path):
     # the curve file holds the same last evaluation
     curves = json.loads(out.read_text())["curves"]
     assert len(curves) == 2 and all(c["steps"][-1] == 1_200 for c in curves)
+
+
+@pytest.mark.slow
+def test_learn_to_push_quick_evaluates_sampled_actions_beside_the_means():
+    summary = _quick("learn_to_push.py", "--eval-sample")
+    curve = json.loads(Path(summary["json"]).read_text())["arms"][0]["curve"]
+    assert len(curve) >= 2
+    for point in curve:
+        assert set(point["sampled"]) == set(point["agents"]) == {"0", "1"}
+        for rates in point["sampled"].values():
+            assert set(rates) == {"standing", "random", "charger"}
+            for r in rates.values():
+                assert r["n"] == 2 and r["win"] + r["draw"] + r["loss"] == pytest.approx(1.0)
