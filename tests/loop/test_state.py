@@ -61,6 +61,7 @@ def test_a_trained_state_survives_the_checkpoint_format(tmp_path):
     assert state.counters.step == back.counters.step != trainer.counters.step
 
 
+@pytest.mark.slow  # 10-30 s; the default tier must stay under 5 min on 2 cores
 def test_the_initial_state_is_a_function_of_the_seed():
     cfg = experiment.resolve("smoke", None, [])
     a, b = TrainingState.initial(cfg), TrainingState.initial(cfg)

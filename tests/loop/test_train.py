@@ -306,6 +306,7 @@ def test_ctrl_c_stops_after_the_step_and_checkpoints(tmp_path):
     assert Trainer.resume(out, quiet=True).run().total_frames >= 6000
 
 
+@pytest.mark.slow  # 10-30 s; the default tier must stay under 5 min on 2 cores
 def test_resume_refuses_when_every_checkpoint_is_damaged(tmp_path):
     from poem.store.checkpoint import list_checkpoints
 

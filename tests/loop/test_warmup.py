@@ -282,6 +282,7 @@ def test_periodic_scripted_evaluation_is_logged(tmp_path):
     assert {f"eval/{k}/{n}" for k in SCRIPTED for n in ("win", "draw", "loss", "best_win")} == names
 
 
+@pytest.mark.slow  # 10-30 s; the default tier must stay under 5 min on 2 cores
 def test_rollout_worker_plays_scripted_sides_like_the_serial_executor():
     from poem.runtime.ray_backend import RolloutWorker
 
