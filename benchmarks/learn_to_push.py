@@ -371,9 +371,18 @@ def run_arm(
     def evaluate(trainer: Trainer) -> None:
         t0 = time.time()
         policy = svg0.policy_params(trainer.learner)
-        rates = vs_scripted(
-            policy, range(args.seeds), cfg.sumo, n_matches=args.eval_matches, seed=1234
-        )
+
+        def rates_of(deterministic: bool) -> dict[int, dict[str, dict[str, Any]]]:
+            return vs_scripted(
+                policy,
+                range(args.seeds),
+                cfg.sumo,
+                n_matches=args.eval_matches,
+                seed=1234,
+                deterministic=deterministic,
+            )
+
+        rates = rates_of(True)
         steps_done = trainer.counters.total_frames // args.seeds
         point = {
             "steps": int(steps_done),
@@ -382,15 +391,7 @@ def run_arm(
             "agents": {str(a): r for a, r in rates.items()},
         }
         if args.eval_sample:
-            sampled = vs_scripted(
-                policy,
-                range(args.seeds),
-                cfg.sumo,
-                n_matches=args.eval_matches,
-                seed=1234,
-                deterministic=False,
-            )
-            point["sampled"] = {str(a): r for a, r in sampled.items()}
+            point["sampled"] = {str(a): r for a, r in rates_of(False).items()}
             point["eval_seconds"] = round(time.time() - t0, 1)
         curve.append(point)
         if save is not None:
