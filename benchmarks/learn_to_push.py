@@ -47,6 +47,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                symmetries (learner.symmetry dihedral)
   arena_tanh_auto_floor_reach  arena_tanh_auto_floor with approach and velocity_toward paid
                only down to leg contact (sumo.rewards.reach 0.9 m)
+  arena_tanh_auto_floor_reach_g995  arena_tanh_auto_floor_reach at discount 0.995 (the
+               time-out's cost seen from mid-match)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -275,6 +277,13 @@ ARMS["arena_tanh_auto_floor_sym"] = {
 ARMS["arena_tanh_auto_floor_reach"] = {
     **ARMS["arena_tanh_auto_floor"],
     "sumo.rewards.reach": 0.9,
+}
+# "arena_tanh_auto_floor_reach_g995": the reach arm's agents pushed the opponent 0.3-0.6 m and
+# then stalled under load until the time-out (--diagnose). At γ = 0.99 the time-out's -100 at
+# step 500 is worth 100 · 0.99^340 ≈ 3 at step 160, where they stall; at γ = 0.995 it is ≈ 18
+ARMS["arena_tanh_auto_floor_reach_g995"] = {
+    **ARMS["arena_tanh_auto_floor_reach"],
+    "hparams.discount": 0.995,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 
@@ -554,14 +563,18 @@ def plot(arms: list[dict[str, Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[str, Any]:
-    """What agent ``agent`` of a run does against the standing opponent (policy means, on the
-    game's platform), or the scripted charger's (``run_path`` ``"charger"``, the reference):
-    every match's outcome and length, and over time the torso–torso distance (the torsos touch
-    at 0.5 m, the legs at ≈0.9 m), the agent's uprightness (its torso's up-axis z: 1 upright,
-    < 0 tipped), both torsos' heights above their starting ones, and the opponent's distance
-    from the centre (Chebyshev, as the square platform's edge counts it: out beyond 2.1 m),
-    means over the matches still running."""
+def diagnose(
+    run_path: str, agent: int, n: int = 16, seed: int = 100, sample: bool = False
+) -> dict[str, Any]:
+    """What agent ``agent`` of a run does against the standing opponent (policy means, or sampled
+    actions with ``sample``; on the game's platform), or the scripted charger's (``run_path``
+    ``"charger"``, the reference): every match's outcome and length, and over time the
+    torso–torso distance (the torsos touch at 0.5 m, the legs at ≈0.9 m), the agent's
+    uprightness (its torso's up-axis z: 1 upright, < 0 tipped), both torsos' heights above their
+    starting ones, and the opponent's distance from the centre (Chebyshev, as the square
+    platform's edge counts it: out beyond 2.1 m), the share of the agent's action components at
+    their bounds (|a| > 0.99) and their mean change from the previous step (0: a frozen posture;
+    a gait changes them), means over the matches still running."""
     from poem.genotype import ant_genotype
     from poem.sim import rules
     from poem.sim.batch import MatchBatch
@@ -581,7 +594,13 @@ def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[st
         cfg = run.config.sumo
 
         def policy(obs: np.ndarray, t: int) -> np.ndarray:
-            return run.act(np.full(n, agent), obs)
+            return run.act(
+                np.full(n, agent),
+                obs,
+                deterministic=not sample,
+                episode_seeds=np.arange(n) + seed,
+                steps=np.full(n, t),
+            )
 
     batch = MatchBatch(n, cfg)
     g = ant_genotype()
@@ -591,9 +610,12 @@ def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[st
     end = np.full(n, -1)
     outcome, reason = np.zeros(n, int), np.zeros(n, int)
     course: list[dict[str, float]] = []
+    previous = np.zeros((n, batch.n_joints))
     for t in range(cfg.max_steps):
         actions = np.zeros((n, 2, batch.n_joints))
         actions[:, 0] = policy(obs[:, 0], t)
+        change = np.abs(actions[:, 0] - previous).mean(-1) if t else np.zeros(n)
+        previous = actions[:, 0].copy()
         res = batch.step(actions)
         obs = res.obs
         newly = (res.terminated | res.truncated) & (end < 0)
@@ -612,6 +634,8 @@ def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[st
                     "own_dz": round(float(dz[:, 0].mean()), 3),
                     "opponent_dz": round(float(dz[:, 1].mean()), 3),
                     "opponent_from_centre": round(float(np.abs(st.xy[live, 1]).max(-1).mean()), 3),
+                    "at_bounds": round(float((np.abs(actions[live, 0]) > 0.99).mean()), 3),
+                    "action_change": round(float(change[live].mean()), 3),
                 }
             )
         if not live.any():
@@ -623,6 +647,7 @@ def diagnose(run_path: str, agent: int, n: int = 16, seed: int = 100) -> dict[st
     return {
         "run": str(run_path),
         "agent": agent,
+        "sampled": sample,
         "matches": n,
         "outcomes": {k: names.count(k) for k in sorted(set(names))},
         "mean_length": float(np.mean(np.where(end < 0, cfg.max_steps, end))),
@@ -655,7 +680,8 @@ def main() -> dict[str, Any]:
     ap.add_argument(
         "--eval-sample",
         action="store_true",
-        help="also evaluate with actions sampled from the policies (each point's 'sampled')",
+        help="also evaluate with actions sampled from the policies (each point's 'sampled'); "
+        "with --diagnose: the agent's sampled actions instead of its means",
     )
     ap.add_argument("--matches", type=int, default=8, help="concurrent training matches")
     ap.add_argument("--json", default="benchmarks/results/learn_to_push.json")
@@ -686,7 +712,10 @@ def main() -> dict[str, Any]:
     )
     args = ap.parse_args()
     if args.diagnose:
-        result = {"benchmark": "learn_to_push.diagnose", **diagnose(args.diagnose, args.agent)}
+        result = {
+            "benchmark": "learn_to_push.diagnose",
+            **diagnose(args.diagnose, args.agent, sample=args.eval_sample),
+        }
         for point in result["course"]:
             print(json.dumps(point), file=sys.stderr)
         print(

@@ -60,3 +60,6 @@ def test_diagnose_charger_walks_the_standing_opponent_off_from_leg_contact():
     assert pushing and all(0.75 < p["distance"] < 1.1 for p in pushing)
     assert max(p["opponent_from_centre"] for p in course) > 1.6
     assert {"own_up", "own_dz", "running"} <= set(course[-1])
+    # its gait keeps changing its (smooth, unsaturated) actions while it pushes
+    assert course[0]["action_change"] == 0.0
+    assert all(p["action_change"] > 0.002 and p["at_bounds"] < 0.2 for p in pushing)
