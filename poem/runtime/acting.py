@@ -30,6 +30,15 @@ def _act_padded(policy: PolicyParams, obs_pad, key, deterministic: bool):
     return action, gaussian_log_prob(mean, scale, action)
 
 
+@jax.jit
+def _act_padded_noise(policy: PolicyParams, obs_pad, noise_pad):
+    mean, scale = jax.vmap(actor_head(policy.config))(
+        policy.actor_params, policy.normalizer, obs_pad
+    )
+    action = mean + scale * noise_pad
+    return action, gaussian_log_prob(mean, scale, action)
+
+
 def _ranks(groups: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """Each row's position among the rows of its group (groups int[B], counts int[G])."""
     order = np.argsort(groups, kind="stable")
@@ -58,8 +67,12 @@ def act_grouped(
     obs: np.ndarray,
     key: jax.Array,
     deterministic: bool = False,
+    noise: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(action f32[B, A], log_prob f32[B])`` for rows acted by ``agent_ids`` (int[B])."""
+    """``(action f32[B, A], log_prob f32[B])`` for rows acted by ``agent_ids`` (int[B]).
+
+    ``noise`` f32[B, A]: each row's standard-normal noise, given (the action is then
+    ``mean + scale · noise`` and ``key`` is unused); None: drawn from ``key``."""
     p = policy.num_agents
     agent_ids = _check_ids(agent_ids, p, "act_grouped")
     counts = np.bincount(agent_ids, minlength=p)
@@ -67,7 +80,12 @@ def act_grouped(
     rank = _ranks(agent_ids, counts)
     obs_pad = np.zeros((p, r, obs.shape[-1]), np.float32)
     obs_pad[agent_ids, rank] = obs
-    action, log_prob = _act_padded(policy, obs_pad, key, deterministic=bool(deterministic))
+    if noise is None:
+        action, log_prob = _act_padded(policy, obs_pad, key, deterministic=bool(deterministic))
+    else:
+        noise_pad = np.zeros((p, r, policy.config.act_dim), np.float32)
+        noise_pad[agent_ids, rank] = noise
+        action, log_prob = _act_padded_noise(policy, obs_pad, noise_pad)
     action, log_prob = np.asarray(action), np.asarray(log_prob)
     return action[agent_ids, rank], log_prob[agent_ids, rank]
 
