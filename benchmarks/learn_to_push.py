@@ -49,6 +49,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                only down to leg contact (sumo.rewards.reach 0.9 m)
   arena_tanh_auto_floor_reach_g995  arena_tanh_auto_floor_reach at discount 0.995 (the
                time-out's cost seen from mid-match)
+  arena_tanh_auto_floor_reach_ar9  arena_tanh_auto_floor_reach with exploration noise
+               correlated from step to step (learner.noise_correlation 0.9)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -284,6 +286,15 @@ ARMS["arena_tanh_auto_floor_reach"] = {
 ARMS["arena_tanh_auto_floor_reach_g995"] = {
     **ARMS["arena_tanh_auto_floor_reach"],
     "hparams.discount": 0.995,
+}
+# "arena_tanh_auto_floor_reach_ar9": in the stall the reach arm's means hold one posture (their
+# actions change by 0.002-0.005 per step; the charger's gait by ≈0.01, the approach by 0.1-0.2)
+# and its samples jitter about it (0.16-0.4 per step) but stall as well (13 of 16 time-outs):
+# white noise at 40 Hz averages out under load. AR(1) noise with ρ = 0.9 holds a deviation for
+# ≈10 control steps (a quarter of the charger's 1 Hz gait cycle), long enough to move a body
+ARMS["arena_tanh_auto_floor_reach_ar9"] = {
+    **ARMS["arena_tanh_auto_floor_reach"],
+    "learner.noise_correlation": 0.9,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 
