@@ -93,7 +93,7 @@ class LearnerConfig:
 
     noise_correlation: float = 0.0
     """ρ in ``[0, 1)`` of the exploration noise's AR(1) process, per match and side, in the
-    training matches: ``u_t = mean + scale · ε_t`` with ``ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t`` and
+    matches the executor samples (training, and ``poem scripted --sample``): ``u_t = mean + scale · ε_t`` with ``ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t`` and
     ``ξ_t`` white (``ε_0 = ξ_0``), so each ``ε_t`` is standard normal and successive ones
     correlate by ρ: a deviation lasts ≈ 1/(1 − ρ) control steps instead of one (temporally
     correlated exploration, Eberhard et al. 2023, "Pink noise is all you need"). 0 (the
