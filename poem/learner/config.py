@@ -92,15 +92,15 @@ class LearnerConfig:
     the Gaussian's."""
 
     noise_correlation: float = 0.0
-    """ρ in ``[0, 1)`` of the exploration noise's AR(1) process, per match and side, in the
-    matches the executor samples (training, and ``poem scripted --sample``): ``u_t = mean + scale · ε_t`` with ``ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t`` and
-    ``ξ_t`` white (``ε_0 = ξ_0``), so each ``ε_t`` is standard normal and successive ones
-    correlate by ρ: a deviation lasts ≈ 1/(1 − ρ) control steps instead of one (temporally
-    correlated exploration, Eberhard et al. 2023, "Pink noise is all you need"). 0 (the
-    default): white noise. The replay stores the log-density of ``u`` under the Gaussian policy
-    (the noise's marginal, not its conditional given ``ε_{t−1}``), so Retrace's ratios treat the
-    behaviour as the Gaussian policy: exact at ρ = 0, an approximation above it, as in
-    colored-noise SAC."""
+    """ρ in ``[0, 1)`` of the exploration noise's AR(1) process, per match and side, in the matches
+    the executor samples (training, and ``poem scripted --sample``): ``u_t = mean + scale ·
+    ε_t`` with ``ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t`` and ``ξ_t`` white (``ε_0 = ξ_0``), so each
+    ``ε_t`` is standard normal and successive ones correlate by ρ: a deviation lasts ≈ 1/(1 − ρ)
+    control steps instead of one (temporally correlated exploration, Eberhard et al. 2023, "Pink
+    noise is all you need"). 0 (the default): white noise. The replay stores the log-density of
+    ``u`` under the Gaussian policy (the noise's marginal, not its conditional given
+    ``ε_{t−1}``), so Retrace's ratios treat the behaviour as the Gaussian policy: exact at ρ =
+    0, an approximation above it, as in colored-noise SAC."""
 
     target_entropy: float | None = None
     """SAC's automatic temperature: with a target (nats; SAC's is ``-act_dim``), each agent's
