@@ -18,11 +18,14 @@ from poem.learner.networks import gaussian_log_prob
 from poem.learner.svg0 import PolicyParams, actor_head
 
 
+def _mean_scale_padded(policy: PolicyParams, obs_pad):
+    """Each agent's actor on its own padded rows: obs_pad f32[P, R, D] → (mean, scale)."""
+    return jax.vmap(actor_head(policy.config))(policy.actor_params, policy.normalizer, obs_pad)
+
+
 @functools.partial(jax.jit, static_argnames=("deterministic",))
 def _act_padded(policy: PolicyParams, obs_pad, key, deterministic: bool):
-    mean, scale = jax.vmap(actor_head(policy.config))(
-        policy.actor_params, policy.normalizer, obs_pad
-    )
+    mean, scale = _mean_scale_padded(policy, obs_pad)
     if deterministic:
         action = mean
     else:
@@ -32,9 +35,7 @@ def _act_padded(policy: PolicyParams, obs_pad, key, deterministic: bool):
 
 @jax.jit
 def _act_padded_noise(policy: PolicyParams, obs_pad, noise_pad):
-    mean, scale = jax.vmap(actor_head(policy.config))(
-        policy.actor_params, policy.normalizer, obs_pad
-    )
+    mean, scale = _mean_scale_padded(policy, obs_pad)
     action = mean + scale * noise_pad
     return action, gaussian_log_prob(mean, scale, action)
 
