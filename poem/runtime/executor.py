@@ -119,7 +119,7 @@ class SerialExecutor:
         self.timings = {"physics": 0.0, "acting": 0.0}
         self.deterministic = False
         """Act with the policies' means instead of sampling (evaluation)."""
-        self.noise: np.ndarray | None = None
+        self.noise = np.full((n_matches, 2, self.batch.n_joints), np.nan, np.float32)
         """f32[n_matches, 2, A]: each side's last exploration noise ε (correlated noise,
         ``LearnerConfig.noise_correlation`` > 0); NaN where a match has just started."""
 
@@ -150,8 +150,7 @@ class SerialExecutor:
         )
         self.obs[slots] = obs
         self.agents[slots] = agents
-        if self.noise is not None:
-            self.noise[slots] = np.nan
+        self.noise[slots] = np.nan
         self.returns[slots] = 0.0
         self.scripted[slots] = scripted
         strength = np.ones(len(slots)) if opt.strength is None else np.asarray(opt.strength)
@@ -184,12 +183,11 @@ class SerialExecutor:
         return out
 
     def _correlated_noise(
-        self, slots: np.ndarray, learner: np.ndarray, key: jax.Array, rho: float, act_dim: int
+        self, slots: np.ndarray, learner: np.ndarray, key: jax.Array, rho: float
     ) -> np.ndarray:
         """f32[rows, A]: the learner rows' next AR(1) noise ε = ρ ε_prev + √(1 − ρ²) ξ (ξ white
         from ``key``; ε = ξ at a match's first step), kept per slot and side."""
-        if self.noise is None or self.noise.shape[-1] != act_dim:
-            self.noise = np.full((self.n_matches, 2, act_dim), np.nan, np.float32)
+        act_dim = self.noise.shape[-1]
         xi = np.asarray(jax.random.normal(key, (int(learner.sum()), act_dim)), np.float32)
         held = self.noise[slots].reshape(-1, act_dim)
         previous = held[learner]
@@ -211,7 +209,7 @@ class SerialExecutor:
         rho = policy.config.noise_correlation
         noise = None
         if rho > 0.0 and not self.deterministic:
-            noise = self._correlated_noise(slots, learner, key, rho, policy.config.act_dim)
+            noise = self._correlated_noise(slots, learner, key, rho)
         action, log_prob = act_grouped(
             policy, rows_agents, rows_obs, key, deterministic=self.deterministic, noise=noise
         )
