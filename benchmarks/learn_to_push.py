@@ -51,6 +51,9 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                time-out's cost seen from mid-match)
   arena_tanh_auto_floor_reach_ar9  arena_tanh_auto_floor_reach with exploration noise
                correlated from step to step (learner.noise_correlation 0.9)
+  arena_tanh_auto_floor_reach_g995_ar9  arena_tanh_auto_floor_reach_g995 with the correlated
+               noise (learner.noise_correlation 0.9)
+  arena_tanh_auto_floor_reach_g998  arena_tanh_auto_floor_reach at discount 0.998
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -295,6 +298,20 @@ ARMS["arena_tanh_auto_floor_reach_g995"] = {
 ARMS["arena_tanh_auto_floor_reach_ar9"] = {
     **ARMS["arena_tanh_auto_floor_reach"],
     "learner.noise_correlation": 0.9,
+}
+# "arena_tanh_auto_floor_reach_g995_ar9": the g995 arm's wins came early (most by step 121) and
+# the matches it did not win still ended in the frozen stall, the opponent 1.05-1.38 m from the
+# centre: the correlated noise on top of the longer horizon
+ARMS["arena_tanh_auto_floor_reach_g995_ar9"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995"],
+    "learner.noise_correlation": 0.9,
+}
+# "arena_tanh_auto_floor_reach_g998": the horizon helped most of any lever (0.14 -> 0.40 against
+# the standing opponent over 700k-1M at 0.99 -> 0.995); at 0.998 the time-out's -100 at step 500
+# is worth ≈ 50 at step 160
+ARMS["arena_tanh_auto_floor_reach_g998"] = {
+    **ARMS["arena_tanh_auto_floor_reach"],
+    "hparams.discount": 0.998,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 

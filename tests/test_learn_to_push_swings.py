@@ -63,3 +63,13 @@ def test_diagnose_charger_walks_the_standing_opponent_off_from_leg_contact():
     # its gait keeps changing its (smooth, unsaturated) actions while it pushes
     assert course[0]["action_change"] == 0.0
     assert all(p["action_change"] > 0.002 and p["at_bounds"] < 0.2 for p in pushing)
+
+
+def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_levers():
+    for arm in ltp.ARMS:
+        ltp.arm_config(arm, seeds=2, steps=1_000, n_matches=2)  # raises on a bad key or value
+    cfg = ltp.arm_config("arena_tanh_auto_floor_reach_g995_ar9", seeds=2, steps=1_000, n_matches=2)
+    assert cfg.hparams.discount == 0.995
+    assert cfg.learner.noise_correlation == 0.9
+    assert cfg.sumo.rewards.reach == 0.9
+    assert ltp.arm_config("arena_tanh_auto_floor_reach_g998", 2, 1_000, 2).hparams.discount == 0.998
