@@ -54,6 +54,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_reach_g995_ar9  arena_tanh_auto_floor_reach_g995 with the correlated
                noise (learner.noise_correlation 0.9)
   arena_tanh_auto_floor_reach_g998  arena_tanh_auto_floor_reach at discount 0.998
+  arena_tanh_auto_floor_reach_g995_r100k  arena_tanh_auto_floor_reach_g995 with 10x the replay
+               (100,000 sequences, the whole 1M-step run)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -305,6 +307,15 @@ ARMS["arena_tanh_auto_floor_reach_ar9"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_ar9"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995"],
     "learner.noise_correlation": 0.9,
+}
+# "arena_tanh_auto_floor_reach_g995_r100k": in every arm, agents that pushed often stopped within
+# an evaluation or two (g995's second root seed: 0.55 at 450k, 0.15-0.05 from 550k on). The
+# replay keeps 10,000 sequences, ≈100k steps: the last tenth of a 1M-step run, so a skill the
+# policy drifts away from soon leaves the critic's data too. 100,000 sequences keep the whole run
+# (SAC's 1M transitions; 650 MiB per agent)
+ARMS["arena_tanh_auto_floor_reach_g995_r100k"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995"],
+    "learner.replay_capacity": 100_000,
 }
 # "arena_tanh_auto_floor_reach_g998": the horizon helped most of any lever (0.14 -> 0.40 against
 # the standing opponent over 700k-1M at 0.99 -> 0.995); at 0.998 the time-out's -100 at step 500

@@ -73,3 +73,5 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     assert cfg.learner.noise_correlation == 0.9
     assert cfg.sumo.rewards.reach == 0.9
     assert ltp.arm_config("arena_tanh_auto_floor_reach_g998", 2, 1_000, 2).hparams.discount == 0.998
+    r100k = ltp.arm_config("arena_tanh_auto_floor_reach_g995_r100k", 2, 1_000, 2)
+    assert (r100k.learner.replay_capacity, r100k.hparams.discount) == (100_000, 0.995)
