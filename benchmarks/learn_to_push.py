@@ -297,16 +297,17 @@ ARMS["arena_tanh_auto_floor_reach_g995"] = {
 # and its samples jitter about it (0.16-0.4 per step) but stall as well (13 of 16 time-outs):
 # white noise at 40 Hz averages out under load. AR(1) noise with ρ = 0.9 holds a deviation for
 # ≈10 control steps (a quarter of the charger's 1 Hz gait cycle), long enough to move a body
+CORRELATED_NOISE = {"learner.noise_correlation": 0.9}
 ARMS["arena_tanh_auto_floor_reach_ar9"] = {
     **ARMS["arena_tanh_auto_floor_reach"],
-    "learner.noise_correlation": 0.9,
+    **CORRELATED_NOISE,
 }
 # "arena_tanh_auto_floor_reach_g995_ar9": the g995 arm's wins came early (most by step 121) and
 # the matches it did not win still ended in the frozen stall, the opponent 1.05-1.38 m from the
 # centre: the correlated noise on top of the longer horizon
 ARMS["arena_tanh_auto_floor_reach_g995_ar9"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995"],
-    "learner.noise_correlation": 0.9,
+    **CORRELATED_NOISE,
 }
 # "arena_tanh_auto_floor_reach_g995_r100k": in every arm, agents that pushed often stopped within
 # an evaluation or two (g995's second root seed: 0.55 at 450k, 0.15-0.05 from 550k on). The
