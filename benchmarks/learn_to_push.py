@@ -56,6 +56,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_reach_g998  arena_tanh_auto_floor_reach at discount 0.998
   arena_tanh_auto_floor_reach_g995_r100k  arena_tanh_auto_floor_reach_g995 with 10x the replay
                (100,000 sequences, the whole 1M-step run)
+  arena_tanh_auto_floor_reach_g995_rr8  arena_tanh_auto_floor_reach_g995 at replay ratio 8 (a
+               quarter of the updates per step)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -94,9 +96,9 @@ import numpy as np
 
 from poem import configtools
 from poem.analysis.vs_scripted import vs_scripted
-from poem.experiment import RECIPE_LEARNER, ExperimentConfig, preset
-from poem.experiment import RECIPE_SHAPING as RECIPE_SHAPING_POTENTIAL
+from poem.experiment import RECIPE_LEARNER, ExperimentConfig, HParamsConfig, preset
 from poem.learner import svg0
+from poem.pbt.curriculum import CurriculumConfig
 from poem.sim.arena import RewardConfig
 from poem.sim.scripted import SCRIPTED
 from poem.train.loop import Trainer
@@ -140,10 +142,11 @@ SCRATCH_LEARNER = {
 # "potential": mostly potential-based shaping (approach 20 per metre closed, push-out 100 per
 # metre the opponent is moved from the centre: both sum to net displacements), velocity
 # towards the opponent ×10 RoboSumo's (≈ the game's size per match), no contact term, all
-# annealed to 0 by half of the budget; the draw penalty (100) stays
+# annealed to 0 by half of the budget; the draw penalty (100) stays (poem 0.6's laptop recipe)
+POTENTIAL_SHAPING = {"approach": 20.0, "velocity_toward": 40.0, "push_out": 100.0}
 ARMS["potential"] = {
     **SCRATCH_LEARNER,
-    **{f"sumo.rewards.{k}": v for k, v in RECIPE_SHAPING_POTENTIAL.items()},
+    **{f"sumo.rewards.{k}": v for k, v in POTENTIAL_SHAPING.items()},
     "sumo.rewards.draw": 100.0,
     "anneal": 0.5,
     "league.curriculum.mode": "frames",
@@ -325,6 +328,14 @@ ARMS["arena_tanh_auto_floor_reach_g998"] = {
     **ARMS["arena_tanh_auto_floor_reach"],
     "hparams.discount": 0.998,
 }
+# "arena_tanh_auto_floor_reach_g995_rr8": the onset of pushing came at 200-400k steps whatever
+# the updates per step (_2x at ratio 64, _rr64): if the data rather than the updates bound it, a
+# quarter of the updates per step (ratio 8, ≈2.8x the frames/s in the league) learns as much per
+# step and 2.8x as much per CPU-second; the laptop preset's ratio
+ARMS["arena_tanh_auto_floor_reach_g995_rr8"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995"],
+    "learner.samples_per_insert": 8.0,
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 
 
@@ -344,7 +355,12 @@ def arm_config(
     # arms below add their levers to this, whatever the preset's recipe is
     base = configtools.to_dict(preset("laptop"))
     base["sumo"]["rewards"] = configtools.to_dict(RewardConfig())
-    base["hparams"]["entropy_cost"] = 1e-4
+    # and the learner's own defaults where the laptop preset carries the arena recipe (poem
+    # 0.7), so that every arm resolves as it did when it was measured
+    base["hparams"] = configtools.to_dict(HParamsConfig(entropy_cost=1e-4))
+    base["learner"]["squash"] = "clip"
+    base["learner"]["target_entropy"] = None
+    base["league"]["curriculum"] = configtools.to_dict(CurriculumConfig())
     base["league"]["warm_start"]["teacher"] = "off"
     base["learner"]["actor_delay"] = 0
     base["learner"]["anchor_weight"] = 0.0

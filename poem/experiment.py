@@ -301,13 +301,32 @@ def _paper_ratio_evolution(frames_per_agent: float, **kw: Any) -> EvolutionConfi
     )
 
 
-RECIPE_SHAPING = {"approach": 20.0, "velocity_toward": 40.0, "push_out": 100.0}
-"""Shaping weights of the training recipe (``benchmarks/learn_to_push.py`` arm ``potential``;
-README "Training recipe"): approach (per metre closed) and push-out (per metre the opponent moves
-from the centre), potential-based, so they sum to net displacements; and the velocity towards the
-opponent at ×10 RoboSumo's (≈ the game's ±100 per match)."""
-RECIPE_ENTROPY_COST = 1e-4
-"""Initial entropy cost of the recipe (evolved by PBT from there; benchmarks/RESULTS.md)."""
+RECIPE_SHAPING = {"approach": 20.0, "velocity_toward": 400.0, "push_out": 200.0}
+"""Shaping weights of the training recipe (``benchmarks/learn_to_push.py`` arm
+``arena_tanh_auto_floor_reach_g995``; README "Training recipe"): approach (per metre closed) and
+push-out (per metre the opponent moves from the centre) are potential-based, so they sum to net
+displacements; the velocity towards the opponent walks an agent from random weights to the
+opponent. Approach and velocity pay only down to leg contact (:data:`RECIPE_REACH`)."""
+RECIPE_SHAPING_FLOOR = 0.25
+"""Share of each shaping weight left once it has annealed (by half of the agent's budget): with
+the shaping annealed to 0, pushing stopped when it ended (arm ``arena_tanh``)."""
+RECIPE_REACH = 0.9
+"""``sumo.rewards.reach`` of the recipe, metres torso to torso: leg contact, where the scripted
+charger pushes from (arm ``arena_tanh_auto_floor_reach``)."""
+RECIPE_ENTROPY_COST = 1e-3
+"""Initial entropy cost of the recipe: SAC's temperature α, which each agent then learns towards
+:data:`RECIPE_POLICY`'s target entropy (and PBT evolves)."""
+RECIPE_DISCOUNT = 0.995
+"""Discount of the recipe: the time-out's cost (:data:`RECIPE_DRAW_PENALTY` at step 500) is worth
+≈18 at step 160, where agents at 0.99 (≈3) stalled (arm ``arena_tanh_auto_floor_reach_g995``)."""
+RECIPE_POLICY: dict[str, Any] = {"squash": "tanh", "target_entropy": -8.0}
+"""The recipe's policy: SAC's squashed Gaussian (the clipped one's mean actions were bang-bang)
+and a learned entropy cost holding the entropy at −8 nats (SAC's −|A|)."""
+RECIPE_WARMUP = WarmupConfig(probability=0.5, kinds=("standing", "random"))
+"""Scripted opponents of the recipe in the league: half of the matches, against the standing and
+the random ant (``learn_to_push`` trains against these two alone)."""
+PAPER_ENTROPY_COST = 1e-4
+"""Initial entropy cost of the ``paper`` preset (the paper gives none; round 1's recipe)."""
 
 
 TEACHER_WARM_START = WarmStartConfig(teacher="charger")
@@ -357,15 +376,29 @@ networks, batch 32 sequences × k = 10, 2 value samples, replay ratio 32 (benchm
 
 
 def recipe_rewards(frames_per_agent: float) -> RewardConfig:
-    """The recipe's rewards: :data:`RECIPE_SHAPING`, every term annealed linearly to zero by half
-    of the agent's frame budget (the game's ±100 then decides alone), and the constant
-    :data:`RECIPE_DRAW_PENALTY`."""
+    """The recipe's rewards: :data:`RECIPE_SHAPING` paid down to :data:`RECIPE_REACH`, every term
+    annealed linearly to :data:`RECIPE_SHAPING_FLOOR` of its weight by half of the agent's frame
+    budget, and the constant :data:`RECIPE_DRAW_PENALTY`."""
     end = max(1, int(frames_per_agent / 2))
-    anneal = Schedule("linear", end=0.0, end_frames=end)
+    anneal = Schedule("linear", end=RECIPE_SHAPING_FLOOR, end_frames=end)
     return RewardConfig(
         **RECIPE_SHAPING,
+        reach=RECIPE_REACH,
         draw=RECIPE_DRAW_PENALTY,
         schedules=ShapingSchedules(approach=anneal, velocity_toward=anneal, push_out=anneal),
+    )
+
+
+def recipe_curriculum(frames_per_agent: float) -> CurriculumConfig:
+    """The recipe's curriculum: the platform grows from 1.2 m to the game's 2.3 m half size, and
+    the start distance from 1.0 m to the game's 2.0 m, by half of the agent's frame budget (arm
+    ``arena``: on the full platform from the start, agents from random weights fell before they
+    met)."""
+    return CurriculumConfig(
+        mode="frames",
+        start_distance=(1.0, 2.0),
+        platform_half_size=(1.2, 2.3),
+        frames_to_final=max(1, int(frames_per_agent / 2)),
     )
 
 
@@ -398,25 +431,30 @@ def preset(name: str) -> ExperimentConfig:
             ),
         )
     if name == "laptop":
-        # 5M frames at replay ratio 8 (the recipe's learner otherwise): ≈50 min on the slower
-        # 2-core kind (AMD EPYC family 25: 1,660 frames/s; at the recipe's ratio 32 it ran
-        # 590 frames/s, ≈2.4 h for this budget; benchmarks/RESULTS.md, "Training-loop
-        # throughput, poem 0.4")
-        total = 5_000_000
+        # 2M frames at the recipe's replay ratio 32: ≈1 h on a 2-core machine (≈590 frames/s;
+        # benchmarks/RESULTS.md, "Training-loop throughput, poem 0.4"). A quarter of the updates
+        # per frame (ratio 8, 2.8x the frames/s) learned less per CPU-second, not more (arm
+        # arena_tanh_auto_floor_reach_g995_rr8: 0.04 against the standing opponent at 1M
+        # steps per agent in 22 min, against 0.15 at ratio 32 in that time)
+        total = 2_000_000
+        per_agent = total / 16
         return ExperimentConfig(
-            sumo=SumoConfig(rewards=recipe_rewards(total / 16)),
-            learner=dataclasses.replace(
-                _default_learner(), **{**RECIPE_LEARNER, "samples_per_insert": 8.0}
-            ),
-            hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
+            sumo=SumoConfig(rewards=recipe_rewards(per_agent)),
+            learner=dataclasses.replace(_default_learner(), **{**RECIPE_LEARNER, **RECIPE_POLICY}),
+            hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST, discount=RECIPE_DISCOUNT),
             league=LeagueConfig(
                 n_body_fixed=8,
                 n_body_improving=8,
                 n_matches=16,
                 total_frames=total,
-                evolution_interval_frames=40_000,
-                evolution=_paper_ratio_evolution(total / 16, warmup_frames=total // 20),
+                evolution_interval_frames=16_000,
+                evolution=_paper_ratio_evolution(per_agent, warmup_frames=total // 20),
+                warmup=RECIPE_WARMUP,
+                curriculum=recipe_curriculum(per_agent),
             ),
+            # every agent against the scripted opponents 5 times a run (8 matches each): the
+            # run's own curve of learning the game (``eval/<kind>/win`` in metrics and report)
+            run=RunConfig(scripted_eval_every_frames=400_000),
         )
     if name == "paper":
         # The paper's setting (§3, §3.1, Appendix 6, 7): random initial weights, no teacher, no
@@ -433,8 +471,8 @@ def preset(name: str) -> ExperimentConfig:
             learner=_default_learner(),
             # Initial hyperparameters: not in the paper ("the same hyper-parameters" for every
             # agent, §3); Adam 3e-4, gamma 0.99, lambda 0.95, target period 100 are the
-            # learner's defaults, entropy cost 1e-4 the recipe's (RECIPE_ENTROPY_COST).
-            hparams=HParamsConfig(entropy_cost=RECIPE_ENTROPY_COST),
+            # learner's defaults, entropy cost 1e-4 round 1's recipe (PAPER_ENTROPY_COST).
+            hparams=HParamsConfig(entropy_cost=PAPER_ENTROPY_COST),
             league=LeagueConfig(
                 n_body_fixed=64,
                 n_body_improving=64,  # §3: "each of these consists of n = 64"

@@ -9,10 +9,16 @@ from poem import configtools, experiment
 from poem.errors import UserError
 
 POEM_0_5_LAPTOP = Path(__file__).parent / "data" / "config_poem_0_5_laptop.yaml"
+POEM_0_6_LAPTOP = Path(__file__).parent / "data" / "config_poem_0_6_laptop.yaml"
 
 
 def _saved() -> dict:
     return configtools.parse_yaml(POEM_0_5_LAPTOP.read_text())
+
+
+def _laptop_0_6() -> experiment.ExperimentConfig:
+    """The laptop preset of poem 0.6 (the recipe before the arena recipe), as it saved it."""
+    return experiment.from_dict(configtools.parse_yaml(POEM_0_6_LAPTOP.read_text()))
 
 
 def _set(data: dict, key: str, value) -> dict:
@@ -26,8 +32,9 @@ def _set(data: dict, key: str, value) -> dict:
 
 def test_a_config_yaml_of_poem_0_5_loads_as_the_same_config():
     assert "control_cost" in _saved()["sumo"]["rewards"]  # the fixture holds the removed keys
-    assert experiment.from_dict(_saved()) == experiment.preset("laptop")
-    assert experiment.resolve("smoke", config_file=POEM_0_5_LAPTOP) == experiment.preset("laptop")
+    assert experiment.from_dict(_saved()) == _laptop_0_6()
+    assert experiment.resolve("smoke", config_file=POEM_0_5_LAPTOP) == _laptop_0_6()
+    assert _laptop_0_6() != experiment.preset("laptop")  # 0.7's recipe is another
 
 
 @pytest.mark.parametrize(
@@ -74,7 +81,7 @@ def test_a_removed_setting_at_another_value_is_refused_by_name(key, value):
     ],
 )
 def test_a_removed_setting_that_had_no_effect_loads(key, value):
-    assert experiment.from_dict(_set(_saved(), key, value)) == experiment.preset("laptop")
+    assert experiment.from_dict(_set(_saved(), key, value)) == _laptop_0_6()
 
 
 def test_a_constant_schedule_never_read_its_begin_frames():

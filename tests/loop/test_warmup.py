@@ -354,7 +354,9 @@ def test_configs_saved_before_the_scale_ceiling_load_unbounded():
 @pytest.mark.parametrize("name", ["laptop", "paper"])
 def test_presets_learn_from_random_weights(name):
     cfg = experiment.preset(name)
-    assert cfg.hparams.entropy_cost == experiment.RECIPE_ENTROPY_COST
+    assert cfg.hparams.entropy_cost == (
+        experiment.RECIPE_ENTROPY_COST if name == "laptop" else experiment.PAPER_ENTROPY_COST
+    )
     assert cfg.learner.max_scale == 1.0
     assert not cfg.league.warm_start.enabled and cfg.league.warm_start.teacher == "off"
     assert cfg.learner.anchor_weight == 0.0 and cfg.learner.actor_delay == 0
@@ -364,11 +366,21 @@ def test_presets_learn_from_random_weights(name):
 def test_laptop_carries_the_recipe():
     cfg = experiment.preset("laptop")
     for key, value in experiment.RECIPE_LEARNER.items():
-        if key != "samples_per_insert":  # 8 in laptop, to fit its hour on 2 cores
-            assert getattr(cfg.learner, key) == value
-    assert cfg.learner.samples_per_insert == 8.0
-    assert cfg.sumo.rewards == experiment.recipe_rewards(cfg.league.total_frames / 16)
+        assert getattr(cfg.learner, key) == value
+    assert cfg.learner.samples_per_insert == 32.0
+    for key, value in experiment.RECIPE_POLICY.items():
+        assert getattr(cfg.learner, key) == value
+    assert cfg.learner.squash == "tanh" and cfg.learner.target_entropy == -8.0
+    assert cfg.hparams.discount == experiment.RECIPE_DISCOUNT == 0.995
+    per_agent = cfg.league.total_frames / 16
+    assert cfg.sumo.rewards == experiment.recipe_rewards(per_agent)
     assert cfg.sumo.rewards.draw == experiment.RECIPE_DRAW_PENALTY
+    assert cfg.sumo.rewards.reach == experiment.RECIPE_REACH == 0.9
+    assert cfg.league.curriculum == experiment.recipe_curriculum(per_agent)
+    assert cfg.league.curriculum.platform_half_size == (1.2, cfg.sumo.arena.half_size)
+    assert cfg.league.curriculum.start_distance[1] == cfg.sumo.arena.start_distance
+    assert cfg.league.warmup == experiment.RECIPE_WARMUP
+    assert 0.0 < cfg.league.warmup.probability < 1.0  # the population plays itself too
 
 
 def test_teacher_option_clones_and_anchors_for_the_first_half_only():
@@ -387,7 +399,7 @@ def test_teacher_option_clones_and_anchors_for_the_first_half_only():
     )  # the resolved teacher settings round-trip (resume)
     # through resolve: sized for the final budget, and an explicit setting wins
     r = experiment.resolve(
-        "laptop", None, ["league.total_frames=4000000", "learner.anchor_weight=3.0"], teacher=True
+        "laptop", None, ["league.total_frames=1000000", "learner.anchor_weight=3.0"], teacher=True
     )
     assert r.learner.anchor_weight == 3.0 and r.league.warm_start.enabled
     assert r.learner.actor_delay + r.learner.anchor_decay_updates <= (
@@ -406,7 +418,10 @@ def test_recipe_rewards_anneal_over_the_agent_budget():
     )
     for term, weight in experiment.RECIPE_SHAPING.items():
         i = SHAPING_TERMS.index(term)
-        assert (w0[i], w_q[i], w_half[i], w_end[i]) == pytest.approx((weight, weight / 2, 0, 0))
+        floor = experiment.RECIPE_SHAPING_FLOOR * weight
+        assert (w0[i], w_q[i], w_half[i], w_end[i]) == pytest.approx(
+            (weight, (weight + floor) / 2, floor, floor)
+        )
     i = SHAPING_TERMS.index("draw")  # the draw penalty stays
     assert w0[i] == w_end[i] == experiment.RECIPE_DRAW_PENALTY
 
