@@ -167,6 +167,29 @@ def test_plot_hparams_medians_per_subpopulation(tmp_path):
         plots.plot_hparams(t, values, ["x"] * 6)
 
 
+def test_plot_scripted_one_panel_per_opponent_with_the_given_curves(tmp_path):
+    t = np.array([1e4, 2e4, 3e4])
+    curves = {
+        "standing": {"win": (t, [0.0, 0.2, 0.5]), "draw": (t, [1.0, 0.7, 0.4])},
+        "charger": {"best_win": (t, [0.1, 0.3, 0.6]), "training": (t[:2], [0.0, 0.1])},
+    }
+    fig = plots.plot_scripted(curves, threshold=0.9)
+    standing, charger = fig.axes
+    assert [standing.get_title(), charger.get_title()] == ["vs standing", "vs charger"]
+    np.testing.assert_allclose(standing.lines[0].get_ydata(), [0.0, 0.2, 0.5])
+    assert standing.lines[1].get_linestyle() == ":"  # the draw share
+    assert standing.lines[2].get_ydata()[0] == 0.9  # the threshold, on the standing panel only
+    assert len(charger.lines) == 2
+    np.testing.assert_allclose(charger.lines[1].get_xdata(), t[:2])
+    _check_png(fig, tmp_path, "scripted.png")
+    with pytest.raises(ValueError, match=r"curves\['standing'\] has keys \['loss'\]"):
+        plots.plot_scripted({"standing": {"loss": (t, t)}})
+    with pytest.raises(ValueError, match="standing/win shares has shape"):
+        plots.plot_scripted({"standing": {"win": (t, [0.1, 0.2])}})
+    with pytest.raises(ValueError, match="curves is empty"):
+        plots.plot_scripted({})
+
+
 def test_plot_body_change_one_bar_per_parameter(tmp_path):
     rel = np.linspace(-0.1, 0.1, 25)
     fig = plots.plot_body_change(rel, NAMES)

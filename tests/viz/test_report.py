@@ -86,7 +86,9 @@ def test_report_of_a_smoke_run_has_every_run_figure_and_only_local_images(smoke_
     for key, path in r.figures.items():
         assert path == out / rep.FIGURE_FILES[key] and path.stat().st_size > 1000
     # no analysis files in a fresh run: said so, naming the command that makes them
-    assert set(r.missing) - rendered == ANALYSIS_FIGURES
+    # nor a scripted evaluation or warm-up match in the smoke preset: said so, naming the keys
+    assert set(r.missing) - rendered == ANALYSIS_FIGURES | {"scripted"}
+    assert "run.scripted_eval_every_frames" in r.missing["scripted"]
     assert "poem shapley" in r.missing["shapley"]
     srcs = check_html(r.index)
     assert sorted(srcs) == sorted(rep.FIGURE_FILES[k] for k in r.figures)
@@ -342,6 +344,39 @@ def test_training_time_is_in_steps_per_agent(run_copy, monkeypatch):
     np.testing.assert_allclose(args[0], snaps / n_agents)
     assert "per agent" in kw["xlabel"]
     assert {"elo", "body_parameters", "throughput", "metrics"} <= set(r.figures)
+
+
+@pytest.mark.slow  # ≈10 s; the default tier must stay under 5 min on 2 cores
+def test_scripted_figure_draws_the_runs_evaluations_and_warmup_matches(run_copy, monkeypatch):
+    """The run's own curve of learning the game: ``eval/<kind>/*`` and ``scripted/<kind>/win``
+    as logged, per opponent kind, in steps per agent (issue 16)."""
+    from poem.store import LeagueLog
+
+    log = LeagueLog(run_copy / "league.sqlite")
+    try:
+        for frames, win in ((400, 0.0), (800, 0.25), (1200, 0.5)):
+            log.log_metrics(
+                frames,
+                {"eval/standing/win": win, "eval/standing/best_win": 2 * win},
+                wall_time=float(frames),
+            )
+            log.log_metrics(frames + 7, {"scripted/random/win": 1 - win}, wall_time=1.0)
+    finally:
+        log.close()
+    calls = _spy(monkeypatch, "plot_scripted")
+    r = rep.build_report(run_copy, render=False)
+    assert "scripted" in r.figures and "scripted" not in r.missing
+    ((args, kw),) = calls
+    (curves,) = args
+    assert set(curves) == {"standing", "random"}  # the charger: nothing logged
+    assert set(curves["standing"]) == {"win", "best_win"} and set(curves["random"]) == {"training"}
+    steps, share = curves["standing"]["best_win"]
+    np.testing.assert_allclose(steps, np.array([400, 800, 1200]) / 4)  # 4 agents in smoke
+    np.testing.assert_allclose(share, [0.0, 0.5, 1.0])
+    np.testing.assert_allclose(curves["random"]["training"][1], [1.0, 0.75, 0.5])
+    assert kw["threshold"] == 0.9 and "per agent" in kw["xlabel"]
+    page = r.index.read_text(encoding="utf-8")
+    assert "scripted.png" in page and "time to competence" in page
 
 
 @pytest.mark.slow  # ≈10 s; the default tier must stay under 5 min on 2 cores

@@ -14,6 +14,7 @@ function                 shows                                                  
 ``plot_body_parameters`` body parameters relative to body-fixed, mean + band, time   Fig. 5c
 ``plot_body_change``     the evolved body's change per parameter                     Fig. 2d
 ``plot_hparams``         realised hyperparameters per sub-population over training   —
+``plot_scripted``        win and draw shares against the scripted opponents          —
 ``plot_shapley``         Shapley values with 95% error bars, sorted                  Fig. 6a
 ``plot_ablation``        win rate as evolved parameters are applied in an order      Fig. 6b
 ``plot_win_rates``       win/draw/loss shares of evaluation match-ups with CIs       §3.1
@@ -45,6 +46,7 @@ from poem.viz.plots.training import (
     plot_elo,
     plot_elo_histogram,
     plot_hparams,
+    plot_scripted,
 )
 
 __all__ = [
@@ -60,6 +62,7 @@ __all__ = [
     "plot_elo",
     "plot_elo_histogram",
     "plot_hparams",
+    "plot_scripted",
     "plot_shapley",
     "plot_win_rates",
     "save_figure",

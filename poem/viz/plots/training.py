@@ -446,3 +446,67 @@ def plot_body_change(
 
 
 # ---------------------------------------------------------------------------------- Fig. 6a
+
+
+SCRIPTED_CURVES: dict[str, dict[str, object]] = {
+    "win": dict(
+        label="evaluation: win share, mean over agents", color="#1f77b4", lw=1.8, marker="o", ms=3
+    ),
+    "best_win": dict(
+        label="evaluation: the best agent's win share", color="#1f77b4", lw=1.0, ls="--"
+    ),
+    "draw": dict(label="evaluation: draw share, mean over agents", color="0.45", lw=1.0, ls=":"),
+    "training": dict(label="training matches: win share", color="#e76f51", lw=0.8, alpha=0.7),
+}
+"""The curves of :func:`plot_scripted` (key → line style): the run's scripted evaluations
+(``eval/<kind>/win|best_win|draw``) and its warm-up matches (``scripted/<kind>/win``)."""
+
+
+def plot_scripted(
+    curves: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]],
+    fig: Figure | None = None,
+    *,
+    threshold: float | None = None,
+    title: str = "Against the scripted opponents",
+    xlabel: str = STEPS_LABEL,
+) -> Figure:
+    """Win and draw shares against the scripted opponents over training, one panel per
+    opponent kind.
+
+    Args:
+      curves: opponent kind → curve key of :data:`SCRIPTED_CURVES` → (steps, shares in [0, 1]),
+        both (T,).
+      threshold: a reference share drawn on the ``standing`` panel (the competence threshold).
+    """
+    where = "plot_scripted"
+    if not curves:
+        raise ValueError(f"{where}: curves is empty; expected at least one opponent kind")
+    for kind, by_key in curves.items():
+        bad = [k for k in by_key if k not in SCRIPTED_CURVES]
+        if bad or not by_key:
+            raise ValueError(
+                f"{where}: curves[{kind!r}] has keys {list(by_key)}; expected a non-empty "
+                f"subset of {list(SCRIPTED_CURVES)}"
+            )
+    if fig is None:
+        fig = Figure(figsize=(3.6 * len(curves) + 0.4, 3.2), layout="constrained")
+    axes = fig.subplots(1, len(curves), squeeze=False)[0]
+    for ax, (kind, by_key) in zip(axes, curves.items(), strict=True):
+        xs = []
+        for key, (steps, share) in by_key.items():
+            x = _vector(steps, where, f"{kind}/{key} steps")
+            y = _vector(share, where, f"{kind}/{key} shares", x.shape[0])
+            ax.plot(x, y, **SCRIPTED_CURVES[key])  # type: ignore[arg-type]
+            xs.append(x)
+        if threshold is not None and kind == "standing":
+            ax.axhline(threshold, color="0.3", lw=0.8, ls="-.", label=f"{threshold:.0%}")
+        ax.set_ylim(-0.03, 1.03)
+        ax.yaxis.set_major_formatter(PercentFormatter(1.0))
+        ax.set_title(f"vs {kind}", fontsize=10)
+        ax.grid(alpha=0.3)
+        _fit_single_point(ax, xs)
+        _steps_axis(ax, None)
+    axes[0].legend(fontsize=7, loc="best")
+    fig.supxlabel(xlabel, fontsize=10)
+    fig.suptitle(title)
+    return fig

@@ -41,6 +41,7 @@ FIGURE_FILES: dict[str, str] = {
     "hparams": "hparams.png",
     "throughput": "throughput.png",
     "metrics": "metrics.png",
+    "scripted": "scripted.png",
 }
 """Figure key → PNG file name in ``RUN/report/``."""
 
@@ -104,6 +105,7 @@ class FigureBuilder:
             ("ablation", self.fig_ablation),
             ("hparams", self.fig_hparams),
             ("throughput", self.fig_throughput),
+            ("scripted", self.fig_scripted),
             ("metrics", self.fig_metrics),
         ):
             self.attempt(key, make)
@@ -513,6 +515,38 @@ class FigureBuilder:
             fig,
             "Left: frames per second over training (throughput/frames_per_second). Right: "
             "cumulative seconds per part of the loop at the latest log (time/*).",
+        )
+
+    def fig_scripted(self) -> None:
+        from poem.analysis.competence import COMPETENCE
+        from poem.sim.scripted import SCRIPTED
+
+        names = {"win": "eval/{}/win", "best_win": "eval/{}/best_win", "draw": "eval/{}/draw"}
+        names["training"] = "scripted/{}/win"
+        curves = {}
+        for kind in SCRIPTED:
+            got = {}
+            for key, pattern in names.items():
+                m = self.d.metrics.get(pattern.format(kind))
+                if m is not None and m.value.size:
+                    got[key] = (self.per_agent(m.total_frames), m.value)
+            if got:
+                curves[kind] = got
+        if not curves:
+            self.skip(
+                "scripted",
+                "no scripted evaluation or warm-up match was logged "
+                "(run.scripted_eval_every_frames, league.warmup)",
+            )
+            return
+        self.save(
+            "scripted",
+            plots.plot_scripted(curves, threshold=COMPETENCE, xlabel=self.steps_label),
+            "Against the scripted opponents: the run's own evaluations of every agent "
+            "(run.scripted_eval_every_frames; policy means, fixed seeds), mean and best agent, "
+            "and the win share of its warm-up matches in training (league.warmup; sampled "
+            f"actions, the training platform). The line at {COMPETENCE:.0%} is the time to "
+            "competence's threshold.",
         )
 
     def fig_metrics(self) -> None:

@@ -533,6 +533,7 @@ class Page:
             '<section id="training"><h2>Training</h2>'
             + self.fig("throughput")
             + table
+            + self.fig("scripted")
             + self.fig("metrics")
             + "</section>"
         )
