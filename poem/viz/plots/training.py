@@ -496,7 +496,7 @@ def plot_scripted(
         for key, (steps, share) in by_key.items():
             x = _vector(steps, where, f"{kind}/{key} steps")
             y = _vector(share, where, f"{kind}/{key} shares", x.shape[0])
-            ax.plot(x, y, **SCRIPTED_CURVES[key])  # type: ignore[arg-type]
+            ax.plot(x, y, **SCRIPTED_CURVES[key])
             xs.append(x)
         if threshold is not None and kind == "standing":
             ax.axhline(threshold, color="0.3", lw=0.8, ls="-.", label=f"{threshold:.0%}")
