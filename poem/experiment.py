@@ -431,11 +431,12 @@ def preset(name: str) -> ExperimentConfig:
             ),
         )
     if name == "laptop":
-        # 2M frames at the recipe's replay ratio 32: ≈1 h on a 2-core machine (≈590 frames/s;
-        # benchmarks/RESULTS.md, "Training-loop throughput, poem 0.4"). A quarter of the updates
-        # per frame (ratio 8, 2.8x the frames/s) learned less per CPU-second, not more (arm
+        # 2M frames at the recipe's replay ratio 32: 33 min at 1,023 frames/s on the faster
+        # 2-core kind (AMD EPYC family 25), ≈1 h on the slower one (benchmarks/RESULTS.md,
+        # "round 2, thirteenth session"). A quarter of the updates per frame (ratio 8, ≈2x the
+        # frames/s) learned less per CPU-second, not more (arm
         # arena_tanh_auto_floor_reach_g995_rr8: 0.04 against the standing opponent at 1M
-        # steps per agent in 22 min, against 0.15 at ratio 32 in that time)
+        # steps per agent in 23 min, against 0.15 at ratio 32 in that time)
         total = 2_000_000
         per_agent = total / 16
         return ExperimentConfig(
