@@ -124,7 +124,8 @@ def test_analysis_files_add_their_figures_and_tables(run_copy):
     _fake_analysis(run_copy)
     r = rep.build_report(run_copy, render=False)
     assert ANALYSIS_FIGURES <= set(r.figures)
-    assert set(r.missing) == set(rep.RENDERED)  # switched off, nothing else missing
+    # switched off, and the smoke preset logs no scripted evaluation: nothing else missing
+    assert set(r.missing) == set(rep.RENDERED) | {"scripted"}
     srcs = check_html(r.index)
     assert {"shapley.png", "ablation.png", "evaluation.png"} <= set(srcs)
     page = r.index.read_text(encoding="utf-8")
