@@ -81,6 +81,7 @@ opponent.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import os
@@ -96,8 +97,9 @@ import numpy as np
 
 from poem import configtools
 from poem.analysis.vs_scripted import vs_scripted
-from poem.experiment import RECIPE_LEARNER, ExperimentConfig, HParamsConfig, preset
+from poem.experiment import RECIPE_LEARNER, RECIPE_POLICY, ExperimentConfig, HParamsConfig, preset
 from poem.learner import svg0
+from poem.learner.config import LearnerConfig
 from poem.pbt.curriculum import CurriculumConfig
 from poem.sim.arena import RewardConfig
 from poem.sim.scripted import SCRIPTED
@@ -337,6 +339,7 @@ ARMS["arena_tanh_auto_floor_reach_g995_rr8"] = {
     "learner.samples_per_insert": 8.0,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
+LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}
 
 
 def arm_config(
@@ -358,8 +361,15 @@ def arm_config(
     # and the learner's own defaults where the laptop preset carries the arena recipe (poem
     # 0.7), so that every arm resolves as it did when it was measured
     base["hparams"] = configtools.to_dict(HParamsConfig(entropy_cost=1e-4))
-    base["learner"]["squash"] = "clip"
-    base["learner"]["target_entropy"] = None
+    for key in RECIPE_POLICY:
+        base["learner"][key] = LEARNER_DEFAULTS[key]
+    # and poem 0.6's laptop budget where it shaped the base (ratio 8 for the arms that do not
+    # set their own, no in-training scripted evaluation, its evolution clock)
+    base["learner"]["samples_per_insert"] = 8.0
+    base["run"]["scripted_eval_every_frames"] = 0
+    base["league"]["evolution_interval_frames"] = 40_000
+    base["league"]["evolution"]["eligibility_frames"] = 15_625
+    base["league"]["evolution"]["recipient_cooldown_frames"] = 625
     base["league"]["curriculum"] = configtools.to_dict(CurriculumConfig())
     base["league"]["warm_start"]["teacher"] = "off"
     base["learner"]["actor_delay"] = 0

@@ -75,3 +75,13 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     assert ltp.arm_config("arena_tanh_auto_floor_reach_g998", 2, 1_000, 2).hparams.discount == 0.998
     r100k = ltp.arm_config("arena_tanh_auto_floor_reach_g995_r100k", 2, 1_000, 2)
     assert (r100k.learner.replay_capacity, r100k.hparams.discount) == (100_000, 0.995)
+
+
+def test_the_arms_base_stays_poem_0_6s_whatever_the_laptop_preset_carries():
+    """The arms were measured on poem 0.6's laptop base; the 0.7 preset (the arena recipe) must
+    not leak into arms that do not set a lever themselves."""
+    base = ltp.arm_config("baseline", seeds=2, steps=1_000, n_matches=2)
+    assert base.learner.samples_per_insert == 8.0 and base.learner.squash == "clip"
+    assert base.learner.target_entropy is None and base.hparams.discount == 0.99
+    assert base.league.curriculum.mode == "off" and base.run.scripted_eval_every_frames == 0
+    assert base.league.evolution_interval_frames == 40_000

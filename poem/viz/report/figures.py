@@ -521,8 +521,12 @@ class FigureBuilder:
         from poem.analysis.competence import COMPETENCE
         from poem.sim.scripted import SCRIPTED
 
-        names = {"win": "eval/{}/win", "best_win": "eval/{}/best_win", "draw": "eval/{}/draw"}
-        names["training"] = "scripted/{}/win"
+        names = {
+            "win": "eval/{}/win",
+            "best_win": "eval/{}/best_win",
+            "draw": "eval/{}/draw",
+            "training": "scripted/{}/win",
+        }
         curves = {}
         for kind in SCRIPTED:
             got = {}
