@@ -338,6 +338,15 @@ ARMS["arena_tanh_auto_floor_reach_g995_rr8"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995"],
     "learner.samples_per_insert": 8.0,
 }
+# "arena_tanh_auto_floor_reach_g995_charger": the g995 agents' matches not won end at leg contact,
+# 1.1-1.3 m torso to torso, the agent still (0.1-0.3 m/s over the match against 0.7-1.8 in its
+# wins, which charge the opponent off): against a motors-off opponent, pressing without moving
+# it earns nothing. The charger presses back: a third of the training matches against it give
+# the experience of contact under load, and it is the stretch goal's opponent
+ARMS["arena_tanh_auto_floor_reach_g995_charger"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995"],
+    "league.warmup.kinds": list(SCRIPTED),
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}
 

@@ -46,9 +46,10 @@ from poem.sim.arena import (
     ShapingSchedules,
     SumoConfig,
 )
-from poem.sim.body import PhysicsConfig
+from poem.sim.body import PhysicsConfig, body_sizes
 from poem.sim.rules import observation_size
 from poem.sim.schedule import Schedule
+from poem.sim.scripted import kinds_for
 
 LEGACY_OBS_DIM = 144
 """The ant's observation size before poem 0.2 (no opponent joint accelerations)."""
@@ -277,18 +278,35 @@ class ExperimentConfig:
                 f"league.warm_start: the cloned actors' scale {CLONE_SCALE} must lie strictly "
                 f"between learner.min_scale ({lrn.min_scale}) and learner.max_scale ({hi})"
             )
-        expected = observation_size(8, 4)
-        if self.learner.obs_dim != expected or self.learner.act_dim != 8:
+        obs_dim, act_dim = learner_sizes(self.sumo)
+        if self.learner.obs_dim != obs_dim or self.learner.act_dim != act_dim:
             legacy = (
                 " (a run made by poem < 0.2, whose observation had no opponent joint "
                 "accelerations: its networks cannot read this version's observations)"
-                if self.learner.obs_dim == LEGACY_OBS_DIM
+                if self.learner.obs_dim == LEGACY_OBS_DIM and self.sumo.body == "ant"
                 else ""
             )
             raise UserError(
-                f"learner.obs_dim/act_dim must match the ant's observation and action sizes "
-                f"({expected}, 8), got ({self.learner.obs_dim}, {self.learner.act_dim}){legacy}"
+                f"learner.obs_dim/act_dim must match the observation and action sizes of "
+                f"sumo.body {self.sumo.body!r} ({obs_dim}, {act_dim}), got "
+                f"({self.learner.obs_dim}, {self.learner.act_dim}){legacy}"
             )
+        fit = kinds_for(act_dim)
+        uses = [("league.warmup.kinds", k) for k in self.league.warmup.kinds]
+        uses += [("league.warm_start.teacher", ws.teacher)] if ws.enabled else []
+        unfit = [f"{key} {kind!r}" for key, kind in uses if kind not in fit]
+        if unfit and (self.league.warmup.probability > 0 or ws.enabled):
+            raise UserError(
+                f"{', '.join(unfit)}: the scripted charger's gait drives the ant only, and "
+                f"sumo.body {self.sumo.body!r} has {act_dim} hinges; scripted opponents for "
+                f"it: {list(fit)}"
+            )
+
+
+def learner_sizes(sumo: SumoConfig) -> tuple[int, int]:
+    """(observation size, action size) of the game's body (``sumo.body``): the ant's (152, 8)."""
+    n_joints, n_tips = body_sizes(sumo.genotype(), sumo.physics.mirror)
+    return observation_size(n_joints, n_tips), n_joints
 
 
 def _paper_ratio_evolution(frames_per_agent: float, **kw: Any) -> EvolutionConfig:
@@ -531,6 +549,9 @@ def resolve(
         data = configtools.apply_overrides(data, list(overrides))
         if seed is not None:
             data["run"]["seed"] = int(seed)
+        # the networks' input and output sizes follow the game's body
+        sumo = configtools.from_dict(SumoConfig, migrate(data).get("sumo", {}), "sumo")
+        data["learner"]["obs_dim"], data["learner"]["act_dim"] = learner_sizes(sumo)
         return data
 
     base = preset(preset_name)

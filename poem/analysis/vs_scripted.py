@@ -26,12 +26,13 @@ import numpy as np
 from poem.analysis.matches import MatchSpec, episode_seeds, play_matches
 from poem.analysis.runs import RunAgents
 from poem.errors import UserError
-from poem.genotype import Genotype, ant_genotype
+from poem.genotype import Genotype
 from poem.learner import svg0
 from poem.runtime.executor import SerialExecutor, StartOptions
 from poem.sim import rules
 from poem.sim.arena import SumoConfig
-from poem.sim.scripted import SCRIPTED
+from poem.sim.body import body_sizes
+from poem.sim.scripted import SCRIPTED, kinds_for
 
 
 def vs_scripted(
@@ -39,7 +40,7 @@ def vs_scripted(
     agent_ids: Sequence[int],
     config: SumoConfig,
     *,
-    kinds: Sequence[str] = SCRIPTED,
+    kinds: Sequence[str] | None = None,
     n_matches: int = 32,
     seed: int = 0,
     bodies: Mapping[int, Genotype] | None = None,
@@ -50,14 +51,13 @@ def vs_scripted(
     progress: Callable[[int], None] | None = None,
 ) -> dict[int, dict[str, dict[str, Any]]]:
     """``{agent: {kind: {"win", "draw", "loss": shares, "n", "reasons": {reason: count},
-    "mean_length"}}}`` of every agent on side a against every scripted kind;
+    "mean_length"}}}`` of every agent on side a against every scripted kind in ``kinds``
+    (None: every kind that can drive the game's body, :func:`scripted_kinds`);
     ``progress(k)`` is called with the number of matches that just finished."""
     if n_matches < 1:
         raise UserError(f"vs_scripted: n_matches must be >= 1, got {n_matches}")
-    bad = [k for k in kinds if k not in SCRIPTED]
-    if bad:
-        raise UserError(f"vs_scripted: unknown scripted kinds {bad}; expected {SCRIPTED}")
-    ant = ant_genotype()
+    ant = config.genotype()  # the game's body, in which the scripted opponents play
+    kinds = scripted_kinds(config, kinds)
     bodies = dict(bodies or {})
     seeds = episode_seeds(seed, n_matches, stream=7)
     specs = [(int(a), SCRIPTED.index(k), int(s)) for a in agent_ids for k in kinds for s in seeds]
@@ -119,6 +119,24 @@ def vs_scripted(
                 entry[name] = entry[name] / n
             entry["mean_length"] /= n
     return out
+
+
+def scripted_kinds(config: SumoConfig, kinds: Sequence[str] | None = None) -> tuple[str, ...]:
+    """``kinds``, checked against the scripted opponents that can drive the game's body
+    (:func:`poem.sim.scripted.kinds_for`: the charger drives the ant only); None: all of those."""
+    allowed = kinds_for(body_sizes(config.genotype(), config.physics.mirror)[0])
+    if kinds is None:
+        return allowed
+    bad = [k for k in kinds if k not in SCRIPTED]
+    if bad:
+        raise UserError(f"vs_scripted: unknown scripted kinds {bad}; expected {SCRIPTED}")
+    unfit = [k for k in kinds if k not in allowed]
+    if unfit:
+        raise UserError(
+            f"scripted kinds {unfit} cannot drive the game's body {config.body!r} "
+            f"(the charger's gait is the ant's); this body has {list(allowed)}"
+        )
+    return tuple(kinds)
 
 
 def vs_clone(

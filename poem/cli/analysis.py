@@ -168,7 +168,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         f"evolved body of #{ev.top_body_improving.id}: width {_signed_pct(rel['width'])}, "
         f"height {_signed_pct(rel['height'])}, mass {_signed_pct(rel['mass'])}, centre of "
         f"mass {com:.3f} m above the platform "
-        f"({_signed_pct(rel['centre_of_mass_height'])}) vs the original ant"
+        f"({_signed_pct(rel['centre_of_mass_height'])}) vs the original body"
     )
     c.print(f"wrote {path}")
     return 0
@@ -437,9 +437,10 @@ def _scripted(args: argparse.Namespace) -> int:
 
     from poem.analysis.evaluate import progress_bar, write_json
     from poem.analysis.runs import load_run
-    from poem.analysis.vs_scripted import vs_clone, vs_scripted
+    from poem.analysis.vs_scripted import scripted_kinds, vs_clone, vs_scripted
 
     run = load_run(args.run)
+    args.kinds = list(scripted_kinds(run.config.sumo, args.kinds))
     ids = args.agents if args.agents else [a.id for a in run.population]
     for i in ids:
         run.agent(i)
@@ -570,9 +571,10 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     sc.add_argument(
         "--kinds",
         nargs="+",
-        default=list(SCRIPTED),
+        default=None,
         choices=list(SCRIPTED),
-        help="scripted opponents (default: all)",
+        help="scripted opponents (default: all that can drive the run's body; the charger "
+        "drives the ant only)",
     )
     sc.add_argument(
         "--clones",

@@ -7,8 +7,8 @@
 >>> child = mutate(g, np.random.default_rng(0), m=0.01)
 """
 
-from poem.genotype.ant import ANT_PARAMETER_NAMES, ant_genotype, bug_genotype
-from poem.genotype.io import body_id, dumps, from_dict, load, loads, save, to_dict
+from poem.genotype.ant import ANT_PARAMETER_NAMES, BODIES, ant_genotype, bug_genotype
+from poem.genotype.io import body_id, dumps, from_dict, load, loads, named_body, save, to_dict
 from poem.genotype.ops import (
     coalition_mask,
     hybrid,
@@ -21,6 +21,7 @@ from poem.genotype.schema import EDGE_FIELDS, NODE_FIELDS, Edge, Genotype, Node
 
 __all__ = [
     "ANT_PARAMETER_NAMES",
+    "BODIES",
     "EDGE_FIELDS",
     "NODE_FIELDS",
     "Edge",
@@ -37,6 +38,7 @@ __all__ = [
     "load",
     "loads",
     "mutate",
+    "named_body",
     "relative_change",
     "sample_uniform",
     "save",

@@ -54,3 +54,7 @@ def bug_genotype() -> Genotype:
         Edge("knee", "thigh", "shin", PI / 4, 0.0, 0.0, 1.0, 1.0, -PI / 2, False),
     )
     return Genotype.create(nodes, edges)
+
+
+BODIES = {"ant": ant_genotype, "bug": bug_genotype}
+"""The built-in body-fixed genotypes by name (``league.body``)."""

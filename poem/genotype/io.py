@@ -163,6 +163,21 @@ def load(path: str | Path) -> Genotype:
     return loads(p.read_text(), source=str(p))
 
 
+def named_body(spec: str) -> Genotype:
+    """The genotype ``spec`` names: a built-in body (:data:`poem.genotype.ant.BODIES`: ``ant``,
+    ``bug``) or the path of a genotype JSON file (:func:`save`'s format)."""
+    from poem.genotype.ant import BODIES
+
+    if spec in BODIES:
+        return BODIES[spec]()
+    if not spec.endswith(".json"):
+        raise UserError(
+            f"body {spec!r} is neither a built-in body ({', '.join(BODIES)}) nor a genotype "
+            "JSON file (a path ending in .json)"
+        )
+    return load(spec)
+
+
 def body_id(g: Genotype) -> str:
     """A content hash of the genotype (graph, values, bounds): equal bodies share an id.
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from poem.genotype import Genotype, ant_genotype
+from poem.genotype import Genotype
 from poem.sim import rules
 from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
@@ -107,7 +107,7 @@ def demonstrations(
         raise ValueError("demonstrations: no bodies given")
     teacher = make_opponent(config.teacher, control_dt=sumo.physics.control_dt)
     opponent = make_opponent(DEMO_OPPONENT, control_dt=sumo.physics.control_dt)
-    opp_body = opponent_genotype or ant_genotype()
+    opp_body = opponent_genotype or sumo.genotype()
     batch = MatchBatch(k * m, sumo)
     owner = np.repeat(np.arange(k), m)
     bodies_a = [genotypes[int(i)] for i in owner]

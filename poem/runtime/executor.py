@@ -163,6 +163,7 @@ class SerialExecutor:
                     SCRIPTED[kind],
                     float(strength[i]),
                     control_dt=self.batch.config.physics.control_dt,
+                    n_joints=self.batch.n_joints,
                 )
             )
             if kind >= 0:

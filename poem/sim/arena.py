@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from poem.genotype import Genotype, ant_genotype, body_id
+from poem.errors import UserError
+from poem.genotype import Genotype, body_id, named_body
 from poem.sim.body import BodyLayout, PhysicsConfig, add_body, new_spec, standing_height
 from poem.sim.schedule import Schedule
 
@@ -164,12 +165,30 @@ class SumoConfig:
     (0.0: tilted more than 90°)."""
     velocity_limit: float = 200.0
     """Any |qvel| above this (m/s or rad/s) is treated as a physics blow-up (unstable draw)."""
+    body: str = "ant"
+    """The game's body: a built-in genotype (``ant``, the paper's; ``bug``, six legs and 12
+    hinges) or the path of a genotype JSON file (``poem.genotype.save``). The body-fixed agents
+    play in it, the body-improving ones evolve from it within its bounds, and the scripted
+    opponents stand in it; its hinges and end effectors set the observation and action sizes."""
 
     def __post_init__(self) -> None:
         if self.max_steps < 1:
             raise ValueError(f"SumoConfig.max_steps must be >= 1, got {self.max_steps!r}")
         if not -1.0 <= self.tip_cos < 1.0:
             raise ValueError(f"SumoConfig.tip_cos must be in [-1, 1), got {self.tip_cos!r}")
+        try:
+            self.genotype()  # names an unknown body or a bad genotype file now
+        except UserError as exc:
+            raise ValueError(f"SumoConfig.body: {exc}") from None
+
+    def genotype(self) -> Genotype:
+        """The genotype :attr:`body` names (read once per name or path)."""
+        return _named_body(self.body)
+
+
+@functools.lru_cache(maxsize=16)
+def _named_body(spec: str) -> Genotype:
+    return named_body(spec)
 
 
 @dataclass(frozen=True)
@@ -340,5 +359,6 @@ class ModelCache:
 
 
 def default_match(config: SumoConfig = SumoConfig()) -> tuple[mujoco.MjModel, MatchLayout]:
-    g = ant_genotype()
+    """The match of two of the game's own bodies (:meth:`SumoConfig.genotype`)."""
+    g = config.genotype()
     return build_match(g, g, config)

@@ -432,6 +432,15 @@ BLOW_UP_WARNINGS = (
 """The MuJoCo warnings whose counters rise when mj_step finds a diverged state and resets it."""
 
 
+def body_sizes(genotype: Genotype, mirror: str = "subtree") -> tuple[int, int]:
+    """(hinges, end effectors) of the expressed body, as :func:`add_body` builds it: a hinge per
+    non-root part, an end effector per capsule part with no child (the ant: (8, 4))."""
+    parts = expand(genotype, mirror)
+    parents = {p.parent_path for p in parts}
+    tips = sum(1 for p in parts[1:] if p.length is not None and p.path not in parents)
+    return len(parts) - 1, tips
+
+
 def standing_height(genotype: Genotype, mirror: str = "subtree") -> float:
     """Height of the root above the ground at which the body's lowest point just touches it."""
     zmin = 0.0

@@ -31,7 +31,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from poem.genotype import Genotype, ant_genotype
+from poem.genotype import Genotype
 from poem.sim import rules
 from poem.sim.arena import SHAPING_TERMS, ModelCache, SumoConfig
 from poem.sim.body import BLOW_UP_WARNINGS
@@ -63,7 +63,7 @@ class SumoEnv(ParallelEnv):
         self._cache = ModelCache(config, maxsize=16)
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
-        self._genotypes = genotypes or (ant_genotype(), ant_genotype())
+        self._genotypes = genotypes or (config.genotype(), config.genotype())
         self._load(self._genotypes)
         self._seed_rng = np.random.default_rng()
         self._renderer: Any = None

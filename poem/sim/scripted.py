@@ -112,6 +112,9 @@ class ScriptedOpponent:
     """Derivative gain, action units per rad/s of joint velocity."""
     control_dt: float = 0.025
     """Seconds per control step (``PhysicsConfig.control_dt``) for the gait's clock."""
+    n_joints: int = N_JOINTS
+    """Hinges of the body it drives (the ant's 8; ``standing`` and ``random`` drive any body,
+    the charger's gait only the ant's topology)."""
 
     def __post_init__(self) -> None:
         if self.kind not in SCRIPTED:
@@ -124,6 +127,13 @@ class ScriptedOpponent:
                 f"scripted opponent strength must be a number in [0, 1], got {self.strength!r}"
             )
         object.__setattr__(self, "strength", float(self.strength))
+        if not self.n_joints >= 1:
+            raise ValueError(f"ScriptedOpponent.n_joints must be >= 1, got {self.n_joints!r}")
+        if self.kind not in kinds_for(self.n_joints):
+            raise ValueError(
+                f"the scripted {self.kind} drives the ant's {N_JOINTS} hinges only, not a body "
+                f"with {self.n_joints}"
+            )
         for name in ("frequency", "control_dt"):
             if not getattr(self, name) > 0:
                 raise ValueError(
@@ -141,9 +151,9 @@ class ScriptedOpponent:
             raise ValueError(f"act: obs must be (M, D), got shape {obs.shape}")
         m = obs.shape[0]
         if self.kind == "standing" or self.strength == 0.0:
-            return np.zeros((m, N_JOINTS))
+            return np.zeros((m, self.n_joints))
         if self.kind == "random":
-            return self.strength * rng.uniform(-1.0, 1.0, size=(m, N_JOINTS))
+            return self.strength * rng.uniform(-1.0, 1.0, size=(m, self.n_joints))
         if obs.shape[1] != _OBS_SIZE:
             raise ValueError(
                 f"act: the charger needs the ant's {_OBS_SIZE}-dim observation, got {obs.shape[1]}"
@@ -196,11 +206,22 @@ def charger_actions(
     return np.clip(col(kp) * (target - q) - col(kd) * qd, -1.0, 1.0)
 
 
+def kinds_for(n_joints: int) -> tuple[str, ...]:
+    """The scripted kinds that can drive a body of ``n_joints`` hinges: all of :data:`SCRIPTED`
+    for the ant's topology, ``standing`` and ``random`` for any other."""
+    return SCRIPTED if n_joints == N_JOINTS else ("standing", "random")
+
+
 def make_opponent(
-    kind: str, strength: float = 1.0, *, control_dt: float | None = None
+    kind: str,
+    strength: float = 1.0,
+    *,
+    control_dt: float | None = None,
+    n_joints: int = N_JOINTS,
 ) -> ScriptedOpponent:
-    """The scripted opponent ``kind`` (one of :data:`SCRIPTED`) at ``strength`` in [0, 1];
-    ``control_dt`` (s per control step, the game's ``PhysicsConfig.control_dt``) sets the
-    charger's gait clock (default: the default physics' 0.025 s)."""
+    """The scripted opponent ``kind`` (one of :data:`SCRIPTED`) at ``strength`` in [0, 1] for a
+    body of ``n_joints`` hinges; ``control_dt`` (s per control step, the game's
+    ``PhysicsConfig.control_dt``) sets the charger's gait clock (default: the default physics'
+    0.025 s)."""
     clock = {} if control_dt is None else {"control_dt": float(control_dt)}
-    return ScriptedOpponent(kind, strength, **clock)
+    return ScriptedOpponent(kind, strength, n_joints=int(n_joints), **clock)

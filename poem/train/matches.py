@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from poem.experiment import ExperimentConfig
-from poem.genotype import ant_genotype, body_id
+from poem.genotype import body_id
 from poem.pbt import elo
 from poem.pbt.curriculum import Curriculum
 from poem.pbt.matchmaking import sample_matches
@@ -20,9 +20,6 @@ from poem.sim import rules
 from poem.sim.arena import shaping_weights
 from poem.sim.scripted import SCRIPTED
 from poem.store.rows import MatchRow
-
-SCRIPTED_BODY = ant_genotype()
-"""The body scripted opponents play in (the body-fixed ant)."""
 
 
 class Slots:
@@ -59,8 +56,9 @@ class Slots:
             scripted[use] = kinds[rng.integers(0, len(kinds), size=int(use.sum()))]
             pairs = pairs.copy()
             pairs[use, 1] = -1
+        scripted_body = config.sumo.genotype()  # the body-fixed body
         genos = [
-            (population[int(a)].genotype, SCRIPTED_BODY if b < 0 else population[int(b)].genotype)
+            (population[int(a)].genotype, scripted_body if b < 0 else population[int(b)].genotype)
             for a, b in pairs
         ]
         curriculum.update_frames(frames)

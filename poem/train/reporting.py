@@ -13,11 +13,10 @@ import jax
 import numpy as np
 
 from poem.analysis.competence import Competence
-from poem.analysis.vs_scripted import vs_scripted
+from poem.analysis.vs_scripted import scripted_kinds, vs_scripted
 from poem.experiment import ExperimentConfig
 from poem.learner import svg0
 from poem.pbt.population import Population, SubPopulation
-from poem.sim.scripted import SCRIPTED
 
 LEARNER_METRICS = (
     "critic_loss",
@@ -139,7 +138,7 @@ def scripted_eval_metrics(
         nthread=config.run.physics_threads,
     )
     metrics = {}
-    for kind in SCRIPTED:
+    for kind in scripted_kinds(config.sumo):
         for name in ("win", "draw", "loss"):
             metrics[f"eval/{kind}/{name}"] = float(np.mean([r[kind][name] for r in rates.values()]))
         metrics[f"eval/{kind}/best_win"] = max(r[kind]["win"] for r in rates.values())

@@ -118,7 +118,13 @@ class TrainingState:
         seeds = seeds or seed_streams(config.run.seed)
         lc = config.league
         hp = {n: float(getattr(config.hparams, n)) for n in HPARAM_NAMES}
-        population = init_population(lc.n_body_fixed, lc.n_body_improving, hp, seeds.rngs["bodies"])
+        population = init_population(
+            lc.n_body_fixed,
+            lc.n_body_improving,
+            hp,
+            seeds.rngs["bodies"],
+            reference=config.sumo.genotype(),
+        )
         learner = svg0.init(seeds.key_init, config.learner, lc.n_agents, hparams_arrays(population))
         return cls(
             config=config,
