@@ -2,8 +2,8 @@
 
 The learner's sanity check of the sumo game: an agent that has learned to push beats a
 standing opponent and a random one. Each agent plays side a of ``n_matches`` matches against
-every scripted kind, in its own body (``bodies``; the body-fixed ant by default; the scripted
-opponents always play in the body-fixed ant), with fixed episode seeds
+every scripted kind, in its own body (``bodies``; the game's body, ``sumo.body``, by default;
+the scripted opponents always play in the game's body), with fixed episode seeds
 (:func:`poem.analysis.matches.episode_seeds`; the same seeds for every agent and kind, so
 agents are compared on the same start poses) and the policy means by default.
 
