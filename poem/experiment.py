@@ -340,9 +340,11 @@ RECIPE_DISCOUNT = 0.995
 RECIPE_POLICY: dict[str, Any] = {"squash": "tanh", "target_entropy": -8.0}
 """The recipe's policy: SAC's squashed Gaussian (the clipped one's mean actions were bang-bang)
 and a learned entropy cost holding the entropy at −8 nats (SAC's −|A|)."""
-RECIPE_WARMUP = WarmupConfig(probability=0.5, kinds=("standing", "random"))
-"""Scripted opponents of the recipe in the league: half of the matches, against the standing and
-the random ant (``learn_to_push`` trains against these two alone)."""
+RECIPE_WARMUP = WarmupConfig(probability=0.5, kinds=("standing", "random", "charger"))
+"""Scripted opponents of the recipe in the league: half of the matches, against the standing, the
+random and the charging ant (arm ``arena_tanh_auto_floor_reach_g995_charger``: the charger presses
+back, where against the other two agents stalled at leg contact); for a body the charger cannot
+drive (``sumo.body``), the other two."""
 PAPER_ENTROPY_COST = 1e-4
 """Initial entropy cost of the ``paper`` preset (the paper gives none; round 1's recipe)."""
 
@@ -549,9 +551,14 @@ def resolve(
         data = configtools.apply_overrides(data, list(overrides))
         if seed is not None:
             data["run"]["seed"] = int(seed)
-        # the networks' input and output sizes follow the game's body
+        # the networks' input and output sizes follow the game's body, and so do the preset's
+        # scripted opponents (the charger drives the ant only; kinds set by the user are checked)
         sumo = configtools.from_dict(SumoConfig, migrate(data).get("sumo", {}), "sumo")
         data["learner"]["obs_dim"], data["learner"]["act_dim"] = learner_sizes(sumo)
+        warmup = data["league"]["warmup"]
+        if list(warmup["kinds"]) == list(base.league.warmup.kinds):
+            fit = kinds_for(data["learner"]["act_dim"])
+            warmup["kinds"] = [k for k in warmup["kinds"] if k in fit]
         return data
 
     base = preset(preset_name)

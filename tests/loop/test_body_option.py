@@ -66,6 +66,13 @@ def test_what_a_body_cannot_play_is_named(overrides, key):
         experiment.resolve("laptop", overrides=["sumo.body=bug", *overrides])
 
 
+def test_the_presets_scripted_opponents_follow_the_body():
+    assert "charger" in experiment.resolve("laptop").league.warmup.kinds
+    bug = experiment.resolve("laptop", overrides=["sumo.body=bug"])
+    assert bug.league.warmup.kinds == ("standing", "random")
+    assert bug.league.warmup.probability == experiment.RECIPE_WARMUP.probability
+
+
 def test_the_teacher_needs_the_ant():
     with pytest.raises(UserError, match="league.warm_start.teacher 'charger'"):
         experiment.resolve("laptop", overrides=["sumo.body=bug"], teacher=True)
