@@ -57,4 +57,4 @@ def bug_genotype() -> Genotype:
 
 
 BODIES = {"ant": ant_genotype, "bug": bug_genotype}
-"""The built-in body-fixed genotypes by name (``league.body``)."""
+"""The built-in body-fixed genotypes by name (``sumo.body``)."""
