@@ -347,6 +347,14 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995"],
     "league.warmup.kinds": list(SCRIPTED),
 }
+# "arena_tanh_auto_floor_reach_g995_charger2": the charger lifted the standing opponent's wins
+# from 0.38 to 0.48 over 700k-1M and the charger's own from 0.24 to 0.77; the draws left are
+# still stalls at leg contact. Half of the training matches against the charger (the kinds are
+# drawn uniformly, so a repeated kind weighs double), a quarter each against the other two
+ARMS["arena_tanh_auto_floor_reach_g995_charger2"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995"],
+    "league.warmup.kinds": ["standing", "random", "charger", "charger"],
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}
 

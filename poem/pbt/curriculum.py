@@ -34,7 +34,8 @@ class WarmupConfig:
     probability: float = 0.0
     """Chance that a new match's opponent is scripted (0: the paper's loop, population only)."""
     kinds: tuple[str, ...] = ("standing", "random", "charger")
-    """Scripted opponents to draw from, uniformly (see ``poem.sim.scripted.SCRIPTED``)."""
+    """Scripted opponents to draw from, uniformly (see ``poem.sim.scripted.SCRIPTED``); a kind
+    named twice is drawn twice as often."""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.probability <= 1.0:

@@ -12,7 +12,7 @@ import numpy as np
 from poem.experiment import ExperimentConfig
 from poem.genotype import body_id
 from poem.pbt import elo
-from poem.pbt.curriculum import Curriculum
+from poem.pbt.curriculum import Curriculum, WarmupConfig
 from poem.pbt.matchmaking import sample_matches
 from poem.pbt.population import Population
 from poem.runtime.executor import Executor, Experience, StartOptions
@@ -20,6 +20,19 @@ from poem.sim import rules
 from poem.sim.arena import shaping_weights
 from poem.sim.scripted import SCRIPTED
 from poem.store.rows import MatchRow
+
+
+def draw_scripted(warmup: WarmupConfig, frames: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The scripted opponent of each new match, as an index in
+    :data:`~poem.sim.scripted.SCRIPTED` (−1: its side B stays an agent), given the frames of
+    each match's side A: with ``warmup.probability``, one of ``warmup.kinds`` drawn uniformly."""
+    scripted = np.full(len(frames), -1, dtype=np.int64)
+    warm = warmup.active(frames)
+    if warm.any():
+        use = warm & (rng.random(len(frames)) < warmup.probability)
+        kinds = np.array([SCRIPTED.index(k) for k in warmup.kinds])
+        scripted[use] = kinds[rng.integers(0, len(kinds), size=int(use.sum()))]
+    return scripted
 
 
 class Slots:
@@ -47,15 +60,10 @@ class Slots:
         pairs = sample_matches(len(population), len(free), rngs["matchmaking"])
         seeds = rngs["episodes"].integers(0, 2**31 - 1, size=len(free))
         frames = population.frames()
-        scripted = np.full(len(free), -1, dtype=np.int64)
-        warm = lc.warmup.active(frames[pairs[:, 0]])
-        if warm.any():
-            rng = rngs["matchmaking"]
-            use = warm & (rng.random(len(free)) < lc.warmup.probability)
-            kinds = np.array([SCRIPTED.index(k) for k in lc.warmup.kinds])
-            scripted[use] = kinds[rng.integers(0, len(kinds), size=int(use.sum()))]
+        scripted = draw_scripted(lc.warmup, frames[pairs[:, 0]], rngs["matchmaking"])
+        if (scripted >= 0).any():
             pairs = pairs.copy()
-            pairs[use, 1] = -1
+            pairs[scripted >= 0, 1] = -1
         scripted_body = config.sumo.genotype()  # the body-fixed body
         genos = [
             (population[int(a)].genotype, scripted_body if b < 0 else population[int(b)].genotype)

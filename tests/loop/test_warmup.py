@@ -17,6 +17,7 @@ from poem.sim.arena import SHAPING_TERMS, SumoConfig
 from poem.sim.scripted import SCRIPTED, make_opponent
 from poem.store.checkpoint import latest_checkpoint, load_checkpoint
 from poem.train.loop import Trainer
+from poem.train.matches import draw_scripted
 
 WARM = {
     "league.warmup.probability": 0.5,
@@ -455,3 +456,16 @@ def test_configs_holding_removed_levers_load_only_at_their_inert_values():
     old["league"]["curriculum"]["mode"] = "win_rate"
     with pytest.raises(UserError, match="'win_rate' was removed"):
         experiment.from_dict(old)
+
+
+def test_scripted_draw_follows_probability_and_weights_repeated_kinds():
+    frames = np.zeros(40_000)
+    none = draw_scripted(WarmupConfig(probability=0.0), frames, np.random.default_rng(0))
+    assert (none == -1).all()
+    kinds = ("standing", "random", "charger", "charger")
+    drawn = draw_scripted(WarmupConfig(0.5, kinds), frames, np.random.default_rng(0))
+    assert (drawn >= 0).mean() == pytest.approx(0.5, abs=0.01)
+    share = np.bincount(drawn[drawn >= 0], minlength=len(SCRIPTED)) / (drawn >= 0).sum()
+    expect = {"standing": 0.25, "random": 0.25, "charger": 0.5}
+    for k, p in expect.items():
+        assert share[SCRIPTED.index(k)] == pytest.approx(p, abs=0.015)
