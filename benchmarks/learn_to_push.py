@@ -355,6 +355,16 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger2"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995"],
     "league.warmup.kinds": ["standing", "random", "charger", "charger"],
 }
+# "arena_tanh_auto_floor_reach_g995_charger_push": with the charger, the draws left are still
+# stalls with the opponent at 1.2-2.0 m from the centre, where push-out pays 50 per metre (a
+# quarter of 200 from half of the budget on) against the game's 200 between a draw and a win.
+# Push-out at its full weight throughout (the approach and velocity terms still anneal): every
+# metre the opponent is moved out pays 200, a potential difference that only a net
+# displacement earns
+ARMS["arena_tanh_auto_floor_reach_g995_charger_push"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
+    "sumo.rewards.schedules.push_out.kind": "constant",
+}
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}
 
