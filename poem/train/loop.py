@@ -174,6 +174,8 @@ class Trainer(RunSession):
         t3 = time.perf_counter()
         policy = self._train() or policy
         t4 = time.perf_counter()
+        # updates are dispatched asynchronously: "learning" is their dispatch, and the time the
+        # next actions wait for them falls in the executor's "acting"
         self.timings["replay"] += t2 - t1
         self.timings["league"] += t3 - t2
         self.timings["learning"] += t4 - t3

@@ -514,7 +514,10 @@ class FigureBuilder:
             "throughput",
             fig,
             "Left: frames per second over training (throughput/frames_per_second). Right: "
-            "cumulative seconds per part of the loop at the latest log (time/*).",
+            "cumulative seconds per part of the loop at the latest log (time/*). The learner's "
+            "updates run asynchronously beside the next control step (JAX dispatch): "
+            "'learning' is the time to dispatch them, and the time the next actions wait for "
+            "them is counted in 'acting'.",
         )
 
     def fig_scripted(self) -> None:
