@@ -72,6 +72,8 @@ selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need po
     python benchmarks/learn_to_push.py --quick               # within 60 s
     python benchmarks/learn_to_push.py --diagnose DIR/arena --agent 0   # what it does
     python benchmarks/learn_to_push.py --diagnose charger    # what the scripted charger does
+    python benchmarks/learn_to_push.py --table a.json b.json # RESULTS.md's per-arm summary
+    python benchmarks/learn_to_push.py --table a.json --curves  # and each arm's evaluations
 
 Writes ``--json`` (curves) and a PNG next to it; the last line of output is one JSON object
 with each arm's final rates and the steps at which it first won ≥ 90% against the standing
@@ -626,6 +628,111 @@ def swings(arms: list[dict[str, Any]], kind: str = "standing", since: int = 0) -
     return out
 
 
+WINDOWS = ((300_000, 500_000), (550_000, 650_000), (700_000, 1_000_000))
+"""The step windows (per agent, inclusive) over which RESULTS.md's tables average the win
+shares against the standing opponent: the onset, the end of the schedules, the last 300k."""
+
+
+def _window_mean(arm: dict[str, Any], kind: str, lo: int, hi: int) -> float | None:
+    """The agents' mean win share against ``kind`` over the evaluations at steps in [lo, hi];
+    None if the arm has none there (or was never evaluated against ``kind``)."""
+    if any(kind not in r for p in arm["curve"] for r in p["agents"].values()):
+        return None
+    steps, mean, _ = mean_curve(arm, kind)
+    vals = [m for s, m in zip(steps, mean, strict=True) if lo <= s <= hi]
+    return float(np.mean(vals)) if vals else None
+
+
+def _steps(n: int) -> str:
+    """Steps as RESULTS.md writes them: 0, 250k, 1M, 1.5M."""
+    if n == 0:
+        return "0"
+    return f"{n / 1e6:g}M" if n >= 1_000_000 else f"{round(n / 1000)}k"
+
+
+def table(arms: list[dict[str, Any]], windows: tuple[tuple[int, int], ...] = WINDOWS) -> dict:
+    """One row per arm (means over its agents): the first evaluation won against the standing
+    opponent, the win share against it over each of ``windows``, against the random one from
+    the first window's start to the last's end, against the charger over the last window, the
+    first evaluation at ≥ 0.9 against the standing opponent, and the agents' last evaluation;
+    and the rows as a markdown table (``markdown``), "–" where an arm has no evaluation."""
+    rows = []
+    lo, hi = windows[0][0], windows[-1][1]
+    for arm in arms:
+        steps, wins, _ = mean_curve(arm, "standing")
+        agents = arm["curve"][-1]["agents"].values()
+        rows.append(
+            {
+                "arm": arm["arm"],
+                "agents": len(agents),
+                "first_win": next((s for s, w in zip(steps, wins, strict=True) if w > 0), None),
+                "standing": [_window_mean(arm, "standing", a, b) for a, b in windows],
+                "random": _window_mean(arm, "random", lo, hi),
+                "charger": _window_mean(arm, "charger", *windows[-1]),
+                "first_90": next((s for s, w in zip(steps, wins, strict=True) if w >= 0.9), None),
+                "last_steps": steps[-1],
+                "last_standing": [round(r["standing"]["win"], 3) for r in agents],
+            }
+        )
+
+    def cell(v: float | int | None, steps: bool = False) -> str:
+        if v is None:
+            return "–"
+        return _steps(int(v)) if steps else f"{v:.3f}"
+
+    head = [
+        "arm",
+        "agents",
+        "first win",
+        *(f"{_steps(a)}–{_steps(b)}" for a, b in windows),
+        f"vs random, {_steps(lo)}–{_steps(hi)}",
+        f"vs charger, {_steps(windows[-1][0])}–{_steps(windows[-1][1])}",
+        "first ≥ 0.9",
+        "last evaluation (per agent)",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|---" + "|---:" * (len(head) - 1) + "|"]
+    for r in rows:
+        cells = [
+            r["arm"],
+            str(r["agents"]),
+            cell(r["first_win"], steps=True),
+            *(cell(v) for v in r["standing"]),
+            cell(r["random"]),
+            cell(r["charger"]),
+            cell(r["first_90"], steps=True),
+            f"{_steps(r['last_steps'])}: " + " / ".join(f"{w:.2f}" for w in r["last_standing"]),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return {"rows": rows, "markdown": "\n".join(lines)}
+
+
+def curve_table(arm: dict[str, Any]) -> str:
+    """The arm's evaluations as a markdown table, one row per evaluation and each agent's
+    value separated by " / ": win and draw shares against the standing opponent, the sampled
+    policies' wins against it where the arm has them, and wins against the random one and the
+    charger (the per-evaluation tables of RESULTS.md)."""
+    kinds = [k for k in SCRIPTED if all(k in r for r in arm["curve"][0]["agents"].values())]
+    sampled = all("sampled" in p for p in arm["curve"])
+    cols = [
+        ("win vs standing", lambda p, a: p["agents"][a]["standing"]["win"]),
+        ("draw vs standing", lambda p, a: p["agents"][a]["standing"]["draw"]),
+    ]
+    if sampled:
+        cols.append(("sampled: win vs standing", lambda p, a: p["sampled"][a]["standing"]["win"]))
+    cols += [
+        (f"win vs {k}", lambda p, a, k=k: p["agents"][a][k]["win"])
+        for k in kinds
+        if k != "standing"
+    ]
+    agents = list(arm["curve"][0]["agents"])
+    head = ["steps/agent", *(f"{name} ({' / '.join(agents)})" for name, _ in cols)]
+    lines = ["| " + " | ".join(head) + " |", "|---:" * len(head) + "|"]
+    for p in arm["curve"]:
+        cells = [" / ".join(f"{get(p, a):.2f}" for a in agents) for _, get in cols]
+        lines.append("| " + " | ".join([_steps(p["steps"]), *cells]) + " |")
+    return "\n".join(lines)
+
+
 def plot(arms: list[dict[str, Any]], path: Path) -> None:
     import matplotlib
 
@@ -787,6 +894,19 @@ def main() -> dict[str, Any]:
         "change between evaluations, against the evaluations' binomial noise (--since)",
     )
     ap.add_argument("--since", type=int, default=0, help="with --swings: from this step on")
+    ap.add_argument(
+        "--table",
+        nargs="+",
+        metavar="JSON",
+        help="no training: a markdown table of these results' arms (win shares against the "
+        "standing opponent over the step windows of RESULTS.md, against the random one and the "
+        "charger, the first evaluation at >= 0.9)",
+    )
+    ap.add_argument(
+        "--curves",
+        action="store_true",
+        help="with --table: also every arm's evaluations, one table per arm",
+    )
     ap.add_argument("--quiet", action="store_true", help="no training progress lines")
     ap.add_argument(
         "--set",
@@ -822,6 +942,16 @@ def main() -> dict[str, Any]:
         arms = [a for f in args.swings for a in json.loads(Path(f).read_text())["arms"]]
         result = {"benchmark": "learn_to_push.swings", "since": args.since}
         result["arms"] = swings(arms, since=args.since)
+        print(json.dumps(result))
+        return result
+    if args.table:
+        arms = [a for f in args.table for a in json.loads(Path(f).read_text())["arms"]]
+        result = {"benchmark": "learn_to_push.table", **table(arms)}
+        print(result["markdown"], file=sys.stderr)
+        if args.curves:
+            result["curves"] = {a["arm"]: curve_table(a) for a in arms}
+            for name, md in result["curves"].items():
+                print(f"\n{name}\n\n{md}", file=sys.stderr)
         print(json.dumps(result))
         return result
     args.extra = {k: _value(v) for k, v in (s.split("=", 1) for s in args.set)}

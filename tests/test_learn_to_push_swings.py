@@ -1,6 +1,6 @@
 """``benchmarks/learn_to_push.py`` tools: ``--swings`` (evaluation-to-evaluation changes
-against the evaluations' own binomial noise) and ``--diagnose`` (what a policy does against the
-standing opponent)."""
+against the evaluations' own binomial noise), ``--table`` (RESULTS.md's per-arm summary) and
+``--diagnose`` (what a policy does against the standing opponent)."""
 
 import importlib.util
 import json
@@ -47,6 +47,47 @@ def test_swings_counts_from_since_and_names_each_agent(tmp_path):
     assert got["mean_win"] == pytest.approx(0.267, abs=1e-3)
     assert got["mean_abs_change"] == pytest.approx(0.2)
     assert got["noise_only"] == pytest.approx(ltp.binomial_swing(0.8 / 3, 20), abs=1e-3)
+
+
+def test_table_averages_each_window_over_agents_and_evaluations(tmp_path):
+    def point(step, standing, random, charger=None):
+        kinds = lambda i: {  # noqa: E731
+            "standing": {"win": standing[i], "draw": 1.0 - standing[i]},
+            "random": {"win": random[i]},
+            **({"charger": {"win": charger[i]}} if charger else {}),
+        }
+        return {"steps": step, "agents": {"0": kinds(0), "1": kinds(1)}}
+
+    curve = [
+        point(0, (0.0, 0.0), (0.5, 0.5), (0.0, 0.0)),
+        point(300_000, (0.0, 0.2), (0.6, 0.8), (0.0, 0.0)),
+        point(500_000, (0.4, 0.2), (1.0, 0.8), (0.2, 0.0)),
+        point(700_000, (1.0, 0.8), (1.0, 1.0), (0.4, 0.6)),
+        point(1_000_000, (0.8, 0.6), (1.0, 1.0), (0.6, 0.8)),
+    ]
+    old = [point(0, (0.0, 0.0), (0.5, 0.7)), point(100_000, (0.0, 0.0), (0.5, 0.7))]
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"arms": [{"arm": "a", "curve": curve}, {"arm": "b", "curve": old}]}))
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "--table", str(path), "--curves"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    a, b = json.loads(out.stdout.strip().splitlines()[-1])["rows"]
+    assert a["first_win"] == 300_000 and a["first_90"] == 700_000
+    assert a["standing"] == pytest.approx([0.2, None, 0.8])  # 550k-650k has no evaluation
+    assert a["random"] == pytest.approx(0.9) and a["charger"] == pytest.approx(0.6)
+    assert a["last_standing"] == [0.8, 0.6]
+    # an arm with no evaluation in a window, and none against the charger at all
+    assert b["first_win"] is None and b["standing"] == [None, None, None] and b["charger"] is None
+    assert "| a | 2 | 300k | 0.200 | – | 0.800 | 0.900 | 0.600 | 700k | 1M: 0.80 / 0.60 |" in (
+        out.stderr
+    )
+    # --curves: one row per evaluation, each agent's value; no charger column for arm b
+    curves = json.loads(out.stdout.strip().splitlines()[-1])["curves"]
+    assert "| 700k | 1.00 / 0.80 | 0.00 / 0.20 | 1.00 / 1.00 | 0.40 / 0.60 |" in curves["a"]
+    assert "charger" not in curves["b"] and curves["b"].count("\n") == 3
 
 
 def test_diagnose_charger_walks_the_standing_opponent_off_from_leg_contact():
