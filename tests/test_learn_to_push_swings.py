@@ -67,7 +67,8 @@ def test_table_averages_each_window_over_agents_and_evaluations(tmp_path):
     ]
     old = [point(0, (0.0, 0.0), (0.5, 0.7)), point(100_000, (0.0, 0.0), (0.5, 0.7))]
     path = tmp_path / "r.json"
-    path.write_text(json.dumps({"arms": [{"arm": "a", "curve": curve}, {"arm": "b", "curve": old}]}))
+    arms = [{"arm": "a", "curve": curve}, {"arm": "b", "curve": old}]
+    path.write_text(json.dumps({"arms": arms}))
     out = subprocess.run(
         [sys.executable, str(SCRIPT), "--table", str(path), "--curves"],
         capture_output=True,
