@@ -51,7 +51,8 @@ def vs_scripted(
     progress: Callable[[int], None] | None = None,
 ) -> dict[int, dict[str, dict[str, Any]]]:
     """``{agent: {kind: {"win", "draw", "loss": shares, "n", "reasons": {reason: count},
-    "mean_length"}}}`` of every agent on side a against every scripted kind in ``kinds``
+    "reasons_by_result": {"win"/"draw"/"loss": {reason: count}}, "mean_length"}}}`` of every
+    agent on side a against every scripted kind in ``kinds``
     (None: every kind that can drive the game's body, :func:`scripted_kinds`);
     ``progress(k)`` is called with the number of matches that just finished."""
     if n_matches < 1:
@@ -103,7 +104,16 @@ def vs_scripted(
     for (a, k, _), r in zip(specs, results, strict=True):
         assert r is not None
         entry = out.setdefault(a, {}).setdefault(
-            SCRIPTED[k], {"win": 0, "draw": 0, "loss": 0, "n": 0, "reasons": {}, "mean_length": 0.0}
+            SCRIPTED[k],
+            {
+                "win": 0,
+                "draw": 0,
+                "loss": 0,
+                "n": 0,
+                "reasons": {},
+                "reasons_by_result": {"win": {}, "draw": {}, "loss": {}},
+                "mean_length": 0.0,
+            },
         )
         res, why, length = r
         name = "win" if res == rules.A_WINS else "loss" if res == rules.B_WINS else "draw"
@@ -112,6 +122,8 @@ def vs_scripted(
         entry["mean_length"] += length
         reason = rules.REASON_NAMES[why]
         entry["reasons"][reason] = entry["reasons"].get(reason, 0) + 1
+        by = entry["reasons_by_result"][name]
+        by[reason] = by.get(reason, 0) + 1
     for per_kind in out.values():
         for entry in per_kind.values():
             n = entry["n"]

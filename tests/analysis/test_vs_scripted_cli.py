@@ -42,6 +42,14 @@ def test_poem_scripted_writes_rates_for_the_chosen_agents(smoke_run, tmp_path, c
         assert set(per_kind) == {"standing", "charger"}
         for e in per_kind.values():
             assert e["n"] == 2 and abs(e["win"] + e["draw"] + e["loss"] - 1) < 1e-9
+            # why each match ended, split by the agent's result: the splits add up to the
+            # totals and to each result's count, and a time-out is always a draw
+            by = e["reasons_by_result"]
+            for reason, count in e["reasons"].items():
+                assert sum(d.get(reason, 0) for d in by.values()) == count
+            for result in ("win", "draw", "loss"):
+                assert sum(by[result].values()) == round(e[result] * e["n"])
+            assert "timeout" not in by["win"] and "timeout" not in by["loss"]
     assert poem_main(["scripted", str(run), "--agents", "99", "--quiet"]) == 2
     assert "99" in capsys.readouterr().err
 
