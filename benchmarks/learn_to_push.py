@@ -577,13 +577,23 @@ def mean_curve(arm: dict[str, Any], kind: str, outcome: str = "win") -> tuple[li
     return steps, mean, spread
 
 
+def first_step(steps: list, values: list, at_least: float) -> int | None:
+    """The first of ``steps`` whose value is ≥ ``at_least`` (None if none is)."""
+    return next((s for s, v in zip(steps, values, strict=True) if v >= at_least), None)
+
+
+def _evaluated(arm: dict[str, Any], kind: str) -> bool:
+    """Whether every evaluation of the arm played every agent against ``kind``."""
+    return all(kind in r for p in arm["curve"] for r in p["agents"].values())
+
+
 def headline(arms: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for arm in arms:
         final = {k: round(mean_curve(arm, k)[1][-1], 3) for k in SCRIPTED}
         draws = {k: round(mean_curve(arm, k, "draw")[1][-1], 3) for k in SCRIPTED}
         steps, wins, _ = mean_curve(arm, "standing")
-        first90 = next((s for s, w in zip(steps, wins, strict=True) if w >= 0.9), None)
+        first90 = first_step(steps, wins, 0.9)
         out[arm["arm"]] = {
             "final_win": final,
             "final_draw": draws,
@@ -636,7 +646,7 @@ shares against the standing opponent: the onset, the end of the schedules, the l
 def _window_mean(arm: dict[str, Any], kind: str, lo: int, hi: int) -> float | None:
     """The agents' mean win share against ``kind`` over the evaluations at steps in [lo, hi];
     None if the arm has none there (or was never evaluated against ``kind``)."""
-    if any(kind not in r for p in arm["curve"] for r in p["agents"].values()):
+    if not _evaluated(arm, kind):
         return None
     steps, mean, _ = mean_curve(arm, kind)
     vals = [m for s, m in zip(steps, mean, strict=True) if lo <= s <= hi]
@@ -665,11 +675,11 @@ def table(arms: list[dict[str, Any]], windows: tuple[tuple[int, int], ...] = WIN
             {
                 "arm": arm["arm"],
                 "agents": len(agents),
-                "first_win": next((s for s, w in zip(steps, wins, strict=True) if w > 0), None),
+                "first_win": first_step(steps, wins, 1e-9),
                 "standing": [_window_mean(arm, "standing", a, b) for a, b in windows],
                 "random": _window_mean(arm, "random", lo, hi),
                 "charger": _window_mean(arm, "charger", *windows[-1]),
-                "first_90": next((s for s, w in zip(steps, wins, strict=True) if w >= 0.9), None),
+                "first_90": first_step(steps, wins, 0.9),
                 "last_steps": steps[-1],
                 "last_standing": [round(r["standing"]["win"], 3) for r in agents],
             }
@@ -711,7 +721,7 @@ def curve_table(arm: dict[str, Any]) -> str:
     value separated by " / ": win and draw shares against the standing opponent, the sampled
     policies' wins against it where the arm has them, and wins against the random one and the
     charger (the per-evaluation tables of RESULTS.md)."""
-    kinds = [k for k in SCRIPTED if all(k in r for r in arm["curve"][0]["agents"].values())]
+    kinds = [k for k in SCRIPTED if _evaluated(arm, k)]
     sampled = all("sampled" in p for p in arm["curve"])
     cols = [
         ("win vs standing", lambda p, a: p["agents"][a]["standing"]["win"]),
