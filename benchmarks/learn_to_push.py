@@ -72,6 +72,7 @@ selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need po
     python benchmarks/learn_to_push.py --quick               # within 60 s
     python benchmarks/learn_to_push.py --diagnose DIR/arena --agent 0   # what it does
     python benchmarks/learn_to_push.py --diagnose charger    # what the scripted charger does
+    python benchmarks/learn_to_push.py --diagnose DIR/arena --opponent random  # vs the random ant
     python benchmarks/learn_to_push.py --table a.json b.json # RESULTS.md's per-arm summary
     python benchmarks/learn_to_push.py --table a.json --curves  # and each arm's evaluations
 
@@ -774,11 +775,17 @@ def plot(arms: list[dict[str, Any]], path: Path) -> None:
 
 
 def diagnose(
-    run_path: str, agent: int, n: int = 16, seed: int = 100, sample: bool = False
+    run_path: str,
+    agent: int,
+    n: int = 16,
+    seed: int = 100,
+    sample: bool = False,
+    opponent: str = "standing",
 ) -> dict[str, Any]:
-    """What agent ``agent`` of a run does against the standing opponent (policy means, or sampled
-    actions with ``sample``; on the game's platform), or the scripted charger's (``run_path``
-    ``"charger"``, the reference): every match's outcome and length, and over time the
+    """What agent ``agent`` of a run does against the scripted ``opponent`` (standing by default;
+    policy means, or sampled actions with ``sample``; on the game's platform), or the scripted
+    charger's (``run_path`` ``"charger"``, the reference): every match's outcome and length, the
+    step at which each lost match ended, and over time the
     torso–torso distance (the torsos touch at 0.5 m, the legs at ≈0.9 m), the agent's
     uprightness (its torso's up-axis z: 1 upright, < 0 tipped), both torsos' heights above their
     starting ones, and the opponent's distance from the centre (Chebyshev, as the square
@@ -788,12 +795,16 @@ def diagnose(
     from poem.genotype import ant_genotype
     from poem.sim import rules
     from poem.sim.batch import MatchBatch
+    from poem.sim.scripted import SCRIPTED, make_opponent
 
+    if opponent not in SCRIPTED:
+        raise ValueError(f"diagnose: opponent must be one of {SCRIPTED}, got {opponent!r}")
+    rng = np.random.default_rng(seed)
     if run_path == "charger":
         from poem.sim.arena import SumoConfig
-        from poem.sim.scripted import make_opponent
 
-        cfg, charger, rng = SumoConfig(), make_opponent("charger"), np.random.default_rng(seed)
+        cfg = SumoConfig()
+        charger = make_opponent("charger", control_dt=cfg.physics.control_dt)
 
         def policy(obs: np.ndarray, t: int) -> np.ndarray:
             return charger.act(obs, np.full(n, t), rng)
@@ -812,6 +823,8 @@ def diagnose(
                 steps=np.full(n, t),
             )
 
+    other = make_opponent(opponent, control_dt=cfg.physics.control_dt)
+    other_rng = np.random.default_rng([seed, 1])
     batch = MatchBatch(n, cfg)
     g = ant_genotype()
     obs = batch.reset(np.arange(n), [g] * n, [g] * n, np.arange(n) + seed)
@@ -824,6 +837,7 @@ def diagnose(
     for t in range(cfg.max_steps):
         actions = np.zeros((n, 2, batch.n_joints))
         actions[:, 0] = policy(obs[:, 0], t)
+        actions[:, 1] = other.act(obs[:, 1], np.full(n, t), other_rng)
         change = np.abs(actions[:, 0] - previous).mean(-1) if t else np.zeros(n)
         previous = actions[:, 0].copy()
         res = batch.step(actions)
@@ -857,9 +871,13 @@ def diagnose(
     return {
         "run": str(run_path),
         "agent": agent,
+        "opponent": opponent,
         "sampled": sample,
         "matches": n,
         "outcomes": {k: names.count(k) for k in sorted(set(names))},
+        "lost_at": sorted(
+            int(e) for e, o in zip(end, outcome, strict=True) if o == rules.Outcome.B_WINS
+        ),
         "mean_length": float(np.mean(np.where(end < 0, cfg.max_steps, end))),
         "course": course,
     }
@@ -878,10 +896,15 @@ def main() -> dict[str, Any]:
         "--diagnose",
         metavar="RUN",
         help="no training: what agent --agent of this "
-        "run (e.g. a --keep directory's arm) does against the standing opponent; 'charger': "
-        "what the scripted charger does there",
+        "run (e.g. a --keep directory's arm) does against a scripted opponent (--opponent); "
+        "'charger': what the scripted charger does there",
     )
     ap.add_argument("--agent", type=int, default=0, help="with --diagnose")
+    ap.add_argument(
+        "--opponent",
+        default="standing",
+        help="with --diagnose: the scripted opponent (standing, random or charger)",
+    )
     ap.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms")
     ap.add_argument("--seeds", type=int, default=2, help="agents (seeds) per arm")
     ap.add_argument("--steps", type=int, default=2_000_000, help="environment steps per agent")
@@ -937,7 +960,7 @@ def main() -> dict[str, Any]:
     if args.diagnose:
         result = {
             "benchmark": "learn_to_push.diagnose",
-            **diagnose(args.diagnose, args.agent, sample=args.eval_sample),
+            **diagnose(args.diagnose, args.agent, sample=args.eval_sample, opponent=args.opponent),
         }
         for point in result["course"]:
             print(json.dumps(point), file=sys.stderr)

@@ -1,6 +1,6 @@
 """``benchmarks/learn_to_push.py`` tools: ``--swings`` (evaluation-to-evaluation changes
 against the evaluations' own binomial noise), ``--table`` (RESULTS.md's per-arm summary) and
-``--diagnose`` (what a policy does against the standing opponent)."""
+``--diagnose`` (what a policy does against a scripted opponent)."""
 
 import importlib.util
 import json
@@ -105,6 +105,20 @@ def test_diagnose_charger_walks_the_standing_opponent_off_from_leg_contact():
     # its gait keeps changing its (smooth, unsaturated) actions while it pushes
     assert course[0]["action_change"] == 0.0
     assert all(p["action_change"] > 0.002 and p["at_bounds"] < 0.2 for p in pushing)
+
+
+def test_diagnose_against_the_random_opponent_moves_it_and_lists_the_losses():
+    still = ltp.diagnose("charger", 0, n=4, seed=100)
+    moving = ltp.diagnose("charger", 0, n=4, seed=100, opponent="random")
+    assert moving["opponent"] == "random" and still["opponent"] == "standing"
+    # the standing opponent keeps its starting height; the random one's flailing lifts its torso
+    assert abs(still["course"][2]["opponent_dz"]) < 0.03 < moving["course"][2]["opponent_dz"]
+    for out in (still, moving):
+        losses = sum(v for k, v in out["outcomes"].items() if k.startswith("b_wins/"))
+        assert len(out["lost_at"]) == losses
+        assert all(0 < step <= 500 for step in out["lost_at"])  # max_steps
+    with pytest.raises(ValueError, match="opponent must be one of"):
+        ltp.diagnose("charger", 0, n=2, opponent="pusher")
 
 
 def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_levers():
