@@ -784,8 +784,9 @@ def diagnose(
 ) -> dict[str, Any]:
     """What agent ``agent`` of a run does against the scripted ``opponent`` (standing by default;
     policy means, or sampled actions with ``sample``; on the game's platform), or the scripted
-    charger's (``run_path`` ``"charger"``, the reference): every match's outcome and length, the
-    step at which each lost match ended, and over time the
+    charger's (``run_path`` ``"charger"``, the reference; or another scripted kind's, by name):
+    every match's outcome and length, each
+    lost match's last step, reason and closest torso–torso distance, and over time the
     torso–torso distance (the torsos touch at 0.5 m, the legs at ≈0.9 m), the agent's
     uprightness (its torso's up-axis z: 1 upright, < 0 tipped), both torsos' heights above their
     starting ones, and the opponent's distance from the centre (Chebyshev, as the square
@@ -800,14 +801,14 @@ def diagnose(
     if opponent not in SCRIPTED:
         raise ValueError(f"diagnose: opponent must be one of {SCRIPTED}, got {opponent!r}")
     rng = np.random.default_rng(seed)
-    if run_path == "charger":
+    if run_path in SCRIPTED:
         from poem.sim.arena import SumoConfig
 
         cfg = SumoConfig()
-        charger = make_opponent("charger", control_dt=cfg.physics.control_dt)
+        script = make_opponent(run_path, control_dt=cfg.physics.control_dt)
 
         def policy(obs: np.ndarray, t: int) -> np.ndarray:
-            return charger.act(obs, np.full(n, t), rng)
+            return script.act(obs, np.full(n, t), rng)
     else:
         from poem.analysis.runs import load_run
 
@@ -834,6 +835,7 @@ def diagnose(
     outcome, reason = np.zeros(n, int), np.zeros(n, int)
     course: list[dict[str, float]] = []
     previous = np.zeros((n, batch.n_joints))
+    closest = np.full(n, np.inf)  # each match's smallest torso–torso distance so far
     for t in range(cfg.max_steps):
         actions = np.zeros((n, 2, batch.n_joints))
         actions[:, 0] = policy(obs[:, 0], t)
@@ -842,10 +844,13 @@ def diagnose(
         previous = actions[:, 0].copy()
         res = batch.step(actions)
         obs = res.obs
+        st = batch._status
+        if st is not None:
+            d = np.linalg.norm(st.xy[:, 0] - st.xy[:, 1], axis=-1)
+            closest = np.where(end < 0, np.minimum(closest, d), closest)
         newly = (res.terminated | res.truncated) & (end < 0)
         end[newly], outcome[newly], reason[newly] = t + 1, res.outcome[newly], res.reason[newly]
         live = end < 0
-        st = batch._status
         if t % 20 == 0 and live.any() and st is not None:
             d = np.linalg.norm(st.xy[live, 0] - st.xy[live, 1], axis=-1)
             dz = batch.frame().qpos[live][:, z_index] - z0[live]
@@ -875,8 +880,16 @@ def diagnose(
         "sampled": sample,
         "matches": n,
         "outcomes": {k: names.count(k) for k in sorted(set(names))},
-        "lost_at": sorted(
-            int(e) for e, o in zip(end, outcome, strict=True) if o == rules.Outcome.B_WINS
+        "losses": sorted(
+            (
+                {
+                    "step": int(end[i]),
+                    "reason": rules.REASON_NAMES[reason[i]],
+                    "closest": round(float(closest[i]), 3),
+                }
+                for i in np.flatnonzero(outcome == rules.Outcome.B_WINS)
+            ),
+            key=lambda loss: loss["step"],
         ),
         "mean_length": float(np.mean(np.where(end < 0, cfg.max_steps, end))),
         "course": course,
@@ -897,7 +910,7 @@ def main() -> dict[str, Any]:
         metavar="RUN",
         help="no training: what agent --agent of this "
         "run (e.g. a --keep directory's arm) does against a scripted opponent (--opponent); "
-        "'charger': what the scripted charger does there",
+        "'charger' (or 'standing', 'random'): what that scripted ant does there",
     )
     ap.add_argument("--agent", type=int, default=0, help="with --diagnose")
     ap.add_argument(

@@ -115,10 +115,21 @@ def test_diagnose_against_the_random_opponent_moves_it_and_lists_the_losses():
     assert abs(still["course"][2]["opponent_dz"]) < 0.03 < moving["course"][2]["opponent_dz"]
     for out in (still, moving):
         losses = sum(v for k, v in out["outcomes"].items() if k.startswith("b_wins/"))
-        assert len(out["lost_at"]) == losses
-        assert all(0 < step <= 500 for step in out["lost_at"])  # max_steps
+        assert len(out["losses"]) == losses
     with pytest.raises(ValueError, match="opponent must be one of"):
         ltp.diagnose("charger", 0, n=2, opponent="pusher")
+
+
+def test_diagnose_lists_each_loss_of_the_standing_ant_to_the_charger():
+    out = ltp.diagnose("standing", 0, n=4, seed=100, opponent="charger")
+    lost = sum(v for k, v in out["outcomes"].items() if k.startswith("b_wins/"))
+    assert lost >= 3 and len(out["losses"]) == lost  # the charger wins 97-100% of these
+    steps = [loss["step"] for loss in out["losses"]]
+    assert steps == sorted(steps) and all(0 < step <= 500 for step in steps)  # max_steps
+    for loss in out["losses"]:
+        assert loss["reason"] == "pushed_off"
+        # the charger walks up to leg contact (≈0.9 m) and pushes from there
+        assert 0.6 < loss["closest"] < 1.2
 
 
 def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_levers():
