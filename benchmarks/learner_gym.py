@@ -22,6 +22,12 @@ Settings (``--settings``, comma-separated; each a set of LearnerConfig / HParams
               entropy cost 1e-2
   twin        ``issue16`` with twin critics (clipped double-Q, ``num_critics = 2``)
   twin_small  ``twin`` with 128×128 networks and 2 value samples (a cheaper update)
+  laptop      the ``laptop`` preset's learner today (poem 0.8): ``recipe`` with SAC's squashed
+              Gaussian and its learned entropy cost (initial 1e-3, target entropy −|A|: −8 on
+              the sumo ant, −6 on HalfCheetah)
+
+Every setting uses discount 0.99, the locomotion tasks' usual one (the sumo recipe's 0.995 is
+sized to its time-out), and reward scale 1.
 
     python benchmarks/learner_gym.py --steps 100000 --json benchmarks/results/learner_gym.json
     python benchmarks/learner_gym.py --tasks Ant-v5 --settings twin --steps 300000
@@ -45,7 +51,7 @@ import jax
 import numpy as np
 
 from poem import learner
-from poem.experiment import RECIPE_LEARNER, preset
+from poem.experiment import RECIPE_ENTROPY_COST, RECIPE_LEARNER, RECIPE_POLICY, preset
 from poem.learner.networks import squash_action
 
 ISSUE16_SIZES = {
@@ -72,6 +78,12 @@ SETTINGS: dict[str, dict] = {
         "critic_hidden": (128, 128),
         "num_value_samples": 2,
     },
+    "laptop": {
+        **RECIPE_LEARNER,
+        **RECIPE_POLICY,
+        "target_entropy": "-|A|",
+        "entropy_cost": RECIPE_ENTROPY_COST,
+    },
 }
 HPARAM_FIELDS = {f for f in learner.HParams._fields}
 TASKS = ("HalfCheetah-v5", "Ant-v5")
@@ -85,6 +97,8 @@ def learner_setup(
     # preset's learner, which changed in poem 0.4
     base = dataclasses.replace(preset("paper").learner, **ISSUE16_SIZES)
     values = dict(SETTINGS[setting])
+    if values.get("target_entropy") == "-|A|":
+        values["target_entropy"] = -float(act_dim)  # SAC's heuristic
     hp_values = {k: values.pop(k) for k in list(values) if k in HPARAM_FIELDS}
     config = dataclasses.replace(
         base,
@@ -98,7 +112,9 @@ def learner_setup(
         min_replay_size=100,
         **values,
     )
-    hp_defaults = dataclasses.asdict(preset("laptop").hparams)
+    # the paper preset's hparams (discount 0.99, the locomotion tasks' usual one, and the
+    # learning rates and Retrace λ every preset shares); each setting names its entropy cost
+    hp_defaults = dataclasses.asdict(preset("paper").hparams)
     hp_defaults.update(hp_values)
     hp_defaults["target_update_period"] = int(hp_defaults["target_update_period"])
     return config, learner.default_hparams(num_agents, **hp_defaults)

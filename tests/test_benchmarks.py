@@ -57,3 +57,22 @@ def test_learn_to_push_quick_evaluates_sampled_actions_beside_the_means():
             assert set(rates) == {"standing", "random", "charger"}
             for r in rates.values():
                 assert r["n"] == 2 and r["win"] + r["draw"] + r["loss"] == pytest.approx(1.0)
+
+
+def test_learner_gym_laptop_setting_is_the_presets_learner_at_sacs_target_entropy():
+    sys.path.insert(0, str(BENCHMARKS))
+    try:
+        import learner_gym
+    finally:
+        sys.path.remove(str(BENCHMARKS))
+    from poem.experiment import preset
+
+    laptop = preset("laptop").learner
+    for act_dim in (6, 8):  # HalfCheetah, Ant
+        config, hparams = learner_gym.learner_setup("laptop", 17, act_dim, num_agents=2)
+        assert config.target_entropy == -act_dim  # SAC's -|A|; the sumo ant's -8 is the same rule
+        keys = ("squash", "num_critics", "actor_hidden", "critic_hidden", "batch_size")
+        keys += ("num_value_samples", "samples_per_insert", "sequence_length")
+        assert {k: getattr(config, k) for k in keys} == {k: getattr(laptop, k) for k in keys}
+        assert float(hparams.discount[0]) == pytest.approx(0.99)
+        assert float(hparams.entropy_cost[0]) == pytest.approx(preset("laptop").hparams.entropy_cost)
