@@ -75,4 +75,6 @@ def test_learner_gym_laptop_setting_is_the_presets_learner_at_sacs_target_entrop
         keys += ("num_value_samples", "samples_per_insert", "sequence_length")
         assert {k: getattr(config, k) for k in keys} == {k: getattr(laptop, k) for k in keys}
         assert float(hparams.discount[0]) == pytest.approx(0.99)
-        assert float(hparams.entropy_cost[0]) == pytest.approx(preset("laptop").hparams.entropy_cost)
+        assert float(hparams.entropy_cost[0]) == pytest.approx(
+            preset("laptop").hparams.entropy_cost
+        )
