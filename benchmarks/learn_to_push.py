@@ -75,6 +75,7 @@ selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need po
     python benchmarks/learn_to_push.py --diagnose DIR/arena --opponent random  # vs the random ant
     python benchmarks/learn_to_push.py --table a.json b.json # RESULTS.md's per-arm summary
     python benchmarks/learn_to_push.py --table a.json --curves  # and each arm's evaluations
+    python benchmarks/learn_to_push.py --table a.json --windows 700k-1M,1.55M-2M  # other windows
 
 Writes ``--json`` (curves) and a PNG next to it; the last line of output is one JSON object
 with each arm's final rates and the steps at which it first won ≥ 90% against the standing
@@ -654,6 +655,29 @@ def _window_mean(arm: dict[str, Any], kind: str, lo: int, hi: int) -> float | No
     return float(np.mean(vals)) if vals else None
 
 
+def parse_windows(text: str) -> tuple[tuple[int, int], ...]:
+    """Step windows written as RESULTS.md writes them, e.g. ``700k-1M,1.05M-1.5M``."""
+
+    def steps(t: str) -> int:
+        t = t.strip()
+        scale = {"k": 1_000, "M": 1_000_000}.get(t[-1:], 1)
+        try:
+            return round(float(t[:-1] if scale > 1 else t) * scale)
+        except ValueError:
+            raise ValueError(f"--windows: {t!r} is not a step count (e.g. 700k, 1.5M)") from None
+
+    windows = []
+    for part in text.split(","):
+        lo, sep, hi = part.partition("-")
+        if not sep:
+            raise ValueError(f"--windows: {part!r} is not a window LO-HI (e.g. 700k-1M)")
+        window = (steps(lo), steps(hi))
+        if window[0] > window[1]:
+            raise ValueError(f"--windows: {part!r} ends before it starts")
+        windows.append(window)
+    return tuple(windows)
+
+
 def _steps(n: int) -> str:
     """Steps as RESULTS.md writes them: 0, 250k, 1M, 1.5M."""
     if n == 0:
@@ -949,6 +973,13 @@ def main() -> dict[str, Any]:
         "charger, the first evaluation at >= 0.9)",
     )
     ap.add_argument(
+        "--windows",
+        metavar="LO-HI,…",
+        help="with --table: the step windows against the standing opponent (default "
+        "300k-500k,550k-650k,700k-1M; random is averaged over all of them, the charger over "
+        "the last)",
+    )
+    ap.add_argument(
         "--curves",
         action="store_true",
         help="with --table: also every arm's evaluations, one table per arm",
@@ -992,7 +1023,11 @@ def main() -> dict[str, Any]:
         return result
     if args.table:
         arms = [a for f in args.table for a in json.loads(Path(f).read_text())["arms"]]
-        result = {"benchmark": "learn_to_push.table", **table(arms)}
+        try:
+            windows = parse_windows(args.windows) if args.windows else WINDOWS
+        except ValueError as e:
+            ap.error(str(e))
+        result = {"benchmark": "learn_to_push.table", **table(arms, windows)}
         print(result["markdown"], file=sys.stderr)
         if args.curves:
             result["curves"] = {a["arm"]: curve_table(a) for a in arms}

@@ -80,6 +80,22 @@ def test_table_averages_each_window_over_agents_and_evaluations(tmp_path):
     assert a["standing"] == pytest.approx([0.2, None, 0.8])  # 550k-650k has no evaluation
     assert a["random"] == pytest.approx(0.9) and a["charger"] == pytest.approx(0.6)
     assert a["last_standing"] == [0.8, 0.6]
+    other = subprocess.run(
+        [sys.executable, str(SCRIPT), "--table", str(path), "--windows", "0-0.3M,500k-1M"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    a = json.loads(other.stdout.strip().splitlines()[-1])["rows"][0]
+    assert a["standing"] == pytest.approx([0.05, 0.633333])  # agents and evaluations averaged
+    assert a["random"] == pytest.approx(0.82) and a["charger"] == pytest.approx(0.433333)
+    assert "| a | 2 | 300k | 0.050 | 0.633 | 0.820 | 0.433 | 700k |" in other.stderr
+    bad = subprocess.run(
+        [sys.executable, str(SCRIPT), "--table", str(path), "--windows", "1M-500k"],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and "'1M-500k' ends before it starts" in bad.stderr
     # an arm with no evaluation in a window, and none against the charger at all
     assert b["first_win"] is None and b["standing"] == [None, None, None] and b["charger"] is None
     assert "| a | 2 | 300k | 0.200 | – | 0.800 | 0.900 | 0.600 | 700k | 1M: 0.80 / 0.60 |" in (
