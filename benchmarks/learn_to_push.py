@@ -820,7 +820,7 @@ def diagnose(
     from poem.genotype import ant_genotype
     from poem.sim import rules
     from poem.sim.batch import MatchBatch
-    from poem.sim.scripted import SCRIPTED, make_opponent
+    from poem.sim.scripted import make_opponent
 
     if opponent not in SCRIPTED:
         raise ValueError(f"diagnose: opponent must be one of {SCRIPTED}, got {opponent!r}")
@@ -869,20 +869,18 @@ def diagnose(
         res = batch.step(actions)
         obs = res.obs
         st = batch._status
-        if st is not None:
-            d = np.linalg.norm(st.xy[:, 0] - st.xy[:, 1], axis=-1)
-            closest = np.where(end < 0, np.minimum(closest, d), closest)
+        d = np.linalg.norm(st.xy[:, 0] - st.xy[:, 1], axis=-1) if st is not None else closest
+        closest = np.where(end < 0, np.minimum(closest, d), closest)
         newly = (res.terminated | res.truncated) & (end < 0)
         end[newly], outcome[newly], reason[newly] = t + 1, res.outcome[newly], res.reason[newly]
         live = end < 0
         if t % 20 == 0 and live.any() and st is not None:
-            d = np.linalg.norm(st.xy[live, 0] - st.xy[live, 1], axis=-1)
             dz = batch.frame().qpos[live][:, z_index] - z0[live]
             course.append(
                 {
                     "step": t + 1,
                     "running": int(live.sum()),
-                    "distance": round(float(d.mean()), 3),
+                    "distance": round(float(d[live].mean()), 3),
                     "own_up": round(float(st.up[live, 0].mean()), 3),
                     "own_dz": round(float(dz[:, 0].mean()), 3),
                     "opponent_dz": round(float(dz[:, 1].mean()), 3),
@@ -940,7 +938,8 @@ def main() -> dict[str, Any]:
     ap.add_argument(
         "--opponent",
         default="standing",
-        help="with --diagnose: the scripted opponent (standing, random or charger)",
+        choices=SCRIPTED,
+        help="with --diagnose: the scripted opponent",
     )
     ap.add_argument("--arms", default=",".join(ARMS), help="comma-separated arms")
     ap.add_argument("--seeds", type=int, default=2, help="agents (seeds) per arm")
