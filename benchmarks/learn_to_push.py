@@ -58,6 +58,11 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                (100,000 sequences, the whole 1M-step run)
   arena_tanh_auto_floor_reach_g995_rr8  arena_tanh_auto_floor_reach_g995 at replay ratio 8 (a
                quarter of the updates per step)
+  arena_tanh_auto_floor_reach_g995_charger  arena_tanh_auto_floor_reach_g995 trained against
+               all three scripted opponents (the charger too); _charger2: half of the
+               matches against the charger; _charger_push: push-out never annealed
+  arena_tanh_auto_floor_reach_g995_charger_time  that with a time cost of 0.15 per step to both
+               sides (sumo.rewards.time)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -368,6 +373,15 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger2"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_push"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "sumo.rewards.schedules.push_out.kind": "constant",
+}
+# "arena_tanh_auto_floor_reach_g995_charger_time": the stall at leg contact against the standing
+# opponent costs only the draw penalty at the time limit, which γ = 0.995 shrinks to 0.11 of
+# itself 440 steps ahead (≈ −11 for freezing at step 60), while a push that tips the agent over
+# costs the whole loss. A time cost of 0.15 per step (75 over a full match, below the win's 100)
+# makes freezing at step 60 worth ≈ −38 and ends only with the match: a win stops it soonest
+ARMS["arena_tanh_auto_floor_reach_g995_charger_time"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
+    "sumo.rewards.time": 0.15,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}
