@@ -62,7 +62,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                all three scripted opponents (the charger too); _charger2: half of the
                matches against the charger; _charger_push: push-out never annealed
   arena_tanh_auto_floor_reach_g995_charger_time  that with a time cost of 0.15 per step to both
-               sides (sumo.rewards.time)
+               sides (sumo.rewards.time); _charger_league: a quarter of the matches
+               between the arm's two learning agents
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -382,6 +383,14 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_push"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_time"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "sumo.rewards.time": 0.15,
+}
+# "arena_tanh_auto_floor_reach_g995_charger_league": the stall is a state the policy falls back
+# to against an opponent that does not push back, while it beats the two that move. Bansal et
+# al. train against a learning opponent: a quarter of the matches (league.warmup.probability
+# 0.75) between the arm's two learning agents, the rest against the three scripted ones
+ARMS["arena_tanh_auto_floor_reach_g995_charger_league"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
+    "league.warmup.probability": 0.75,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}

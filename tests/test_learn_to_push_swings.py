@@ -158,6 +158,11 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     assert ltp.arm_config("arena_tanh_auto_floor_reach_g998", 2, 1_000, 2).hparams.discount == 0.998
     r100k = ltp.arm_config("arena_tanh_auto_floor_reach_g995_r100k", 2, 1_000, 2)
     assert (r100k.learner.replay_capacity, r100k.hparams.discount) == (100_000, 0.995)
+    league = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_league", 2, 1_000, 2)
+    assert league.league.warmup.probability == 0.75
+    assert set(league.league.warmup.kinds) == {"standing", "random", "charger"}
+    timed = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_time", 2, 1_000, 2)
+    assert (timed.sumo.rewards.time, timed.hparams.discount) == (0.15, 0.995)
 
 
 def test_the_arms_base_stays_poem_0_6s_whatever_the_laptop_preset_carries():
