@@ -668,13 +668,19 @@ WINDOWS = ((300_000, 500_000), (550_000, 650_000), (700_000, 1_000_000))
 shares against the standing opponent: the onset, the end of the schedules, the last 300k."""
 
 
+# an evaluation runs once every agent has passed its mark, so it lands up to a round's steps
+# after it (a few steps when the arm's agents also play each other)
+EVAL_SLACK = 100
+
+
 def _window_mean(arm: dict[str, Any], kind: str, lo: int, hi: int) -> float | None:
-    """The agents' mean win share against ``kind`` over the evaluations at steps in [lo, hi];
-    None if the arm has none there (or was never evaluated against ``kind``)."""
+    """The agents' mean win share against ``kind`` over the evaluations at steps in [lo, hi]
+    (by their marks: up to ``EVAL_SLACK`` steps past ``hi``); None if the arm has none there
+    (or was never evaluated against ``kind``)."""
     if not _evaluated(arm, kind):
         return None
     steps, mean, _ = mean_curve(arm, kind)
-    vals = [m for s, m in zip(steps, mean, strict=True) if lo <= s <= hi]
+    vals = [m for s, m in zip(steps, mean, strict=True) if lo <= s <= hi + EVAL_SLACK]
     return float(np.mean(vals)) if vals else None
 
 

@@ -63,7 +63,8 @@ def test_table_averages_each_window_over_agents_and_evaluations(tmp_path):
         point(300_000, (0.0, 0.2), (0.6, 0.8), (0.0, 0.0)),
         point(500_000, (0.4, 0.2), (1.0, 0.8), (0.2, 0.0)),
         point(700_000, (1.0, 0.8), (1.0, 1.0), (0.4, 0.6)),
-        point(1_000_000, (0.8, 0.6), (1.0, 1.0), (0.6, 0.8)),
+        # an evaluation lands a few steps past its mark when the agents also play each other
+        point(1_000_004, (0.8, 0.6), (1.0, 1.0), (0.6, 0.8)),
     ]
     old = [point(0, (0.0, 0.0), (0.5, 0.7)), point(100_000, (0.0, 0.0), (0.5, 0.7))]
     path = tmp_path / "r.json"

@@ -37,7 +37,10 @@ def test_twin_heads_with_equal_weights_reduce_to_the_single_critic():
     seq = _sequences(single_cfg)
 
     obs, act = seq.obs[:, :-1], seq.action[:, :-1]
-    np.testing.assert_array_equal(twin.critic(critic2, obs, act), single.critic(critic, obs, act))
+    # equal to rounding: the stacked heads' matmuls may sum in another order (AVX-512 CPUs)
+    np.testing.assert_allclose(
+        twin.critic(critic2, obs, act), single.critic(critic, obs, act), rtol=1e-6, atol=1e-7
+    )
     assert twin.critic_heads(critic2, obs, act).shape == (2,) + obs.shape[:-1]
 
     kw = dict(discount=0.97, lambda_=0.9, reward_scale=1.0, num_value_samples=4)
