@@ -22,6 +22,8 @@ Settings (``--settings``, comma-separated; each a set of LearnerConfig / HParams
               entropy cost 1e-2
   twin        ``issue16`` with twin critics (clipped double-Q, ``num_critics = 2``)
   twin_small  ``twin`` with 128×128 networks and 2 value samples (a cheaper update)
+  twin_small_r100k  ``twin_small`` with a replay of 100,000 sequences (1M transitions, SAC's;
+              every other setting keeps 10,000, 100k transitions)
   laptop      the ``laptop`` preset's learner today (poem 0.8): ``recipe`` with SAC's squashed
               Gaussian and its learned entropy cost (initial 1e-3, target entropy −|A|: −8 on
               the sumo ant, −6 on HalfCheetah)
@@ -78,6 +80,16 @@ SETTINGS: dict[str, dict] = {
         "critic_hidden": (128, 128),
         "num_value_samples": 2,
     },
+    # twin_small with SAC's replay of 1M transitions (100,000 sequences of k = 10), not 10,000
+    "twin_small_r100k": {
+        "samples_per_insert": 256.0,
+        "entropy_cost": 1e-2,
+        "num_critics": 2,
+        "actor_hidden": (128, 128),
+        "critic_hidden": (128, 128),
+        "num_value_samples": 2,
+        "replay_capacity": 100_000,
+    },
     "laptop": {
         **RECIPE_LEARNER,
         **RECIPE_POLICY,
@@ -100,18 +112,15 @@ def learner_setup(
     if values.get("target_entropy") == "-|A|":
         values["target_entropy"] = -float(act_dim)  # SAC's heuristic
     hp_values = {k: values.pop(k) for k in list(values) if k in HPARAM_FIELDS}
-    config = dataclasses.replace(
-        base,
-        obs_dim=obs_dim,
-        act_dim=act_dim,
-        reward_scale=1.0,
-        actor_delay=0,
-        anchor_weight=0.0,
-        anchor_decay_updates=0,
-        replay_capacity=100_000 // base.sequence_length,
-        min_replay_size=100,
-        **values,
-    )
+    fixed = {
+        "reward_scale": 1.0,
+        "actor_delay": 0,
+        "anchor_weight": 0.0,
+        "anchor_decay_updates": 0,
+        "replay_capacity": 100_000 // base.sequence_length,  # unless the setting names its own
+        "min_replay_size": 100,
+    }
+    config = dataclasses.replace(base, obs_dim=obs_dim, act_dim=act_dim, **{**fixed, **values})
     # the paper preset's hparams (discount 0.99, the locomotion tasks' usual one, and the
     # learning rates and Retrace λ every preset shares); each setting names its entropy cost
     hp_defaults = dataclasses.asdict(preset("paper").hparams)

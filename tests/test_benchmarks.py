@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -78,3 +79,8 @@ def test_learner_gym_laptop_setting_is_the_presets_learner_at_sacs_target_entrop
         assert float(hparams.entropy_cost[0]) == pytest.approx(
             preset("laptop").hparams.entropy_cost
         )
+    # the replay holds 100k transitions unless a setting names its own (SAC's 1M)
+    small, _ = learner_gym.learner_setup("twin_small", 17, 6, num_agents=2)
+    big, _ = learner_gym.learner_setup("twin_small_r100k", 17, 6, num_agents=2)
+    assert (small.replay_capacity, big.replay_capacity) == (10_000, 100_000)
+    assert dataclasses.replace(big, replay_capacity=10_000) == small
