@@ -80,16 +80,6 @@ SETTINGS: dict[str, dict] = {
         "critic_hidden": (128, 128),
         "num_value_samples": 2,
     },
-    # twin_small with SAC's replay of 1M transitions (100,000 sequences of k = 10), not 10,000
-    "twin_small_r100k": {
-        "samples_per_insert": 256.0,
-        "entropy_cost": 1e-2,
-        "num_critics": 2,
-        "actor_hidden": (128, 128),
-        "critic_hidden": (128, 128),
-        "num_value_samples": 2,
-        "replay_capacity": 100_000,
-    },
     "laptop": {
         **RECIPE_LEARNER,
         **RECIPE_POLICY,
@@ -97,6 +87,8 @@ SETTINGS: dict[str, dict] = {
         "entropy_cost": RECIPE_ENTROPY_COST,
     },
 }
+# twin_small with SAC's replay of 1M transitions (100,000 sequences of k = 10), not 10,000
+SETTINGS["twin_small_r100k"] = {**SETTINGS["twin_small"], "replay_capacity": 100_000}
 HPARAM_FIELDS = {f for f in learner.HParams._fields}
 TASKS = ("HalfCheetah-v5", "Ant-v5")
 
