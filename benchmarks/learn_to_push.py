@@ -63,7 +63,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                matches against the charger; _charger_push: push-out never annealed
   arena_tanh_auto_floor_reach_g995_charger_time  that with a time cost of 0.15 per step to both
                sides (sumo.rewards.time); _charger_league: a quarter of the matches
-               between the arm's two learning agents
+               between the arm's two learning agents; _charger_avg: a Polyak-averaged
+               actor acts (learner.policy_average 5e-4)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -391,6 +392,16 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_time"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_league"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "league.warmup.probability": 0.75,
+}
+# "arena_tanh_auto_floor_reach_g995_charger_avg": the pushing agents swing in and out of the
+# stall between evaluations 5k updates apart by up to twice what 20 matches explain (0.16-0.25
+# against 0.12), and a third of the actor's learning rate did not steady them (_steady). The
+# actor that acts is the Polyak average of the online one (learner.policy_average 5e-4: the
+# last ≈2k updates, ≈20k steps of an agent), as TD3/SAC average their target critics: it
+# follows the online actor's trend without its excursions
+ARMS["arena_tanh_auto_floor_reach_g995_charger_avg"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
+    "learner.policy_average": 5e-4,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}

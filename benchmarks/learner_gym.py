@@ -89,6 +89,9 @@ SETTINGS: dict[str, dict] = {
 }
 # twin_small with SAC's replay of 1M transitions (100,000 sequences of k = 10), not 10,000
 SETTINGS["twin_small_r100k"] = {**SETTINGS["twin_small"], "replay_capacity": 100_000}
+# twin_small at SAC's update count: batches of 26 sequences (260 transitions) at the same replay
+# ratio make ≈1 update per environment step (SAC: 1 of 256), against twin_small's 0.4 of 640
+SETTINGS["twin_small_b26"] = {**SETTINGS["twin_small"], "batch_size": 26}
 HPARAM_FIELDS = {f for f in learner.HParams._fields}
 TASKS = ("HalfCheetah-v5", "Ant-v5")
 

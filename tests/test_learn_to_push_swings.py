@@ -164,6 +164,8 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     assert set(league.league.warmup.kinds) == {"standing", "random", "charger"}
     timed = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_time", 2, 1_000, 2)
     assert (timed.sumo.rewards.time, timed.hparams.discount) == (0.15, 0.995)
+    averaged = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_avg", 2, 1_000, 2)
+    assert (averaged.learner.policy_average, averaged.hparams.discount) == (5e-4, 0.995)
 
 
 def test_the_arms_base_stays_poem_0_6s_whatever_the_laptop_preset_carries():

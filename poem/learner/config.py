@@ -126,6 +126,16 @@ class LearnerConfig:
     """If > 0, β decays linearly to 0 over this many updates of the agent after its
     ``actor_delay`` (the decay starts when the actor starts to move); 0: constant."""
 
+    policy_average: float = 0.0
+    """Polyak rate τ of an averaged actor: after every update of an agent its averaged actor
+    moves by ``avg ← avg + τ·(actor − avg)`` towards the online one, so it averages the last
+    ≈ 1/τ updates' parameters (as the target critics of TD3/SAC average the critic, and
+    stochastic weight averaging the weights of a run). With τ > 0 the averaged actor is the
+    policy that acts: in the matches of training (its samples fill the replay, and Retrace's
+    ratios correct for the difference), in evaluations and in every analysis
+    (:func:`poem.learner.svg0.policy_params`); the gradient moves the online actor. 0: the
+    online actor acts (the state then holds no averaged actor)."""
+
     behaviour_weight: float = 0.0
     """Weight ``w`` of a critic-regularised regression term (CRR with its binary filter, Wang et
     al. 2020): the actor loss adds ``w·mean_o 1[Q(o, a) > V(o)]·‖μ(o) − a‖²/A`` at the replayed
@@ -232,6 +242,7 @@ class LearnerConfig:
             "anchor_decay_updates",
             "0 unless anchor_weight > 0 (there is no anchor to decay)",
         )
+        need(0.0 <= self.policy_average <= 1.0, "policy_average", "a number in [0, 1]")
         need(self.behaviour_weight >= 0.0, "behaviour_weight", ">= 0")
         need(
             self.behaviour_weight == 0.0 or self.sequence_length >= 2,

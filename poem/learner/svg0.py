@@ -19,7 +19,8 @@ One update of one agent, on ``B`` sequences of ``K = k`` transitions:
 4. per-network global-norm clipping, Adam (``optax.scale_by_adam``) scaled by the agent's own
    learning rate;
 5. ``steps += 1``; every ``target_update_period`` updates the online networks are copied into the
-   target networks (hard update). A step whose loss or gradient is not finite is skipped (the
+   target networks (hard update), and an averaged actor, if any, moves towards the online one
+   (``LearnerConfig.policy_average``). A step whose loss or gradient is not finite is skipped (the
    agent's state is kept; ``Metrics.nonfinite`` = 1).
 
 Randomness: each agent carries its own PRNG key (``LearnerState.rng``, raw ``uint32[P, 2]``),
@@ -82,6 +83,7 @@ from poem.learner.types import Batch, Sequences
         "anchor_normalizer",
         "log_alpha",
         "alpha_opt_state",
+        "average_actor_params",
     ],
     meta_fields=["config"],
 )
@@ -104,6 +106,10 @@ class LearnerState:
         leaves: configs without an anchor keep the checkpoint layout they always had). The
         anchor keeps its own statistics so that its behaviour, a function of the raw
         observation, does not drift as the agent's statistics follow new experience.
+      log_alpha, alpha_opt_state: the learned entropy cost and its Adam state, if
+        ``config.target_entropy`` is set, else None.
+      average_actor_params: the Polyak-averaged actors that act, if ``config.policy_average >
+        0`` (see ``LearnerConfig.policy_average``), else None.
     """
 
     actor_params: Params
@@ -121,6 +127,7 @@ class LearnerState:
     anchor_normalizer: NormalizerState | None = None
     log_alpha: jnp.ndarray | None = None
     alpha_opt_state: Any = None
+    average_actor_params: Params | None = None
 
     @property
     def num_agents(self) -> int:
@@ -211,6 +218,7 @@ def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams
             anchor_normalizer=init_normalizer(config.obs_dim) if config.anchor_weight > 0 else None,
             log_alpha=log_alpha if auto_alpha else None,
             alpha_opt_state=adam.init(log_alpha) if auto_alpha else None,
+            average_actor_params=actor if config.policy_average > 0 else None,
         )
 
     fields = jax.vmap(one)(jax.random.split(key, num_agents), hparams.entropy_cost)
@@ -385,6 +393,12 @@ def _agent_update(
             (state.actor_params, state.actor_opt_state, state.log_alpha, state.alpha_opt_state),
         )
 
+    average_actor_params = state.average_actor_params
+    if average_actor_params is not None:  # Polyak averaging towards the (updated) online actor
+        average_actor_params = optax.incremental_update(
+            actor_params, average_actor_params, config.policy_average
+        )
+
     steps = state.steps + 1
     sync = (steps % jnp.maximum(hp.target_update_period, 1)) == 0
     target_actor_params = jax.tree.map(
@@ -406,6 +420,7 @@ def _agent_update(
         rng=rng,
         log_alpha=log_alpha,
         alpha_opt_state=alpha_opt_state,
+        average_actor_params=average_actor_params,
     )
     # A non-finite loss or gradient (e.g. a diverged critic) skips the step instead of
     # poisoning the parameters and Adam moments for good; Metrics.nonfinite reports it.
@@ -517,8 +532,12 @@ def update(
 
 
 def policy_params(state: LearnerState) -> PolicyParams:
-    """The acting view of ``state`` (actors + observation statistics); a frozen snapshot."""
-    return PolicyParams(state.actor_params, state.normalizer, state.config)
+    """The acting view of ``state`` (actors + observation statistics); a frozen snapshot. The
+    actors are the averaged ones where ``config.policy_average > 0``, else the online ones."""
+    actors = (
+        state.actor_params if state.average_actor_params is None else state.average_actor_params
+    )
+    return PolicyParams(actors, state.normalizer, state.config)
 
 
 def actor_head(config: LearnerConfig):
