@@ -64,7 +64,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_reach_g995_charger_time  that with a time cost of 0.15 per step to both
                sides (sumo.rewards.time); _charger_league: a quarter of the matches
                between the arm's two learning agents; _charger_avg: a Polyak-averaged
-               actor acts (learner.policy_average 5e-4)
+               actor acts (learner.policy_average 5e-4); _charger_past: a quarter
+               against frozen past snapshots of the agents (league.past)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -402,6 +403,19 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_league"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_avg"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "learner.policy_average": 5e-4,
+}
+# "arena_tanh_auto_floor_reach_g995_charger_past": Bansal et al.'s opponents sampled from
+# older snapshots, where _charger_league's learning opponent lost to the charger arm: a quarter
+# of the matches (league.warmup.probability 0.75) against a frozen snapshot of either agent
+# (league.past: one per 50k steps of an agent, the newest 8 kept, ≈200k steps back), the rest
+# against the three scripted ones; before the first snapshot that quarter is played between
+# the two agents, as in _charger_league
+ARMS["arena_tanh_auto_floor_reach_g995_charger_past"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
+    "league.warmup.probability": 0.75,
+    "league.past.probability": 1.0,
+    "league.past.every_frames": 50_000,
+    "league.past.size": 8,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}

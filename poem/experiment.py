@@ -37,6 +37,7 @@ from poem.pbt.evolution import (
     DEFAULT_INTEGER_HPARAMS,
     EvolutionConfig,
 )
+from poem.pbt.past import PastConfig
 from poem.pbt.population import INITIAL_RATING
 from poem.pbt.warmstart import CLONE_LEARNING_RATE, CLONE_SCALE, DEMO_OPPONENT, WarmStartConfig
 from poem.sim.arena import (
@@ -114,6 +115,8 @@ class LeagueConfig:
     """Warm-up, eligibility, selection threshold, mutation (Appendix 7)."""
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
     """Scripted warm-up opponents (default off: the paper plays population opponents only)."""
+    past: PastConfig = field(default_factory=PastConfig)
+    """Frozen past snapshots of the population as opponents (default off)."""
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     """Start distance / scripted-opponent strength widened over training (default off)."""
     warm_start: WarmStartConfig = field(default_factory=WarmStartConfig)
@@ -290,6 +293,11 @@ class ExperimentConfig:
                 f"learner.obs_dim/act_dim must match the observation and action sizes of "
                 f"sumo.body {self.sumo.body!r} ({obs_dim}, {act_dim}), got "
                 f"({self.learner.obs_dim}, {self.learner.act_dim}){legacy}"
+            )
+        if self.league.past.enabled and self.league.warmup.probability >= 1.0:
+            raise UserError(
+                "league.past.probability > 0 has no effect with league.warmup.probability = 1: "
+                "every match goes to a scripted opponent first; lower the warm-up's share"
             )
         fit = kinds_for(act_dim)
         uses = [("league.warmup.kinds", k) for k in self.league.warmup.kinds]

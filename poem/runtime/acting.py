@@ -66,7 +66,7 @@ def act_grouped(
     policy: PolicyParams,
     agent_ids: np.ndarray,
     obs: np.ndarray,
-    key: jax.Array,
+    key: jax.Array | None,
     deterministic: bool = False,
     noise: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -74,6 +74,8 @@ def act_grouped(
 
     ``noise`` f32[B, A]: each row's standard-normal noise, given (the action is then
     ``mean + scale · noise`` and ``key`` is unused); None: drawn from ``key``."""
+    if noise is None and key is None:
+        raise ValueError("act_grouped: give a key or the noise")
     p = policy.num_agents
     agent_ids = _check_ids(agent_ids, p, "act_grouped")
     counts = np.bincount(agent_ids, minlength=p)

@@ -14,8 +14,9 @@ from poem.genotype import body_id
 from poem.pbt import elo
 from poem.pbt.curriculum import Curriculum, WarmupConfig
 from poem.pbt.matchmaking import sample_matches
+from poem.pbt.past import PastBank
 from poem.pbt.population import Population
-from poem.runtime.executor import Executor, Experience, StartOptions
+from poem.runtime.executor import OPPONENT_KINDS, PAST, Executor, Experience, StartOptions
 from poem.sim import rules
 from poem.sim.arena import shaping_weights
 from poem.sim.scripted import SCRIPTED
@@ -35,9 +36,24 @@ def draw_scripted(warmup: WarmupConfig, frames: np.ndarray, rng: np.random.Gener
     return scripted
 
 
+def draw_past(
+    probability: float, scripted: np.ndarray, bank: PastBank | None, rng: np.random.Generator
+) -> np.ndarray:
+    """The past snapshot (index in ``bank``; −1: none) of each new match whose opponent is not
+    scripted (``scripted`` < 0), with ``probability``; none while the bank is empty (and then
+    nothing is drawn from ``rng``)."""
+    past = np.full(len(scripted), -1, dtype=np.int64)
+    if bank is None or probability <= 0 or len(bank) == 0:
+        return past
+    use = (scripted < 0) & (rng.random(len(scripted)) < probability)
+    past[use] = bank.draw(rng, int(use.sum()))
+    return past
+
+
 class Slots:
-    """What runs in each executor slot: its two agents (−1: a scripted side), the scripted
-    opponent's index in :data:`~poem.sim.scripted.SCRIPTED` (−1: none) and both body ids."""
+    """What runs in each executor slot: its two agents (−1: a non-learner side), the index in
+    :data:`~poem.runtime.executor.OPPONENT_KINDS` of its non-learner opponent (a scripted one or
+    a past snapshot; −1: none) and both body ids."""
 
     def __init__(self, n: int):
         self.agents = np.full((n, 2), -1, dtype=np.int64)
@@ -52,8 +68,10 @@ class Slots:
         population: Population,
         rngs: dict[str, np.random.Generator],
         curriculum: Curriculum,
+        past: PastBank | None = None,
     ) -> None:
-        """Random match-making for the ``free`` slots, started on ``executor``."""
+        """Random match-making for the ``free`` slots, started on ``executor``; ``past``: the
+        bank of frozen snapshots that ``league.past`` draws opponents from."""
         if len(free) == 0:
             return
         lc = config.league
@@ -61,14 +79,21 @@ class Slots:
         seeds = rngs["episodes"].integers(0, 2**31 - 1, size=len(free))
         frames = population.frames()
         scripted = draw_scripted(lc.warmup, frames[pairs[:, 0]], rngs["matchmaking"])
+        snapshot = draw_past(lc.past.probability, scripted, past, rngs["matchmaking"])
+        scripted[snapshot >= 0] = PAST
         if (scripted >= 0).any():
             pairs = pairs.copy()
             pairs[scripted >= 0, 1] = -1
         scripted_body = config.sumo.genotype()  # the body-fixed body
-        genos = [
-            (population[int(a)].genotype, scripted_body if b < 0 else population[int(b)].genotype)
-            for a, b in pairs
-        ]
+        genos = []
+        for (a, b), s in zip(pairs, snapshot, strict=True):
+            if b >= 0:
+                body_b = population[int(b)].genotype
+            elif s >= 0 and past is not None:
+                body_b = past.bodies[int(s)]  # the snapshot's body
+            else:
+                body_b = scripted_body
+            genos.append((population[int(a)].genotype, body_b))
         curriculum.update_frames(frames)
         on = lc.curriculum.mode != "off"
         weights = shaping_weights(config.sumo.rewards, frames[np.maximum(pairs, 0)])
@@ -78,6 +103,9 @@ class Slots:
             platform_half_size=curriculum.platform_half_size(pairs) if on else None,
             weights=weights,
             scripted=scripted,
+            past=None
+            if past is None or (snapshot < 0).all()
+            else past.policies(np.maximum(snapshot, 0), config.learner),
         )
         executor.start(free, pairs, genos, seeds, options)
         self.agents[free] = pairs
@@ -93,7 +121,8 @@ class Finished:
     Attributes:
       population: the population with the ratings after them.
       rows: the matches between agents, rated, in order (ids from the caller's next id).
-      scripted: (opponent kind, a's outcome +1/0/−1) of each stable warm-up match (not rated).
+      scripted: (opponent kind, a's outcome +1/0/−1) of each stable match against a scripted
+        opponent or a past snapshot (not rated).
       unstable: matches that ended in a physics blow-up (logged, never rated).
     """
 
@@ -122,9 +151,9 @@ def finish(
         code = rules.outcome_score(res)
         stable = why != rules.UNSTABLE
         unstable += int(not stable)
-        if b < 0:  # a warm-up match against a scripted opponent: metrics only, never rated
+        if b < 0:  # against a scripted opponent or a past snapshot: metrics only, never rated
             if stable:
-                scripted.append((SCRIPTED[int(slots.scripted[slot])], code))
+                scripted.append((OPPONENT_KINDS[int(slots.scripted[slot])], code))
             continue
         idx.append(i)
     pairs = slots.agents[np.asarray(exp.finished_slots, dtype=np.int64)[idx]].reshape(-1, 2)

@@ -87,7 +87,7 @@ def progress_line(counters: Any, budget: int, fps: float, population: Population
         f" | {fps:,.0f} frames/s | ETA {hms(eta)} | matches {c.next_match_id:,}"
         f" | updates {c.updates:,} | best Elo {fixed}{improving}"
         f" | evolution events {c.n_events} (inherited {c.n_inherited})"
-        + (f" | scripted matches {c.n_scripted:,}" if c.n_scripted else "")
+        + (f" | unrated matches {c.n_scripted:,}" if c.n_scripted else "")
     )
 
 

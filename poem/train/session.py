@@ -22,6 +22,7 @@ from poem.learner import svg0
 from poem.learner.replay import PopulationReplay
 from poem.pbt import warmstart
 from poem.pbt.curriculum import Curriculum
+from poem.pbt.past import PastBank
 from poem.pbt.population import SubPopulation
 from poem.runtime.executor import Executor
 from poem.runtime.ray_backend import make_executor  # ray itself is imported lazily
@@ -71,6 +72,11 @@ class RunSession:
         self.replay = PopulationReplay(config.league.n_agents, config.learner)
         self.curriculum = Curriculum(config.league.curriculum, config.league.n_agents)
         self.slots = matches.Slots(self.executor.n_matches)
+        self.past = (
+            PastBank(config.league.past, config.league.n_agents)
+            if config.league.past.enabled
+            else None
+        )
         self.league = LeagueLog(run_dir.league_path)
         sinks: list[MetricsSink] = [SQLiteSink(self.league)]
         if config.run.tensorboard:
@@ -108,6 +114,15 @@ class RunSession:
             self.replay.drop_streams(np.arange(2 * self.executor.n_matches))
         self._wall_offset = state.wall_time
         self._hparams = hparams_arrays(self.population)
+        if self.past is not None:
+            self.past = PastBank(self.config.league.past, len(self.population))
+            if state.past is not None:
+                try:
+                    self.past.load_state_dict(
+                        *state.past, template=svg0.policy_params(self.learner)
+                    )
+                except (KeyError, ValueError) as err:
+                    raise UserError(f"checkpoint: league.past's bank: {err}") from err
 
     @property
     def state(self) -> TrainingState:
@@ -123,6 +138,7 @@ class RunSession:
             warm_started=self._warm_started,
             replay=self.replay.state_dict() if self.config.run.save_replay else None,
             wall_time=self._wall(),
+            past=None if self.past is None else self.past.state_dict(),
         )
 
     # ------------------------------------------------------------------ setup / resume

@@ -55,7 +55,7 @@ class Counters:
     next_log_at: int = 0
     next_checkpoint_at: int = 0
     owed: float = 0.0  # replayed transitions owed to the population (see Trainer._train)
-    n_scripted: int = 0  # finished warm-up matches against scripted opponents
+    n_scripted: int = 0  # finished unrated matches (scripted opponents, past snapshots)
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,8 @@ class TrainingState:
       warm_started: the teacher has been cloned (a resume does not clone again).
       replay: the replay buffers' state, or ``None`` when the run does not keep them.
       wall_time: seconds of training so far (resumes included).
+      past: the bank of frozen past snapshots (:meth:`poem.pbt.past.PastBank.state_dict`),
+        or ``None`` when ``league.past`` is off.
     """
 
     config: ExperimentConfig
@@ -111,6 +113,7 @@ class TrainingState:
     warm_started: bool = False
     replay: Mapping[str, np.ndarray] | None = None
     wall_time: float = 0.0
+    past: tuple[Mapping[str, np.ndarray], Mapping[str, Any]] | None = None
 
     @classmethod
     def initial(cls, config: ExperimentConfig, seeds: Seeds | None = None) -> TrainingState:
@@ -165,6 +168,8 @@ class TrainingState:
             payload[f"rng_{name}"] = rng_from_state(self.rngs[name])
         if self.replay is not None:
             payload["replay"] = dict(self.replay)
+        if self.past is not None:
+            payload["past"], payload["past_meta"] = dict(self.past[0]), dict(self.past[1])
         return payload
 
     @classmethod
@@ -179,6 +184,8 @@ class TrainingState:
         ``config``. Raises UserError naming ``source`` and the entry that is missing."""
         missing = [e for e in ("learner", "population", "counters", "key_act") if e not in payload]
         missing += [f"rng_{n}" for n in STREAMS if f"rng_{n}" not in payload]
+        if config.league.past.enabled:
+            missing += [e for e in ("past", "past_meta") if e not in payload]
         if missing:
             raise UserError(f"{source}: no {', '.join(map(repr, missing))} entry")
         learner, population = decode_agents(payload, config, source)
@@ -194,6 +201,7 @@ class TrainingState:
             warm_started=bool(payload.get("warm_started", False)),
             replay=payload.get("replay"),
             wall_time=float((meta or {}).get("wall_time", 0.0)),
+            past=(payload["past"], payload["past_meta"]) if config.league.past.enabled else None,
         )
 
 
