@@ -93,7 +93,7 @@ HParamMutation = Literal["log", "linear"]
 HPARAM_MUTATIONS: tuple[str, ...] = ("log", "linear")
 
 
-def _frames(name: str, value: object) -> int:
+def whole_frames(name: str, value: object) -> int:
     """A non-negative whole number of frames; accepts ``1e8`` written as a float (YAML)."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a whole number of frames >= 0, got {value!r}")
@@ -142,7 +142,7 @@ class EvolutionConfig:
 
     def __post_init__(self) -> None:
         for name in ("warmup_frames", "eligibility_frames", "recipient_cooldown_frames"):
-            object.__setattr__(self, name, _frames(name, getattr(self, name)))
+            object.__setattr__(self, name, whole_frames(name, getattr(self, name)))
         if not (isinstance(self.threshold, (int, float)) and 0.0 < self.threshold < 1.0):
             raise ValueError(f"threshold must be a probability in (0, 1), got {self.threshold!r}")
         if not (isinstance(self.body_mutation, (int, float)) and 0.0 <= self.body_mutation < 1.0):
@@ -182,7 +182,7 @@ class EvolutionConfig:
 # ---------------------------------------------------------------------- eligibility
 def in_warmup(cfg: EvolutionConfig, total_frames: int) -> bool:
     """True while no evolution may happen (``total_frames < warmup_frames``)."""
-    return _frames("total_frames", total_frames) < cfg.warmup_frames
+    return whole_frames("total_frames", total_frames) < cfg.warmup_frames
 
 
 def _is_donor(a: Agent, cfg: EvolutionConfig) -> bool:
@@ -428,7 +428,7 @@ def evolve(
     :func:`pair_recipients_donors` order), then, per selected pair, the hyperparameter coins,
     the hyperparameter factors and (body-improving only) the body factors.
     """
-    total_frames = _frames("total_frames", total_frames)
+    total_frames = whole_frames("total_frames", total_frames)
     pairs = pair_recipients_donors(pop, cfg, rng, total_frames)
     agents = list(pop.agents)
     events: list[EvolutionEvent] = []

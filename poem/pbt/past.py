@@ -6,7 +6,8 @@ where ``learner.policy_average`` > 0, and its observation statistics) is frozen 
 :class:`PastBank` with the agent's body; the bank keeps the population's newest ``size``
 snapshots. With ``probability``, a new match whose side b would be a population agent meets a
 snapshot drawn uniformly from the bank instead. That side acts with the frozen policy, sampling
-its actions as a learner does (its noise from the match's seed), and is not a learner. The match
+its actions from its Gaussian with white noise from the match's seed (also where
+``learner.noise_correlation`` gives the learners correlated noise), and is not a learner. The match
 is not rated, since Elo is over the population's current agents, and its outcome is logged as the
 ``past`` opponent kind of the ``scripted/…`` metrics.
 
@@ -25,6 +26,7 @@ import numpy as np
 from poem.genotype import Genotype
 from poem.genotype import io as genotype_io
 from poem.learner import svg0
+from poem.pbt.evolution import whole_frames
 
 
 @dataclass(frozen=True)
@@ -42,10 +44,10 @@ class PastConfig:
     def __post_init__(self) -> None:
         if not 0.0 <= self.probability <= 1.0:
             raise ValueError(f"league.past.probability must be in [0, 1], got {self.probability!r}")
-        if not (isinstance(self.every_frames, int) and self.every_frames >= 1):
-            raise ValueError(
-                f"league.past.every_frames must be an integer >= 1, got {self.every_frames!r}"
-            )
+        every = whole_frames("league.past.every_frames", self.every_frames)
+        if every < 1:
+            raise ValueError(f"league.past.every_frames must be >= 1, got {self.every_frames!r}")
+        object.__setattr__(self, "every_frames", every)
         if not (isinstance(self.size, int) and self.size >= 1):
             raise ValueError(f"league.past.size must be an integer >= 1, got {self.size!r}")
 
@@ -144,6 +146,11 @@ class PastBank:
         shapes = [x.shape for x in jax.tree.leaves(one)]
         treedef = jax.tree.structure(one)
         n = len(meta["agents"])
+        if not len(meta["frames"]) == len(meta["bodies"]) == n or n > self.config.size:
+            raise ValueError(
+                f"{source}/past_meta: {n} agents, {len(meta['frames'])} frames and "
+                f"{len(meta['bodies'])} bodies, for a bank of at most {self.config.size}"
+            )
         next_at = np.asarray(arrays["next_at"], dtype=np.int64)
         if next_at.shape != self.next_at.shape:
             raise ValueError(

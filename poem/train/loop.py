@@ -169,8 +169,8 @@ class Trainer(RunSession):
         exp = self.executor.step(policy, _fold_in(self.key_act, c.step))
         t1 = time.perf_counter()
         self._learn_from(exp)
-        self._freeze_past()
         t2 = time.perf_counter()
+        self._freeze_past()
         self._finish_matches(exp)
         t3 = time.perf_counter()
         policy = self._train() or policy

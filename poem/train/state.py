@@ -25,6 +25,7 @@ from poem.experiment import ExperimentConfig
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.learner.config import HParams, hparam_dtype
+from poem.pbt.past import PastBank
 from poem.pbt.population import (
     Population,
     init_population,
@@ -129,6 +130,7 @@ class TrainingState:
             reference=config.sumo.genotype(),
         )
         learner = svg0.init(seeds.key_init, config.learner, lc.n_agents, hparams_arrays(population))
+        past = PastBank(lc.past, lc.n_agents).state_dict() if lc.past.enabled else None
         return cls(
             config=config,
             learner=learner,
@@ -139,6 +141,7 @@ class TrainingState:
                 next_evolution_at=lc.evolution_interval_frames,
                 next_checkpoint_at=config.run.checkpoint_every_frames,
             ),
+            past=past,
         )
 
     @property

@@ -10,7 +10,7 @@ import pytest
 
 from poem import experiment
 from poem.errors import UserError
-from poem.genotype import ant_genotype
+from poem.genotype import ant_genotype, body_id, mutate
 from poem.learner import svg0
 from poem.learner.networks import squash_action
 from poem.pbt.past import PastBank, PastConfig
@@ -49,11 +49,16 @@ def _policy(n_agents=2, seed=0):
         ({"every_frames": 0}, "every_frames"),
         ({"size": 0}, "size"),
         ({"size": 2.5}, "size"),
+        ({"every_frames": 2.5}, "every_frames"),
     ],
 )
 def test_bad_past_configs_are_named(kw, word):
     with pytest.raises(ValueError, match=f"league.past.{word}"):
         PastConfig(**kw)
+
+
+def test_past_frames_read_as_yaml_writes_them():
+    assert PastConfig(every_frames=1e5).every_frames == 100_000
 
 
 def test_past_opponents_need_matches_left_by_the_warmup():
@@ -66,6 +71,7 @@ def test_bank_freezes_due_agents_keeps_the_newest_and_round_trips():
     policy = _policy(3)
     g = ant_genotype()
     bank = PastBank(PastConfig(probability=0.5, every_frames=100, size=2), 3)
+    g = mutate(g, np.random.default_rng(1), 0.2)  # a body other than the default's
     assert bank.due(np.array([99, 100, 250])).tolist() == [1, 2]
     bank.add(np.array([1, 2]), policy, [g, g, g], np.array([99, 100, 250]))
     assert bank.agents == [1, 2] and bank.frames == [100, 250]
@@ -83,6 +89,7 @@ def test_bank_freezes_due_agents_keeps_the_newest_and_round_trips():
     back = PastBank(bank.config, 3)
     back.load_state_dict(arrays, meta, template=policy)
     assert back.agents == bank.agents and back.frames == bank.frames
+    assert [body_id(b) for b in back.bodies] == [body_id(b) for b in bank.bodies]
     assert back.next_at.tolist() == bank.next_at.tolist()
     for x, y in zip(jax.tree.leaves(back.snapshots), jax.tree.leaves(bank.snapshots), strict=True):
         assert np.array_equal(x, y)
@@ -107,42 +114,70 @@ def test_draw_past_only_for_population_opponents_and_not_before_a_snapshot():
     assert draw_past(0.0, scripted, bank, rng).tolist() == [-1] * 4
 
 
-@pytest.mark.slow  # ≈10 s of compiles
-def test_past_sides_act_with_the_frozen_policy_and_are_not_learner_streams():
-    cfg = SumoConfig(max_steps=20)
+def _past_executor(deterministic: bool) -> tuple[SerialExecutor, np.ndarray]:
+    """Slots 1, 4 and 6 of 7: side b of 1 and 6 played by agents 1's and 0's snapshots; the
+    observations the first step acts on."""
     g = ant_genotype()
-    live, frozen = _policy(seed=0), _policy(seed=1)
+    frozen = _policy(seed=1)
     bank = PastBank(PastConfig(probability=1.0, every_frames=1, size=4), 2)
     bank.add(np.array([0, 1]), frozen, [g, g], np.array([1, 1]))
-    ex = SerialExecutor(3, cfg)
-    ex.deterministic = True
+    ex = SerialExecutor(7, SumoConfig(max_steps=20))
+    ex.deterministic = deterministic
     ex.start(
-        np.arange(3),
+        np.array([1, 4, 6]),
         np.array([[0, -1], [1, 0], [1, -1]]),
         [(g, g)] * 3,
-        np.arange(3),
+        np.array([10, 11, 12]),
         StartOptions(
             scripted=np.array([PAST, -1, PAST]), past=bank.policies([1, 0, 0], frozen.config)
         ),
     )
-    obs0 = ex.obs.copy()
+    return ex, ex.obs.copy()
+
+
+def _side_b(ex: SerialExecutor, slot: int) -> np.ndarray:
+    return ex.batch._ctrl[slot, ex.batch.layout.actuators[1]].copy()
+
+
+@pytest.mark.slow  # ≈10 s of compiles
+def test_past_sides_act_with_the_frozen_policy_and_are_not_learner_streams():
+    live, frozen = _policy(seed=0), _policy(seed=1)
+    ex, obs0 = _past_executor(deterministic=True)
     exp = ex.step(live, jax.random.key(0))
-    assert exp.stream_ids.tolist() == [0, 2, 3, 4]  # side b of slots 0 and 2 is not a learner
-    # slot 0's side b acts with agent 1's frozen mean, slot 2's with agent 0's
-    mean, _ = mean_scale_blocks(frozen, np.array([1, 0]), obs0[[0, 2], 1])
-    for slot, m in zip((0, 2), mean, strict=True):
+    assert exp.stream_ids.tolist() == [2, 8, 9, 12]  # side b of slots 1 and 6 is no learner
+    # slot 1's side b acts with agent 1's frozen mean, slot 6's with agent 0's
+    mean, _ = mean_scale_blocks(frozen, np.array([1, 0]), obs0[[1, 6], 1])
+    for slot, m in zip((1, 6), mean, strict=True):
         np.testing.assert_allclose(
-            ex.batch._ctrl[slot, ex.batch.layout.actuators[1]],
-            squash_action(frozen.config.squash, m),
-            atol=1e-5,
+            _side_b(ex, slot), squash_action(frozen.config.squash, m), atol=1e-5
         )
+    # sampled: the frozen mean plus noise from the match's own seed, the same in a twin
+    a, _ = _past_executor(deterministic=False)
+    b, _ = _past_executor(deterministic=False)
+    a.step(live, jax.random.key(0))
+    b.step(live, jax.random.key(5))  # (the learners' key does not drive the snapshots)
+    for slot in (1, 6):
+        assert np.array_equal(_side_b(a, slot), _side_b(b, slot))
+        assert not np.allclose(_side_b(a, slot), _side_b(ex, slot), atol=1e-3)
     while ex.running().any():
         exp = ex.step(live, jax.random.key(1))
         if len(exp.finished_slots):
-            want = {0: PAST, 1: -1, 2: PAST}
+            want = {1: PAST, 4: -1, 6: PAST}
             assert [int(x) for x in exp.scripted] == [want[int(s)] for s in exp.finished_slots]
+    g = ant_genotype()
     with pytest.raises(ValueError, match="StartOptions.past"):
         ex.start([0], np.array([[0, -1]]), [(g, g)], [0], StartOptions(scripted=np.array([PAST])))
+
+
+def test_start_options_select_takes_the_past_rows_too():
+    bank = PastBank(PastConfig(probability=1.0, every_frames=1, size=4), 2)
+    g = ant_genotype()
+    bank.add(np.array([0, 1]), _policy(), [g, g], np.array([1, 1]))
+    opt = StartOptions(scripted=np.array([PAST, -1, PAST]), past=bank.policies([1, 0, 0], None))
+    sub = opt.select(np.array([2, 0]))
+    assert sub.scripted.tolist() == [PAST, PAST] and sub.weights is None
+    full, part = jax.tree.leaves(opt.past), jax.tree.leaves(sub.past)
+    assert all(np.array_equal(x[[2, 0]], y) for x, y in zip(full, part, strict=True))
 
 
 @pytest.mark.slow  # 10-30 s
@@ -197,4 +232,8 @@ def test_loop_plays_past_snapshots_unrated_deterministically_and_resumes_the_ban
     r = Trainer.resume(tmp_path / "a", quiet=True)
     assert r.past is not None and r.past.agents == a.past.agents
     assert r.past.next_at.tolist() == a.past.next_at.tolist()
+    for x, y in zip(
+        jax.tree.leaves(r.past.snapshots), jax.tree.leaves(a.past.snapshots), strict=True
+    ):
+        assert np.array_equal(x, y)
     r.close()
