@@ -522,7 +522,7 @@ class FigureBuilder:
 
     def fig_scripted(self) -> None:
         from poem.analysis.competence import COMPETENCE
-        from poem.sim.scripted import SCRIPTED
+        from poem.runtime.executor import OPPONENT_KINDS
 
         names = {
             "win": "eval/{}/win",
@@ -531,7 +531,7 @@ class FigureBuilder:
             "training": "scripted/{}/win",
         }
         curves = {}
-        for kind in SCRIPTED:
+        for kind in OPPONENT_KINDS:  # the scripted kinds, then past snapshots (league.past)
             got = {}
             for key, pattern in names.items():
                 m = self.d.metrics.get(pattern.format(kind))
@@ -542,8 +542,8 @@ class FigureBuilder:
         if not curves:
             self.skip(
                 "scripted",
-                "no scripted evaluation or warm-up match was logged "
-                "(run.scripted_eval_every_frames, league.warmup)",
+                "no scripted evaluation, warm-up or past-snapshot match was logged "
+                "(run.scripted_eval_every_frames, league.warmup, league.past)",
             )
             return
         self.save(
@@ -552,7 +552,8 @@ class FigureBuilder:
             "Against the scripted opponents: the run's own evaluations of every agent "
             "(run.scripted_eval_every_frames; policy means, fixed seeds), mean and best agent, "
             "and the win share of its warm-up matches in training (league.warmup; sampled "
-            f"actions, the training platform). The line at {COMPETENCE:.0%} is the time to "
+            "actions, the training platform; 'vs past': its training matches against frozen "
+            f"past snapshots, league.past). The line at {COMPETENCE:.0%} is the time to "
             "competence's threshold.",
         )
 
