@@ -19,9 +19,9 @@ One update of one agent, on ``B`` sequences of ``K = k`` transitions:
 4. per-network global-norm clipping, Adam (``optax.scale_by_adam``) scaled by the agent's own
    learning rate;
 5. ``steps += 1``; every ``target_update_period`` updates the online networks are copied into the
-   target networks (hard update), and an averaged actor, if any, moves towards the online one
-   (``LearnerConfig.policy_average``). A step whose loss or gradient is not finite is skipped (the
-   agent's state is kept; ``Metrics.nonfinite`` = 1).
+   target networks (hard update); after every update an averaged actor, if any, moves towards
+   the online one (``LearnerConfig.policy_average``). A step whose loss or gradient is not
+   finite is skipped (the agent's state is kept; ``Metrics.nonfinite`` = 1).
 
 Randomness: each agent carries its own PRNG key (``LearnerState.rng``, raw ``uint32[P, 2]``),
 split on every update, so a run is a deterministic function of the ``init`` key and the batches.

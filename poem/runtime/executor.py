@@ -156,8 +156,12 @@ class SerialExecutor:
                 "start: side a must be an agent; side b is an agent (id >= 0) "
                 "exactly when it is not scripted"
             )
-        if (scripted == PAST).any() and opt.past is None:
-            raise ValueError("start: a past-snapshot opponent needs StartOptions.past")
+        past_rows = np.flatnonzero(scripted == PAST)
+        if len(past_rows):
+            if opt.past is None:
+                raise ValueError("start: a past-snapshot opponent needs StartOptions.past")
+            self._set_past(slots[past_rows], opt.past, past_rows)
+
         obs = self.batch.reset(
             slots,
             [g[0] for g in genotypes],
@@ -173,8 +177,6 @@ class SerialExecutor:
         self.returns[slots] = 0.0
         self.scripted[slots] = scripted
         strength = np.ones(len(slots)) if opt.strength is None else np.asarray(opt.strength)
-        if opt.past is not None and (scripted == PAST).any():
-            self._set_past(slots[scripted == PAST], opt.past, np.flatnonzero(scripted == PAST))
         for i, slot in enumerate(slots):
             kind = int(scripted[i])
             self.opponents[slot] = (

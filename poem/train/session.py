@@ -72,11 +72,6 @@ class RunSession:
         self.replay = PopulationReplay(config.league.n_agents, config.learner)
         self.curriculum = Curriculum(config.league.curriculum, config.league.n_agents)
         self.slots = matches.Slots(self.executor.n_matches)
-        self.past = (
-            PastBank(config.league.past, config.league.n_agents)
-            if config.league.past.enabled
-            else None
-        )
         self.league = LeagueLog(run_dir.league_path)
         sinks: list[MetricsSink] = [SQLiteSink(self.league)]
         if config.run.tensorboard:
@@ -114,7 +109,8 @@ class RunSession:
             self.replay.drop_streams(np.arange(2 * self.executor.n_matches))
         self._wall_offset = state.wall_time
         self._hparams = hparams_arrays(self.population)
-        if self.past is not None:
+        self.past: PastBank | None = None  # the bank of frozen snapshots (league.past)
+        if self.config.league.past.enabled:
             self.past = PastBank(self.config.league.past, len(self.population))
             if state.past is not None:
                 try:
