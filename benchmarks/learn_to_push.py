@@ -43,8 +43,6 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_steady  arena_tanh_auto_floor with a third of the actor's learning rate
   arena_tanh_auto_floor_early  arena_tanh_auto_floor_fast with the shaping at its floor by a
                quarter of the steps too
-  arena_tanh_auto_floor_sym  arena_tanh_auto_floor with the replay augmented by the ant's 8
-               symmetries (learner.symmetry dihedral)
   arena_tanh_auto_floor_reach  arena_tanh_auto_floor with approach and velocity_toward paid
                only down to leg contact (sumo.rewards.reach 0.9 m)
   arena_tanh_auto_floor_reach_g995  arena_tanh_auto_floor_reach at discount 0.995 (the
@@ -61,16 +59,17 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_reach_g995_charger  arena_tanh_auto_floor_reach_g995 trained against
                all three scripted opponents (the charger too); _charger2: half of the
                matches against the charger; _charger_push: push-out never annealed
-  arena_tanh_auto_floor_reach_g995_charger_time  that with a time cost of 0.15 per step to both
-               sides (sumo.rewards.time); _charger_league: a quarter of the matches
-               between the arm's two learning agents; _charger_avg: a Polyak-averaged
-               actor acts (learner.policy_average 5e-4); _charger_past: a quarter
-               against frozen past snapshots of the agents (league.past)
+  arena_tanh_auto_floor_reach_g995_charger_league  that with a quarter of the matches between
+               the arm's two learning agents; _charger_past: a quarter against frozen past
+               snapshots of the agents (league.past)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
 The arms with a contact or upright term (contact, upright, all, strong, x100_standing,
 selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need poem <= 0.5.
+So are the arms of the levers poem 0.9 removed, measured without a benefit: _cql (the
+conservative critic), _sym (the symmetry-augmented replay), _charger_time (the time cost) and
+_charger_avg (the Polyak-averaged actor); they need poem <= 0.8.
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,push --steps 1000000
@@ -279,21 +278,6 @@ ARMS["arena_tanh_auto_floor_crr"] = {
 # over-values the policy's actions. Four critic heads instead of two, the minimum of all four
 # in the targets and the actor's loss (more pessimistic than clipped double-Q)
 ARMS["arena_tanh_auto_floor_q4"] = {**ARMS["arena_tanh_auto_floor"], "learner.num_critics": 4}
-# "arena_tanh_auto_floor_cql": four heads did not stop it in the teacher run either. CQL's
-# conservative term (learner.conservative_weight 1) lowers the values of the policy's own
-# actions against those of the replayed ones, the gap that behaviour_share saw grow
-ARMS["arena_tanh_auto_floor_cql"] = {
-    **ARMS["arena_tanh_auto_floor"],
-    "learner.conservative_weight": 1.0,
-}
-# "arena_tanh_auto_floor_sym": the onset of pushing came at ≈400-600k steps whatever the
-# updates per step (_2x, _rr64) and the schedules (_fast, _early): the data rather than the
-# updates. The replay augmented by the body-fixed ant's 8 exact symmetries (learner.symmetry
-# dihedral: the 90° rotations and reflections, poem.sim.symmetry), at no simulation cost
-ARMS["arena_tanh_auto_floor_sym"] = {
-    **ARMS["arena_tanh_auto_floor"],
-    "learner.symmetry": "dihedral",
-}
 # "arena_tanh_auto_floor_reach": the pushing agents closed in to 0.4-0.7 m and pressed torso
 # on torso without moving the opponent, while the charger walks it off from leg contact
 # (≈0.9 m torso to torso). Approach and velocity_toward pay for closing in down to contact; the
@@ -377,15 +361,6 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_push"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "sumo.rewards.schedules.push_out.kind": "constant",
 }
-# "arena_tanh_auto_floor_reach_g995_charger_time": the stall at leg contact against the standing
-# opponent costs only the draw penalty at the time limit, which γ = 0.995 shrinks to 0.11 of
-# itself 440 steps ahead (≈ −11 for freezing at step 60), while a push that tips the agent over
-# costs the whole loss. A time cost of 0.15 per step (75 over a full match, below the win's 100)
-# makes freezing at step 60 worth ≈ −38 and ends only with the match: a win stops it soonest
-ARMS["arena_tanh_auto_floor_reach_g995_charger_time"] = {
-    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
-    "sumo.rewards.time": 0.15,
-}
 # "arena_tanh_auto_floor_reach_g995_charger_league": the stall is a state the policy falls back
 # to against an opponent that does not push back, while it beats the two that move. Bansal et
 # al. train against a learning opponent: a quarter of the matches (league.warmup.probability
@@ -393,16 +368,6 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_time"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_league"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "league.warmup.probability": 0.75,
-}
-# "arena_tanh_auto_floor_reach_g995_charger_avg": the pushing agents swing in and out of the
-# stall between evaluations 5k updates apart by up to twice what 20 matches explain (0.16-0.25
-# against 0.12), and a third of the actor's learning rate did not steady them (_steady). The
-# actor that acts is the Polyak average of the online one (learner.policy_average 5e-4: the
-# last ≈2k updates, ≈20k steps of an agent), as TD3/SAC average their target critics: it
-# follows the online actor's trend without its excursions
-ARMS["arena_tanh_auto_floor_reach_g995_charger_avg"] = {
-    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
-    "learner.policy_average": 5e-4,
 }
 # "arena_tanh_auto_floor_reach_g995_charger_past": Bansal et al.'s opponents sampled from
 # older snapshots, where _charger_league's learning opponent lost to the charger arm: a quarter

@@ -659,7 +659,7 @@ REMOVED: dict[str, Removed] = {
         f"sumo.rewards.schedules.{t}.begin_frames": Removed(_begin_inert, "0.6")
         for t in SCHEDULED_TERMS
     },
-    **{f"learner.{name}": Removed(v, "0.6") for name, v in LEARNER_REMOVED_FIELDS.items()},
+    **{f"learner.{name}": Removed(v, ver) for name, (v, ver) in LEARNER_REMOVED_FIELDS.items()},
     "league.initial_rating": Removed(INITIAL_RATING, "0.6"),
     "league.evolution.hparam_perturb": Removed(_perturb_inert, "0.6"),
     "league.evolution.complement_hparams": Removed(list(DEFAULT_COMPLEMENT_HPARAMS), "0.6"),
@@ -670,6 +670,8 @@ REMOVED: dict[str, Removed] = {
     "league.warm_start.opponent": Removed(DEMO_OPPONENT, "0.6"),
     "league.warm_start.learning_rate": Removed(CLONE_LEARNING_RATE, "0.6"),
     "league.warm_start.scale": Removed(CLONE_SCALE, "0.6"),
+    # poem 0.9: levers measured without a benefit (the learner's are in LEARNER_REMOVED_FIELDS)
+    "sumo.rewards.time": Removed(0.0, "0.9"),
 }
 """Keys removed (levers no recorded recipe used, or measured without a benefit) and when a saved
 config behaves as without them: a config holding one at its inert value loads without it; at

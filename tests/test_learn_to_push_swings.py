@@ -162,10 +162,6 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     league = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_league", 2, 1_000, 2)
     assert league.league.warmup.probability == 0.75
     assert set(league.league.warmup.kinds) == {"standing", "random", "charger"}
-    timed = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_time", 2, 1_000, 2)
-    assert (timed.sumo.rewards.time, timed.hparams.discount) == (0.15, 0.995)
-    averaged = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_avg", 2, 1_000, 2)
-    assert (averaged.learner.policy_average, averaged.hparams.discount) == (5e-4, 0.995)
     past = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_past", 2, 1_000, 2)
     assert (past.league.warmup.probability, past.league.past.probability) == (0.75, 1.0)
     assert (past.league.past.every_frames, past.league.past.size) == (50_000, 8)

@@ -1,5 +1,6 @@
-"""Configs saved by poem 0.5 (every key, resolved) load in 0.6, which removed 52 of its leaves:
-at their inert values they are dropped, at any other value refused by name."""
+"""Configs saved by older poem versions (every key, resolved) load in this one: keys removed
+since (poem 0.6: 52 leaves; 0.9: four levers) are dropped at their inert values and refused by
+name at any other."""
 
 from pathlib import Path
 
@@ -97,3 +98,40 @@ def test_a_removed_shaping_term_in_use_is_refused_by_its_weight():
     _set(data, "sumo.rewards.schedules.contact", {"kind": "linear", "end_frames": 500_000})
     with pytest.raises(UserError, match=r"^sumo\.rewards\.contact: 1\.0 is a setting poem 0\.6"):
         experiment.from_dict(data)
+
+
+POEM_0_8_LAPTOP = Path(__file__).parent / "data" / "config_poem_0_8_laptop.yaml"
+"""The ``laptop`` preset as poem 0.8 saved it, holding the four levers 0.9 removed (off)."""
+
+
+def _saved_0_8() -> dict:
+    return configtools.parse_yaml(POEM_0_8_LAPTOP.read_text())
+
+
+def test_a_config_yaml_of_poem_0_8_loads_as_the_laptop_preset():
+    saved = _saved_0_8()
+    assert saved["learner"]["symmetry"] == "none" and saved["sumo"]["rewards"]["time"] == 0.0
+    assert experiment.from_dict(saved) == experiment.preset("laptop")
+
+
+@pytest.mark.parametrize(
+    "key, value",
+    [
+        ("sumo.rewards.time", 0.15),
+        ("learner.policy_average", 5e-4),
+        ("learner.conservative_weight", 1.0),
+        ("learner.symmetry", "dihedral"),
+    ],
+)
+def test_a_lever_poem_0_9_removed_is_refused_by_name_at_another_value(key, value):
+    with pytest.raises(UserError, match=rf"^{key}: .* poem 0\.9 removed .* poem <= 0\.8$"):
+        experiment.from_dict(_set(_saved_0_8(), key, value))
+
+
+def test_a_learner_checkpoint_config_with_a_removed_lever_is_refused_by_name():
+    from poem.learner.config import LearnerConfig
+
+    saved = {**LearnerConfig(obs_dim=3, act_dim=2).to_dict(), "policy_average": 0.0}
+    assert LearnerConfig.from_dict(saved) == LearnerConfig(obs_dim=3, act_dim=2)
+    with pytest.raises(ValueError, match=r"LearnerConfig\.symmetry: 'mirror' .* poem <= 0\.8"):
+        LearnerConfig.from_dict({**saved, "symmetry": "mirror"})

@@ -178,11 +178,6 @@ def clone_actors(
         anchor_params=(
             None if state.anchor_params is None else jax.tree.map(put, state.anchor_params, fitted)
         ),
-        average_actor_params=(
-            None
-            if state.average_actor_params is None
-            else jax.tree.map(put, state.average_actor_params, fitted)
-        ),
         anchor_normalizer=(
             None
             if state.anchor_normalizer is None

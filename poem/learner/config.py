@@ -23,10 +23,6 @@ import numpy as np
 SQUASHES = ("clip", "tanh")
 """The ways a Gaussian sample becomes an executed action (``LearnerConfig.squash``)."""
 
-SYMMETRY_GROUPS = ("none", "mirror", "dihedral")
-"""The groups the training loop can augment the replay with (``LearnerConfig.symmetry``; the
-same tuple as :data:`poem.sim.symmetry.GROUPS`, which implements them)."""
-
 # The learner's constants (LearnerConfig fields up to poem 0.5, which no recipe varied):
 INIT_SCALE = 0.5  # standard deviation of a freshly initialised policy
 OBS_CLIP = 5.0  # normalised observations are clipped to [-OBS_CLIP, OBS_CLIP]
@@ -36,18 +32,25 @@ ADAM_B1 = 0.9  # Adam's first-moment decay (optax's default)
 ADAM_B2 = 0.999  # Adam's second-moment decay (optax's default)
 ADAM_EPS = 1e-8  # Adam's epsilon (optax's default)
 
-REMOVED_FIELDS: dict[str, Any] = {
-    "init_scale": INIT_SCALE,
-    "normalize_observations": True,
-    "obs_clip": OBS_CLIP,
-    "obs_std_floor": OBS_STD_FLOOR,
-    "max_grad_norm": MAX_GRAD_NORM,
-    "adam_b1": ADAM_B1,
-    "adam_b2": ADAM_B2,
-    "adam_eps": ADAM_EPS,
+REMOVED_FIELDS: dict[str, tuple[Any, str]] = {
+    # poem 0.6: the learner's constants, which no recipe varied
+    "init_scale": (INIT_SCALE, "0.6"),
+    "normalize_observations": (True, "0.6"),
+    "obs_clip": (OBS_CLIP, "0.6"),
+    "obs_std_floor": (OBS_STD_FLOOR, "0.6"),
+    "max_grad_norm": (MAX_GRAD_NORM, "0.6"),
+    "adam_b1": (ADAM_B1, "0.6"),
+    "adam_b2": (ADAM_B2, "0.6"),
+    "adam_eps": (ADAM_EPS, "0.6"),
+    # poem 0.9: levers measured without a benefit (benchmarks/RESULTS.md, "Fewer levers, second
+    # pass"): the averaged actor, CQL's conservative term, the symmetry-augmented replay
+    "policy_average": (0.0, "0.9"),
+    "conservative_weight": (0.0, "0.9"),
+    "symmetry": ("none", "0.9"),
 }
-"""Fields poem 0.6 removed, at the value every earlier learner checkpoint was saved with
-(:meth:`LearnerConfig.from_dict` drops them at that value and refuses any other)."""
+"""Fields poem removed: name → (the value under which a saved learner behaves as without it,
+the version that removed it). :meth:`LearnerConfig.from_dict` drops them at that value and
+refuses any other."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,16 +129,6 @@ class LearnerConfig:
     """If > 0, β decays linearly to 0 over this many updates of the agent after its
     ``actor_delay`` (the decay starts when the actor starts to move); 0: constant."""
 
-    policy_average: float = 0.0
-    """Polyak rate τ of an averaged actor: after every update of an agent its averaged actor
-    moves by ``avg ← avg + τ·(actor − avg)`` towards the online one, so it averages the last
-    ≈ 1/τ updates' parameters (as the target critics of TD3/SAC average the critic, and
-    stochastic weight averaging the weights of a run). With τ > 0 the averaged actor is the
-    policy that acts: in the matches of training (its samples fill the replay, and Retrace's
-    ratios correct for the difference), in evaluations and in every analysis
-    (:func:`poem.learner.svg0.policy_params`); the gradient moves the online actor. 0: the
-    online actor acts (the state then holds no averaged actor)."""
-
     behaviour_weight: float = 0.0
     """Weight ``w`` of a critic-regularised regression term (CRR with its binary filter, Wang et
     al. 2020): the actor loss adds ``w·mean_o 1[Q(o, a) > V(o)]·‖μ(o) − a‖²/A`` at the replayed
@@ -144,23 +137,6 @@ class LearnerConfig:
     ``V(o)``; the first state of each sequence has no such ``V`` and is left out, so it needs
     ``sequence_length >= 2``). It keeps the actor near those of its own actions that did better
     than its policy, which the critic's action gradient alone can leave. 0: plain SVG(0)."""
-
-    conservative_weight: float = 0.0
-    """Weight ``c`` of a conservative critic term (CQL's gap, Kumar et al. 2020, as a one-sided
-    constraint): each head's loss adds ``c·σ·max(0, mean_o [Q(o, a_π) − Q(o, a)])`` over the
-    replayed states, ``a_π`` a fresh action of the current policy and ``a`` the replayed one,
-    ``σ`` the heads' root-mean-square Retrace error (held fixed), so ``c`` is dimensionless.
-    While a head rates the policy's own actions above the actions that were taken, it lowers
-    the former and raises the latter (``learner/conservative_gap`` logs the mean gap). Costs
-    one more critic pass per update. 0: off."""
-
-    symmetry: str = "none"
-    """Replay augmentation by the body's symmetries (:mod:`poem.sim.symmetry`), applied by the
-    training loop to every sampled batch: each sequence is transformed by an element, drawn
-    uniformly, of this group that is exact for the agent's current body, and the observation
-    statistics see every observation's images. ``"mirror"``: the left-right reflection (exact
-    for every genotype body; 2 elements); ``"dihedral"``: the 90° rotations and reflections (8
-    for the body-fixed ant; a body lacking some keeps the others); ``"none"``: off."""
 
     batch_size: int = 256
     """Number ``B`` of sequences per update and agent (each holds ``sequence_length`` transitions,
@@ -227,7 +203,6 @@ class LearnerConfig:
         )
         need(self.min_scale > 0.0, "min_scale", "> 0")
         need(self.squash in SQUASHES, "squash", f"one of {SQUASHES}")
-        need(self.symmetry in SYMMETRY_GROUPS, "symmetry", f"one of {SYMMETRY_GROUPS}")
         need(self.min_scale < INIT_SCALE, "min_scale", f"< the initial scale {INIT_SCALE}")
         need(
             self.max_scale is None or self.max_scale > INIT_SCALE,
@@ -242,14 +217,12 @@ class LearnerConfig:
             "anchor_decay_updates",
             "0 unless anchor_weight > 0 (there is no anchor to decay)",
         )
-        need(0.0 <= self.policy_average <= 1.0, "policy_average", "a number in [0, 1]")
         need(self.behaviour_weight >= 0.0, "behaviour_weight", ">= 0")
         need(
             self.behaviour_weight == 0.0 or self.sequence_length >= 2,
             "behaviour_weight",
             "0 unless sequence_length >= 2 (the advantage needs V of a sequence's next state)",
         )
-        need(self.conservative_weight >= 0.0, "conservative_weight", ">= 0")
         need(self.batch_size >= 1, "batch_size", "an int >= 1")
         need(self.sequence_length >= 1, "sequence_length", "an int >= 1")
         need(self.num_value_samples >= 1, "num_value_samples", "an int >= 1")
@@ -285,12 +258,13 @@ class LearnerConfig:
         """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``, and so do
         :data:`REMOVED_FIELDS` at another than their inert value (they are dropped at it)."""
         values = dict(values)
-        for name, inert in REMOVED_FIELDS.items():
+        for name, (inert, version) in REMOVED_FIELDS.items():
             if name in values and (value := values.pop(name)) != inert:
+                major, minor = version.split(".")
                 raise ValueError(
-                    f"LearnerConfig.{name}: {value!r} is a setting poem 0.6 removed (no recorded "
-                    f"recipe used it; it is fixed at {inert!r}); load this checkpoint with "
-                    "poem <= 0.5"
+                    f"LearnerConfig.{name}: {value!r} is a setting poem {version} removed (no "
+                    f"recorded recipe needed it; it is fixed at {inert!r}); load this checkpoint "
+                    f"with poem <= {major}.{int(minor) - 1}"
                 )
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)

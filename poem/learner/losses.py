@@ -127,50 +127,19 @@ def critic_regression_loss(
     return 0.5 * masked_mean(jnp.square(td), mask)
 
 
-class CriticAux(NamedTuple):
-    """Diagnostics of :func:`critic_loss`."""
-
-    q: jnp.ndarray  # f32[B, K] Q(o_t, a_t) at the replayed actions, the mean over the heads
-    regression: jnp.ndarray  # the Retrace regression loss, summed over the heads
-    gap: jnp.ndarray  # mean Q(o, a_π) − Q(o, a) over heads and states (0 without policy actions)
-
-
 def critic_loss(
-    networks: Networks,
-    critic_params: Params,
-    seq: Sequences,
-    target_tm1: jnp.ndarray,
-    *,
-    policy_action: jnp.ndarray | None = None,
-    conservative_weight: jnp.ndarray | float = 0.0,
-) -> tuple[jnp.ndarray, CriticAux]:
+    networks: Networks, critic_params: Params, seq: Sequences, target_tm1: jnp.ndarray
+) -> tuple[jnp.ndarray, jnp.ndarray]:
     """Critic loss on the ``K`` transitions of each sequence, summed over the critic heads (each
-    regressed onto the same targets).
-
-    With ``policy_action`` (f32[B, K, A], actions drawn from the policy at the same states) it
-    adds, per head, CQL's gap (Kumar et al. 2020, eq. 1 with the policy as the action
-    distribution) as a one-sided constraint: ``c·σ·max(0, mean_o [Q(o, a_π) − Q(o, a)])``,
-    which lowers the values of the policy's actions and raises those of the replayed ones while
-    the head rates the policy's actions above the replayed ones on average, and does nothing
-    once it does not (the Lagrangian form of CQL with threshold 0 and a fixed multiplier).
-    ``c`` is ``conservative_weight``; ``σ`` is the stop-gradient root-mean-square Retrace error
-    of the heads, so the term's pull on a value is ``c`` times the typical TD error's, whatever
-    the scale of the returns.
-    """
+    regressed onto the same targets); returns ``(loss, q_tm1[B, K])``, ``q_tm1`` the mean over
+    the heads."""
     num_steps = seq.obs.shape[-2] - 1
-    obs = seq.obs[..., :num_steps, :]
-    q_heads = networks.critic_heads(critic_params, obs, seq.action[..., :num_steps, :])
+    q_heads = networks.critic_heads(
+        critic_params, seq.obs[..., :num_steps, :], seq.action[..., :num_steps, :]
+    )
     mask = seq.mask[..., :num_steps]
-    regression = jnp.stack([critic_regression_loss(q, target_tm1, mask) for q in q_heads])
-    loss = jnp.sum(regression)
-    gap = jnp.zeros((), loss.dtype)
-    if policy_action is not None:
-        q_pi = networks.critic_heads(critic_params, obs, jax.lax.stop_gradient(policy_action))
-        gaps = jax.vmap(masked_mean, in_axes=(0, None))(q_pi - q_heads, mask)  # per head
-        td_rms = jax.lax.stop_gradient(jnp.sqrt(2.0 * jnp.mean(regression)))
-        loss = loss + conservative_weight * td_rms * jnp.sum(jnp.maximum(gaps, 0.0))
-        gap = jnp.mean(gaps)
-    return loss, CriticAux(jnp.mean(q_heads, axis=0), jnp.sum(regression), gap)
+    loss = jnp.sum(jnp.stack([critic_regression_loss(q, target_tm1, mask) for q in q_heads]))
+    return loss, jnp.mean(q_heads, axis=0)
 
 
 class ActorAux(NamedTuple):

@@ -19,9 +19,8 @@ One update of one agent, on ``B`` sequences of ``K = k`` transitions:
 4. per-network global-norm clipping, Adam (``optax.scale_by_adam``) scaled by the agent's own
    learning rate;
 5. ``steps += 1``; every ``target_update_period`` updates the online networks are copied into the
-   target networks (hard update); after every update an averaged actor, if any, moves towards
-   the online one (``LearnerConfig.policy_average``). A step whose loss or gradient is not
-   finite is skipped (the agent's state is kept; ``Metrics.nonfinite`` = 1).
+   target networks (hard update). A step whose loss or gradient is not finite is skipped (the
+   agent's state is kept; ``Metrics.nonfinite`` = 1).
 
 Randomness: each agent carries its own PRNG key (``LearnerState.rng``, raw ``uint32[P, 2]``),
 split on every update, so a run is a deterministic function of the ``init`` key and the batches.
@@ -83,7 +82,6 @@ from poem.learner.types import Batch, Sequences
         "anchor_normalizer",
         "log_alpha",
         "alpha_opt_state",
-        "average_actor_params",
     ],
     meta_fields=["config"],
 )
@@ -108,8 +106,6 @@ class LearnerState:
         observation, does not drift as the agent's statistics follow new experience.
       log_alpha, alpha_opt_state: the learned entropy cost and its Adam state, if
         ``config.target_entropy`` is set, else None.
-      average_actor_params: the Polyak-averaged actors that act, if ``config.policy_average >
-        0`` (see ``LearnerConfig.policy_average``), else None.
     """
 
     actor_params: Params
@@ -127,7 +123,6 @@ class LearnerState:
     anchor_normalizer: NormalizerState | None = None
     log_alpha: jnp.ndarray | None = None
     alpha_opt_state: Any = None
-    average_actor_params: Params | None = None
 
     @property
     def num_agents(self) -> int:
@@ -169,7 +164,6 @@ class Metrics(NamedTuple):
     nonfinite: jnp.ndarray  # 1.0 if a non-finite loss/gradient made this agent skip the step
     anchor_distance: jnp.ndarray  # mean ‖μ − μ_anchor‖²/A (0 without an anchor)
     behaviour_share: jnp.ndarray  # share of the states in the CRR term (0 without it)
-    conservative_gap: jnp.ndarray  # mean Q(o, a_π) − Q(o, a) of the CQL term (0 without it)
     entropy_cost: jnp.ndarray  # α of this update (hparams.entropy_cost, or the learned one)
 
 
@@ -218,7 +212,6 @@ def _init_agents(key: jax.Array, config: LearnerConfig, num_agents: int, hparams
             anchor_normalizer=init_normalizer(config.obs_dim) if config.anchor_weight > 0 else None,
             log_alpha=log_alpha if auto_alpha else None,
             alpha_opt_state=adam.init(log_alpha) if auto_alpha else None,
-            average_actor_params=actor if config.policy_average > 0 else None,
         )
 
     fields = jax.vmap(one)(jax.random.split(key, num_agents), hparams.entropy_cost)
@@ -315,23 +308,10 @@ def _agent_update(
         num_value_samples=config.num_value_samples,
     )
 
-    policy_action = None
-    if config.conservative_weight > 0:  # CQL: actions of the current policy at the same states
-        mean, scale = nets.actor(state.actor_params, obs[:, :num_steps])
-        eps = jax.random.normal(jax.random.fold_in(key_value, 1), mean.shape, mean.dtype)
-        policy_action = mean + scale * eps
-
     def critic_objective(critic_params):
-        return losses.critic_loss(
-            nets,
-            critic_params,
-            seq,
-            targets.target_tm1,
-            policy_action=policy_action,
-            conservative_weight=config.conservative_weight,
-        )
+        return losses.critic_loss(nets, critic_params, seq, targets.target_tm1)
 
-    (critic_loss, critic_aux), critic_grads = jax.value_and_grad(critic_objective, has_aux=True)(
+    (critic_loss, q_tm1), critic_grads = jax.value_and_grad(critic_objective, has_aux=True)(
         state.critic_params
     )
 
@@ -393,12 +373,6 @@ def _agent_update(
             (state.actor_params, state.actor_opt_state, state.log_alpha, state.alpha_opt_state),
         )
 
-    average_actor_params = state.average_actor_params
-    if average_actor_params is not None:  # Polyak averaging towards the (updated) online actor
-        average_actor_params = optax.incremental_update(
-            actor_params, average_actor_params, config.policy_average
-        )
-
     steps = state.steps + 1
     sync = (steps % jnp.maximum(hp.target_update_period, 1)) == 0
     target_actor_params = jax.tree.map(
@@ -420,7 +394,6 @@ def _agent_update(
         rng=rng,
         log_alpha=log_alpha,
         alpha_opt_state=alpha_opt_state,
-        average_actor_params=average_actor_params,
     )
     # A non-finite loss or gradient (e.g. a diverged critic) skips the step instead of
     # poisoning the parameters and Adam moments for good; Metrics.nonfinite reports it.
@@ -436,9 +409,9 @@ def _agent_update(
     nan = jnp.float32(jnp.nan)
     trace_mask = seq.mask[:, 1:num_steps]
     metrics = Metrics(
-        critic_loss=critic_aux.regression / config.num_critics,  # per head, comparable across N
+        critic_loss=critic_loss / config.num_critics,  # per head, comparable across N
         actor_loss=actor_loss,
-        q_mean=losses.masked_mean(critic_aux.q, step_mask),
+        q_mean=losses.masked_mean(q_tm1, step_mask),
         target_abs_mean=losses.masked_mean(jnp.abs(targets.target_tm1), step_mask),
         entropy=actor_aux.entropy,
         policy_scale=actor_aux.scale,
@@ -452,7 +425,6 @@ def _agent_update(
             if behaviour_filter is None
             else losses.masked_mean(behaviour_filter[:, 1:], seq.mask[:, 1:num_steps])
         ),
-        conservative_gap=critic_aux.gap,
         entropy_cost=jnp.asarray(entropy_cost, jnp.float32),
     )
     metrics = jax.tree.map(lambda m: jnp.where(ready, m.astype(jnp.float32), nan), metrics)
@@ -532,12 +504,8 @@ def update(
 
 
 def policy_params(state: LearnerState) -> PolicyParams:
-    """The acting view of ``state`` (actors + observation statistics); a frozen snapshot. The
-    actors are the averaged ones where ``config.policy_average > 0``, else the online ones."""
-    actors = (
-        state.actor_params if state.average_actor_params is None else state.average_actor_params
-    )
-    return PolicyParams(actors, state.normalizer, state.config)
+    """The acting view of ``state`` (actors + observation statistics); a frozen snapshot."""
+    return PolicyParams(state.actor_params, state.normalizer, state.config)
 
 
 def actor_head(config: LearnerConfig):

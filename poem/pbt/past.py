@@ -1,15 +1,14 @@
 """Frozen past snapshots as opponents (Bansal et al. 2018, "Emergent Complexity via Multi-Agent
 Competition": opponents sampled from older versions of the policies; default off).
 
-Every ``every_frames`` of its own frames an agent's acting policy (its actor, the averaged one
-where ``learner.policy_average`` > 0, and its observation statistics) is frozen into the
-:class:`PastBank` with the agent's body; the bank keeps the population's newest ``size``
-snapshots. With ``probability``, a new match whose side b would be a population agent meets a
-snapshot drawn uniformly from the bank instead. That side acts with the frozen policy, sampling
-its actions from its Gaussian with white noise from the match's seed (also where
-``learner.noise_correlation`` gives the learners correlated noise), and is not a learner. The match
-is not rated, since Elo is over the population's current agents, and its outcome is logged as the
-``past`` opponent kind of the ``scripted/…`` metrics.
+Every ``every_frames`` of its own frames an agent's acting policy (its actor and its observation
+statistics) is frozen into the :class:`PastBank` with the agent's body; the bank keeps the
+population's newest ``size`` snapshots. With ``probability``, a new match whose side b would be a
+population agent meets a snapshot drawn uniformly from the bank instead. That side acts with the
+frozen policy, sampling its actions from its Gaussian with white noise from the match's seed (also
+where ``learner.noise_correlation`` gives the learners correlated noise), and is not a learner. The
+match is not rated, since Elo is over the population's current agents, and its outcome is logged as
+the ``past`` opponent kind of the ``scripted/…`` metrics.
 
 The bank (snapshots, bodies, each agent's next snapshot) is saved in every checkpoint.
 """

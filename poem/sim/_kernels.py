@@ -29,7 +29,6 @@ SHAPING_ORDER = (
     "velocity_toward",
     "push_out",
     "draw",
-    "time",
 )
 """The shaping terms in the order :func:`rewards` computes them (``SHAPING_TERMS`` must agree)."""
 
@@ -175,7 +174,6 @@ def rewards(
                 toward * control_dt,
                 push,
                 -float(penalised_draw[i]),
-                -1.0,
             )
             game = 0.0
             if result[i] == a_wins:

@@ -73,7 +73,7 @@ class ArenaConfig:
 class ShapingSchedules:
     """One :class:`~poem.sim.schedule.Schedule` per annealable shaping term
     (:data:`SCHEDULED_TERMS`), multiplying its weight as a function of the receiving agent's
-    frames (constant 1 by default: no annealing). The draw penalty and the time cost are
+    frames (constant 1 by default: no annealing). The draw penalty is
     constant."""
 
     approach: Schedule = field(default_factory=Schedule)
@@ -112,12 +112,6 @@ class RewardConfig:
     both out at once; not a physics blow-up), as RoboSumo's draw reward (−1000 against +2000
     for a win) and multiagent-competition's time-out cost. The outcome and Elo still count a
     draw as a draw: this only makes standing still until the time limit cost something."""
-    time: float = 0.0
-    """Weight of the cost −1 per control step to both sides, every step of a match: the draw
-    penalty spread over the match, so that a stall costs something at every step rather than
-    only at a time limit the discount hides (at γ = 0.995 a draw penalty 440 steps ahead is
-    worth 0.11 of itself). Constant, like the draw penalty; 0 (the default) is off. Keep
-    ``time × max_steps`` below ``win`` so that losing on purpose never pays."""
     schedules: ShapingSchedules = field(default_factory=ShapingSchedules)
     """Annealing schedule of each shaping weight, over the receiving agent's frames."""
 
@@ -139,11 +133,10 @@ SHAPING_TERMS = (
     "velocity_toward",
     "push_out",
     "draw",
-    "time",
 )
 """The shaping terms, in the order of the last axis of shaping weight arrays."""
 SCHEDULED_TERMS = tuple(f.name for f in dataclasses.fields(ShapingSchedules))
-"""The shaping terms with a schedule (all but the draw penalty and the time cost)."""
+"""The shaping terms with a schedule (all but the draw penalty)."""
 
 
 def shaping_weights(config: RewardConfig, frames: np.ndarray) -> np.ndarray:

@@ -231,28 +231,6 @@ class MatchBatch:
         # status and observations of the reset slots only (resets happen nearly every step)
         return self._refresh(slots, sizes)
 
-    def set_state(
-        self, slots: Sequence[int] | np.ndarray, qpos: np.ndarray, qvel: np.ndarray
-    ) -> np.ndarray:
-        """Puts running matches ``slots`` into the state (``qpos`` (K, nq), ``qvel`` (K, nv))
-        with their step counters kept, e.g. to replay a recorded state or a transformed one
-        (:mod:`poem.sim.symmetry`). Returns their observations, (K, 2, D)."""
-        slots = np.asarray(slots, dtype=np.int64)
-        qpos, qvel = np.asarray(qpos, np.float64), np.asarray(qvel, np.float64)
-        if qpos.shape != (len(slots), self._qpos.shape[1]) or qvel.shape != (
-            len(slots),
-            self._qvel.shape[1],
-        ):
-            raise ValueError(
-                f"set_state: qpos {qpos.shape} and qvel {qvel.shape}, expected "
-                f"({len(slots)}, {self._qpos.shape[1]}) and ({len(slots)}, {self._qvel.shape[1]})"
-            )
-        if not self.active[slots].all() or self._status is None:
-            raise ValueError(f"set_state: slots {slots.tolist()} must hold running matches")
-        self._qpos[slots], self._qvel[slots] = qpos, qvel
-        self.batch.forward(ids=slots.astype(np.int32))
-        return self._refresh(slots, None if self.half_size is None else self.half_size[slots])
-
     def _refresh(self, slots: np.ndarray, sizes: np.ndarray | None) -> np.ndarray:
         """The status and observations (K, 2, D) of ``slots`` after their state was set."""
         assert self._status is not None  # set by the first reset

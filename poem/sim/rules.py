@@ -406,7 +406,6 @@ def rewards(
       push_out        Δ(opponent's distance from the centre), metres (> 0 when it moves out)
       draw            −1 at the final step of a draw by time-out or double loss (``why``, the
                       reasons, tells them from an UNSTABLE draw; None: every draw), else 0
-      time            −1 at every step (both sides alike)
     """
     n = st.xy.shape[0]
     w = _shaped(

@@ -205,10 +205,7 @@ class Trainer(RunSession):
             exp.next_obs,
             exp.last,
         )
-        ids, obs = exp.agent_ids, exp.obs
-        if self._augmenter is not None:
-            ids, obs = self._augmenter.orbits(ids, obs, self.population.genotypes())
-        self.learner = svg0.update_normalizer(self.learner, ids, obs)
+        self.learner = svg0.update_normalizer(self.learner, exp.agent_ids, exp.obs)
         ids, counts = np.unique(exp.agent_ids, return_counts=True)
         self.population = self.population.add_frames(ids, counts)
         self.counters.total_frames += int(len(exp.agent_ids))
@@ -272,10 +269,6 @@ class Trainer(RunSession):
         promoted = self._pending_policy
         while self.counters.owed >= per_update:
             batch = self.replay.sample(self.rngs["replay"], agents=ready)
-            if self._augmenter is not None:
-                batch = self._augmenter.batch(
-                    batch, self.population.genotypes(), self.rngs["replay"]
-                )
             self.learner, metrics = svg0.update(self.learner, batch, self._hparams)
             self._learner_metrics.append((metrics, batch.ready))
             self.counters.updates += int(ready.sum())

@@ -26,7 +26,6 @@ LEARNER_METRICS = (
     "policy_scale",
     "anchor_distance",
     "behaviour_share",
-    "conservative_gap",
     "entropy_cost",
 )
 """The learner's metrics logged as ``learner/…`` (means over the agents that updated)."""

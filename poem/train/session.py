@@ -26,7 +26,6 @@ from poem.pbt.past import PastBank
 from poem.pbt.population import SubPopulation
 from poem.runtime.executor import Executor
 from poem.runtime.ray_backend import make_executor  # ray itself is imported lazily
-from poem.sim.symmetry import Augmenter
 from poem.store.checkpoint import (
     keep_last,
     load_checkpoint,
@@ -83,11 +82,6 @@ class RunSession:
         self._metrics_acc: dict[str, list[float]] = {}
         self._learner_metrics: list[tuple[Any, Any]] = []
         self._pending_policy: svg0.PolicyParams | None = None
-        self._augmenter = (
-            None
-            if config.learner.symmetry == "none"
-            else Augmenter(config.learner.symmetry, config.sumo)
-        )
         self._checkpointed_at = -1  # total_frames of this process's last checkpoint
         self._interrupted = False
         self._adopt(TrainingState.initial(config, seeds))

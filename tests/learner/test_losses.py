@@ -29,8 +29,8 @@ def test_full_critic_loss_zero_when_targets_are_its_own_predictions():
     critic = init_critic(jax.random.PRNGKey(0), CONFIG)
     seq = _random_sequences(jax.random.PRNGKey(1), batch=4, num_steps=5)
     critic_loss = jax.jit(lambda p, s, t: losses.critic_loss(nets, p, s, t))
-    _, aux = critic_loss(critic, seq, jnp.zeros((4, 5)))
-    loss, _ = critic_loss(critic, seq, aux.q)
+    _, q = critic_loss(critic, seq, jnp.zeros((4, 5)))
+    loss, _ = critic_loss(critic, seq, q)
     assert float(loss) == 0.0
 
 

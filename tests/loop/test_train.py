@@ -581,28 +581,3 @@ def test_a_batch_of_runs_continues_where_it_stopped_and_trains_no_run_twice(tmp_
     # the same command with another config is refused, naming the key
     assert main([*argv, "--set", "hparams.discount=0.9"]) == 2
     assert "hparams.discount" in capsys.readouterr().err
-
-
-@pytest.mark.slow
-def test_symmetry_augmentation_is_wired_into_the_loop_and_deterministic(tmp_path, monkeypatch):
-    from poem.sim.symmetry import Augmenter
-
-    calls = []
-    batch = Augmenter.batch
-    monkeypatch.setattr(Augmenter, "batch", lambda self, *a: calls.append(1) or batch(self, *a))
-    cfg = _smoke(**{"league.total_frames": 1500, "learner.symmetry": "dihedral"})
-    runs = []
-    for name in ("a", "b"):
-        trainer = Trainer.create(cfg, tmp_path / name, quiet=True)
-        trainer.run()
-        runs.append(trainer)
-    assert calls  # every sampled batch went through the augmentation
-    assert _matches(tmp_path / "a") == _matches(tmp_path / "b")
-    stats = runs[0].learner.normalizer
-    for p in range(2):  # body-fixed ants: the statistics of whole orbits (8 elements)
-        mean, var = np.asarray(stats.mean[p]), np.asarray(stats.var[p])
-        np.testing.assert_allclose(mean[4:6], 0.0, atol=1e-5)  # own horizontal velocity
-        np.testing.assert_allclose(var[4], var[5], rtol=1e-4)
-    assert np.array_equal(
-        np.asarray(runs[0].learner.normalizer.mean), np.asarray(runs[1].learner.normalizer.mean)
-    )

@@ -29,7 +29,6 @@ def test_info_reports_every_reward_term_and_outcome():
         "velocity_toward",
         "push_out",
         "draw",
-        "time",
     }
     assert rew["player_0"] == pytest.approx(sum(i["reward_terms"].values()))
     assert i["outcome"] == "draw" and i["reason"] == "timeout"

@@ -81,7 +81,7 @@ def test_the_kernel_computes_the_shaping_terms_in_their_named_order():
     st0 = _status(1)._replace(xy=np.array([[[0.0, 0.0], [1.0, 0.0]]]))
     # a steps 0.1 m towards b at 1 m/s along +x; b is pushed 0.2 m further (0.1 m farther apart)
     st1 = st0._replace(xy=np.array([[[0.1, 0.0], [1.2, 0.0]]]), velocity=np.ones((1, 2, 2)))
-    raw = {"approach": -0.1, "velocity_toward": 0.025, "push_out": 0.2, "draw": -1.0, "time": -1.0}
+    raw = {"approach": -0.1, "velocity_toward": 0.025, "push_out": 0.2, "draw": -1.0}
     assert set(raw) == set(SHAPING_TERMS)
     for name in SHAPING_TERMS:  # a weight on one term pays that term alone
         weights = np.zeros((1, 2, len(SHAPING_TERMS)))

@@ -160,21 +160,3 @@ def test_bad_reward_config_is_named():
         RewardConfig(push_out=float("inf"))
     with pytest.raises(ValueError, match="win"):
         RewardConfig(win=float("nan"))
-
-
-def test_time_costs_both_sides_the_same_every_step_whatever_they_do():
-    cfg = SumoConfig(rewards=RewardConfig(approach=0.0, time=0.2, draw=100.0))
-    prev = _state(cfg, [[-1.0, 0], [1.0, 0]])
-    moved = _state(cfg, [[-0.5, 0], [1.3, 0]], vel=[[2.0, 0.0], [1.0, 0.0]])
-    for now in (prev, moved):  # standing still or charging: the same cost
-        assert _terms(cfg, prev, now)["time"] == pytest.approx([-0.2, -0.2])
-    # at the final step of a time-out both pay the step's time cost and the draw penalty; a
-    # decided match's last step costs the time alone
-    for res, draw in ((rules.DRAW, -100.0), (rules.A_WINS, 0.0)):
-        total, terms = rules.rewards(prev, prev, np.array([res]), cfg.rewards, 0.025)
-        assert terms["time"][0] == pytest.approx([-0.2, -0.2])
-        assert terms["draw"][0] == pytest.approx([draw, draw])
-    # off by default
-    assert _terms(SumoConfig(), prev, moved)["time"] == pytest.approx([0.0, 0.0])
-    with pytest.raises(ValueError, match="time"):
-        RewardConfig(time=float("nan"))
