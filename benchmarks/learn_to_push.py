@@ -47,10 +47,6 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                only down to leg contact (sumo.rewards.reach 0.9 m)
   arena_tanh_auto_floor_reach_g995  arena_tanh_auto_floor_reach at discount 0.995 (the
                time-out's cost seen from mid-match)
-  arena_tanh_auto_floor_reach_ar9  arena_tanh_auto_floor_reach with exploration noise
-               correlated from step to step (learner.noise_correlation 0.9)
-  arena_tanh_auto_floor_reach_g995_ar9  arena_tanh_auto_floor_reach_g995 with the correlated
-               noise (learner.noise_correlation 0.9)
   arena_tanh_auto_floor_reach_g998  arena_tanh_auto_floor_reach at discount 0.998
   arena_tanh_auto_floor_reach_g995_r100k  arena_tanh_auto_floor_reach_g995 with 10x the replay
                (100,000 sequences, the whole 1M-step run)
@@ -61,15 +57,17 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                matches against the charger; _charger_push: push-out never annealed
   arena_tanh_auto_floor_reach_g995_charger_league  that with a quarter of the matches between
                the arm's two learning agents; _charger_past: a quarter against frozen past
-               snapshots of the agents (league.past)
+               snapshots of the agents (league.past); _charger_b8: batches of 8
+               sequences at the same replay ratio (4x the updates per step)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
 The arms with a contact or upright term (contact, upright, all, strong, x100_standing,
 selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need poem <= 0.5.
 So are the arms of the levers poem 0.9 removed, measured without a benefit: _cql (the
-conservative critic), _sym (the symmetry-augmented replay), _charger_time (the time cost) and
-_charger_avg (the Polyak-averaged actor); they need poem <= 0.8.
+conservative critic), _sym (the symmetry-augmented replay), _reach_ar9 and _reach_g995_ar9
+(correlated exploration noise), _charger_time (the time cost) and _charger_avg (the
+Polyak-averaged actor); they need poem <= 0.8.
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,push --steps 1000000
@@ -293,23 +291,6 @@ ARMS["arena_tanh_auto_floor_reach_g995"] = {
     **ARMS["arena_tanh_auto_floor_reach"],
     "hparams.discount": 0.995,
 }
-# "arena_tanh_auto_floor_reach_ar9": in the stall the reach arm's means hold one posture (their
-# actions change by 0.002-0.005 per step; the charger's gait by ≈0.01, the approach by 0.1-0.2)
-# and its samples jitter about it (0.16-0.4 per step) but stall as well (13 of 16 time-outs):
-# white noise at 40 Hz averages out under load. AR(1) noise with ρ = 0.9 holds a deviation for
-# ≈10 control steps (a quarter of the charger's 1 Hz gait cycle), long enough to move a body
-CORRELATED_NOISE = {"learner.noise_correlation": 0.9}
-ARMS["arena_tanh_auto_floor_reach_ar9"] = {
-    **ARMS["arena_tanh_auto_floor_reach"],
-    **CORRELATED_NOISE,
-}
-# "arena_tanh_auto_floor_reach_g995_ar9": the g995 arm's wins came early (most by step 121) and
-# the matches it did not win still ended in the frozen stall, the opponent 1.05-1.38 m from the
-# centre: the correlated noise on top of the longer horizon
-ARMS["arena_tanh_auto_floor_reach_g995_ar9"] = {
-    **ARMS["arena_tanh_auto_floor_reach_g995"],
-    **CORRELATED_NOISE,
-}
 # "arena_tanh_auto_floor_reach_g995_r100k": in every arm, agents that pushed often stopped within
 # an evaluation or two (g995's second root seed: 0.55 at 450k, 0.15-0.05 from 550k on). The
 # replay keeps 10,000 sequences, ≈100k steps: the last tenth of a 1M-step run, so a skill the
@@ -360,6 +341,15 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger2"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_push"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "sumo.rewards.schedules.push_out.kind": "constant",
+}
+# "arena_tanh_auto_floor_reach_g995_charger_b8": HalfCheetah learned more per step from
+# SAC's update count (learner_gym twin_small_b26: batches of 26 sequences at the same replay
+# ratio, ≈1 update per step, 57% of SAC's return at 100k steps against 48%). The charger arm
+# makes 0.1 updates per step (batches of 32 sequences at ratio 32); batches of 8 at the same
+# ratio make 0.4, each sample still replayed 32 times (the _2x arm raised the ratio instead)
+ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
+    "learner.batch_size": 8,
 }
 # "arena_tanh_auto_floor_reach_g995_charger_league": the stall is a state the policy falls back
 # to against an opponent that does not push back, while it beats the two that move. Bansal et

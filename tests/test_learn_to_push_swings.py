@@ -152,9 +152,8 @@ def test_diagnose_lists_each_loss_of_the_standing_ant_to_the_charger():
 def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_levers():
     for arm in ltp.ARMS:
         ltp.arm_config(arm, seeds=2, steps=1_000, n_matches=2)  # raises on a bad key or value
-    cfg = ltp.arm_config("arena_tanh_auto_floor_reach_g995_ar9", seeds=2, steps=1_000, n_matches=2)
+    cfg = ltp.arm_config("arena_tanh_auto_floor_reach_g995", seeds=2, steps=1_000, n_matches=2)
     assert cfg.hparams.discount == 0.995
-    assert cfg.learner.noise_correlation == 0.9
     assert cfg.sumo.rewards.reach == 0.9
     assert ltp.arm_config("arena_tanh_auto_floor_reach_g998", 2, 1_000, 2).hparams.discount == 0.998
     r100k = ltp.arm_config("arena_tanh_auto_floor_reach_g995_r100k", 2, 1_000, 2)
@@ -162,6 +161,8 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     league = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_league", 2, 1_000, 2)
     assert league.league.warmup.probability == 0.75
     assert set(league.league.warmup.kinds) == {"standing", "random", "charger"}
+    b8 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b8", 2, 1_000, 2).learner
+    assert (b8.batch_size, b8.samples_per_insert, b8.num_critics) == (8, 32.0, 2)
     past = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_past", 2, 1_000, 2)
     assert (past.league.warmup.probability, past.league.past.probability) == (0.75, 1.0)
     assert (past.league.past.every_frames, past.league.past.size) == (50_000, 8)

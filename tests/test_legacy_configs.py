@@ -1,5 +1,5 @@
 """Configs saved by older poem versions (every key, resolved) load in this one: keys removed
-since (poem 0.6: 52 leaves; 0.9: four levers) are dropped at their inert values and refused by
+since (poem 0.6: 52 leaves; 0.9: five levers) are dropped at their inert values and refused by
 name at any other."""
 
 from pathlib import Path
@@ -101,7 +101,7 @@ def test_a_removed_shaping_term_in_use_is_refused_by_its_weight():
 
 
 POEM_0_8_LAPTOP = Path(__file__).parent / "data" / "config_poem_0_8_laptop.yaml"
-"""The ``laptop`` preset as poem 0.8 saved it, holding the four levers 0.9 removed (off)."""
+"""The ``laptop`` preset as poem 0.8 saved it, holding the five levers 0.9 removed (off)."""
 
 
 def _saved_0_8() -> dict:
@@ -118,6 +118,7 @@ def test_a_config_yaml_of_poem_0_8_loads_as_the_laptop_preset():
     "key, value",
     [
         ("sumo.rewards.time", 0.15),
+        ("learner.noise_correlation", 0.9),
         ("learner.policy_average", 5e-4),
         ("learner.conservative_weight", 1.0),
         ("learner.symmetry", "dihedral"),

@@ -43,7 +43,9 @@ REMOVED_FIELDS: dict[str, tuple[Any, str]] = {
     "adam_b2": (ADAM_B2, "0.6"),
     "adam_eps": (ADAM_EPS, "0.6"),
     # poem 0.9: levers measured without a benefit (benchmarks/RESULTS.md, "Fewer levers, second
-    # pass"): the averaged actor, CQL's conservative term, the symmetry-augmented replay
+    # pass"): correlated exploration noise, the averaged actor, CQL's conservative term, the
+    # symmetry-augmented replay
+    "noise_correlation": (0.0, "0.9"),
     "policy_average": (0.0, "0.9"),
     "conservative_weight": (0.0, "0.9"),
     "symmetry": ("none", "0.9"),
@@ -93,17 +95,6 @@ class LearnerConfig:
     an unbounded mean, and the entropy of the executed action, ``H[u] + E Σ log(1 − tanh² u)``,
     which penalises saturation). The replay stores ``u`` either way, so Retrace's ratios are
     the Gaussian's."""
-
-    noise_correlation: float = 0.0
-    """ρ in ``[0, 1)`` of the exploration noise's AR(1) process, per match and side, in the matches
-    the executor samples (training, and ``poem scripted --sample``): ``u_t = mean + scale ·
-    ε_t`` with ``ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t`` and ``ξ_t`` white (``ε_0 = ξ_0``), so each
-    ``ε_t`` is standard normal and successive ones correlate by ρ: a deviation lasts ≈ 1/(1 − ρ)
-    control steps instead of one (temporally correlated exploration, Eberhard et al. 2023, "Pink
-    noise is all you need"). 0 (the default): white noise. The replay stores the log-density of
-    ``u`` under the Gaussian policy (the noise's marginal, not its conditional given
-    ``ε_{t−1}``), so Retrace's ratios treat the behaviour as the Gaussian policy: exact at ρ =
-    0, an approximation above it, as in colored-noise SAC."""
 
     target_entropy: float | None = None
     """SAC's automatic temperature: with a target (nats; SAC's is ``-act_dim``), each agent's
@@ -235,7 +226,6 @@ class LearnerConfig:
         need(self.samples_per_insert > 0.0, "samples_per_insert", "> 0")
         need(self.reward_scale > 0.0, "reward_scale", "> 0")
         need(self.agents_per_chunk >= 0, "agents_per_chunk", "an int >= 0 (0: all agents)")
-        need(0.0 <= self.noise_correlation < 1.0, "noise_correlation", "a number in [0, 1)")
         need(
             self.target_entropy is None or math.isfinite(self.target_entropy),
             "target_entropy",

@@ -5,10 +5,9 @@ Every ``every_frames`` of its own frames an agent's acting policy (its actor and
 statistics) is frozen into the :class:`PastBank` with the agent's body; the bank keeps the
 population's newest ``size`` snapshots. With ``probability``, a new match whose side b would be a
 population agent meets a snapshot drawn uniformly from the bank instead. That side acts with the
-frozen policy, sampling its actions from its Gaussian with white noise from the match's seed (also
-where ``learner.noise_correlation`` gives the learners correlated noise), and is not a learner. The
-match is not rated, since Elo is over the population's current agents, and its outcome is logged as
-the ``past`` opponent kind of the ``scripted/…`` metrics.
+frozen policy, sampling its actions from its Gaussian with white noise from the match's seed, and is
+not a learner. The match is not rated, since Elo is over the population's current agents, and its
+outcome is logged as the ``past`` opponent kind of the ``scripted/…`` metrics.
 
 The bank (snapshots, bodies, each agent's next snapshot) is saved in every checkpoint.
 """

@@ -132,9 +132,6 @@ class SerialExecutor:
         self.timings = {"physics": 0.0, "acting": 0.0}
         self.deterministic = False
         """Act with the policies' means instead of sampling (evaluation)."""
-        self.noise = np.full((n_matches, 2, self.batch.n_joints), np.nan, np.float32)
-        """f32[n_matches, 2, A]: each side's last exploration noise ε (correlated noise,
-        ``LearnerConfig.noise_correlation`` > 0); NaN where a match has just started."""
         self.past: svg0.PolicyParams | None = None
         """The frozen policy of each slot's past-snapshot side b (numpy, n_matches stacked
         rows; a row is read only while its slot's opponent is :data:`PAST`)."""
@@ -173,7 +170,6 @@ class SerialExecutor:
         )
         self.obs[slots] = obs
         self.agents[slots] = agents
-        self.noise[slots] = np.nan
         self.returns[slots] = 0.0
         self.scripted[slots] = scripted
         strength = np.ones(len(slots)) if opt.strength is None else np.asarray(opt.strength)
@@ -237,20 +233,6 @@ class SerialExecutor:
         u, _ = act_grouped(self._past_device, slots, self.obs[slots, 1], None, noise=noise)
         return squash_action(self.past.config.squash, u).astype(np.float64)
 
-    def _correlated_noise(
-        self, slots: np.ndarray, learner: np.ndarray, key: jax.Array, rho: float
-    ) -> np.ndarray:
-        """f32[rows, A]: the learner rows' next AR(1) noise ε = ρ ε_prev + √(1 − ρ²) ξ (ξ white
-        from ``key``; ε = ξ at a match's first step), kept per slot and side."""
-        act_dim = self.noise.shape[-1]
-        xi = np.asarray(jax.random.normal(key, (int(learner.sum()), act_dim)), np.float32)
-        held = self.noise[slots].reshape(-1, act_dim)
-        previous = held[learner]
-        eps = np.where(np.isnan(previous), xi, rho * previous + np.sqrt(1.0 - rho * rho) * xi)
-        held[learner] = eps
-        self.noise[slots] = held.reshape(len(slots), 2, act_dim)
-        return eps.astype(np.float32)
-
     def step(self, policy: svg0.PolicyParams, key: jax.Array) -> Experience:
         import time
 
@@ -261,12 +243,8 @@ class SerialExecutor:
         learner = (self.agents[slots] >= 0).reshape(-1)  # rows (slot, side) acted by agents
         rows_obs = self.obs[slots].reshape(-1, self.obs.shape[-1])[learner]
         rows_agents = self.agents[slots].reshape(-1)[learner]
-        rho = policy.config.noise_correlation
-        noise = None
-        if rho > 0.0 and not self.deterministic:
-            noise = self._correlated_noise(slots, learner, key, rho)
         action, log_prob = act_grouped(
-            policy, rows_agents, rows_obs, key, deterministic=self.deterministic, noise=noise
+            policy, rows_agents, rows_obs, key, deterministic=self.deterministic
         )
         full = np.zeros((self.n_matches, 2, action.shape[-1]))
         sub = np.zeros((len(slots) * 2, action.shape[-1]))
