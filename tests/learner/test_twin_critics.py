@@ -56,7 +56,7 @@ def test_twin_heads_with_equal_weights_reduce_to_the_single_critic():
         twin, critic2, seq, t1.target_tm1
     )
     np.testing.assert_allclose(l2, 2 * l1, rtol=1e-6)
-    np.testing.assert_allclose(q2.q, q1.q, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(q2, q1, rtol=1e-6, atol=1e-6)
     for head in range(2):
         jax.tree.map(
             lambda a, b, h=head: np.testing.assert_allclose(b[h], a, rtol=1e-5, atol=1e-7), g1, g2
