@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 
 from poem import configtools
 from poem.errors import UserError
-from poem.learner.config import HPARAM_SPEC, LearnerConfig
+from poem.learner.config import HPARAM_SPEC, LearnerConfig, version_before
 from poem.learner.config import REMOVED_FIELDS as LEARNER_REMOVED_FIELDS
 from poem.pbt.curriculum import CurriculumConfig, WarmupConfig
 from poem.pbt.evolution import (
@@ -694,10 +694,10 @@ def _drop_removed(out: dict) -> None:
         else:
             same = value == inert
         if not same:
-            major, minor = removed.version.split(".")
             raise UserError(
                 f"{key}: {value!r} is a setting poem {removed.version} removed (no recorded "
-                f"recipe needed it); train or resume this run with poem <= {major}.{int(minor) - 1}"
+                f"recipe needed it); train or resume this run with poem <= "
+                f"{version_before(removed.version)}"
             )
     mode = (out.get("league") or {}).get("curriculum", {}).get("mode")
     if mode == "win_rate":

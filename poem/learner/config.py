@@ -55,6 +55,12 @@ the version that removed it). :meth:`LearnerConfig.from_dict` drops them at that
 refuses any other."""
 
 
+def version_before(version: str) -> str:
+    """The last poem version before ``version`` ("0.9" → "0.8"): the one a removed setting needs."""
+    major, minor = version.split(".")
+    return f"{major}.{int(minor) - 1}"
+
+
 @dataclasses.dataclass(frozen=True)
 class LearnerConfig:
     """Static configuration of the learner, replay and networks (shared by the whole population)."""
@@ -250,11 +256,10 @@ class LearnerConfig:
         values = dict(values)
         for name, (inert, version) in REMOVED_FIELDS.items():
             if name in values and (value := values.pop(name)) != inert:
-                major, minor = version.split(".")
                 raise ValueError(
                     f"LearnerConfig.{name}: {value!r} is a setting poem {version} removed (no "
                     f"recorded recipe needed it; it is fixed at {inert!r}); load this checkpoint "
-                    f"with poem <= {major}.{int(minor) - 1}"
+                    f"with poem <= {version_before(version)}"
                 )
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - names)
