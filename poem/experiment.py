@@ -394,13 +394,19 @@ RECIPE_LEARNER: dict[str, Any] = {
     "num_critics": 2,
     "actor_hidden": (128, 128),
     "critic_hidden": (128, 128),
-    "batch_size": 32,
+    "batch_size": 8,
     "num_value_samples": 2,
     "samples_per_insert": 32.0,
 }
 """The recipe's learner (from random weights): twin critics (clipped double-Q), 128×128
-networks, batch 32 sequences × k = 10, 2 value samples, replay ratio 32 (benchmarks/RESULTS.md,
-"Learner settings per CPU-second")."""
+networks, batch 8 sequences × k = 10, 2 value samples, replay ratio 32, so 0.4 updates per
+environment step (benchmarks/RESULTS.md, "Learner settings per CPU-second"; batch 8 rather than
+poem ≤ 0.9's 32: the ``learn_to_push`` arm ``…_charger_b8``, twenty-first session)."""
+
+RECIPE_LEARNER_0_9: dict[str, Any] = {**RECIPE_LEARNER, "batch_size": 32}
+"""The recipe's learner of poem 0.7–0.9 (batch 32 sequences): the learner on which the
+``learn_to_push`` arms and ``learner_gym``'s recipe settings were measured, kept so that they
+stay what was measured."""
 
 
 def recipe_rewards(frames_per_agent: float) -> RewardConfig:
