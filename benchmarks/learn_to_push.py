@@ -58,7 +58,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
   arena_tanh_auto_floor_reach_g995_charger_league  that with a quarter of the matches between
                the arm's two learning agents; _charger_past: a quarter against frozen past
                snapshots of the agents (league.past); _charger_b8: batches of 8
-               sequences at the same replay ratio (4x the updates per step)
+               sequences at the same replay ratio (4x the updates per step; the laptop
+               preset's learner since poem 0.10); _charger_b4: batches of 4 (8x)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -106,7 +107,13 @@ import numpy as np
 
 from poem import configtools
 from poem.analysis.vs_scripted import vs_scripted
-from poem.experiment import RECIPE_LEARNER, RECIPE_POLICY, ExperimentConfig, HParamsConfig, preset
+from poem.experiment import (
+    RECIPE_LEARNER_0_9,
+    RECIPE_POLICY,
+    ExperimentConfig,
+    HParamsConfig,
+    preset,
+)
 from poem.learner import svg0
 from poem.learner.config import LearnerConfig
 from poem.pbt.curriculum import CurriculumConfig
@@ -146,8 +153,8 @@ ARMS["clone_no_anchor_delay2000"] = {**NO_ANCHOR, **STANDING, "learner.actor_del
 # much as a loss (constant), the start-distance curriculum, trained against the standing and
 # the random opponent
 SCRATCH_LEARNER = {
-    f"learner.{k}": list(v) if isinstance(v, tuple) else v for k, v in RECIPE_LEARNER.items()
-}  # the laptop preset's learner
+    f"learner.{k}": list(v) if isinstance(v, tuple) else v for k, v in RECIPE_LEARNER_0_9.items()
+}  # the laptop preset's learner of poem 0.7-0.9 (batch 32; 0.10's is the _charger_b8 arm's)
 # "scratch" (the x100 shaping with a contact term) hugged: its contact and velocity terms paid
 # ≈1,000 per match against ±100 for the game (83% draws at 300k steps).
 # "potential": mostly potential-based shaping (approach 20 per metre closed, push-out 100 per
@@ -350,6 +357,15 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_push"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "learner.batch_size": 8,
+}
+# "arena_tanh_auto_floor_reach_g995_charger_b4": _b8 learned more per step than the charger arm
+# and no less per update from batches a quarter the size. Halving the batch again (0.8 updates
+# per step, each sample still replayed 32 times) asks whether the count of updates, not the
+# samples per update, is still what limits: the laptop hour's agent-updates/s grow almost as
+# the batch shrinks (120 at batch 32, 446 at 8)
+ARMS["arena_tanh_auto_floor_reach_g995_charger_b4"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
+    "learner.batch_size": 4,
 }
 # "arena_tanh_auto_floor_reach_g995_charger_league": the stall is a state the policy falls back
 # to against an opponent that does not push back, while it beats the two that move. Bansal et

@@ -14,7 +14,7 @@ Settings (``--settings``, comma-separated; each a set of LearnerConfig / HParams
   preset      the ``laptop`` preset's learner (poem 0.4: the recipe's at samples per insert
               8, entropy cost 1e-4), with reward scale 1 (the presets' 0.01 is sized for the
               sumo game's ±100)
-  recipe      the from-scratch sumo arms' learner (``poem.experiment.RECIPE_LEARNER``: twin
+  recipe      the from-scratch sumo arms' learner (``poem.experiment.RECIPE_LEARNER_0_9``: twin
               critics, 128×128, batch 32 × k = 10, 2 value samples, samples per insert 32,
               entropy cost 1e-4)
   recipe_tanh ``recipe`` with ``squash: tanh`` (SAC's squashed Gaussian) and entropy cost 1e-2
@@ -24,9 +24,11 @@ Settings (``--settings``, comma-separated; each a set of LearnerConfig / HParams
   twin_small  ``twin`` with 128×128 networks and 2 value samples (a cheaper update)
   twin_small_r100k  ``twin_small`` with a replay of 100,000 sequences (1M transitions, SAC's;
               every other setting keeps 10,000, 100k transitions)
-  laptop      the ``laptop`` preset's learner today (poem 0.8): ``recipe`` with SAC's squashed
-              Gaussian and its learned entropy cost (initial 1e-3, target entropy −|A|: −8 on
-              the sumo ant, −6 on HalfCheetah)
+  laptop      the ``laptop`` preset's learner today (poem 0.10): ``recipe`` at batch 8 with
+              SAC's squashed Gaussian and its learned entropy cost (initial 1e-3, target
+              entropy −|A|: −8 on the sumo ant, −6 on HalfCheetah)
+  laptop_b32  ``laptop`` at poem 0.7–0.9's batch 32 (the "laptop" rows of RESULTS.md before
+              poem 0.10)
 
 Every setting uses discount 0.99, the locomotion tasks' usual one (the sumo recipe's 0.995 is
 sized to its time-out), and reward scale 1.
@@ -53,7 +55,13 @@ import jax
 import numpy as np
 
 from poem import learner
-from poem.experiment import RECIPE_ENTROPY_COST, RECIPE_LEARNER, RECIPE_POLICY, preset
+from poem.experiment import (
+    RECIPE_ENTROPY_COST,
+    RECIPE_LEARNER,
+    RECIPE_LEARNER_0_9,
+    RECIPE_POLICY,
+    preset,
+)
 from poem.learner.networks import squash_action
 
 ISSUE16_SIZES = {
@@ -65,11 +73,11 @@ ISSUE16_SIZES = {
 }
 """The learner sizes issue 16 measured with (256×256, batch 64 × k = 10, 4 value samples)."""
 SETTINGS: dict[str, dict] = {
-    "preset": {**RECIPE_LEARNER, "samples_per_insert": 8.0, "entropy_cost": 1e-4},
-    "recipe": {**RECIPE_LEARNER, "entropy_cost": 1e-4},
+    "preset": {**RECIPE_LEARNER_0_9, "samples_per_insert": 8.0, "entropy_cost": 1e-4},
+    "recipe": {**RECIPE_LEARNER_0_9, "entropy_cost": 1e-4},
     # the recipe's learner with SAC's squashed Gaussian (tanh of the sample, the executed
     # action's entropy) at entropy cost 1e-2 (with reward scale 1: ≈ SAC's α per reward)
-    "recipe_tanh": {**RECIPE_LEARNER, "entropy_cost": 1e-2, "squash": "tanh"},
+    "recipe_tanh": {**RECIPE_LEARNER_0_9, "entropy_cost": 1e-2, "squash": "tanh"},
     "issue16": {"samples_per_insert": 256.0, "entropy_cost": 1e-2},
     "twin": {"samples_per_insert": 256.0, "entropy_cost": 1e-2, "num_critics": 2},
     "twin_small": {
@@ -88,6 +96,9 @@ SETTINGS: dict[str, dict] = {
     },
 }
 # twin_small with SAC's replay of 1M transitions (100,000 sequences of k = 10), not 10,000
+# the laptop preset's learner of poem 0.7-0.9 (batches of 32 sequences; RESULTS.md's "laptop"
+# rows before poem 0.10)
+SETTINGS["laptop_b32"] = {**SETTINGS["laptop"], **RECIPE_LEARNER_0_9}
 SETTINGS["twin_small_r100k"] = {**SETTINGS["twin_small"], "replay_capacity": 100_000}
 # twin_small at SAC's update count: batches of 26 sequences (260 transitions) at the same replay
 # ratio make ≈1 update per environment step (SAC: 1 of 256), against twin_small's 0.4 of 640

@@ -84,3 +84,8 @@ def test_learner_gym_laptop_setting_is_the_presets_learner_at_sacs_target_entrop
     big, _ = learner_gym.learner_setup("twin_small_r100k", 17, 6, num_agents=2)
     assert (small.replay_capacity, big.replay_capacity) == (10_000, 100_000)
     assert dataclasses.replace(big, replay_capacity=10_000) == small
+    # laptop_b32 is poem 0.7-0.9's laptop learner: the same but for its batches of 32
+    b32, _ = learner_gym.learner_setup("laptop_b32", 17, 6, num_agents=2)
+    now, _ = learner_gym.learner_setup("laptop", 17, 6, num_agents=2)
+    assert (b32.batch_size, now.batch_size) == (32, 8)
+    assert dataclasses.replace(b32, batch_size=8) == now

@@ -2,6 +2,7 @@
 against the evaluations' own binomial noise), ``--table`` (RESULTS.md's per-arm summary) and
 ``--diagnose`` (what a policy does against a scripted opponent)."""
 
+import dataclasses
 import importlib.util
 import json
 import subprocess
@@ -10,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from poem.experiment import preset
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "learn_to_push.py"
 spec = importlib.util.spec_from_file_location("learn_to_push", SCRIPT)
@@ -163,6 +166,14 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     assert set(league.league.warmup.kinds) == {"standing", "random", "charger"}
     b8 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b8", 2, 1_000, 2).learner
     assert (b8.batch_size, b8.samples_per_insert, b8.num_critics) == (8, 32.0, 2)
+    # the recorded arms keep the batch they were measured at (poem 0.7-0.9's recipe), while
+    # the laptop preset (poem 0.10) carries _charger_b8's
+    charger = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger", 2, 1_000, 2).learner
+    assert charger.batch_size == 32
+    assert dataclasses.replace(charger, batch_size=8) == b8
+    assert preset("laptop").learner.batch_size == b8.batch_size
+    b4 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b4", 2, 1_000, 2).learner
+    assert dataclasses.replace(charger, batch_size=4) == b4
     past = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_past", 2, 1_000, 2)
     assert (past.league.warmup.probability, past.league.past.probability) == (0.75, 1.0)
     assert (past.league.past.every_frames, past.league.past.size) == (50_000, 8)

@@ -2,6 +2,7 @@
 since (poem 0.6: 52 leaves; 0.9: five levers) are dropped at their inert values and refused by
 name at any other."""
 
+import dataclasses
 from pathlib import Path
 
 import pytest
@@ -108,10 +109,15 @@ def _saved_0_8() -> dict:
     return configtools.parse_yaml(POEM_0_8_LAPTOP.read_text())
 
 
-def test_a_config_yaml_of_poem_0_8_loads_as_the_laptop_preset():
+def test_a_config_yaml_of_poem_0_8_loads_as_the_laptop_preset_at_its_batch():
     saved = _saved_0_8()
     assert saved["learner"]["symmetry"] == "none" and saved["sumo"]["rewards"]["time"] == 0.0
-    assert experiment.from_dict(saved) == experiment.preset("laptop")
+    loaded, now = experiment.from_dict(saved), experiment.preset("laptop")
+    # poem 0.10 changed the preset's batch only (32 -> 8 sequences)
+    assert (loaded.learner.batch_size, now.learner.batch_size) == (32, 8)
+    assert loaded == dataclasses.replace(
+        now, learner=dataclasses.replace(now.learner, batch_size=32)
+    )
 
 
 @pytest.mark.parametrize(

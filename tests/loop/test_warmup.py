@@ -368,7 +368,8 @@ def test_laptop_carries_the_recipe():
     cfg = experiment.preset("laptop")
     for key, value in experiment.RECIPE_LEARNER.items():
         assert getattr(cfg.learner, key) == value
-    assert cfg.learner.samples_per_insert == 32.0
+    # 0.4 updates per environment step: batches of 8 sequences of k = 10 at replay ratio 32
+    assert (cfg.learner.batch_size, cfg.learner.samples_per_insert) == (8, 32.0)
     for key, value in experiment.RECIPE_POLICY.items():
         assert getattr(cfg.learner, key) == value
     assert cfg.learner.squash == "tanh" and cfg.learner.target_entropy == -8.0
