@@ -359,10 +359,10 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"] = {
     "learner.batch_size": 8,
 }
 # "arena_tanh_auto_floor_reach_g995_charger_b4": _b8 learned more per step than the charger arm
-# and no less per update from batches a quarter the size. Halving the batch again (0.8 updates
-# per step, each sample still replayed 32 times) asks whether the count of updates, not the
-# samples per update, is still what limits: the laptop hour's agent-updates/s grow almost as
-# the batch shrinks (120 at batch 32, 446 at 8)
+# (though less per update) from batches a quarter the size. Halving the batch again (0.8
+# updates per step, each sample still replayed 32 times) asks whether the count of updates per
+# step is still what limits: the laptop loop's agent-updates/s grow almost as the batch shrinks
+# (train_throughput --quick: 120 at batch 32, 446 at 8)
 ARMS["arena_tanh_auto_floor_reach_g995_charger_b4"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "learner.batch_size": 4,
@@ -403,10 +403,12 @@ def arm_config(
     """The base config (``laptop`` learner, body-fixed agents, scripted opponents, no
     evolution) with the arm's overrides; with ``checkpoint_every`` (steps per agent) the run
     checkpoints its whole state, replay included, that often, so that it can be resumed."""
-    # the laptop preset's learner from scratch (no warm start, no anchor, no critic-only
-    # phase) with the plain game's shaping (approach only) and the presets' entropy cost: the
-    # arms below add their levers to this, whatever the preset's recipe is
+    # the laptop preset's learner of poem 0.6-0.9 from scratch (no warm start, no anchor, no
+    # critic-only phase) with the plain game's shaping (approach only) and the presets' entropy
+    # cost: the arms below add their levers to this, whatever the preset's recipe is today
     base = configtools.to_dict(preset("laptop"))
+    for key, value in RECIPE_LEARNER_0_9.items():  # batch 32: the preset's is 8 since poem 0.10
+        base["learner"][key] = list(value) if isinstance(value, tuple) else value
     base["sumo"]["rewards"] = configtools.to_dict(RewardConfig())
     # and the learner's own defaults where the laptop preset carries the arena recipe (poem
     # 0.7), so that every arm resolves as it did when it was measured

@@ -95,10 +95,10 @@ SETTINGS: dict[str, dict] = {
         "entropy_cost": RECIPE_ENTROPY_COST,
     },
 }
-# twin_small with SAC's replay of 1M transitions (100,000 sequences of k = 10), not 10,000
 # the laptop preset's learner of poem 0.7-0.9 (batches of 32 sequences; RESULTS.md's "laptop"
 # rows before poem 0.10)
 SETTINGS["laptop_b32"] = {**SETTINGS["laptop"], **RECIPE_LEARNER_0_9}
+# twin_small with SAC's replay of 1M transitions (100,000 sequences of k = 10), not 10,000
 SETTINGS["twin_small_r100k"] = {**SETTINGS["twin_small"], "replay_capacity": 100_000}
 # twin_small at SAC's update count: batches of 26 sequences (260 transitions) at the same replay
 # ratio make ≈1 update per environment step (SAC: 1 of 256), against twin_small's 0.4 of 640

@@ -11,7 +11,7 @@ an agent's frame budget, recipient cooldown ≈ 0.2%):
 preset   population     purpose
 ======== ============== ========================================================================
 smoke    2 + 2          tests and CI, well under a minute
-laptop   8 + 8          the default of ``poem train``: the main job on a 2-core machine (≈1 h)
+laptop   8 + 8          the default of ``poem train``: the main job on a 2-core machine (≈40 min)
 paper    64 + 64        the paper's frame counts (eligibility 1e8, cooldown 4e6): clusters/GPUs
 ======== ============== ========================================================================
 """
@@ -465,12 +465,13 @@ def preset(name: str) -> ExperimentConfig:
             ),
         )
     if name == "laptop":
-        # 2M frames at the recipe's replay ratio 32: 33 min at 1,023 frames/s on the faster
-        # 2-core kind (AMD EPYC family 25), ≈1 h on the slower one (benchmarks/RESULTS.md,
-        # "round 2, thirteenth session"). A quarter of the updates per frame (ratio 8, ≈2x the
-        # frames/s) learned less per CPU-second, not more (arm
-        # arena_tanh_auto_floor_reach_g995_rr8: 0.04 against the standing opponent at 1M
-        # steps per agent in 23 min, against 0.15 at ratio 32 in that time)
+        # 2M frames at the recipe's replay ratio 32 and batch 8: 38 min at 888 frames/s on a
+        # 2-core AMD EPYC of family 26 (benchmarks/RESULTS.md, "round 2, twenty-second
+        # session"; at poem 0.9's batch 32, 33 min at 1,023 frames/s on family 25). At batch
+        # 32, a quarter of the updates per frame (ratio 8, ≈2x the frames/s) learned less per
+        # CPU-second, not more (arm arena_tanh_auto_floor_reach_g995_rr8: 0.04 against the
+        # standing opponent at 1M steps per agent in 23 min, against 0.15 at ratio 32 in that
+        # time)
         total = 2_000_000
         per_agent = total / 16
         return ExperimentConfig(

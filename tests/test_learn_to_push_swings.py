@@ -12,9 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from poem import configtools, experiment
 from poem.experiment import preset
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "learn_to_push.py"
+POEM_0_6_LAPTOP = Path(__file__).parent / "data" / "config_poem_0_6_laptop.yaml"
 spec = importlib.util.spec_from_file_location("learn_to_push", SCRIPT)
 ltp = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(ltp)
@@ -180,10 +182,13 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
 
 
 def test_the_arms_base_stays_poem_0_6s_whatever_the_laptop_preset_carries():
-    """The arms were measured on poem 0.6's laptop base; the 0.7 preset (the arena recipe) must
-    not leak into arms that do not set a lever themselves."""
+    """The arms were measured on poem 0.6's laptop base; the later presets (0.7's arena recipe,
+    0.10's batch) must not leak into arms that do not set a lever themselves."""
     base = ltp.arm_config("baseline", seeds=2, steps=1_000, n_matches=2)
     assert base.learner.samples_per_insert == 8.0 and base.learner.squash == "clip"
+    assert base.learner.batch_size == 32 != preset("laptop").learner.batch_size  # poem 0.10: 8
+    saved = configtools.parse_yaml(POEM_0_6_LAPTOP.read_text())
+    assert base.learner == experiment.from_dict(saved).learner  # field for field
     assert base.learner.target_entropy is None and base.hparams.discount == 0.99
     assert base.league.curriculum.mode == "off" and base.run.scripted_eval_every_frames == 0
     assert base.league.evolution_interval_frames == 40_000

@@ -147,8 +147,9 @@ def _evaluate(args: argparse.Namespace) -> int:
         f"transplant test (paper §3.1): the {len(p.controllers)} body-improving controllers "
         f"in the original body against the {len(p.opponents)} body-fixed agents, "
         f"{p.matches_per_pair} matches per pair: win rate {_pct(p.win_rate)} (draws ½; the "
-        f"interval pools the matches); transplant top vs top (the top one in the original "
-        f"body against the top body-fixed agent): {_pct(ev.transplant_vs_fixed.win_rate)}"
+        f"interval pools the matches); transplant top vs top (the top body-improving "
+        f"controller in the original body against the top body-fixed agent): "
+        f"{_pct(ev.transplant_vs_fixed.win_rate)}"
     )
     e = Table(title="final Elo ratings")
     for col in ("agent", "sub-population", "Elo", "generation", "frames", "body"):
