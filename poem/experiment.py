@@ -436,8 +436,16 @@ def recipe_curriculum(frames_per_agent: float) -> CurriculumConfig:
     )
 
 
-def preset(name: str) -> ExperimentConfig:
-    """The named preset (``smoke``, ``laptop``, ``paper``)."""
+def preset(name: str, frames: int | None = None) -> ExperimentConfig:
+    """The named preset (``smoke``, ``laptop``, ``paper``); with ``frames``, that preset at
+    another budget (``league.total_frames``) with every value it sizes by its budget scaled
+    alike: the recipe's shaping schedules and curriculum, the evolution's eligibility, cooldown
+    and warm-up, and ``laptop``'s five scripted evaluations a run (``smoke``, sized for tests,
+    scales only its budget)."""
+    if frames is not None and (isinstance(frames, bool) or not isinstance(frames, int)):
+        raise UserError(f"--frames must be an int, got {frames!r}")
+    if frames is not None and frames < 1:
+        raise UserError(f"--frames must be >= 1, got {frames}")
     if name == "smoke":
         return ExperimentConfig(
             sumo=SumoConfig(max_steps=100),
@@ -454,7 +462,7 @@ def preset(name: str) -> ExperimentConfig:
                 n_body_fixed=2,
                 n_body_improving=2,
                 n_matches=4,
-                total_frames=6_000,
+                total_frames=frames or 6_000,
                 evolution_interval_frames=1_000,
                 evolution=EvolutionConfig(
                     warmup_frames=1_000, eligibility_frames=600, recipient_cooldown_frames=200
@@ -472,7 +480,7 @@ def preset(name: str) -> ExperimentConfig:
         # CPU-second, not more (arm arena_tanh_auto_floor_reach_g995_rr8: 0.04 against the
         # standing opponent at 1M steps per agent in 23 min, against 0.15 at ratio 32 in that
         # time)
-        total = 2_000_000
+        total = frames or 2_000_000
         per_agent = total / 16
         return ExperimentConfig(
             sumo=SumoConfig(rewards=recipe_rewards(per_agent)),
@@ -490,7 +498,7 @@ def preset(name: str) -> ExperimentConfig:
             ),
             # every agent against the scripted opponents 5 times a run (8 matches each): the
             # run's own curve of learning the game (``eval/<kind>/win`` in metrics and report)
-            run=RunConfig(scripted_eval_every_frames=400_000),
+            run=RunConfig(scripted_eval_every_frames=max(1, total // 5)),
         )
     if name == "paper":
         # The paper's setting (§3, §3.1, Appendix 6, 7): random initial weights, no teacher, no
@@ -498,6 +506,7 @@ def preset(name: str) -> ExperimentConfig:
         # a shaping reward for approaching: sumo.rewards' defaults) and body (Tables 1-2).
         per_agent = 2e9  # §3.1: "10 training hours (equivalently, 2e9 training steps)", read
         # as per agent (the paper does not say whether per agent or for the population)
+        scale = 1.0 if frames is None else frames / (per_agent * 128)  # --frames: the ratios
         return ExperimentConfig(
             # Not in the paper (it names SVG(0) with replay and Retrace, §2.1.1, without sizes):
             # 256x256 networks, batch 256 sequences of k = 10, 10,000 sequences of replay per
@@ -515,7 +524,7 @@ def preset(name: str) -> ExperimentConfig:
                 # Not in the paper: 256 concurrent matches (2 per agent), an evolution event
                 # every 1e6 population frames (eligibility decides who takes part).
                 n_matches=256,
-                total_frames=int(per_agent * 128),
+                total_frames=frames or int(per_agent * 128),
                 evolution_interval_frames=1_000_000,
                 # Appendix Algorithm 3: the iterative Elo update r_i += K(s - s_elo); it names
                 # the step size K without a value, so K = 16 is LeagueConfig's default.
@@ -525,8 +534,8 @@ def preset(name: str) -> ExperimentConfig:
                     # inheritance, recipients also 4e6 frames since their last event; inherit
                     # iff the Elo win probability is "45% or less"; Algorithm 4's m = 0.01;
                     # Algorithm 2's coin m ~ B(0.5).
-                    eligibility_frames=100_000_000,
-                    recipient_cooldown_frames=4_000_000,
+                    eligibility_frames=max(1, round(100_000_000 * scale)),
+                    recipient_cooldown_frames=max(1, round(4_000_000 * scale)),
                     threshold=0.45,
                     body_mutation=0.01,
                     coin_bias=0.5,
@@ -555,8 +564,10 @@ def resolve(
     overrides: tuple[str, ...] | list[str] = (),
     seed: int | None = None,
     teacher: bool = False,
+    frames: int | None = None,
 ) -> ExperimentConfig:
-    """preset → YAML file → ``key=value`` overrides → validated config; with ``teacher``,
+    """preset (at ``frames``, :func:`preset`) → YAML file → ``key=value`` overrides → validated
+    config; with ``teacher``,
     :func:`with_teacher` of that config (its anchor decay sized for the final budget), and the
     file and overrides once more on top, so that what the user set explicitly wins."""
 
@@ -576,7 +587,7 @@ def resolve(
             warmup["kinds"] = [k for k in warmup["kinds"] if k in fit]
         return data
 
-    base = preset(preset_name)
+    base = preset(preset_name, frames)
     config = from_dict(layered(configtools.to_dict(with_teacher(base) if teacher else base)))
     if teacher:  # again on the final budget, the user's settings on top
         config = from_dict(layered(configtools.to_dict(with_teacher(config))))

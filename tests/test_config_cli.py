@@ -32,3 +32,34 @@ def test_unknown_keys_and_conflicting_flags_are_named(tmp_path, capsys):
     assert "missing" in capsys.readouterr().err
     assert cli.main(["config", "--run", str(tmp_path), "--preset", "smoke"]) == 2
     assert "--run" in capsys.readouterr().err
+
+
+def test_frames_scales_the_preset_and_its_budget_sized_values(capsys):
+    assert experiment.preset("laptop", 2_000_000) == experiment.preset("laptop")
+    assert experiment.preset("paper", 256_000_000_000) == experiment.preset("paper")
+    big = experiment.preset("laptop", 16_000_000)  # 1M frames per agent instead of 125k
+    assert big.league.total_frames == 16_000_000
+    assert big.learner == experiment.preset("laptop").learner
+    assert big.sumo.rewards == experiment.recipe_rewards(1_000_000)
+    assert big.sumo.rewards.schedules.push_out.end_frames == 500_000  # half of each agent's
+    assert big.league.curriculum.frames_to_final == 500_000
+    evo = big.league.evolution
+    assert (evo.eligibility_frames, evo.recipient_cooldown_frames) == (50_000, 2_000)
+    assert evo.warmup_frames == 800_000 and big.run.scripted_eval_every_frames == 3_200_000
+    paper = experiment.preset("paper", 128_000_000).league.evolution  # 1M frames per agent
+    assert (paper.eligibility_frames, paper.recipient_cooldown_frames) == (50_000, 2_000)
+    # the same through the command line; --set league.total_frames changes the budget alone
+    assert cli.main(["config", "--frames", "16000000"]) == 0
+    assert experiment.from_dict(configtools.parse_yaml(capsys.readouterr().out)) == big
+    alone = experiment.resolve("laptop", None, ["league.total_frames=16000000"])
+    assert alone.league.total_frames == 16_000_000
+    assert alone.league.curriculum.frames_to_final == 62_500
+
+
+def test_bad_frames_and_frames_with_resume_are_named(tmp_path, capsys):
+    assert cli.main(["config", "--frames", "0"]) == 2
+    assert "--frames must be >= 1, got 0" in capsys.readouterr().err
+    assert cli.main(["train", "--resume", str(tmp_path), "--frames", "100"]) == 2
+    assert "--frames" in capsys.readouterr().err
+    assert cli.main(["config", "--run", str(tmp_path), "--frames", "100"]) == 2
+    assert "--frames" in capsys.readouterr().err

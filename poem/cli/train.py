@@ -24,11 +24,12 @@ def _train(args: argparse.Namespace) -> int:
             or args.out
             or args.runs != 1
             or args.teacher
+            or args.frames is not None
         ):
             raise UserError(
-                "--resume takes the run's own config.yaml (seed, backend and "
+                "--resume takes the run's own config.yaml (seed, backend, budget and "
                 "teacher included) and directory; do not combine it with "
-                "--preset/--config/--set/--backend/--seed/--out/--runs/--teacher"
+                "--preset/--config/--set/--backend/--seed/--out/--runs/--teacher/--frames"
             )
         trainer = Trainer.resume(args.resume, quiet=args.quiet, address=args.address)
     else:
@@ -43,7 +44,12 @@ def _train(args: argparse.Namespace) -> int:
         if args.backend or args.address:
             overrides.append(f"run.backend={args.backend or 'ray'}")
         cfg = experiment.resolve(
-            args.preset or "laptop", args.config, overrides, args.seed, teacher=args.teacher
+            args.preset or "laptop",
+            args.config,
+            overrides,
+            args.seed,
+            teacher=args.teacher,
+            frames=args.frames,
         )
         if cfg.run.backend == "ray":
             from poem.runtime.ray_backend import ray_available
@@ -67,17 +73,21 @@ def _config(args: argparse.Namespace) -> int:
     from poem import configtools, experiment
 
     if args.run:
-        if args.preset or args.config or args.set or args.teacher:
+        if args.preset or args.config or args.set or args.teacher or args.frames is not None:
             raise UserError(
                 "--run shows that run's config.yaml; do not combine it with "
-                "--preset/--config/--set/--teacher"
+                "--preset/--config/--set/--teacher/--frames"
             )
         from poem.store.rundir import RunDir
 
         cfg = experiment.from_dict(dict(RunDir.open(args.run).config))
     else:
         cfg = experiment.resolve(
-            args.preset or "laptop", args.config, list(args.set or []), teacher=args.teacher
+            args.preset or "laptop",
+            args.config,
+            list(args.set or []),
+            teacher=args.teacher,
+            frames=args.frames,
         )
     print(configtools.describe(cfg, args.key), end="")
     return 0
@@ -198,6 +208,15 @@ def add_subcommands(sub: Any) -> None:
         metavar="KEY=VALUE",
         help="override one config value, e.g. --set league.n_matches=32",
     )
+    t.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        metavar="N",
+        help="the preset at a budget of N frames, with its schedules, curriculum, evolution "
+        "clocks and evaluations scaled alike (--set league.total_frames=N changes the budget "
+        "alone)",
+    )
     t.add_argument("--out", help="run directory (default runs/<preset>-seed<N>-<time>)")
     t.add_argument("--seed", type=int, help="root seed (run.seed)")
     t.add_argument("--runs", type=int, default=1, help="train k seeded runs (seed, seed+1, …)")
@@ -228,5 +247,6 @@ def add_subcommands(sub: Any) -> None:
     c.add_argument("--config", help="YAML file merged over the preset")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override one value")
     c.add_argument("--teacher", action="store_true", help="with the teacher option")
+    c.add_argument("--frames", type=int, metavar="N", help="the preset at N frames (as train's)")
     c.add_argument("--run", metavar="RUN_DIR", help="a run's own config.yaml instead")
     c.set_defaults(func=_config)
