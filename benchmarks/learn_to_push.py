@@ -407,8 +407,8 @@ def arm_config(
     # critic-only phase) with the plain game's shaping (approach only) and the presets' entropy
     # cost: the arms below add their levers to this, whatever the preset's recipe is today
     base = configtools.to_dict(preset("laptop"))
-    for key, value in RECIPE_LEARNER_0_9.items():  # batch 32: the preset's is 8 since poem 0.10
-        base["learner"][key] = list(value) if isinstance(value, tuple) else value
+    for key, value in SCRATCH_LEARNER.items():  # batch 32: the preset's is 8 since poem 0.10
+        base["learner"][key.removeprefix("learner.")] = value
     base["sumo"]["rewards"] = configtools.to_dict(RewardConfig())
     # and the learner's own defaults where the laptop preset carries the arena recipe (poem
     # 0.7), so that every arm resolves as it did when it was measured
