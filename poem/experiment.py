@@ -504,9 +504,10 @@ def preset(name: str, frames: int | None = None) -> ExperimentConfig:
         # The paper's setting (§3, §3.1, Appendix 6, 7): random initial weights, no teacher, no
         # anchor, no scripted opponents or curriculum; the paper's game (+100 win, -100 loss,
         # a shaping reward for approaching: sumo.rewards' defaults) and body (Tables 1-2).
-        per_agent = 2e9  # §3.1: "10 training hours (equivalently, 2e9 training steps)", read
-        # as per agent (the paper does not say whether per agent or for the population)
-        scale = 1.0 if frames is None else frames / (per_agent * 128)  # --frames: the ratios
+        # §3.1: "10 training hours (equivalently, 2e9 training steps)", read as per agent (the
+        # paper does not say whether per agent or for the population)
+        total = frames or int(2e9 * 128)
+        per_agent = total / 128
         return ExperimentConfig(
             # Not in the paper (it names SVG(0) with replay and Retrace, §2.1.1, without sizes):
             # 256x256 networks, batch 256 sequences of k = 10, 10,000 sequences of replay per
@@ -524,18 +525,17 @@ def preset(name: str, frames: int | None = None) -> ExperimentConfig:
                 # Not in the paper: 256 concurrent matches (2 per agent), an evolution event
                 # every 1e6 population frames (eligibility decides who takes part).
                 n_matches=256,
-                total_frames=frames or int(per_agent * 128),
+                total_frames=total,
                 evolution_interval_frames=1_000_000,
                 # Appendix Algorithm 3: the iterative Elo update r_i += K(s - s_elo); it names
                 # the step size K without a value, so K = 16 is LeagueConfig's default.
                 elo_k=16.0,
-                evolution=EvolutionConfig(
+                evolution=_paper_ratio_evolution(
+                    per_agent,
                     # Appendix 7: eligible after 1e8 frames since the start or the last
-                    # inheritance, recipients also 4e6 frames since their last event; inherit
-                    # iff the Elo win probability is "45% or less"; Algorithm 4's m = 0.01;
-                    # Algorithm 2's coin m ~ B(0.5).
-                    eligibility_frames=max(1, round(100_000_000 * scale)),
-                    recipient_cooldown_frames=max(1, round(4_000_000 * scale)),
+                    # inheritance (5% of 2e9), recipients also 4e6 frames since their last
+                    # event (0.2%); inherit iff the Elo win probability is "45% or less";
+                    # Algorithm 4's m = 0.01; Algorithm 2's coin m ~ B(0.5).
                     threshold=0.45,
                     body_mutation=0.01,
                     coin_bias=0.5,
