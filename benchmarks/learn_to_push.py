@@ -59,7 +59,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                the arm's two learning agents; _charger_past: a quarter against frozen past
                snapshots of the agents (league.past); _charger_b8: batches of 8
                sequences at the same replay ratio (4x the updates per step; the laptop
-               preset's learner since poem 0.10); _charger_b4: batches of 4 (8x)
+               preset's learner since poem 0.10); _charger_b4: batches of 4 (8x);
+               _charger_b8_h16: _b8 at a target entropy of -16 nats (SAC's -8)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -366,6 +367,15 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_b4"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "learner.batch_size": 4,
+}
+# "arena_tanh_auto_floor_reach_g995_charger_b8_h16": _b8's sampled policy beat the standing ant
+# 0.81 over 700k-1M where its mean won 0.63, and the draws left are stalls at contact: the
+# behaviour policy is wide (scale 0.50-0.55 per dimension before the tanh, at SAC's target of
+# -8 nats) and its noise breaks the stall that the mean holds. Half the target entropy (-16
+# nats) narrows the behaviour towards the mean that is evaluated
+ARMS["arena_tanh_auto_floor_reach_g995_charger_b8_h16"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"],
+    "learner.target_entropy": -16.0,
 }
 # "arena_tanh_auto_floor_reach_g995_charger_league": the stall is a state the policy falls back
 # to against an opponent that does not push back, while it beats the two that move. Bansal et
