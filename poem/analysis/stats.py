@@ -11,6 +11,7 @@ intervals and p-values.
 * Clopper–Pearson ("exact") interval: Clopper & Pearson (1934), Biometrika 26(4); coverage ≥ the
   nominal level, hence conservative.
 * Exact binomial test via ``scipy.stats.binomtest``.
+* Across runs (:func:`mean_interval`): the Student-t interval of a mean of per-run values.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Real
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import stats as scipy_stats
@@ -220,3 +221,24 @@ def win_rate_summary(
         confidence=confidence,
         draw_value=float(draw_value),
     )
+
+
+def mean_interval(values: Sequence[float] | np.ndarray, confidence: float = 0.95) -> dict[str, Any]:
+    """``mean``, ``std`` (ddof 1), ``n`` and the Student-t interval ``ci_low`` / ``ci_high`` of
+    the mean of ``values`` (independent per-run values); the interval is None for one value."""
+    x = np.asarray(values, np.float64).ravel()
+    if x.size == 0 or not np.all(np.isfinite(x)):
+        raise ValueError(f"mean_interval: needs at least one finite value, got {x.tolist()}")
+    confidence = _check_confidence(confidence)
+    mean = float(x.mean())
+    if x.size == 1:
+        return {"mean": mean, "std": 0.0, "n": 1, "ci_low": None, "ci_high": None}
+    sd = float(x.std(ddof=1))
+    half = float(scipy_stats.t.ppf(0.5 + confidence / 2, x.size - 1)) * sd / math.sqrt(x.size)
+    return {
+        "mean": mean,
+        "std": sd,
+        "n": int(x.size),
+        "ci_low": mean - half,
+        "ci_high": mean + half,
+    }

@@ -23,6 +23,12 @@ not count); H₀: p = ½. The study also gives the mean change of the evolved bo
 height, mass, the centre of mass's height above the platform; each parameter's relative
 change) — the paper's "15% wider, 6% higher, 25% heavier … a lower center of gravity".
 
+With each run's ``shapley.json`` and ``ablation.json`` (``poem shapley RUN``, ``poem ablation
+RUN``), the study also gathers the Shapley values of the top evolved bodies and the ablation
+curves over runs, and from every run's league log the spread of the evolving bodies over
+training (:mod:`poem.analysis.over_runs`): ``shapley_over_runs``, ``ablation_over_runs``,
+``body_spread`` and ``top_body_spread`` (how far apart the runs' top bodies are).
+
 A run whose ``evaluation.json`` was made with the same settings (matches, population matches,
 seed, action mode) at its current latest checkpoint is not re-evaluated; the study never
 writes into run directories.
@@ -47,6 +53,12 @@ from poem.analysis.evaluate import (
 )
 from poem.analysis.jsondoc import JsonDoc, read_json
 from poem.analysis.morphology import SUMMARY_KEYS
+from poem.analysis.over_runs import (
+    ablation_over_runs,
+    run_body_analyses,
+    shapley_over_runs,
+    spread_over_runs,
+)
 from poem.analysis.runs import check_run, load_run
 from poem.analysis.stats import binomial_test_p, poisson_binomial_test_p
 from poem.errors import UserError
@@ -62,6 +74,10 @@ STUDY_KEYS: tuple[str, ...] = (
     "transplant_beats_fixed",
     "body_change",
     "parameter_change",
+    "top_body_spread",
+    "shapley_over_runs",
+    "ablation_over_runs",
+    "body_spread",
     "runs",
 )
 """The top-level keys of ``study.json``."""
@@ -132,6 +148,10 @@ def run_row(ev: RunEvaluation) -> dict[str, Any]:
         "body_evolved": ev.body["evolved"],
         "body_relative": ev.body["relative"],
         "parameters": ev.body["parameters"],
+        "elo": {
+            sp: [a.elo for a in ev.agents if a.subpop == sp]
+            for sp in ("body_fixed", "body_improving")
+        },
     }
 
 
@@ -158,6 +178,7 @@ class Study:
         rows = self.rows
         names = list(rows[0]["parameters"])
         body_keys = [k for k in SUMMARY_KEYS if all(k in r["body_relative"] for r in rows)]
+        change = {nm: _mean_std([r["parameters"][nm] for r in rows]) for nm in names}
         return {
             "n_runs": len(rows),
             "settings": self.settings,
@@ -174,9 +195,13 @@ class Study:
                 [r["transplant_vs_fixed"]["win_rate"] > 0.5 for r in rows]
             ),
             "body_change": {k: _mean_std([r["body_relative"][k] for r in rows]) for k in body_keys},
-            "parameter_change": {
-                nm: _mean_std([r["parameters"][nm] for r in rows]) for nm in names
-            },
+            "parameter_change": change,
+            # how far apart the runs' top bodies are: the mean over parameters of the
+            # standard deviation across runs of each one's relative change
+            "top_body_spread": float(np.mean([c["std"] for c in change.values()])),
+            "shapley_over_runs": shapley_over_runs(rows),
+            "ablation_over_runs": ablation_over_runs(rows),
+            "body_spread": spread_over_runs(rows),
             "runs": list(rows),
         }
 
@@ -244,7 +269,7 @@ def study(
     }
     rows = []
     for path in paths:
-        run_dir, _, ckpt = check_run(path)
+        run_dir, cfg, ckpt = check_run(path)
         ev = _reusable(run_dir.path, settings, ckpt.name)
         if ev is None:
             ev = evaluate_run(
@@ -258,5 +283,14 @@ def study(
             )
         row = run_row(ev)
         row["run"] = str(run_dir.path)  # where it is now (an evaluation.json may be copied)
+        row.update(
+            run_body_analyses(
+                run_dir.path,
+                ckpt.name,
+                row["top_body_improving"],
+                list(row["parameters"]),
+                cfg.league.total_frames,
+            )
+        )
         rows.append(row)
     return Study(tuple(rows), settings)

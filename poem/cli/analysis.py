@@ -260,8 +260,84 @@ def _study(args: argparse.Namespace) -> int:
             if k in b
         )
     )
+    c.print(
+        f"spread of the runs' top bodies: {100 * data['top_body_spread']:.1f}% (mean over "
+        "parameters of the standard deviation across runs of each one's change)"
+    )
+    _print_over_runs(c, data)
+    for r in data["runs"]:
+        for note in r.get("notes", ()):
+            c.print(f"note: {r['run']}: {note}")
     c.print(f"wrote {path}")
     return 0
+
+
+def _ci(d: dict[str, Any], fmt: str = "+.3f") -> str:
+    """``mean [low, high]`` of a :func:`poem.analysis.stats.mean_interval` (no interval for
+    one run)."""
+    if d["ci_low"] is None:
+        return f"{d['mean']:{fmt}} (1 run)"
+    return f"{d['mean']:{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}]"
+
+
+def _print_over_runs(c, data: dict[str, Any], top: int = 10) -> None:
+    """The study's Shapley, ablation and body-spread summaries over runs."""
+    from rich.table import Table
+
+    sh = data["shapley_over_runs"]
+    if sh["n_runs"]:
+        k = sh["top_k"]
+        t = Table(
+            title=f"Shapley values of the top evolved bodies over {sh['n_runs']} runs "
+            f"(top {top} by mean; {'/'.join(map(str, sh['evaluations']))} coalitions × "
+            f"{'/'.join(map(str, sh['episodes']))} matches per run)"
+        )
+        for col in (
+            "parameter",
+            "mean φ [95% CI over runs]",
+            f"runs in top {k}",
+            "φ > 0",
+            "run CI ±",
+        ):
+            t.add_column(col, justify="left" if col == "parameter" else "right")
+        for name in sh["ranking"][:top]:
+            p = sh["parameters"][name]
+            half = p["run_ci_halfwidth"]
+            t.add_row(
+                name,
+                _ci(p, "+.4f"),
+                f"{p[f'top{k}_runs']}/{sh['n_runs']}",
+                f"{p['positive_runs']}/{sh['n_runs']}",
+                "–" if half is None else f"{half:.4f}",
+            )
+        c.print(t)
+    else:
+        c.print(
+            "Shapley over runs: no run has a shapley.json of its latest top body (poem shapley RUN)"
+        )
+    ab = data["ablation_over_runs"]
+    if ab["n_runs"]:
+        c.print(f"ablation over {ab['n_runs']} runs, mean win rate over the 0…n changes:")
+        for k, o in ab["orders"].items():
+            c.print(f"  {k.replace('_', ' ')}: {_ci(o['area'])}")
+        c.print(
+            f"  descending Shapley first in {ab['descending_best_runs']}/{ab['n_runs']} runs; "
+            + ", ".join(
+                f"minus {k.replace('_', ' ')} {_ci(d)}" for k, d in ab["descending_minus"].items()
+            )
+        )
+    sp = data["body_spread"]
+    if sp["n_runs"]:
+        pts = sorted({0, len(sp["fraction"]) // 2, len(sp["fraction"]) - 1})
+        c.print(
+            f"spread of the body-improving bodies over training ({sp['n_runs']} runs; mean over "
+            "parameters of the standard deviation across agents): "
+            + ", ".join(
+                f"{100 * sp['mean'][i]:.2f}% at {sp['fraction'][i]:.0%} of the budget "
+                f"(runs {100 * sp['min'][i]:.2f}–{100 * sp['max'][i]:.2f}%)"
+                for i in pts
+            )
+        )
 
 
 # ---------------------------------------------------------------------------------- shapley

@@ -3,6 +3,9 @@
     poem report RUN [--out DIR] [--no-render] [--quiet]
         RUN/report/index.html plus one PNG per figure (:mod:`poem.viz.report`), built from the
         run directory's files only; works on a running or a smoke run.
+    poem report DIR/study.json [--out DIR]
+        the page of a ``poem study`` over k runs (:mod:`poem.viz.report.study`), from the
+        study file alone; default folder ``report/`` beside it.
     poem render RUN [--agents A B] [--out match.mp4] [--seed N] [--sample] [--gif]
                     [--width W --height H] [--every K]
         one match between agents A and B of the run (their bodies, their learned controllers,
@@ -57,12 +60,14 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
 
     r = subparsers.add_parser(
         "report",
-        help="HTML report of a run (figures of Elo, bodies, Shapley, ...)",
+        help="HTML report of a run or a study (figures of Elo, bodies, Shapley, ...)",
         description="Write RUN/report/index.html and one PNG per figure, from the run "
         "directory's files only (config.yaml, league.sqlite, shapley.json, "
         "ablation.json, evaluation.json).",
     )
-    r.add_argument("run", metavar="RUN", help="run directory")
+    r.add_argument(
+        "run", metavar="RUN", help="run directory, or a study.json of poem study (or its folder)"
+    )
     r.add_argument("--out", metavar="DIR", help="report folder (default RUN/report)")
     r.add_argument(
         "--no-render", action="store_true", help="leave out the body pictures (no OpenGL needed)"
@@ -226,6 +231,16 @@ def _counting(policy: Callable, tick: Callable[[], None]) -> Callable:
 
 
 # ------------------------------------------------------------------------------ report
+def _is_study(path: Path) -> bool:
+    """Whether ``poem report PATH`` is given a study: a ``.json`` file, or a folder with a
+    ``study.json`` and no league log (a run directory is reported as a run)."""
+    from poem.analysis.study import STUDY_NAME
+
+    if path.suffix == ".json":
+        return True
+    return (path / STUDY_NAME).is_file() and not (path / "league.sqlite").exists()
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from poem.viz.report import build_report
 
@@ -235,6 +250,15 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     if args.max_snapshots < 2:
         raise UserError(f"--max-snapshots must be >= 2, got {args.max_snapshots}")
+    if _is_study(Path(args.run)):
+        from poem.viz.report.study import build_study_report
+
+        st = build_study_report(args.run, args.out, log=log)
+        if not args.quiet:
+            for key, why in st.missing.items():
+                print(f"poem report: not included: {key}: {why}", file=sys.stderr)
+        print(st.index)
+        return 0
     rep = build_report(
         args.run, args.out, render=not args.no_render, max_snapshots=args.max_snapshots, log=log
     )

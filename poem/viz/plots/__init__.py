@@ -18,6 +18,9 @@ function                 shows                                                  
 ``plot_shapley``         Shapley values with 95% error bars, sorted                  Fig. 6a
 ``plot_ablation``        win rate as evolved parameters are applied in an order      Fig. 6b
 ``plot_win_rates``       win/draw/loss shares of evaluation match-ups with CIs       §3.1
+``plot_study_elo``       a study's runs: every agent's final Elo, by sub-population  §3.1
+``plot_top_bodies``      a study's runs: each top evolved body's change per parameter §3.1
+``plot_body_spread``     a study's runs: spread of the evolving bodies over training  Fig. 5c
 =======================  ==========================================================  =========
 
 Units: training time is in training steps per agent (the paper's x axis: the environment
@@ -26,7 +29,8 @@ division, :func:`steps_label` names it), Elo in rating points, relative changes 
 on input and shown in percent, win rates are probabilities in [0, 1]. A curve of a single
 logged point (a run with one snapshot) is drawn as a marker on an axis around that point.
 
-Modules: :mod:`~poem.viz.plots.training`, :mod:`~poem.viz.plots.analysis`, and
+Modules: :mod:`~poem.viz.plots.training`, :mod:`~poem.viz.plots.analysis`,
+:mod:`~poem.viz.plots.study`, and
 :mod:`~poem.viz.plots.common` (what they share).
 """
 
@@ -39,6 +43,7 @@ from poem.viz.plots.common import (
     save_figure,
     steps_label,
 )
+from poem.viz.plots.study import plot_body_spread, plot_study_elo, plot_top_bodies
 from poem.viz.plots.training import (
     LOG_HPARAMS,
     plot_body_change,
@@ -59,11 +64,14 @@ __all__ = [
     "plot_ablation",
     "plot_body_change",
     "plot_body_parameters",
+    "plot_body_spread",
     "plot_elo",
     "plot_elo_histogram",
     "plot_hparams",
     "plot_scripted",
     "plot_shapley",
+    "plot_study_elo",
+    "plot_top_bodies",
     "plot_win_rates",
     "save_figure",
     "steps_label",

@@ -12,6 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import EngFormatter
 
+from poem.analysis.over_runs import even_indices
 from poem.sim.gl import RenderingUnavailable
 from poem.viz import plots
 from poem.viz.extras import missing_video_extra
@@ -597,13 +598,6 @@ class FigureBuilder:
             + (f"; always 0, not drawn: {', '.join(zero)}" if zero else "")
             + ".",
         )
-
-
-def even_indices(n: int, k: int) -> np.ndarray:
-    """At most ``k`` (≥ 2) indices of range(n), evenly spaced, first and last included."""
-    if n <= max(k, 2):
-        return np.arange(n)
-    return np.unique(np.round(np.linspace(0, n - 1, max(k, 2))).astype(np.int64))
 
 
 def body_summary(genotype: Genotype, physics: PhysicsConfig) -> dict[str, float]:
