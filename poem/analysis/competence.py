@@ -1,19 +1,57 @@
 """The time to competence of a run (issue 16): when its population first reached a mean win
 share against the standing opponent of 90% in its scripted evaluations
 (``run.scripted_eval_every_frames``, logged as ``eval/standing/win``), in frames and in seconds
-of training."""
+of training; and the share of its rated matches drawn in its last million frames (the issue's
+goal: under 10%)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from poem.store.rows import MetricSeries
 
+if TYPE_CHECKING:
+    from poem.store.league import LeagueLog
+
 COMPETENCE = 0.9
 """The population's mean win share against the standing opponent (``eval/standing/win``) at
 which a run counts as competent (issue 16: the time to competence)."""
+
+
+RECENT_FRAMES = 1_000_000
+"""The window of the draw share: a run's last million environment frames (issue 16)."""
+
+
+@dataclass(frozen=True)
+class RecentMatches:
+    """The rated matches of a run's last :data:`RECENT_FRAMES` frames
+    (:meth:`poem.store.LeagueLog.recent_outcomes`)."""
+
+    matches: int
+    draws: int
+    reasons: dict[str, int]
+    whole_run: bool
+    """The run is not longer than the window: the counts are of all its matches."""
+
+    def text(self) -> str:
+        """One sentence: the draw share and why the matches ended."""
+        where = "the whole run" if self.whole_run else f"the last {RECENT_FRAMES:,} frames"
+        if not self.matches:
+            return f"no rated matches in {where}"
+        why = ", ".join(f"{k} {v:,}" for k, v in sorted(self.reasons.items(), key=lambda x: -x[1]))
+        return (
+            f"draws in {where}: {self.draws / self.matches:.0%} of {self.matches:,} rated "
+            f"matches ({why})"
+        )
+
+
+def recent_matches(log: LeagueLog, total_frames: int) -> RecentMatches:
+    """The :class:`RecentMatches` of the league log ``log`` of a run at ``total_frames``."""
+    n, draws, reasons = log.recent_outcomes(RECENT_FRAMES)
+    return RecentMatches(n, draws, reasons, whole_run=total_frames <= RECENT_FRAMES)
 
 
 @dataclass(frozen=True)

@@ -186,6 +186,8 @@ def _print_summary(s) -> None:
         from poem.analysis.competence import competence_line
 
         c.print(competence_line(s.competence))
+    if s.recent is not None:
+        c.print(s.recent.text())
 
 
 def add_subcommands(sub: Any) -> None:

@@ -485,6 +485,24 @@ class LeagueLog:
         ).fetchall()
         return {str(r): int(n) for r, n in rows}
 
+    def recent_outcomes(self, frames: int) -> tuple[int, int, dict[str, int]]:
+        """(matches, draws, matches per reason) of the matches logged in the last ``frames``
+        environment frames of the run (after its latest match's clock minus ``frames``; all of
+        them in a shorter run), counted in SQL."""
+        last = self._conn.execute("SELECT MAX(total_frames) FROM matches").fetchone()[0]
+        if last is None:
+            return 0, 0, {}
+        rows = self._conn.execute(
+            "SELECT reason, COUNT(*), SUM(outcome = 0) FROM matches WHERE total_frames > ? "
+            "GROUP BY reason ORDER BY reason",
+            (int(last) - int(frames),),
+        ).fetchall()
+        return (
+            sum(int(n) for _, n, _ in rows),
+            sum(int(d) for _, _, d in rows),
+            {str(r): int(n) for r, n, _ in rows},
+        )
+
     def pair_outcome_counts(self) -> dict[tuple[int, int], OutcomeCounts]:
         """Logged matches per ordered pair ``(agent_a, agent_b)`` by result, counted in SQL (a
         long run logs millions of matches: they are never loaded)."""

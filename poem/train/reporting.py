@@ -12,7 +12,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from poem.analysis.competence import Competence
+from poem.analysis.competence import Competence, RecentMatches
 from poem.analysis.vs_scripted import scripted_kinds, vs_scripted
 from poem.experiment import ExperimentConfig
 from poem.learner import svg0
@@ -54,6 +54,8 @@ class Summary:
     """The run's frame budget (``league.total_frames``)."""
     competence: Competence | None = None
     """The run's time to competence so far (:func:`poem.analysis.competence.time_to_competence`)."""
+    recent: RecentMatches | None = None
+    """The rated matches of the run's last million frames, and how many were drawn."""
 
 
 def best(population: Population, subpop: SubPopulation) -> tuple[int, float] | None:

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from poem import configtools, experiment
-from poem.analysis.competence import time_to_competence
+from poem.analysis.competence import recent_matches, time_to_competence
 from poem.errors import UserError
 from poem.experiment import ExperimentConfig
 from poem.learner import svg0
@@ -284,4 +284,5 @@ class RunSession:
             frames_at_start=frames_at_start,
             budget=self.config.league.total_frames,
             competence=time_to_competence(self.league.metrics("eval/standing/win")),
+            recent=recent_matches(self.league, c.total_frames),
         )

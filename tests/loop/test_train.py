@@ -393,6 +393,9 @@ def test_the_summary_of_a_resumed_run_counts_this_session(tmp_path, capsys):
     frames = re.search(r"([\d,]+) frames in \d+ s \(", first)
     assert frames and int(frames.group(1).replace(",", "")) >= 1000  # said once, not twice
     assert "this session" not in first
+    assert re.search(
+        r"draws in the whole run: \d+% of [\d,]+ rated matches|no rated matches", first
+    )
     assert main(["train", "--resume", str(out), "--quiet"]) == 0
     assert "nothing to do" in capsys.readouterr().out
     import yaml

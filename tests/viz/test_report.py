@@ -103,6 +103,8 @@ def test_report_of_a_smoke_run_has_every_run_figure_and_only_local_images(smoke_
         # the smoke preset evaluates against no scripted opponent: nothing to measure
         "time to competence",
         "not measured: no scripted evaluation was logged",
+        # the smoke run is shorter than a million frames: its draws are of the whole run
+        "draws in the whole run: ",
     ):
         assert text in page
 

@@ -11,7 +11,12 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from poem.analysis.competence import COMPETENCE, competence_text, time_to_competence
+from poem.analysis.competence import (
+    COMPETENCE,
+    competence_text,
+    recent_matches,
+    time_to_competence,
+)
 from poem.store.rows import MetricSeries
 from poem.viz import plots
 from poem.viz.report.figures import FIGURE_FILES, FigureBuilder, body_summary
@@ -212,6 +217,7 @@ class Page:
                 f"{by_sub['body_improving']} body-improving)",
             ),
             ("time to competence", _competence(d.metrics.get("eval/standing/win"))),
+            ("draws", recent_matches(d.league, frames).text()),
             ("population snapshots", f"{d.snapshot_frames.size:,}"),
             ("latest checkpoint", ckpt),
         ]
