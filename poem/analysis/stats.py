@@ -242,3 +242,10 @@ def mean_interval(values: Sequence[float] | np.ndarray, confidence: float = 0.95
         "ci_low": mean - half,
         "ci_high": mean + half,
     }
+
+
+def interval_text(d: dict[str, Any], fmt: str = "+.3f") -> str:
+    """``mean [low, high]`` of a :func:`mean_interval`, or ``mean (one run)`` without one."""
+    if d.get("ci_low") is None:
+        return f"{d['mean']:{fmt}} (one run)"
+    return f"{d['mean']:{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}]"

@@ -272,17 +272,11 @@ def _study(args: argparse.Namespace) -> int:
     return 0
 
 
-def _ci(d: dict[str, Any], fmt: str = "+.3f") -> str:
-    """``mean [low, high]`` of a :func:`poem.analysis.stats.mean_interval` (no interval for
-    one run)."""
-    if d["ci_low"] is None:
-        return f"{d['mean']:{fmt}} (1 run)"
-    return f"{d['mean']:{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}]"
-
-
 def _print_over_runs(c, data: dict[str, Any], top: int = 10) -> None:
     """The study's Shapley, ablation and body-spread summaries over runs."""
     from rich.table import Table
+
+    from poem.analysis.stats import interval_text
 
     sh = data["shapley_over_runs"]
     if sh["n_runs"]:
@@ -305,7 +299,7 @@ def _print_over_runs(c, data: dict[str, Any], top: int = 10) -> None:
             half = p["run_ci_halfwidth"]
             t.add_row(
                 name,
-                _ci(p, "+.4f"),
+                interval_text(p, "+.4f"),
                 f"{p[f'top{k}_runs']}/{sh['n_runs']}",
                 f"{p['positive_runs']}/{sh['n_runs']}",
                 "–" if half is None else f"{half:.4f}",
@@ -319,11 +313,12 @@ def _print_over_runs(c, data: dict[str, Any], top: int = 10) -> None:
     if ab["n_runs"]:
         c.print(f"ablation over {ab['n_runs']} runs, mean win rate over the 0…n changes:")
         for k, o in ab["orders"].items():
-            c.print(f"  {k.replace('_', ' ')}: {_ci(o['area'])}")
+            c.print(f"  {k.replace('_', ' ')}: {interval_text(o['area'])}")
         c.print(
             f"  descending Shapley first in {ab['descending_best_runs']}/{ab['n_runs']} runs; "
             + ", ".join(
-                f"minus {k.replace('_', ' ')} {_ci(d)}" for k, d in ab["descending_minus"].items()
+                f"minus {k.replace('_', ' ')} {interval_text(d)}"
+                for k, d in ab["descending_minus"].items()
             )
         )
     sp = data["body_spread"]

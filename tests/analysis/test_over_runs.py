@@ -12,7 +12,7 @@ from scipy import stats as scipy_stats
 
 from poem.analysis import over_runs
 from poem.analysis.ablation import ORDERS
-from poem.analysis.stats import mean_interval
+from poem.analysis.stats import interval_text, mean_interval
 from poem.genotype import relative_change
 from poem.store.league import LeagueLog
 from tests.analysis import samples
@@ -31,6 +31,8 @@ def test_mean_interval_is_students_t_and_has_none_for_one_run():
         "ci_low": None,
         "ci_high": None,
     }
+    assert interval_text(mean_interval([0.1, 0.3])) == "+0.200 [-1.071, +1.471]"
+    assert interval_text(mean_interval([0.4]), ".2f") == "0.40 (one run)"
     with pytest.raises(ValueError, match="at least one finite value"):
         mean_interval([])
     with pytest.raises(ValueError, match="finite"):

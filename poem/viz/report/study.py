@@ -31,6 +31,7 @@ import numpy as np
 
 from poem.analysis.ablation import ORDERS
 from poem.analysis.jsondoc import read_json
+from poem.analysis.stats import interval_text
 from poem.analysis.study import HEADLINE, STUDY_NAME, Study
 from poem.atomic import write_text_atomic
 from poem.viz import plots
@@ -54,12 +55,6 @@ class StudyReport:
     index: Path
     figures: dict[str, Path]
     missing: dict[str, str]
-
-
-def _interval(d: dict[str, Any], fmt: str) -> str:
-    if d.get("ci_low") is None:
-        return f"{d['mean']:{fmt}} (one run)"
-    return f"{d['mean']:{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}]"
 
 
 def _win(h: dict[str, Any]) -> str:
@@ -251,7 +246,7 @@ def _page(
             [
                 (
                     name,
-                    _interval(sh["parameters"][name], "+.4f"),
+                    interval_text(sh["parameters"][name], "+.4f"),
                     f"{sh['parameters'][name][f'top{k}_runs']}/{sh['n_runs']}",
                     f"{sh['parameters'][name]['positive_runs']}/{sh['n_runs']}",
                 )
@@ -267,12 +262,12 @@ def _page(
                 *(
                     (
                         f"{o.replace('_', ' ')}: mean win rate over the curve",
-                        _interval(v["area"], ".3f"),
+                        interval_text(v["area"], ".3f"),
                     )
                     for o, v in ab["orders"].items()
                 ),
                 *(
-                    (f"descending minus {o.replace('_', ' ')}", _interval(v, "+.3f"))
+                    (f"descending minus {o.replace('_', ' ')}", interval_text(v, "+.3f"))
                     for o, v in ab["descending_minus"].items()
                 ),
                 (
