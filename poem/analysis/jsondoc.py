@@ -165,6 +165,14 @@ class JsonDoc:
             raise self.error(key, "an object of numbers", d)
         return {str(k): float(v) for k, v in d.items()}
 
+    def numbers_or_null(self, key: str) -> dict[str, float | None]:
+        """A JSON object of numbers or ``null`` (a non-finite value as :func:`write_json`
+        writes it) as ``{name: float | None}``."""
+        d = self.mapping(key)
+        if not all(v is None or _is_number(v) for v in d.values()):
+            raise self.error(key, "an object of numbers or nulls", d)
+        return {str(k): None if v is None else float(v) for k, v in d.items()}
+
     def counts(self, key: str) -> dict[str, int]:
         """A JSON object of integers as ``{name: int}``."""
         d = self.mapping(key)

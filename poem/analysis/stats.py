@@ -249,3 +249,11 @@ def interval_text(d: dict[str, Any], fmt: str = "+.3f") -> str:
     if d.get("ci_low") is None:
         return f"{d['mean']:{fmt}} (one run)"
     return f"{d['mean']:{fmt}} [{d['ci_low']:{fmt}}, {d['ci_high']:{fmt}}]"
+
+
+def win_rate_text(h: dict[str, Any]) -> str:
+    """``win% [low%, high%]`` of a head-to-head's ``win_rate`` and its interval (``ci_low``,
+    ``ci_high``), or ``win%`` where it has none."""
+    if h.get("ci_low") is None:
+        return f"{100 * h['win_rate']:.1f}%"
+    return f"{100 * h['win_rate']:.1f}% [{100 * h['ci_low']:.1f}%, {100 * h['ci_high']:.1f}%]"

@@ -30,8 +30,8 @@ training (:mod:`poem.analysis.over_runs`): ``shapley_over_runs``, ``ablation_ove
 ``body_spread`` and ``top_body_spread`` (how far apart the runs' top bodies are).
 
 A run whose ``evaluation.json`` was made with the same settings (matches, population matches,
-seed, action mode) at its current latest checkpoint is not re-evaluated; the study never
-writes into run directories.
+seed, action mode) at its current latest checkpoint is not re-evaluated; the study writes
+no results into run directories (it reads their files and league logs).
 """
 
 from __future__ import annotations
@@ -163,6 +163,28 @@ def _check_row(r: JsonDoc) -> None:
         r.doc(key).number("win_rate")
     r.numbers("body_relative")
     r.numbers("parameters")
+    r.number("elo_gap")
+    r.text("run")
+    # the body analyses over runs, where the row has them (poem 0.10 on)
+    if r.has("elo"):
+        for sp in ("body_fixed", "body_improving"):
+            r.doc("elo").floats(sp)
+    if r.has("shapley") and r.raw("shapley") is not None:
+        sh = r.doc("shapley")
+        sh.numbers("values")
+        sh.texts("players")
+        for key in ("ci_low", "ci_high"):
+            sh.numbers_or_null(key)
+        sh.integer("evaluations")
+        sh.integer("episodes")
+    if r.has("ablation") and r.raw("ablation") is not None:
+        curves = r.doc("ablation").doc("curves")
+        for k in curves.data:
+            curves.floats(k)
+    if r.has("body_spread"):
+        sp_doc = r.doc("body_spread")
+        n = len(sp_doc.floats("spread"))
+        sp_doc.floats("fraction", size=n)
 
 
 @dataclass(frozen=True)
@@ -197,8 +219,10 @@ class Study:
             "body_change": {k: _mean_std([r["body_relative"][k] for r in rows]) for k in body_keys},
             "parameter_change": change,
             # how far apart the runs' top bodies are: the mean over parameters of the
-            # standard deviation across runs of each one's relative change
-            "top_body_spread": float(np.mean([c["std"] for c in change.values()])),
+            # standard deviation across runs of each one's relative change (None: one run)
+            "top_body_spread": float(np.mean([c["std"] for c in change.values()]))
+            if len(rows) > 1
+            else None,
             "shapley_over_runs": shapley_over_runs(rows),
             "ablation_over_runs": ablation_over_runs(rows),
             "body_spread": spread_over_runs(rows),
@@ -285,9 +309,9 @@ def study(
         row["run"] = str(run_dir.path)  # where it is now (an evaluation.json may be copied)
         row.update(
             run_body_analyses(
-                run_dir.path,
+                run_dir,
                 ckpt.name,
-                row["top_body_improving"],
+                (row["top_body_improving"], row["top_body_fixed"]),
                 list(row["parameters"]),
                 cfg.league.total_frames,
             )

@@ -181,6 +181,7 @@ def _study(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from poem.analysis.evaluate import write_json
+    from poem.analysis.stats import win_rate_text
     from poem.analysis.study import HEADLINE, STUDY_NAME, study
 
     out_dir = Path(args.out) if args.out else Path.cwd()
@@ -218,9 +219,6 @@ def _study(args: argparse.Namespace) -> int:
     ):
         t.add_column(col, justify="left" if col == "run" else "right")
 
-    def cell(h: dict[str, Any]) -> str:
-        return f"{_pct(h['win_rate'])} [{_pct(h['ci_low'])}, {_pct(h['ci_high'])}]"
-
     for r in data["runs"]:
         t.add_row(
             r["run"],
@@ -228,9 +226,9 @@ def _study(args: argparse.Namespace) -> int:
             f"#{r['top_body_improving']}",
             f"#{r['top_body_fixed']}",
             f"{r['elo_gap']:+.0f}",
-            cell(r["evolved_vs_fixed"]),
-            cell(r["transplant_vs_population"]),
-            cell(r["transplant_vs_fixed"]),
+            win_rate_text(r["evolved_vs_fixed"]),
+            win_rate_text(r["transplant_vs_population"]),
+            win_rate_text(r["transplant_vs_fixed"]),
             *(
                 _signed_pct(r["body_relative"][k]) if k in r["body_relative"] else "–"
                 for k in body_cols
@@ -260,10 +258,11 @@ def _study(args: argparse.Namespace) -> int:
             if k in b
         )
     )
-    c.print(
-        f"spread of the runs' top bodies: {100 * data['top_body_spread']:.1f}% (mean over "
-        "parameters of the standard deviation across runs of each one's change)"
-    )
+    if data["top_body_spread"] is not None:
+        c.print(
+            f"spread of the runs' top bodies: {100 * data['top_body_spread']:.1f}% (mean over "
+            "parameters of the standard deviation across runs of each one's change)"
+        )
     _print_over_runs(c, data)
     for r in data["runs"]:
         for note in r.get("notes", ()):
@@ -313,7 +312,7 @@ def _print_over_runs(c, data: dict[str, Any], top: int = 10) -> None:
     if ab["n_runs"]:
         c.print(f"ablation over {ab['n_runs']} runs, mean win rate over the 0…n changes:")
         for k, o in ab["orders"].items():
-            c.print(f"  {k.replace('_', ' ')}: {interval_text(o['area'])}")
+            c.print(f"  {k.replace('_', ' ')}: {interval_text(o['area'], '.3f')}")
         c.print(
             f"  descending Shapley first in {ab['descending_best_runs']}/{ab['n_runs']} runs; "
             + ", ".join(
@@ -321,6 +320,12 @@ def _print_over_runs(c, data: dict[str, Any], top: int = 10) -> None:
                 for k, d in ab["descending_minus"].items()
             )
         )
+    for what, d in (("Shapley", sh), ("ablation", ab)):
+        if d.get("left_out"):
+            c.print(
+                f"note: {d['left_out']} run(s) left out of the {what} summary: their games "
+                f"credit a draw otherwise than the first run's ({d['draw_value']})"
+            )
     sp = data["body_spread"]
     if sp["n_runs"]:
         pts = sorted({0, len(sp["fraction"]) // 2, len(sp["fraction"]) - 1})

@@ -235,10 +235,11 @@ def _is_study(path: Path) -> bool:
     """Whether ``poem report PATH`` is given a study: a ``.json`` file, or a folder with a
     ``study.json`` and no league log (a run directory is reported as a run)."""
     from poem.analysis.study import STUDY_NAME
+    from poem.store.rundir import LEAGUE_NAME
 
     if path.suffix == ".json":
         return True
-    return (path / STUDY_NAME).is_file() and not (path / "league.sqlite").exists()
+    return (path / STUDY_NAME).is_file() and not (path / LEAGUE_NAME).exists()
 
 
 def cmd_report(args: argparse.Namespace) -> int:

@@ -32,9 +32,11 @@ def _study_doc(with_analyses: bool = True) -> dict:
             "ci_low": {n: v - 0.02 for n, v in values.items()},
             "ci_high": {n: v + 0.02 for n, v in values.items()},
             "players": names[:-2],
+            "draw_value": 0.0,
         }
         r["ablation"] = {
-            "curves": {k: list(np.linspace(0.3, 0.5 + 0.1 * j, 26)) for j, k in enumerate(ORDERS)}
+            "draw_value": 0.0,
+            "curves": {k: list(np.linspace(0.3, 0.5 + 0.1 * j, 26)) for j, k in enumerate(ORDERS)},
         }
         r["body_spread"] = {
             "frames": [0, 500, 1000],
@@ -69,7 +71,7 @@ def test_an_older_study_makes_a_page_without_the_figures_it_lacks(tmp_path, caps
     rep = build_study_report(tmp_path)  # the folder that holds study.json
     assert set(rep.figures) == {"study_bodies"}
     assert "no run has a shapley.json" in rep.missing["study_shapley"]
-    assert "poem ≤ 0.10" in rep.missing["study_elo"]
+    assert "an earlier poem" in rep.missing["study_elo"]
     html = rep.index.read_text()
     assert "not made" in html and "study_bodies.png" in html
     # a later report of the same folder leaves no stale figure behind
@@ -86,6 +88,26 @@ def test_a_run_directory_is_still_reported_as_a_run(tmp_path, capsys):
     assert not _is_study(tmp_path) and _is_study(tmp_path / "study.json")
     assert main(["report", str(tmp_path / "study.json")]) == 2
     assert "runs" in capsys.readouterr().err  # a malformed study.json is named
+    # a study written into a run directory gets its own folder, not the run's report/
+    (tmp_path / "study.json").write_text(json.dumps(_study_doc()))
+    rep = build_study_report(tmp_path / "study.json")
+    assert rep.index == tmp_path / "study_report" / "index.html"
+    assert not (tmp_path / "report").exists()
+
+
+def test_a_malformed_row_is_named_not_a_traceback(tmp_path):
+    from poem.errors import UserError
+
+    doc = _study_doc()
+    doc["runs"][1]["shapley"]["ci_low"] = {"torso.radius": "wide"}
+    (tmp_path / "study.json").write_text(json.dumps(doc))
+    with pytest.raises(UserError, match=r"runs\[1\]\.shapley\.ci_low.*numbers or nulls"):
+        build_study_report(tmp_path)
+    doc = _study_doc()
+    doc["runs"][0]["body_spread"]["fraction"] = [0.0]
+    (tmp_path / "study.json").write_text(json.dumps(doc))
+    with pytest.raises(UserError, match=r"runs\[0\]\.body_spread\.fraction"):
+        build_study_report(tmp_path)
 
 
 def test_study_plots_check_their_inputs():

@@ -3,7 +3,8 @@ one page, built from ``study.json`` alone.
 
 Sections: the paper's headline statistics with their binomial tests; one row per run (top-Elo
 sub-population, Elo gap, top vs top, transplant, body change); and the figures, one PNG each
-beside ``index.html`` in the report folder (default ``report/`` next to ``study.json``):
+beside ``index.html`` in the report folder (default ``report/`` next to ``study.json``, or
+``study_report/`` when that folder is a run directory, whose ``report/`` is the run's):
 
 =========================  ================================================================
 ``study_elo.png``          every run's final Elo per agent, by sub-population (§3.1)
@@ -31,11 +32,17 @@ import numpy as np
 
 from poem.analysis.ablation import ORDERS
 from poem.analysis.jsondoc import read_json
-from poem.analysis.stats import interval_text
+from poem.analysis.stats import interval_text, win_rate_text
 from poem.analysis.study import HEADLINE, STUDY_NAME, Study
 from poem.atomic import write_text_atomic
+from poem.store.rundir import LEAGUE_NAME
 from poem.viz import plots
 from poem.viz.report.page import _CSS, _e, _kv_table, _pct, _subpop_cell, _table
+
+TRANSPLANT_TOP = (
+    "top vs top in the original body: the top body-improving controller in the unevolved body "
+    "beats the top body-fixed agent"
+)
 
 STUDY_FIGURES = {
     "study_elo": "study_elo.png",
@@ -57,12 +64,6 @@ class StudyReport:
     missing: dict[str, str]
 
 
-def _win(h: dict[str, Any]) -> str:
-    if "ci_low" not in h:
-        return f"{100 * h['win_rate']:.1f}%"
-    return f"{100 * h['win_rate']:.1f}% [{100 * h['ci_low']:.1f}, {100 * h['ci_high']:.1f}]"
-
-
 def build_study_report(
     study_json: str | Path,
     out: str | Path | None = None,
@@ -80,7 +81,10 @@ def build_study_report(
     # the statistics are recomputed from the checked rows, so a study.json written by an
     # earlier poem (without the body analyses over runs) still makes a page
     data = Study.from_json(read_json(path, "study file"), source=str(path)).to_json()
-    target = Path(out) if out is not None else path.parent / "report"
+    if out is None:  # beside the study; not over a run's own report when it sits in a run
+        beside_run = (path.parent / LEAGUE_NAME).exists()
+        out = path.parent / ("study_report" if beside_run else "report")
+    target = Path(out)
     target.mkdir(parents=True, exist_ok=True)
     figures: dict[str, Path] = {}
     missing: dict[str, str] = {}
@@ -103,7 +107,7 @@ def build_study_report(
                 "circled: the best of each sub-population.",
             )
         else:
-            missing["study_elo"] = "the study's rows have no per-agent Elo (poem ≤ 0.10)"
+            missing["study_elo"] = "the study's rows have no per-agent Elo (an earlier poem)"
         names = list(runs[0]["parameters"])
         rel = np.array([[r["parameters"][n] for n in names] for r in runs])
         save(
@@ -151,7 +155,9 @@ def build_study_report(
             save(
                 "study_ablation",
                 plots.plot_ablation(
-                    curves, title=f"Applying evolved body changes in order, {ab['n_runs']} runs"
+                    curves,
+                    draw_value=ab.get("draw_value"),
+                    title=f"Applying evolved body changes in order, {ab['n_runs']} runs",
                 ),
                 f"Mean win rate over {ab['n_runs']} runs as the evolved parameter values are "
                 "applied in each order, with the 95% interval across runs (paper Fig. 6b).",
@@ -200,7 +206,7 @@ def _page(
     n = data["n_runs"]
     head = [
         (
-            HEADLINE.get(k, k),
+            {**HEADLINE, "transplant_beats_fixed": TRANSPLANT_TOP}[k],
             f"{data[k]['runs']}/{data[k]['of']} ({100 * data[k]['fraction']:.0f}%), "
             f"p = {data[k]['p_value']:.3g}",
         )
@@ -211,14 +217,20 @@ def _page(
         (f"mean change of the evolved bodies: {k.replace('_', ' ')}", _pct(v["mean"]))
         for k, v in body.items()
     ]
-    head.append(("spread of the runs' top bodies", f"{100 * data['top_body_spread']:.1f}%"))
+    spread = data["top_body_spread"]
+    head.append(
+        (
+            "spread of the runs' top bodies (mean over parameters of the std across runs)",
+            "– (one run)" if spread is None else f"{100 * spread:.1f}%",
+        )
+    )
     rows = [
         (
             r["run"],
             _subpop_cell("body_improving" if r["top_elo_is_body_improving"] else "body_fixed"),
             f"{r['elo_gap']:+.0f}",
-            _win(r["evolved_vs_fixed"]),
-            _win(r["transplant_vs_population"]),
+            win_rate_text(r["evolved_vs_fixed"]),
+            win_rate_text(r["transplant_vs_population"]),
             *(_pct(r["body_relative"].get(k)) for k in body),
             "; ".join(r.get("notes", ())) or "",
         )
