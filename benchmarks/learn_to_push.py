@@ -56,8 +56,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                all three scripted opponents (the charger too); _charger2: half of the
                matches against the charger; _charger_push: push-out never annealed
   arena_tanh_auto_floor_reach_g995_charger_league  that with a quarter of the matches between
-               the arm's two learning agents; _charger_past: a quarter against frozen past
-               snapshots of the agents (league.past); _charger_b8: batches of 8
+               the arm's two learning agents; _charger_b8: batches of 8
                sequences at the same replay ratio (4x the updates per step; the laptop
                preset's learner since poem 0.10); _charger_b4: batches of 4 (8x);
                _charger_b8_h16: _b8 at a target entropy of -16 nats (SAC's -8)
@@ -69,7 +68,8 @@ selfplay, clone_no_anchor_recipe[_mix], scratch) are in RESULTS.md; they need po
 So are the arms of the levers poem 0.9 removed, measured without a benefit: _cql (the
 conservative critic), _sym (the symmetry-augmented replay), _reach_ar9 and _reach_g995_ar9
 (correlated exploration noise), _charger_time (the time cost) and _charger_avg (the
-Polyak-averaged actor); they need poem <= 0.8.
+Polyak-averaged actor); they need poem <= 0.8. _charger_past (a quarter of the matches against
+frozen past snapshots, league.past, which poem 0.11 removed) needs poem <= 0.10.
 
     python benchmarks/learn_to_push.py                       # all arms, 2 seeds, 2M steps
     python benchmarks/learn_to_push.py --arms baseline,push --steps 1000000
@@ -384,19 +384,6 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_b8_h16"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_league"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
     "league.warmup.probability": 0.75,
-}
-# "arena_tanh_auto_floor_reach_g995_charger_past": Bansal et al.'s opponents sampled from
-# older snapshots, where _charger_league's learning opponent lost to the charger arm: a quarter
-# of the matches (league.warmup.probability 0.75) against a frozen snapshot of either agent
-# (league.past: one per 50k steps of an agent, the newest 8 kept, ≈200k steps back), the rest
-# against the three scripted ones; before the first snapshot that quarter is played between
-# the two agents, as in _charger_league
-ARMS["arena_tanh_auto_floor_reach_g995_charger_past"] = {
-    **ARMS["arena_tanh_auto_floor_reach_g995_charger"],
-    "league.warmup.probability": 0.75,
-    "league.past.probability": 1.0,
-    "league.past.every_frames": 50_000,
-    "league.past.size": 8,
 }
 TERMS_ANNEALED = ("approach", "velocity_toward", "push_out")
 LEARNER_DEFAULTS = {f.name: f.default for f in dataclasses.fields(LearnerConfig)}

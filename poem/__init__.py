@@ -3,4 +3,4 @@
 Implements "The Body Is Not a Given: Joint Agent Policy Learning and Morphology Evolution".
 """
 
-__version__ = "0.10.0"
+__version__ = "0.11.0"

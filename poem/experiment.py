@@ -37,7 +37,6 @@ from poem.pbt.evolution import (
     DEFAULT_INTEGER_HPARAMS,
     EvolutionConfig,
 )
-from poem.pbt.past import PastConfig
 from poem.pbt.population import INITIAL_RATING
 from poem.pbt.warmstart import CLONE_LEARNING_RATE, CLONE_SCALE, DEMO_OPPONENT, WarmStartConfig
 from poem.sim.arena import (
@@ -115,8 +114,6 @@ class LeagueConfig:
     """Warm-up, eligibility, selection threshold, mutation (Appendix 7)."""
     warmup: WarmupConfig = field(default_factory=WarmupConfig)
     """Scripted warm-up opponents (default off: the paper plays population opponents only)."""
-    past: PastConfig = field(default_factory=PastConfig)
-    """Frozen past snapshots of the population as opponents (default off)."""
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     """Start distance / scripted-opponent strength widened over training (default off)."""
     warm_start: WarmStartConfig = field(default_factory=WarmStartConfig)
@@ -293,11 +290,6 @@ class ExperimentConfig:
                 f"learner.obs_dim/act_dim must match the observation and action sizes of "
                 f"sumo.body {self.sumo.body!r} ({obs_dim}, {act_dim}), got "
                 f"({self.learner.obs_dim}, {self.learner.act_dim}){legacy}"
-            )
-        if self.league.past.enabled and self.league.warmup.probability >= 1.0:
-            raise UserError(
-                "league.past.probability > 0 has no effect with league.warmup.probability = 1: "
-                "every match goes to a scripted opponent first; lower the warm-up's share"
             )
         fit = kinds_for(act_dim)
         uses = [("league.warmup.kinds", k) for k in self.league.warmup.kinds]
@@ -641,6 +633,11 @@ def _one_always(schedule: Any, section: dict) -> bool:
     return start == 1.0 and (schedule.get("kind", "constant") == "constant" or end == 1.0)
 
 
+def _past_off(past: Any, league: dict) -> bool:
+    """A saved ``league.past`` (poem 0.9-0.10) that never drew a snapshot: probability 0."""
+    return isinstance(past, dict) and past.get("probability", 0.0) == 0.0
+
+
 def _begin_inert(begin_frames: Any, schedule: dict) -> bool:
     """A saved schedule's ``begin_frames`` (poem <= 0.5): 0, or unused by a constant one."""
     return begin_frames == 0 or schedule.get("kind", "constant") == "constant"
@@ -690,6 +687,8 @@ REMOVED: dict[str, Removed] = {
     "league.warm_start.scale": Removed(CLONE_SCALE, "0.6"),
     # poem 0.9: levers measured without a benefit (the learner's are in LEARNER_REMOVED_FIELDS)
     "sumo.rewards.time": Removed(0.0, "0.9"),
+    # poem 0.11: frozen past snapshots as opponents, measured without a benefit
+    "league.past": Removed(_past_off, "0.11"),
 }
 """Keys removed (levers no recorded recipe used, or measured without a benefit) and when a saved
 config behaves as without them: a config holding one at its inert value loads without it; at

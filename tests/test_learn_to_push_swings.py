@@ -176,9 +176,8 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     assert preset("laptop").learner.batch_size == b8.batch_size
     b4 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b4", 2, 1_000, 2).learner
     assert dataclasses.replace(charger, batch_size=4) == b4
-    past = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_past", 2, 1_000, 2)
-    assert (past.league.warmup.probability, past.league.past.probability) == (0.75, 1.0)
-    assert (past.league.past.every_frames, past.league.past.size) == (50_000, 8)
+    h16 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b8_h16", 2, 1_000, 2).learner
+    assert dataclasses.replace(h16, target_entropy=-8.0) == b8 and h16.target_entropy == -16.0
 
 
 def test_the_arms_base_stays_poem_0_6s_whatever_the_laptop_preset_carries():

@@ -142,3 +142,21 @@ def test_a_learner_checkpoint_config_with_a_removed_lever_is_refused_by_name():
     assert LearnerConfig.from_dict(saved) == LearnerConfig(obs_dim=3, act_dim=2)
     with pytest.raises(ValueError, match=r"LearnerConfig\.symmetry: 'mirror' .* poem <= 0\.8"):
         LearnerConfig.from_dict({**saved, "symmetry": "mirror"})
+
+
+POEM_0_10_LAPTOP = Path(__file__).parent / "data" / "config_poem_0_10_laptop.yaml"
+"""The ``laptop`` preset as poem 0.10 saved it, holding ``league.past`` (off), which 0.11
+removed."""
+
+
+def test_a_config_yaml_of_poem_0_10_loads_as_the_laptop_preset():
+    saved = configtools.parse_yaml(POEM_0_10_LAPTOP.read_text())
+    assert saved["league"]["past"]["probability"] == 0.0
+    assert experiment.from_dict(saved) == experiment.preset("laptop")
+
+
+def test_past_snapshots_in_use_are_refused_by_name():
+    saved = configtools.parse_yaml(POEM_0_10_LAPTOP.read_text())
+    _set(saved, "league.past.probability", 0.25)  # as learn_to_push's _charger_past
+    with pytest.raises(UserError, match=r"^league\.past: .* poem 0\.11 removed .* poem <= 0\.10$"):
+        experiment.from_dict(saved)

@@ -24,11 +24,9 @@ from poem.sim.arena import SumoConfig
 from poem.sim.batch import MatchBatch
 from poem.sim.scripted import SCRIPTED, ScriptedOpponent, make_opponent
 
-PAST = len(SCRIPTED)
-"""The opponent index (``StartOptions.scripted``, ``Experience.scripted``) of a frozen past
-snapshot (:mod:`poem.pbt.past`): one past the scripted kinds."""
-OPPONENT_KINDS = (*SCRIPTED, "past")
-"""Name of each opponent index: the scripted kinds, then ``past``."""
+OPPONENT_KINDS = SCRIPTED
+"""Name of each opponent index (``StartOptions.scripted``, ``Experience.scripted``): the scripted
+kinds."""
 
 
 class Experience(NamedTuple):
@@ -55,7 +53,7 @@ class Experience(NamedTuple):
     returns: np.ndarray  # f32[F, 2]
     terms: dict[str, np.ndarray]  # reward terms of this step, each (M,)
     scripted: np.ndarray = np.zeros(0, dtype=np.int8)
-    """int8[F]: of each finished match, the index in :data:`OPPONENT_KINDS` of its non-learner
+    """int8[F]: of each finished match, the index in :data:`OPPONENT_KINDS` of its scripted
     side b, or −1 for a match between two agents."""
     aborted_slots: np.ndarray = np.zeros(0, dtype=np.int64)
     """Slots whose match was lost (e.g. a remote worker died): never recorded, to be refilled;
@@ -70,22 +68,15 @@ class StartOptions(NamedTuple):
     weights: np.ndarray | None = None
     """f64[K, 2, T]: shaping weights per side (annealing schedules); None: the config's."""
     scripted: np.ndarray | None = None
-    """int[K]: index in :data:`OPPONENT_KINDS` of the non-learner opponent playing side b (a
-    scripted one, or :data:`PAST`; its agent id is then −1), or −1 for none."""
+    """int[K]: index in :data:`OPPONENT_KINDS` of the scripted opponent playing side b (its agent
+    id is then −1), or −1 for none."""
     strength: np.ndarray | None = None
     """f64[K]: strength of the scripted opponents (curricula); None: 1."""
     platform_half_size: np.ndarray | None = None
     """f64[K]: platform half size, at most the arena's (curricula); None: the arena's."""
-    past: svg0.PolicyParams | None = None
-    """K stacked frozen policies (numpy): row k acts side b of a match whose ``scripted`` is
-    :data:`PAST` (other rows are not read); None: no such match."""
 
     def select(self, index: np.ndarray) -> StartOptions:
-        def take(x):
-            return None if x is None else np.asarray(x)[index]
-
-        past = None if self.past is None else jax.tree.map(take, self.past)
-        return self._replace(**{f: take(getattr(self, f)) for f in self._fields[:-1]}, past=past)
+        return StartOptions(*(None if x is None else np.asarray(x)[index] for x in self))
 
 
 class Executor(Protocol):
@@ -132,10 +123,6 @@ class SerialExecutor:
         self.timings = {"physics": 0.0, "acting": 0.0}
         self.deterministic = False
         """Act with the policies' means instead of sampling (evaluation)."""
-        self.past: svg0.PolicyParams | None = None
-        """The frozen policy of each slot's past-snapshot side b (numpy, n_matches stacked
-        rows; a row is read only while its slot's opponent is :data:`PAST`)."""
-        self._past_device: svg0.PolicyParams | None = None  # ``past`` on the device
 
     def start(self, slots, agents, genotypes, seeds, options: StartOptions | None = None) -> None:
         slots = np.asarray(slots, dtype=np.int64)
@@ -153,12 +140,6 @@ class SerialExecutor:
                 "start: side a must be an agent; side b is an agent (id >= 0) "
                 "exactly when it is not scripted"
             )
-        past_rows = np.flatnonzero(scripted == PAST)
-        if len(past_rows):
-            if opt.past is None:
-                raise ValueError("start: a past-snapshot opponent needs StartOptions.past")
-            self._set_past(slots[past_rows], opt.past, past_rows)
-
         obs = self.batch.reset(
             slots,
             [g[0] for g in genotypes],
@@ -177,7 +158,7 @@ class SerialExecutor:
             kind = int(scripted[i])
             self.opponents[slot] = (
                 None
-                if kind < 0 or kind == PAST
+                if kind < 0
                 else make_opponent(
                     SCRIPTED[kind],
                     float(strength[i]),
@@ -191,47 +172,16 @@ class SerialExecutor:
     def running(self) -> np.ndarray:
         return self.batch.active.copy()
 
-    def _set_past(self, slots: np.ndarray, past: svg0.PolicyParams, rows: np.ndarray) -> None:
-        """Give ``slots`` the frozen policies ``rows`` of ``past`` for their side b."""
-        if self.past is None:
-            self.past = jax.tree.map(
-                lambda x: np.zeros((self.n_matches, *np.shape(x)[1:]), np.asarray(x).dtype),
-                past,
-            )
-        for held, new in zip(jax.tree.leaves(self.past), jax.tree.leaves(past), strict=True):
-            held[slots] = np.asarray(new)[rows]
-        self._past_device = None
-
     def _scripted_actions(self, slots: np.ndarray) -> np.ndarray:
-        """f64[len(slots), A] actions of the scripted and past-snapshot sides b of ``slots``."""
+        """f64[len(slots), A] actions of the scripted sides b of ``slots``."""
         out = np.zeros((len(slots), self.batch.n_joints))
-        past = self.scripted[slots] == PAST
         for i, slot in enumerate(slots):
-            if past[i]:
-                continue
             opp = self.opponents[slot]
             assert opp is not None
             out[i] = opp.act(
                 self.obs[slot, 1][None], self.batch.steps[slot][None], self._script_rng[slot]
             )[0]
-        if past.any():
-            out[past] = self._past_actions(slots[past])
         return out
-
-    def _past_actions(self, slots: np.ndarray) -> np.ndarray:
-        """f64[len(slots), A] actions of the past-snapshot sides b of ``slots``: each slot's
-        frozen policy, sampled with noise from the slot's own stream (its mean when
-        ``deterministic``), squashed as the learners' actions are."""
-        assert self.past is not None
-        if self._past_device is None:
-            self._past_device = jax.device_put(self.past)
-        act_dim = self.batch.n_joints
-        noise = np.zeros((len(slots), act_dim), np.float32)
-        if not self.deterministic:
-            for i, slot in enumerate(slots):
-                noise[i] = self._script_rng[slot].standard_normal(act_dim)
-        u, _ = act_grouped(self._past_device, slots, self.obs[slots, 1], None, noise=noise)
-        return squash_action(self.past.config.squash, u).astype(np.float64)
 
     def step(self, policy: svg0.PolicyParams, key: jax.Array) -> Experience:
         import time

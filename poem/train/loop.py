@@ -69,7 +69,7 @@ class Trainer(RunSession):
 
     def _fill(self, free: np.ndarray) -> None:
         self.slots.start(
-            self.executor, free, self.config, self.population, self.rngs, self.curriculum, self.past
+            self.executor, free, self.config, self.population, self.rngs, self.curriculum
         )
 
     def run(
@@ -170,7 +170,6 @@ class Trainer(RunSession):
         t1 = time.perf_counter()
         self._learn_from(exp)
         t2 = time.perf_counter()
-        self._freeze_past()
         self._finish_matches(exp)
         t3 = time.perf_counter()
         policy = self._train() or policy
@@ -212,18 +211,6 @@ class Trainer(RunSession):
         self.counters.owed += len(exp.agent_ids) * self.config.learner.samples_per_insert
         for name, v in exp.terms.items():
             self._metrics_acc.setdefault(f"reward/{name}", []).append(float(np.mean(v)))
-
-    def _freeze_past(self) -> None:
-        """Freeze the acting policies of the agents whose next past snapshot is due
-        (``league.past``) into the bank."""
-        if self.past is None:
-            return
-        frames = self.population.frames()
-        due = self.past.due(frames)
-        if len(due):
-            self.past.add(
-                due, svg0.policy_params(self.learner), self.population.genotypes(), frames
-            )
 
     def _finish_matches(self, exp: Experience) -> None:
         if len(exp.aborted_slots):

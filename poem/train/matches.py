@@ -14,9 +14,8 @@ from poem.genotype import body_id
 from poem.pbt import elo
 from poem.pbt.curriculum import Curriculum, WarmupConfig
 from poem.pbt.matchmaking import sample_matches
-from poem.pbt.past import PastBank
 from poem.pbt.population import Population
-from poem.runtime.executor import OPPONENT_KINDS, PAST, Executor, Experience, StartOptions
+from poem.runtime.executor import OPPONENT_KINDS, Executor, Experience, StartOptions
 from poem.sim import rules
 from poem.sim.arena import shaping_weights
 from poem.sim.scripted import SCRIPTED
@@ -36,24 +35,10 @@ def draw_scripted(warmup: WarmupConfig, frames: np.ndarray, rng: np.random.Gener
     return scripted
 
 
-def draw_past(
-    probability: float, scripted: np.ndarray, bank: PastBank | None, rng: np.random.Generator
-) -> np.ndarray:
-    """The past snapshot (index in ``bank``; −1: none) of each new match whose opponent is not
-    scripted (``scripted`` < 0), with ``probability``; none while the bank is empty (and then
-    nothing is drawn from ``rng``)."""
-    past = np.full(len(scripted), -1, dtype=np.int64)
-    if bank is None or probability <= 0 or len(bank) == 0:
-        return past
-    use = (scripted < 0) & (rng.random(len(scripted)) < probability)
-    past[use] = bank.draw(rng, int(use.sum()))
-    return past
-
-
 class Slots:
     """What runs in each executor slot: its two agents (−1: a non-learner side), the index in
-    :data:`~poem.runtime.executor.OPPONENT_KINDS` of its non-learner opponent (a scripted one or
-    a past snapshot; −1: none) and both body ids."""
+    :data:`~poem.runtime.executor.OPPONENT_KINDS` of its scripted opponent (−1: none) and both
+    body ids."""
 
     def __init__(self, n: int):
         self.agents = np.full((n, 2), -1, dtype=np.int64)
@@ -68,10 +53,8 @@ class Slots:
         population: Population,
         rngs: dict[str, np.random.Generator],
         curriculum: Curriculum,
-        past: PastBank | None = None,
     ) -> None:
-        """Random match-making for the ``free`` slots, started on ``executor``; ``past``: the
-        bank of frozen snapshots that ``league.past`` draws opponents from."""
+        """Random match-making for the ``free`` slots, started on ``executor``."""
         if len(free) == 0:
             return
         lc = config.league
@@ -79,21 +62,14 @@ class Slots:
         seeds = rngs["episodes"].integers(0, 2**31 - 1, size=len(free))
         frames = population.frames()
         scripted = draw_scripted(lc.warmup, frames[pairs[:, 0]], rngs["matchmaking"])
-        snapshot = draw_past(lc.past.probability, scripted, past, rngs["matchmaking"])
-        scripted[snapshot >= 0] = PAST
         if (scripted >= 0).any():
             pairs = pairs.copy()
             pairs[scripted >= 0, 1] = -1
         scripted_body = config.sumo.genotype()  # the body-fixed body
-        genos = []
-        for (a, b), s in zip(pairs, snapshot, strict=True):
-            if b >= 0:
-                body_b = population[int(b)].genotype
-            elif s >= 0 and past is not None:
-                body_b = past.bodies[int(s)]  # the snapshot's body
-            else:
-                body_b = scripted_body
-            genos.append((population[int(a)].genotype, body_b))
+        genos = [
+            (population[int(a)].genotype, population[int(b)].genotype if b >= 0 else scripted_body)
+            for a, b in pairs
+        ]
         curriculum.update_frames(frames)
         on = lc.curriculum.mode != "off"
         weights = shaping_weights(config.sumo.rewards, frames[np.maximum(pairs, 0)])
@@ -103,9 +79,6 @@ class Slots:
             platform_half_size=curriculum.platform_half_size(pairs) if on else None,
             weights=weights,
             scripted=scripted,
-            past=None
-            if past is None or (snapshot < 0).all()
-            else past.policies(np.maximum(snapshot, 0), config.learner),
         )
         executor.start(free, pairs, genos, seeds, options)
         self.agents[free] = pairs
@@ -122,7 +95,7 @@ class Finished:
       population: the population with the ratings after them.
       rows: the matches between agents, rated, in order (ids from the caller's next id).
       scripted: (opponent kind, a's outcome +1/0/−1) of each stable match against a scripted
-        opponent or a past snapshot (not rated).
+        opponent (not rated).
       unstable: matches that ended in a physics blow-up (logged, never rated).
     """
 
@@ -151,7 +124,7 @@ def finish(
         code = rules.outcome_score(res)
         stable = why != rules.UNSTABLE
         unstable += int(not stable)
-        if b < 0:  # against a scripted opponent or a past snapshot: metrics only, never rated
+        if b < 0:  # against a scripted opponent: metrics only, never rated
             if stable:
                 scripted.append((OPPONENT_KINDS[int(slots.scripted[slot])], code))
             continue

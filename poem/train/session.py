@@ -22,7 +22,6 @@ from poem.learner import svg0
 from poem.learner.replay import PopulationReplay
 from poem.pbt import warmstart
 from poem.pbt.curriculum import Curriculum
-from poem.pbt.past import PastBank
 from poem.pbt.population import SubPopulation
 from poem.runtime.executor import Executor
 from poem.runtime.ray_backend import make_executor  # ray itself is imported lazily
@@ -103,16 +102,6 @@ class RunSession:
             self.replay.drop_streams(np.arange(2 * self.executor.n_matches))
         self._wall_offset = state.wall_time
         self._hparams = hparams_arrays(self.population)
-        self.past: PastBank | None = None  # the bank of frozen snapshots (league.past)
-        if self.config.league.past.enabled:
-            self.past = PastBank(self.config.league.past, len(self.population))
-            if state.past is not None:
-                try:
-                    self.past.load_state_dict(
-                        *state.past, template=svg0.policy_params(self.learner)
-                    )
-                except (KeyError, ValueError) as err:
-                    raise UserError(f"checkpoint: league.past's bank: {err}") from err
 
     @property
     def state(self) -> TrainingState:
@@ -128,7 +117,6 @@ class RunSession:
             warm_started=self._warm_started,
             replay=self.replay.state_dict() if self.config.run.save_replay else None,
             wall_time=self._wall(),
-            past=None if self.past is None else self.past.state_dict(),
         )
 
     # ------------------------------------------------------------------ setup / resume

@@ -25,7 +25,6 @@ from poem.experiment import ExperimentConfig
 from poem.learner import checkpoint as learner_ckpt
 from poem.learner import svg0
 from poem.learner.config import HParams, hparam_dtype
-from poem.pbt.past import PastBank
 from poem.pbt.population import (
     Population,
     init_population,
@@ -56,7 +55,7 @@ class Counters:
     next_log_at: int = 0
     next_checkpoint_at: int = 0
     owed: float = 0.0  # replayed transitions owed to the population (see Trainer._train)
-    n_scripted: int = 0  # finished unrated matches (scripted opponents, past snapshots)
+    n_scripted: int = 0  # finished unrated matches (against scripted opponents)
 
 
 @dataclass(frozen=True)
@@ -100,8 +99,6 @@ class TrainingState:
       warm_started: the teacher has been cloned (a resume does not clone again).
       replay: the replay buffers' state, or ``None`` when the run does not keep them.
       wall_time: seconds of training so far (resumes included).
-      past: the bank of frozen past snapshots (:meth:`poem.pbt.past.PastBank.state_dict`),
-        or ``None`` when ``league.past`` is off.
     """
 
     config: ExperimentConfig
@@ -114,7 +111,6 @@ class TrainingState:
     warm_started: bool = False
     replay: Mapping[str, np.ndarray] | None = None
     wall_time: float = 0.0
-    past: tuple[Mapping[str, np.ndarray], Mapping[str, Any]] | None = None
 
     @classmethod
     def initial(cls, config: ExperimentConfig, seeds: Seeds | None = None) -> TrainingState:
@@ -130,7 +126,6 @@ class TrainingState:
             reference=config.sumo.genotype(),
         )
         learner = svg0.init(seeds.key_init, config.learner, lc.n_agents, hparams_arrays(population))
-        past = PastBank(lc.past, lc.n_agents).state_dict() if lc.past.enabled else None
         return cls(
             config=config,
             learner=learner,
@@ -141,7 +136,6 @@ class TrainingState:
                 next_evolution_at=lc.evolution_interval_frames,
                 next_checkpoint_at=config.run.checkpoint_every_frames,
             ),
-            past=past,
         )
 
     @property
@@ -171,8 +165,6 @@ class TrainingState:
             payload[f"rng_{name}"] = rng_from_state(self.rngs[name])
         if self.replay is not None:
             payload["replay"] = dict(self.replay)
-        if self.past is not None:
-            payload["past"], payload["past_meta"] = dict(self.past[0]), dict(self.past[1])
         return payload
 
     @classmethod
@@ -187,8 +179,6 @@ class TrainingState:
         ``config``. Raises UserError naming ``source`` and the entry that is missing."""
         missing = [e for e in ("learner", "population", "counters", "key_act") if e not in payload]
         missing += [f"rng_{n}" for n in STREAMS if f"rng_{n}" not in payload]
-        if config.league.past.enabled:
-            missing += [e for e in ("past", "past_meta") if e not in payload]
         if missing:
             raise UserError(f"{source}: no {', '.join(map(repr, missing))} entry")
         learner, population = decode_agents(payload, config, source)
@@ -204,7 +194,6 @@ class TrainingState:
             warm_started=bool(payload.get("warm_started", False)),
             replay=payload.get("replay"),
             wall_time=float((meta or {}).get("wall_time", 0.0)),
-            past=(payload["past"], payload["past_meta"]) if config.league.past.enabled else None,
         )
 
 

@@ -364,7 +364,6 @@ def test_scripted_figure_draws_the_runs_evaluations_and_warmup_matches(run_copy,
                 wall_time=float(frames),
             )
             log.log_metrics(frames + 7, {"scripted/random/win": 1 - win}, wall_time=1.0)
-            log.log_metrics(frames + 9, {"scripted/past/win": win}, wall_time=1.0)
     finally:
         log.close()
     calls = _spy(monkeypatch, "plot_scripted")
@@ -372,9 +371,8 @@ def test_scripted_figure_draws_the_runs_evaluations_and_warmup_matches(run_copy,
     assert "scripted" in r.figures and "scripted" not in r.missing
     ((args, kw),) = calls
     (curves,) = args
-    assert set(curves) == {"standing", "random", "past"}  # the charger: nothing logged
+    assert set(curves) == {"standing", "random"}  # the charger: nothing logged
     assert set(curves["standing"]) == {"win", "best_win"} and set(curves["random"]) == {"training"}
-    assert set(curves["past"]) == {"training"}  # past snapshots (league.past): training only
     steps, share = curves["standing"]["best_win"]
     np.testing.assert_allclose(steps, np.array([400, 800, 1200]) / 4)  # 4 agents in smoke
     np.testing.assert_allclose(share, [0.0, 0.5, 1.0])

@@ -532,7 +532,7 @@ class FigureBuilder:
             "training": "scripted/{}/win",
         }
         curves = {}
-        for kind in OPPONENT_KINDS:  # the scripted kinds, then past snapshots (league.past)
+        for kind in OPPONENT_KINDS:
             got = {}
             for key, pattern in names.items():
                 m = self.d.metrics.get(pattern.format(kind))
@@ -543,8 +543,8 @@ class FigureBuilder:
         if not curves:
             self.skip(
                 "scripted",
-                "no scripted evaluation, warm-up or past-snapshot match was logged "
-                "(run.scripted_eval_every_frames, league.warmup, league.past)",
+                "no scripted evaluation or warm-up match was logged "
+                "(run.scripted_eval_every_frames, league.warmup)",
             )
             return
         self.save(
@@ -553,8 +553,7 @@ class FigureBuilder:
             "Against the scripted opponents: the run's own evaluations of every agent "
             "(run.scripted_eval_every_frames; policy means, fixed seeds), mean and best agent, "
             "and the win share of its warm-up matches in training (league.warmup; sampled "
-            "actions, the training platform; 'vs past': its training matches against frozen "
-            f"past snapshots, league.past). The line at {COMPETENCE:.0%} is the time to "
+            f"actions, the training platform). The line at {COMPETENCE:.0%} is the time to "
             "competence's threshold.",
         )
 
