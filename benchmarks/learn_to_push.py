@@ -59,7 +59,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                the arm's two learning agents; _charger_b8: batches of 8
                sequences at the same replay ratio (4x the updates per step; the laptop
                preset's learner since poem 0.10); _charger_b4: batches of 4 (8x);
-               _charger_b8_h16: _b8 at a target entropy of -16 nats (SAC's -8)
+               _charger_b8_h16: _b8 at a target entropy of -16 nats (SAC's -8);
+               _charger_b8_standing2: _b8 with half of the matches against the standing ant
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -376,6 +377,16 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_b4"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_b8_h16"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"],
     "learner.target_entropy": -16.0,
+}
+# "arena_tanh_auto_floor_reach_g995_charger_b8_standing2": _b8_h16 (a narrower behaviour) won
+# no more against the standing ant (0.53 over 700k-1M, _b8 0.58), and its sampled policy won
+# less (0.60 against 0.79): the stall at contact is the policy's, not its noise's. It is the one
+# opponent the agents still draw against (0.40 of their evaluations over 700k-1M, against
+# 0.00-0.04 against the other two). Half of the training matches against it (the kinds are drawn
+# uniformly, so a repeated kind weighs double), a quarter each against the other two
+ARMS["arena_tanh_auto_floor_reach_g995_charger_b8_standing2"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"],
+    "league.warmup.kinds": ["standing", "standing", "random", "charger"],
 }
 # "arena_tanh_auto_floor_reach_g995_charger_league": the stall is a state the policy falls back
 # to against an opponent that does not push back, while it beats the two that move. Bansal et

@@ -178,6 +178,9 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     assert dataclasses.replace(charger, batch_size=4) == b4
     h16 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b8_h16", 2, 1_000, 2).learner
     assert dataclasses.replace(h16, target_entropy=-8.0) == b8 and h16.target_entropy == -16.0
+    st2 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b8_standing2", 2, 1_000, 2)
+    assert st2.learner == b8
+    assert st2.league.warmup.kinds == ("standing", "standing", "random", "charger")
 
 
 def test_the_arms_base_stays_poem_0_6s_whatever_the_laptop_preset_carries():
