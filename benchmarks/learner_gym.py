@@ -103,6 +103,15 @@ SETTINGS["twin_small_r100k"] = {**SETTINGS["twin_small"], "replay_capacity": 100
 # twin_small at SAC's update count: batches of 26 sequences (260 transitions) at the same replay
 # ratio make ≈1 update per environment step (SAC: 1 of 256), against twin_small's 0.4 of 640
 SETTINGS["twin_small_b26"] = {**SETTINGS["twin_small"], "batch_size": 26}
+# twin_small_b26 with SAC's one-step targets: sequences of one transition (k = 1, where Retrace
+# is the one-step TD target), batches of 256 at the same replay ratio (one update per step) and
+# the same 100k transitions of replay
+SETTINGS["twin_small_k1"] = {
+    **SETTINGS["twin_small"],
+    "sequence_length": 1,
+    "batch_size": 256,
+    "replay_capacity": 100_000,
+}
 HPARAM_FIELDS = {f for f in learner.HParams._fields}
 TASKS = ("HalfCheetah-v5", "Ant-v5")
 

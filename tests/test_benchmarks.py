@@ -89,3 +89,10 @@ def test_learner_gym_laptop_setting_is_the_presets_learner_at_sacs_target_entrop
     now, _ = learner_gym.learner_setup("laptop", 17, 6, num_agents=2)
     assert (b32.batch_size, now.batch_size) == (32, 8)
     assert dataclasses.replace(b32, batch_size=8) == now
+    # twin_small_k1 is twin_small with one-step targets: sequences of 1 transition, 256 per batch
+    # (one update per step at its replay ratio) and the same 100k transitions of replay
+    k1, _ = learner_gym.learner_setup("twin_small_k1", 17, 6, num_agents=2)
+    assert (k1.sequence_length, k1.batch_size, k1.samples_per_insert) == (1, 256, 256.0)
+    assert k1.replay_capacity * k1.sequence_length == small.replay_capacity * small.sequence_length
+    same = {"sequence_length": 10, "batch_size": small.batch_size, "replay_capacity": 10_000}
+    assert dataclasses.replace(k1, **same) == small

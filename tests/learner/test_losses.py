@@ -171,3 +171,20 @@ def test_retrace_targets_ignore_padding_and_respect_terminal_discount():
     np.testing.assert_allclose(a.target_tm1[:, 2], 0.5 * terminated.reward[:, 2], rtol=1e-6)
     # The trace is cut at the final observation.
     np.testing.assert_array_equal(np.asarray(a.c_t)[:, 2:], 0.0)
+
+
+def test_retrace_targets_of_one_step_sequences_are_the_one_step_td_target():
+    # K = 1 (learner.sequence_length 1): no trace is left, G_0 = reward_scale · r_0 + γ · V(o_1)
+    # with V(o_1) the mean of the target critic over the target actor's sampled actions (SAC's
+    # target, without its entropy term).
+    seq = _random_sequences(jax.random.PRNGKey(5), batch=4, num_steps=1)
+    seq = seq._replace(discount=seq.discount.at[1, 0].set(0.0))  # row 1 terminates
+    out = _targets(seq)
+    assert out.target_tm1.shape == (4, 1) and out.c_t.shape == (4, 0)
+    nets = make_networks(CONFIG)
+    mean, scale = nets.actor(TARGET_ACTOR, seq.obs[:, 1:])
+    eps = jax.random.normal(jax.random.PRNGKey(3), (3, *mean.shape))
+    v = jnp.mean(nets.critic(TARGET_CRITIC, seq.obs[:, 1:], mean + scale * eps), axis=0)
+    expected = 0.5 * seq.reward[:, :1] + 0.9 * seq.discount[:, :1] * v
+    np.testing.assert_allclose(out.target_tm1, expected, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(out.target_tm1[1, 0], 0.5 * seq.reward[1, 0], rtol=1e-6)
