@@ -61,6 +61,8 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                preset's learner since poem 0.10); _charger_b4: batches of 4 (8x);
                _charger_b8_h16: _b8 at a target entropy of -16 nats (SAC's -8);
                _charger_b8_standing2: _b8 with half of the matches against the standing ant
+               _charger_b8_k1: _b8 with one-step targets (sequences of one transition, 80 per
+               batch)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the
                shaping, as in RoboSumo)
 
@@ -387,6 +389,18 @@ ARMS["arena_tanh_auto_floor_reach_g995_charger_b8_h16"] = {
 ARMS["arena_tanh_auto_floor_reach_g995_charger_b8_standing2"] = {
     **ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"],
     "league.warmup.kinds": ["standing", "standing", "random", "charger"],
+}
+# "arena_tanh_auto_floor_reach_g995_charger_b8_k1": on HalfCheetah one-step targets learned more
+# per step than Retrace over k = 10 at the same update count and transitions per update
+# (learner_gym twin_small_k1 against twin_small_b26: 4,477 against 3,447 at 100k steps): a
+# batch of 8 sequences holds only 8 independent windows of 10 consecutive transitions. _b8 with
+# sequences of one transition (one-step targets), 80 per batch (the same 80 transitions per
+# update and updates per step) and the same 100k transitions of replay
+ARMS["arena_tanh_auto_floor_reach_g995_charger_b8_k1"] = {
+    **ARMS["arena_tanh_auto_floor_reach_g995_charger_b8"],
+    "learner.sequence_length": 1,
+    "learner.batch_size": 80,
+    "learner.replay_capacity": 100_000,
 }
 # "arena_tanh_auto_floor_reach_g995_charger_league": the stall is a state the policy falls back
 # to against an opponent that does not push back, while it beats the two that move. Bansal et

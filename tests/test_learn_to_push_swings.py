@@ -181,6 +181,11 @@ def test_every_arm_resolves_to_a_valid_config_and_the_stacked_arms_keep_their_le
     st2 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b8_standing2", 2, 1_000, 2)
     assert st2.learner == b8
     assert st2.league.warmup.kinds == ("standing", "standing", "random", "charger")
+    k1 = ltp.arm_config("arena_tanh_auto_floor_reach_g995_charger_b8_k1", 2, 1_000, 2).learner
+    assert k1.batch_size * k1.sequence_length == b8.batch_size * b8.sequence_length == 80
+    assert k1.replay_capacity * k1.sequence_length == b8.replay_capacity * b8.sequence_length
+    same = {"sequence_length": 10, "batch_size": 8, "replay_capacity": b8.replay_capacity}
+    assert k1.sequence_length == 1 and dataclasses.replace(k1, **same) == b8
 
 
 def test_the_arms_base_stays_poem_0_6s_whatever_the_laptop_preset_carries():
