@@ -60,7 +60,7 @@ Arms (each a set of ``--set``-style overrides on the base config below):
                sequences at the same replay ratio (4x the updates per step; the laptop
                preset's learner since poem 0.10); _charger_b4: batches of 4 (8x);
                _charger_b8_h16: _b8 at a target entropy of -16 nats (SAC's -8);
-               _charger_b8_standing2: _b8 with half of the matches against the standing ant
+               _charger_b8_standing2: _b8 with half of the matches against the standing ant;
                _charger_b8_k1: _b8 with one-step targets (sequences of one transition, 80 per
                batch)
   arena_tanh_win  arena_tanh with win 1000 and a draw costing 1000 (the game outweighs the

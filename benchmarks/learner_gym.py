@@ -107,7 +107,7 @@ SETTINGS["twin_small_b26"] = {**SETTINGS["twin_small"], "batch_size": 26}
 # is the one-step TD target), batches of 256 at the same replay ratio (one update per step) and
 # the same 100k transitions of replay
 SETTINGS["twin_small_k1"] = {
-    **SETTINGS["twin_small"],
+    **SETTINGS["twin_small_b26"],
     "sequence_length": 1,
     "batch_size": 256,
     "replay_capacity": 100_000,
